@@ -1,0 +1,30 @@
+"""woundflow: the fluidized growth-elasticity model of circular gap closure.
+
+Simulate, verify, fit and analyze the radially symmetric moving-boundary model of
+Wei, Jiang et al. (`eq:radial_system`, `eq:bc`). Typical use::
+
+    import woundflow as wf
+    ds = wf.simulate(wf.preset("control-fiber"), t_end=48)
+    ds.attrs["closure_time"], ds.attrs["onset_time"]
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+from woundflow.errors import DataFileError, ParameterError, SolverError, WoundflowError
+from woundflow.params import PARAMETER_NAMES, PRESETS, Params, preset
+from woundflow.solvers import simulate
+
+__all__ = [
+    "__version__",
+    "Params",
+    "preset",
+    "PRESETS",
+    "PARAMETER_NAMES",
+    "simulate",
+    "WoundflowError",
+    "ParameterError",
+    "DataFileError",
+    "SolverError",
+]

@@ -1,0 +1,13 @@
+"""The shared Typer application that every command module registers on."""
+
+from __future__ import annotations
+
+import typer
+
+app = typer.Typer(
+    name="woundflow",
+    help="Fluidized growth-elasticity model of circular gap closure: simulate, verify, fit, analyze.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)

@@ -1,0 +1,91 @@
+"""Constitutive law of the radially symmetric model (`eq:radial_system`).
+
+Pure, vectorized functions of the elastic stretches ``f_er``, ``f_eth`` (scalars or
+arrays). They use arithmetic only, so the solvers compile the very same functions
+with numba; the NumPy backend calls them as they are.
+
+The material is the 3D incompressible neo-Hookean plate with in-plane fibers
+(`eq:W`, `eq:sigma3d_exp`), reduced by plane stress (sigma_zz = 0, `pressure`):
+f_ez = 1 / (f_er f_eth) and p = mu f_ez**2. The fiber structure tensor is
+H = diag(1 - k_h, k_h) in (r, theta), as in `eq:radial_system` (and CONVENTIONS.md).
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "fiber_invariant",
+    "stresses",
+    "stress_tangent",
+    "rearrangement_rates",
+    "dissipation",
+    "strain_energy_density",
+]
+
+
+def fiber_invariant(f_er, f_eth, k_h):
+    """I_k = F_e^T F_e : H = (1 - k_h) f_er**2 + k_h f_eth**2."""
+    return (1.0 - k_h) * f_er * f_er + k_h * f_eth * f_eth
+
+
+def stresses(f_er, f_eth, mu, eta, k_h):
+    """Cauchy stresses (sigma_rr, sigma_thth) of `eq:radial_system`.
+
+    sigma_rr = (mu + eta (1 - k_h)(I_k - 1)) f_er^2 - mu f_er^-2 f_eth^-2,
+    sigma_thth = (mu + eta k_h (I_k - 1)) f_eth^2 - mu f_er^-2 f_eth^-2.
+    """
+    fiber = eta * (fiber_invariant(f_er, f_eth, k_h) - 1.0)
+    pressure = mu / (f_er * f_er * f_eth * f_eth)
+    sigma_rr = (mu + (1.0 - k_h) * fiber) * f_er * f_er - pressure
+    sigma_thth = (mu + k_h * fiber) * f_eth * f_eth - pressure
+    return sigma_rr, sigma_thth
+
+
+def stress_tangent(f_er, f_eth, mu, eta, k_h):
+    """Partial derivatives of the stresses with respect to the stretches.
+
+    Returns:
+        (d sigma_rr/d f_er, d sigma_rr/d f_eth, d sigma_thth/d f_er, d sigma_thth/d f_eth).
+    """
+    fiber = eta * (fiber_invariant(f_er, f_eth, k_h) - 1.0)
+    pressure = mu / (f_er * f_er * f_eth * f_eth)
+    er2 = f_er * f_er
+    eth2 = f_eth * f_eth
+    d_fiber_der = 2.0 * eta * (1.0 - k_h) * f_er
+    d_fiber_deth = 2.0 * eta * k_h * f_eth
+    # d(pressure)/d f = -2 pressure / f
+    drr_der = (1.0 - k_h) * d_fiber_der * er2 + 2.0 * (mu + (1.0 - k_h) * fiber) * f_er + 2.0 * pressure / f_er
+    drr_deth = (1.0 - k_h) * d_fiber_deth * er2 + 2.0 * pressure / f_eth
+    dtt_der = k_h * d_fiber_der * eth2 + 2.0 * pressure / f_er
+    dtt_deth = k_h * d_fiber_deth * eth2 + 2.0 * (mu + k_h * fiber) * f_eth + 2.0 * pressure / f_eth
+    return drr_der, drr_deth, dtt_der, dtt_deth
+
+
+def rearrangement_rates(sigma_rr, sigma_thth, beta, zeta):
+    """Fluidic rearrangement rates (gamma_Dr, gamma_Dth) of `eq:radial_system` (`eq:GammaD2`).
+
+    gamma_Dr = beta/2 (s_rr - s_thth) + zeta/3 (2 s_rr - s_thth), and symmetrically;
+    their sum zeta (s_rr + s_thth) / 3 is the out-of-plane (thickness) rearrangement.
+    """
+    planar = 0.5 * beta * (sigma_rr - sigma_thth)
+    gamma_dr = planar + zeta / 3.0 * (2.0 * sigma_rr - sigma_thth)
+    gamma_dth = -planar + zeta / 3.0 * (2.0 * sigma_thth - sigma_rr)
+    return gamma_dr, gamma_dth
+
+
+def dissipation(sigma_rr, sigma_thth, gamma_dr, gamma_dth):
+    """Rearrangement power sigma : Gamma_D = sigma_rr gamma_Dr + sigma_thth gamma_Dth.
+
+    With sigma_zz = 0 the zz component of Gamma_D does no work. For the law of
+    `eq:GammaD2` this equals (beta + zeta) sigma_D||:sigma_D|| + zeta/6 tr(sigma)^2 >= 0.
+    """
+    return sigma_rr * gamma_dr + sigma_thth * gamma_dth
+
+
+def strain_energy_density(f_er, f_eth, mu, eta, k_h):
+    """Elastic energy per unit (stress-free = current, J_e = 1) volume, `eq:W`.
+
+    W = mu/2 (f_er^2 + f_eth^2 + f_ez^2 - 3) + eta/4 (I_k - 1)^2 with f_ez = 1/(f_er f_eth).
+    """
+    f_ez = 1.0 / (f_er * f_eth)
+    fiber = fiber_invariant(f_er, f_eth, k_h) - 1.0
+    return 0.5 * mu * (f_er * f_er + f_eth * f_eth + f_ez * f_ez - 3.0) + 0.25 * eta * fiber * fiber

@@ -1,0 +1,20 @@
+"""Reading and writing the package's data files (CONVENTIONS.md, "Data files")."""
+
+from woundflow.io.layers import (
+    LAYER_COLUMNS,
+    DataFileError,
+    read_layer_table,
+    validate_layer_table,
+    write_layer_table,
+)
+from woundflow.io.datasets import load_dataset, save_dataset
+
+__all__ = [
+    "LAYER_COLUMNS",
+    "DataFileError",
+    "read_layer_table",
+    "validate_layer_table",
+    "write_layer_table",
+    "load_dataset",
+    "save_dataset",
+]
