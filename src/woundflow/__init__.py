@@ -16,8 +16,27 @@ from woundflow.errors import DataFileError, ParameterError, SolverError, Woundfl
 from woundflow.params import PARAMETER_NAMES, PRESETS, Params, preset
 from woundflow.solvers import simulate
 
+#: Public names that live in heavier modules, imported on first use.
+_LAZY = {
+    "layer_model_points": "woundflow.analysis.material_points",
+    "layers": "woundflow.analysis.layers",
+    "decay_distances": "woundflow.analysis.layers",
+}
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'woundflow' has no attribute {name!r}")
+
+
 __all__ = [
     "__version__",
+    "layer_model_points",
+    "layers",
+    "decay_distances",
     "Params",
     "preset",
     "PRESETS",

@@ -4,6 +4,8 @@ Pure, vectorized functions of the elastic stretches ``f_er``, ``f_eth`` (scalars
 arrays). They use arithmetic only, so the solvers compile the very same functions
 with numba; the NumPy backend calls them as they are.
 
+(They call no other module-level function, so that numba can compile each alone.)
+
 The material is the 3D incompressible neo-Hookean plate with in-plane fibers
 (`eq:W`, `eq:sigma3d_exp`), reduced by plane stress (sigma_zz = 0, `pressure`):
 f_ez = 1 / (f_er f_eth) and p = mu f_ez**2. The fiber structure tensor is
@@ -33,7 +35,7 @@ def stresses(f_er, f_eth, mu, eta, k_h):
     sigma_rr = (mu + eta (1 - k_h)(I_k - 1)) f_er^2 - mu f_er^-2 f_eth^-2,
     sigma_thth = (mu + eta k_h (I_k - 1)) f_eth^2 - mu f_er^-2 f_eth^-2.
     """
-    fiber = eta * (fiber_invariant(f_er, f_eth, k_h) - 1.0)
+    fiber = eta * ((1.0 - k_h) * f_er * f_er + k_h * f_eth * f_eth - 1.0)
     pressure = mu / (f_er * f_er * f_eth * f_eth)
     sigma_rr = (mu + (1.0 - k_h) * fiber) * f_er * f_er - pressure
     sigma_thth = (mu + k_h * fiber) * f_eth * f_eth - pressure
@@ -46,7 +48,7 @@ def stress_tangent(f_er, f_eth, mu, eta, k_h):
     Returns:
         (d sigma_rr/d f_er, d sigma_rr/d f_eth, d sigma_thth/d f_er, d sigma_thth/d f_eth).
     """
-    fiber = eta * (fiber_invariant(f_er, f_eth, k_h) - 1.0)
+    fiber = eta * ((1.0 - k_h) * f_er * f_er + k_h * f_eth * f_eth - 1.0)
     pressure = mu / (f_er * f_er * f_eth * f_eth)
     er2 = f_er * f_er
     eth2 = f_eth * f_eth
@@ -87,5 +89,5 @@ def strain_energy_density(f_er, f_eth, mu, eta, k_h):
     W = mu/2 (f_er^2 + f_eth^2 + f_ez^2 - 3) + eta/4 (I_k - 1)^2 with f_ez = 1/(f_er f_eth).
     """
     f_ez = 1.0 / (f_er * f_eth)
-    fiber = fiber_invariant(f_er, f_eth, k_h) - 1.0
+    fiber = (1.0 - k_h) * f_er * f_er + k_h * f_eth * f_eth - 1.0
     return 0.5 * mu * (f_er * f_er + f_eth * f_eth + f_ez * f_ez - 3.0) + 0.25 * eta * fiber * fiber

@@ -1,0 +1,1 @@
+"""Analysis of simulations and data: material points, layers, decay distances."""

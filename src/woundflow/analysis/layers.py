@@ -1,0 +1,281 @@
+"""The paper's concentric material layers and velocity decay distances.
+
+The experiments of the paper track cells of 10 concentric bands of 50 um starting at
+the initial gap border and report, per band and time, the mean radius and the inward
+velocity (`Fig1` a, b). The simulations are read the same way: the model point of a
+band is the material point whose initial radius is the band's area-weighted mean
+radius (:func:`~woundflow.analysis.material_points.layer_model_points`), and its
+velocity is the simulated velocity at that material point (appendix `Sec.Fitting`),
+split into the growth, elastic and fluidic sub-flows v = v_g + v_e + v_D (`Fig3`).
+
+:func:`layers` returns that as the layer table of CONVENTIONS.md, so simulated and
+measured layers are the same kind of table; :func:`decay_distances` measures how far
+from the border the inward velocity drops to 1/2, 1/3 and 1/4 of the border velocity
+(`Fig1` c), on the continuous simulated field or between the layers of a table.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from fractions import Fraction
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+from scipy.interpolate import CubicSpline
+
+from woundflow.analysis.material_points import layer_model_points, sample_at_material_points
+from woundflow.errors import DataFileError, ParameterError
+from woundflow.io.layers import validate_layer_table
+
+__all__ = ["layers", "decay_distances", "fraction_label", "DEFAULT_FRACTIONS", "SUBFLOW_COLUMNS"]
+
+#: Fractions of the border velocity whose distances the paper reports (`Fig1` c).
+DEFAULT_FRACTIONS: tuple[float, ...] = (1 / 2, 1 / 3, 1 / 4)
+
+#: Sub-flow columns of a simulated layer table (inward, um/h; they sum to ``velocity``).
+SUBFLOW_COLUMNS: tuple[str, ...] = ("v_g", "v_e", "v_D")
+
+_SIMULATION_VARIABLES = ("r", "v", "v_g", "v_e", "v_D")
+
+
+def _require_variables(ds: xr.Dataset, names: Sequence[str]) -> None:
+    missing = [name for name in names if name not in ds.variables]
+    if missing:
+        raise ParameterError(
+            f"the Dataset lacks variable(s) {', '.join(missing)}; expected a simulation Dataset "
+            "as returned by woundflow.simulate (see woundflow.fields.build_dataset)"
+        )
+    if "X" not in ds.dims or "time" not in ds.dims:
+        raise ParameterError(f"the Dataset must have dims (time, X), got {tuple(ds.dims)}")
+
+
+def layers(
+    ds: xr.Dataset,
+    n_layers: int = 10,
+    thickness: float = 50.0,
+    *,
+    condition: str | None = None,
+) -> pd.DataFrame:
+    """Kinematics of the paper's concentric layers in a simulation (`Fig3`, `Sec.Fitting`).
+
+    Layer i (1 = front) is the band [r0 + (i-1) w, r0 + i w] of initial radii, with r0
+    the initial gap radius (``ds.X[0]``); its model point is the material point at the
+    band's area-weighted mean initial radius. Fields are sampled at the model points
+    with cubic splines in the material coordinate X.
+
+    Args:
+        ds: A simulation Dataset (:func:`woundflow.simulate`), dims (time, X).
+        n_layers: Number of layers (10 in the paper).
+        thickness: Layer width w, um (50 in the paper).
+        condition: If given, a ``condition`` column with this value is added.
+
+    Returns:
+        A layer table (passes :func:`woundflow.io.layers.validate_layer_table`), sorted by
+        (layer, time), with columns ``layer``, ``time`` (h), ``radius`` (current radius of the
+        model point, um), ``velocity`` (inward, -v, um/h), ``v_g``, ``v_e``, ``v_D`` (the
+        growth, elastic and fluidic sub-flows, inward like ``velocity``, so that
+        velocity = v_g + v_e + v_D), ``initial_radius`` (X of the model point, um) and
+        optionally ``condition``.
+
+    Raises:
+        ParameterError: The Dataset is not a simulation Dataset, or the layers reach
+            beyond the outer boundary X[-1].
+    """
+    _require_variables(ds, _SIMULATION_VARIABLES)
+    X_nodes = np.asarray(ds["X"].values, dtype=float)
+    r0 = float(X_nodes[0])
+    points = layer_model_points(r0, n_layers, thickness)
+    outer_edge = r0 + int(n_layers) * float(thickness)
+    if outer_edge > X_nodes[-1] * (1 + 1e-12):
+        raise ParameterError(
+            f"{int(n_layers)} layers of {float(thickness):g} um from r0 = {r0:g} um reach "
+            f"{outer_edge:g} um, beyond the outer boundary r_out = {X_nodes[-1]:g} um"
+        )
+    time = np.asarray(ds["time"].values, dtype=float)
+    sampled = {
+        name: sample_at_material_points(X_nodes, ds[name].transpose("time", "X").values, points)
+        for name in _SIMULATION_VARIABLES
+    }
+    n_times = time.size
+    columns: dict[str, np.ndarray] = {
+        "layer": np.repeat(np.arange(1, points.size + 1), n_times),
+        "time": np.tile(time, points.size),
+        # (nt, n_layers) -> layer-major order, matching the repeat/tile above.
+        "radius": sampled["r"].T.ravel(),
+        "velocity": -sampled["v"].T.ravel(),
+    }
+    for name in SUBFLOW_COLUMNS:
+        columns[name] = -sampled[name].T.ravel()
+    columns["initial_radius"] = np.repeat(points, n_times)
+    table = pd.DataFrame(columns)
+    if condition is not None:
+        table["condition"] = str(condition)
+    return validate_layer_table(table, source="woundflow.layers")
+
+
+def fraction_label(fraction: float) -> str:
+    """A fraction as the paper writes it: 0.5 -> '1/2', 1/3 -> '1/3'."""
+    exact = Fraction(float(fraction)).limit_denominator(100)
+    return f"{exact.numerator}/{exact.denominator}"
+
+
+def _check_fractions(fractions: Sequence[float]) -> np.ndarray:
+    values = np.atleast_1d(np.asarray(fractions, dtype=float))
+    if values.size == 0 or not np.all((values > 0) & (values < 1)):
+        raise ParameterError(f"fractions must lie in (0, 1), got {list(np.atleast_1d(fractions))}")
+    return values
+
+
+def _first_crossing_linear(position: np.ndarray, speed: np.ndarray, level: float) -> float:
+    """First position where the piecewise-linear speed(position) falls to ``level``."""
+    below = np.flatnonzero(speed <= level)
+    if below.size == 0:
+        return np.nan
+    j = int(below[0])
+    if j == 0:
+        return float(position[0])
+    s0, s1 = speed[j - 1], speed[j]
+    w = (s0 - level) / (s0 - s1)
+    return float(position[j - 1] + w * (position[j] - position[j - 1]))
+
+
+def _first_crossing_log(position: np.ndarray, speed: np.ndarray, level: float) -> float:
+    """As :func:`_first_crossing_linear` with speed interpolated log-linearly."""
+    below = np.flatnonzero(speed <= level)
+    if below.size == 0:
+        return np.nan
+    j = int(below[0])
+    if j == 0:
+        return float(position[0])
+    s0, s1 = speed[j - 1], speed[j]
+    if s1 <= 0:  # no logarithm of a stopped or reversed layer: fall back to linear
+        w = (s0 - level) / (s0 - s1)
+    else:
+        w = np.log(s0 / level) / np.log(s0 / s1)
+    return float(position[j - 1] + w * (position[j] - position[j - 1]))
+
+
+def _first_crossing_spline(position: np.ndarray, speed: np.ndarray, level: float) -> float:
+    """First root of speed(position) = level for the cubic spline through the nodes."""
+    below = np.flatnonzero(speed <= level)
+    if below.size == 0:
+        return np.nan
+    j = int(below[0])
+    if j == 0:
+        return float(position[0])
+    # The spline on a few nodes around the bracketing interval, solved in that interval.
+    lo, hi = max(j - 3, 0), min(j + 3, position.size)
+    spline = CubicSpline(position[lo:hi], speed[lo:hi])
+    roots = spline.solve(level, extrapolate=False)
+    roots = roots[(roots >= position[j - 1]) & (roots <= position[j])]
+    if roots.size:
+        return float(roots.min())
+    return _first_crossing_linear(position[j - 1 : j + 1], speed[j - 1 : j + 1], level)
+
+
+def _distances_from_profiles(
+    time: np.ndarray,
+    positions: np.ndarray,
+    speeds: np.ndarray,
+    fractions: np.ndarray,
+    crossing,
+) -> pd.DataFrame:
+    """Decay distances of inward-speed profiles (nt, n) ordered from the border outward."""
+    rows = []
+    for t, position, speed in zip(time, positions, speeds):
+        border_speed = float(speed[0])
+        for fraction in fractions:
+            if border_speed > 0 and np.all(np.isfinite(speed)):
+                distance = crossing(position, speed, fraction * border_speed) - position[0]
+            else:
+                distance = np.nan
+            rows.append((float(t), float(fraction), fraction_label(fraction), distance,
+                         border_speed, float(position[0])))
+    return pd.DataFrame(
+        rows,
+        columns=["time", "fraction", "fraction_label", "distance", "border_velocity", "border_radius"],
+    )
+
+
+def decay_distances(
+    data: xr.Dataset | pd.DataFrame,
+    fractions: Sequence[float] = DEFAULT_FRACTIONS,
+    *,
+    interpolation: str = "linear",
+) -> pd.DataFrame:
+    """Distance from the gap border to where the inward velocity is a fraction of the border's.
+
+    The paper's measure of how localized the inward flow is (`Fig1` c). For each time and
+    fraction f, the distance is d = r_f - r_b where r_b is the border and r_f the first
+    radius outward of it with inward velocity u(r_f) = f u(r_b).
+
+    * From a simulation Dataset the profile is the continuous field: r_b = R(t) and u is
+      the cubic spline through the nodal velocities -v(r) at the current radii.
+    * From a layer table (simulated by :func:`layers` or measured) the border is the front
+      layer (layer 1): r_b and u(r_b) are its radius and velocity, and u is interpolated
+      between consecutive layers, ``interpolation="linear"`` (default) or ``"log"``
+      (log-linear, exact for exponentially decaying velocities). The table needs a
+      ``radius`` column; with a ``condition`` column, each condition is treated apart.
+
+    Args:
+        data: A simulation Dataset or a layer table.
+        fractions: Fractions f of the border velocity, each in (0, 1).
+        interpolation: Between layers of a table: ``"linear"`` or ``"log"``.
+
+    Returns:
+        A tidy DataFrame with columns ``time`` (h), ``fraction``, ``fraction_label`` ('1/2'),
+        ``distance`` (um; NaN where the velocity never falls to f times the border velocity,
+        or the border does not move inward), ``border_velocity`` (um/h), ``border_radius``
+        (um), plus ``condition`` if the table has one; sorted by (condition,) fraction
+        (descending), time.
+
+    Raises:
+        ParameterError: Bad fractions or interpolation, or not a simulation Dataset.
+        DataFileError: A layer table without a ``radius`` column, or otherwise invalid.
+    """
+    fractions = _check_fractions(fractions)
+    if isinstance(data, xr.Dataset):
+        _require_variables(data, ("r", "v"))
+        time = np.asarray(data["time"].values, dtype=float)
+        positions = data["r"].transpose("time", "X").values
+        speeds = -data["v"].transpose("time", "X").values
+        table = _distances_from_profiles(time, positions, speeds, fractions, _first_crossing_spline)
+        return _sorted(table)
+    if not isinstance(data, pd.DataFrame):
+        raise ParameterError(
+            f"decay_distances takes a simulation Dataset or a layer table, got {type(data).__name__}"
+        )
+    crossings = {"linear": _first_crossing_linear, "log": _first_crossing_log}
+    if interpolation not in crossings:
+        raise ParameterError(f"interpolation must be 'linear' or 'log', got {interpolation!r}")
+    table = validate_layer_table(data, source="decay_distances")
+    if "radius" not in table.columns:
+        raise DataFileError(
+            "decay_distances: the layer table has no 'radius' column; the distances need the "
+            "current radius of each layer"
+        )
+    groups = table.groupby("condition", sort=True) if "condition" in table.columns else [(None, table)]
+    pieces = []
+    for condition, group in groups:
+        wide_speed = group.pivot(index="time", columns="layer", values="velocity").sort_index(axis=1)
+        wide_radius = group.pivot(index="time", columns="layer", values="radius").sort_index(axis=1)
+        if wide_speed.shape[1] < 2:
+            raise DataFileError("decay_distances: a layer table needs at least 2 layers")
+        piece = _distances_from_profiles(
+            wide_speed.index.to_numpy(dtype=float),
+            wide_radius.to_numpy(dtype=float),
+            wide_speed.to_numpy(dtype=float),
+            fractions,
+            crossings[interpolation],
+        )
+        if condition is not None:
+            piece.insert(0, "condition", condition)
+        pieces.append(piece)
+    return _sorted(pd.concat(pieces, ignore_index=True))
+
+
+def _sorted(table: pd.DataFrame) -> pd.DataFrame:
+    keys = (["condition"] if "condition" in table.columns else []) + ["fraction", "time"]
+    ascending = [True] * (len(keys) - 2) + [False, True]
+    return table.sort_values(keys, ascending=ascending).reset_index(drop=True)

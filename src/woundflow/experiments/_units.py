@@ -1,0 +1,75 @@
+"""Unit names found in microscope exports and their factors to um and h (internal helper)."""
+
+from __future__ import annotations
+
+from woundflow.errors import DataFileError
+
+__all__ = ["length_factor", "time_factor", "parse_center"]
+
+#: spelling -> factor to micrometres (None: pixels, needs a pixel size)
+_LENGTH_UNITS: dict[str, float | None] = {
+    "um": 1.0, "µm": 1.0, "μm": 1.0, "micron": 1.0, "microns": 1.0, "micrometer": 1.0, "micrometre": 1.0,
+    "nm": 1e-3, "mm": 1e3, "m": 1e6,
+    "px": None, "pixel": None, "pixels": None,
+}
+#: spelling -> factor to hours (None: frames, needs a frame interval)
+_TIME_UNITS: dict[str, float | None] = {
+    "s": 1.0 / 3600.0, "sec": 1.0 / 3600.0, "second": 1.0 / 3600.0, "seconds": 1.0 / 3600.0,
+    "min": 1.0 / 60.0, "minute": 1.0 / 60.0, "minutes": 1.0 / 60.0,
+    "h": 1.0, "hr": 1.0, "hour": 1.0, "hours": 1.0,
+    "frame": None, "frames": None,
+}
+
+
+def _clean(unit: str) -> str:
+    return unit.strip().strip("()[]").strip().lower()
+
+
+def length_factor(unit: str, pixel_size: float | None, source: str) -> float:
+    """Factor converting a length in ``unit`` to um.
+
+    Raises:
+        DataFileError: Unknown unit; a pixel unit without ``pixel_size``; a calibrated
+            unit together with a ``pixel_size`` (the units would disagree).
+    """
+    key = _clean(unit)
+    if key not in _LENGTH_UNITS:
+        raise DataFileError(f"{source}: unknown length unit {unit!r}; expected one of {', '.join(_LENGTH_UNITS)}")
+    factor = _LENGTH_UNITS[key]
+    if factor is None:
+        if pixel_size is None:
+            raise DataFileError(f"{source}: positions are in pixels; pass the pixel size in um (--pixel-size)")
+        if not pixel_size > 0:
+            raise DataFileError(f"{source}: the pixel size must be > 0 um, got {pixel_size!r}")
+        return float(pixel_size)
+    if pixel_size is not None:
+        raise DataFileError(
+            f"{source}: units disagree: the file's positions are already calibrated in {unit!r}, "
+            f"but a pixel size ({pixel_size:g} um) was given; drop --pixel-size (it is for pixel files)"
+        )
+    return factor
+
+
+def time_factor(unit: str, frame_interval: float | None, source: str) -> float:
+    """Factor converting a time in ``unit`` to h (frames need ``frame_interval``, in h)."""
+    key = _clean(unit)
+    if key not in _TIME_UNITS:
+        raise DataFileError(f"{source}: unknown time unit {unit!r}; expected one of {', '.join(_TIME_UNITS)}")
+    factor = _TIME_UNITS[key]
+    if factor is None:
+        if frame_interval is None:
+            raise DataFileError(f"{source}: times are in frames; pass the frame interval in h (--frame-interval)")
+        if not frame_interval > 0:
+            raise DataFileError(f"{source}: the frame interval must be > 0 h, got {frame_interval!r}")
+        return float(frame_interval)
+    return factor
+
+
+def parse_center(text: str) -> tuple[float, float]:
+    """Parse ``"X,Y"`` (um) into a pair of floats (for the command line)."""
+    parts = [p for p in text.replace(";", ",").split(",") if p.strip()]
+    try:
+        x, y = (float(p) for p in parts)
+    except ValueError:
+        raise ValueError(f"center must be given as X,Y in um (e.g. 1700,1700), got {text!r}") from None
+    return x, y

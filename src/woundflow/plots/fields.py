@@ -1,0 +1,224 @@
+"""Space-time maps and profiles of strain rates and of the mechanical state.
+
+Strain rates (`Fig4`, `Fig5`): the velocity gradient splits as
+grad v = Gamma_g + Gamma_e + Gamma_D, i.e. dv/dr = gamma + gamma_er + gamma_Dr,
+v/r = gamma + gamma_eth + gamma_Dth, areal dv/dr + v/r = 2 gamma + (gamma_er + gamma_eth)
++ (gamma_Dr + gamma_Dth). The figures show, for the radial, circumferential and areal
+components (rows), the fluidic (left), elastic (middle) and total (right) rates.
+
+Mechanical state (`Fig4S`, `FigS5`): strains (elastic stretches f_er, f_eth and the areal
+stretch f_er f_eth), stresses sigma_rr, sigma_thth and their isotropic and deviatoric parts.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+import xarray as xr
+from matplotlib.figure import Figure
+
+from woundflow.plots._common import (
+    FULL_WIDTH,
+    as_dataset,
+    as_runs,
+    field_values,
+    new_figure,
+    profile_panel,
+    profile_time_indices,
+    robust_limits,
+    run_subfigures,
+    space_time_map,
+)
+from woundflow.plots.style import axis_label, publication_style
+
+__all__ = [
+    "STRAIN_RATE_GRID",
+    "MECHANICAL_STATE_GRID",
+    "strain_rate_maps",
+    "strain_rate_profiles",
+    "mechanical_state_maps",
+    "mechanical_state_profiles",
+]
+
+#: Rows radial, circumferential, areal; columns fluidic, elastic, total (`Fig4`).
+STRAIN_RATE_GRID: tuple[tuple[str, str, str], ...] = (
+    ("gamma_Dr", "gamma_er", "dv_dr"),
+    ("gamma_Dth", "gamma_eth", "v_over_r"),
+    ("gamma_D_areal", "gamma_e_areal", "areal_rate"),
+)
+STRAIN_RATE_COLUMNS = ("fluidic", "elastic", "total")
+STRAIN_RATE_ROWS = ("radial", "circumferential", "areal")
+
+#: Columns strains, stresses, isotropic/deviatoric parts (`Fig4S`); None leaves a gap.
+MECHANICAL_STATE_GRID: tuple[tuple[str | None, ...], ...] = (
+    ("f_er", "sigma_rr", "sigma_iso"),
+    ("f_eth", "sigma_thth", "sigma_dev"),
+    ("f_e_areal", None, None),
+)
+MECHANICAL_STATE_COLUMNS = ("strains", "stresses", "isotropic / deviatoric")
+
+
+def _title(fig, label: str, ds: xr.Dataset, multiple: bool, index: int) -> None:
+    from woundflow.plots._common import parameter_summary
+
+    prefix = f"({chr(ord('a') + index)}) " if multiple else ""
+    fig.suptitle(f"{prefix}{label}: {parameter_summary(ds)}", fontsize=8.5)
+
+
+def strain_rate_maps(runs: xr.Dataset | Mapping[str, xr.Dataset]) -> Figure:
+    """Space-time maps of the strain rates and their fluidic and elastic parts (`Fig4`, `Fig5`).
+
+    Per run a 3 x 3 grid: rows radial, circumferential, areal; columns fluidic
+    (gamma_D), elastic (gamma_e), total (from the velocity). Horizontal axis the current
+    radius r (the coloured region starts at the gap border R(t)), vertical axis time.
+    Panels of a row share one colour scale (0.5-99.5 % of the values); a black line
+    marks zero.
+
+    Args:
+        runs: A simulation Dataset or a mapping label -> Dataset (stacked, (a), (b), ...).
+
+    Returns:
+        The Figure.
+    """
+    items = [(label, as_dataset(ds, "strain_rate_maps")) for label, ds in as_runs(runs)]
+    with publication_style():
+        fig = new_figure(FULL_WIDTH, 0.3 + 4.6 * len(items))
+        for index, (sub, (label, ds)) in enumerate(zip(run_subfigures(fig, len(items)), items)):
+            _title(sub, label, ds, len(items) > 1, index)
+            axes = sub.subplots(3, 3, sharex=True, sharey=True)
+            for row, names in enumerate(STRAIN_RATE_GRID):
+                values = [field_values(ds, n) for n in names]
+                vmin, vmax = robust_limits(values)
+                for col, (name, z) in enumerate(zip(names, values)):
+                    mesh = space_time_map(axes[row, col], ds, z, vmin, vmax)
+                    axes[row, col].set_title(axis_label(name), fontsize=7.5)
+                cbar = sub.colorbar(mesh, ax=axes[row, :], extend="both", shrink=0.9, pad=0.01)
+                cbar.set_label(f"{STRAIN_RATE_ROWS[row]} rate (1/h)")
+                axes[row, 0].set_ylabel(axis_label("time"))
+            for col in range(3):
+                axes[-1, col].set_xlabel(axis_label("r"))
+                axes[0, col].annotate(STRAIN_RATE_COLUMNS[col], (0.5, 1.22), xycoords="axes fraction",
+                                      ha="center", fontweight="bold")
+    return fig
+
+
+def strain_rate_profiles(runs: xr.Dataset | Mapping[str, xr.Dataset],
+                         times: Sequence[float] | None = None) -> Figure:
+    """Profiles over r of the strain rates and their parts at chosen times (`Fig4`, `Fig5`).
+
+    Same grid as :func:`strain_rate_maps`; one curve per time, panels of a row share y.
+
+    Args:
+        runs: A simulation Dataset or a mapping label -> Dataset.
+        times: Output times (h); default 5 spread over the run.
+
+    Returns:
+        The Figure.
+    """
+    return _profile_grid(runs, times, STRAIN_RATE_GRID, STRAIN_RATE_COLUMNS, "strain_rate_profiles",
+                         share_rows=True)
+
+
+def mechanical_state_maps(runs: xr.Dataset | Mapping[str, xr.Dataset]) -> Figure:
+    """Space-time maps of strains, stresses and their iso/deviatoric parts (`Fig4S`, `FigS5`).
+
+    Columns: elastic stretches (f_er, f_eth, f_er f_eth), stresses (sigma_rr,
+    sigma_thth), isotropic (sigma_rr + sigma_thth)/2 and deviatoric (sigma_rr - sigma_thth)/2
+    stress; each panel has its own colour bar, stretches with a black line at 1, stresses at 0.
+
+    Args:
+        runs: A simulation Dataset or a mapping label -> Dataset.
+
+    Returns:
+        The Figure.
+    """
+    items = [(label, as_dataset(ds, "mechanical_state_maps")) for label, ds in as_runs(runs)]
+    with publication_style():
+        fig = new_figure(FULL_WIDTH, 0.3 + 4.6 * len(items))
+        for index, (sub, (label, ds)) in enumerate(zip(run_subfigures(fig, len(items)), items)):
+            _title(sub, label, ds, len(items) > 1, index)
+            axes = sub.subplots(3, 3, sharex=True, sharey=True)
+            for row, names in enumerate(MECHANICAL_STATE_GRID):
+                for col, name in enumerate(names):
+                    ax = axes[row, col]
+                    if name is None:
+                        ax.set_visible(False)
+                        continue
+                    z = field_values(ds, name)
+                    is_stretch = name.startswith("f_")
+                    shifted = z - 1.0 if is_stretch else z
+                    vmin, vmax = robust_limits([z])
+                    mesh = space_time_map(ax, ds, z, vmin, vmax, zero_contour=False)
+                    if np.nanmin(shifted) < 0 < np.nanmax(shifted) and ds.sizes["time"] > 1:
+                        _level_contour(ax, ds, z, 1.0 if is_stretch else 0.0)
+                    cbar = sub.colorbar(mesh, ax=ax, extend="both", pad=0.01)
+                    cbar.ax.tick_params(labelsize=6)
+                    ax.set_title(axis_label(name), fontsize=7.5)
+                    if col == 0:
+                        ax.set_ylabel(axis_label("time"))
+                    if row == 2 or (row == 1 and MECHANICAL_STATE_GRID[2][col] is None):
+                        ax.set_xlabel(axis_label("r"))
+                        ax.xaxis.set_tick_params(labelbottom=True)
+            for col in range(3):
+                axes[0, col].annotate(MECHANICAL_STATE_COLUMNS[col], (0.5, 1.22), xycoords="axes fraction",
+                                      ha="center", fontweight="bold")
+    return fig
+
+
+def _level_contour(ax, ds: xr.Dataset, z: np.ndarray, level: float) -> None:
+    from woundflow.plots._common import _strides
+
+    ti, xi = _strides(ds)
+    r = field_values(ds, "r")[np.ix_(ti, xi)]
+    t = np.broadcast_to(np.asarray(ds["time"].values, dtype=float)[ti, None], r.shape)
+    ax.contour(r, t, z[np.ix_(ti, xi)], levels=[level], colors="k", linewidths=0.6)
+
+
+def mechanical_state_profiles(runs: xr.Dataset | Mapping[str, xr.Dataset],
+                              times: Sequence[float] | None = None) -> Figure:
+    """Profiles over r of strains, stresses and their parts at chosen times (`Fig4S`, `FigS5`).
+
+    Args:
+        runs: A simulation Dataset or a mapping label -> Dataset.
+        times: Output times (h); default 5 spread over the run.
+
+    Returns:
+        The Figure.
+    """
+    return _profile_grid(runs, times, MECHANICAL_STATE_GRID, MECHANICAL_STATE_COLUMNS,
+                         "mechanical_state_profiles", share_rows=False)
+
+
+def _profile_grid(runs, times, grid, column_titles, what: str, share_rows: bool) -> Figure:
+    items = [(label, as_dataset(ds, what)) for label, ds in as_runs(runs)]
+    with publication_style():
+        fig = new_figure(FULL_WIDTH, 0.3 + 4.4 * len(items))
+        for index, (sub, (label, ds)) in enumerate(zip(run_subfigures(fig, len(items)), items)):
+            _title(sub, label, ds, len(items) > 1, index)
+            indices = profile_time_indices(ds, times)
+            axes = sub.subplots(3, 3, sharex=True, sharey="row" if share_rows else False)
+            for row, names in enumerate(grid):
+                for col, name in enumerate(names):
+                    ax = axes[row, col]
+                    if name is None:
+                        ax.set_visible(False)
+                        continue
+                    profile_panel(ax, ds, name, indices)
+                    ax.set_ylabel(axis_label(name))
+                    ax.set_xlabel("")
+                    if row == 2 or grid[min(row + 1, 2)][col] is None:
+                        ax.set_xlabel(axis_label("r"))
+                        ax.xaxis.set_tick_params(labelbottom=True)
+            for col in range(3):
+                axes[0, col].set_title(column_titles[col], fontweight="bold")
+            visible = [ax for ax in axes.ravel() if ax.get_visible()]
+            handles, labels = visible[0].get_legend_handles_labels()
+            target = axes[2, 2] if not axes[2, 2].get_visible() else None
+            if target is not None:
+                target.set_visible(True)
+                target.axis("off")
+                target.legend(handles, labels, loc="center")
+            else:
+                sub.legend(handles, labels, loc="outside lower center", ncol=len(labels))
+    return fig

@@ -1,0 +1,406 @@
+"""Numerical kernel of the Lagrangian solver, written once for two backends.
+
+Formulation. Material coordinate X in [r0, r_out] (initial radius). Along a material
+point the elastic stretches obey `eq:radial_system`, which integrates to the
+multiplicative split F = F_e G:
+
+    f_er = (dr/dX) / g_r,   f_eth = (r/X) / g_th,
+    d ln g_r / dt = gamma + gamma_Dr(sigma),   d ln g_th / dt = gamma + gamma_Dth(sigma),
+
+since d ln f_eth/dt = v/r - gamma - gamma_Dth and d ln(r/X)/dt = v/r (likewise for
+f_er with dv/dr). The inelastic log-stretches a = ln g_r, b = ln g_th are the state;
+the current radius r(X) follows from the quasi-static equilibrium
+d(r sigma_rr)/dX = sigma_thth dr/dX (the equilibrium of `eq:radial_system` times r)
+with sigma_rr = 0 at X = r0 (traction-free front, R = r(r0)) and r(r_out) = r_out
+(v = 0 there), `eq:bc`.
+
+Discretization. Linear finite elements for r on the nodes of X with one-point
+(midpoint) quadrature; a, b live at the element midpoints, as internal variables at
+quadrature points do. The weak form int (r s_rr dw/dX + s_thth dr/dX w) dX = 0 gives a
+tridiagonal residual in r, solved by Newton's method with the analytic Jacobian.
+The velocity v = dr/dt at any instant solves the time-derivative of the equilibrium,
+K v = -dF/da da/dt - dF/db db/dt, with the same tridiagonal K. Time: an embedded
+explicit Runge-Kutta pair with error control on (a, b); each stage solves the
+equilibrium (warm-started), so the DAE is integrated as an ODE in (a, b).
+
+Backends. This module, imported normally, is the plain NumPy backend (its functions
+are interpreted; the tridiagonal solve is LAPACK's banded LU). :func:`load_backend`
+executes this same source a second time as another module, with ``_JIT_DECORATOR =
+numba.njit(cache=True)`` injected, which compiles every kernel function (and a Thomas
+tridiagonal solve) with numba. One source, two backends; module-level functions (not
+closures) so that numba's on-disk cache works across processes.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, NamedTuple
+
+import numpy as np
+
+from woundflow import constitutive
+
+__all__ = ["Tableau", "TABLEAUS", "STATUS_MESSAGES", "SCALAR_SLOTS", "load_backend"]
+
+
+class Tableau(NamedTuple):
+    """An explicit embedded Runge-Kutta pair (FSAL: last stage = first of the next step)."""
+
+    a: np.ndarray  # (s, s) stage coefficients
+    b: np.ndarray  # (s,) weights of the propagated solution
+    e: np.ndarray  # (s,) weights of the error estimate (b - b_embedded)
+    c: np.ndarray  # (s,) nodes
+    order: int  # order of the propagated solution
+    error_order: int  # order of the embedded one (step control exponent 1/(error_order + 1))
+
+
+def _bogacki_shampine() -> Tableau:
+    a = np.zeros((4, 4))
+    a[1, 0] = 1 / 2
+    a[2, 1] = 3 / 4
+    a[3, :3] = [2 / 9, 1 / 3, 4 / 9]
+    b = np.array([2 / 9, 1 / 3, 4 / 9, 0.0])
+    b_low = np.array([7 / 24, 1 / 4, 1 / 3, 1 / 8])
+    return Tableau(a, b, b - b_low, np.array([0.0, 0.5, 0.75, 1.0]), 3, 2)
+
+
+def _dormand_prince() -> Tableau:
+    a = np.zeros((7, 7))
+    a[1, :1] = [1 / 5]
+    a[2, :2] = [3 / 40, 9 / 40]
+    a[3, :3] = [44 / 45, -56 / 15, 32 / 9]
+    a[4, :4] = [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729]
+    a[5, :5] = [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656]
+    a[6, :6] = [35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84]
+    b = a[6].copy()
+    b_low = np.array([5179 / 57600, 0, 7571 / 16695, 393 / 640, -92097 / 339200, 187 / 2100, 1 / 40])
+    c = np.array([0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1, 1])
+    return Tableau(a, b, b - b_low, c, 5, 4)
+
+
+TABLEAUS: dict[str, Tableau] = {"bs3": _bogacki_shampine(), "dopri5": _dormand_prince()}
+
+#: Layout of the float64 scalar-state vector shared between the kernel and its driver.
+SCALAR_SLOTS = {
+    "t": 0, "dt": 1, "areal_min": 2, "onset_time": 3, "onset_X": 4, "onset_radius": 5,
+    "closure_time": 6, "n_steps": 7, "n_rejected": 8, "fail_time": 9, "fail_value": 10,
+}
+N_SCALARS = len(SCALAR_SLOTS)
+
+STATUS_OK, STATUS_CLOSED, STATUS_NEWTON, STATUS_STEP, STATUS_MAX_STEPS, STATUS_NONFINITE = range(6)
+STATUS_MESSAGES = {
+    STATUS_NEWTON: "the mechanical equilibrium did not converge (Newton's method: {value:.3g} um "
+    "last correction) - the tissue may be too compressed near the front",
+    STATUS_STEP: "the time step fell below {value:.3g} h (the problem became too stiff or singular)",
+    STATUS_MAX_STEPS: "the maximum number of time steps ({value:.0f}) was exceeded",
+    STATUS_NONFINITE: "a non-finite value appeared in the state",
+}
+
+
+_jit: Callable = globals().get("_JIT_DECORATOR") or (lambda function: function)
+
+
+def _banded_solve(lower, diag, upper, rhs):
+    """Tridiagonal solve with LAPACK's banded LU (partial pivoting), for the NumPy backend."""
+    import scipy.linalg
+
+    ab = np.zeros((3, diag.shape[0]))
+    ab[0, 1:] = upper
+    ab[1] = diag
+    ab[2, :-1] = lower
+    return scipy.linalg.solve_banded((1, 1), ab, rhs, check_finite=False)
+
+
+def _thomas_solve(lower, diag, upper, rhs):
+    """Tridiagonal solve (Thomas algorithm) for the compiled backend.
+
+    The equilibrium Jacobian is a discrete 1D elliptic operator (diagonally dominant in
+    practice), for which elimination without pivoting is stable; a failed solve shows as
+    non-finite values, which the Newton loop reports.
+    """
+    n = diag.shape[0]
+    c = np.empty(n)
+    d = np.empty(n)
+    c[0] = upper[0] / diag[0] if n > 1 else 0.0
+    d[0] = rhs[0] / diag[0]
+    for i in range(1, n):
+        denom = diag[i] - lower[i - 1] * c[i - 1]
+        c[i] = upper[i] / denom if i < n - 1 else 0.0
+        d[i] = (rhs[i] - lower[i - 1] * d[i - 1]) / denom
+    x = np.empty(n)
+    x[n - 1] = d[n - 1]
+    for i in range(n - 2, -1, -1):
+        x[i] = d[i] - c[i] * x[i + 1]
+    return x
+
+
+if "_JIT_DECORATOR" in globals():
+    solve_tridiagonal = _jit(_thomas_solve)
+else:
+    solve_tridiagonal = _banded_solve
+stresses = _jit(constitutive.stresses)
+stress_tangent = _jit(constitutive.stress_tangent)
+rearrangement_rates = _jit(constitutive.rearrangement_rates)
+
+
+@_jit
+def element_fields(r, X, a, b, mu, eta, k_h):
+    h = X[1:] - X[:-1]
+    r_mid = 0.5 * (r[1:] + r[:-1])
+    dr = r[1:] - r[:-1]
+    inv_g_r = np.exp(-a)
+    inv_g_th = np.exp(-b)
+    f_er = dr / h * inv_g_r
+    f_eth = r_mid / (0.5 * (X[1:] + X[:-1])) * inv_g_th
+    s_rr, s_tt = stresses(f_er, f_eth, mu, eta, k_h)
+    return h, r_mid, dr, inv_g_r, inv_g_th, f_er, f_eth, s_rr, s_tt
+
+@_jit
+def residual_jacobian(r, X, a, b, mu, eta, k_h):
+    """Nodal residual (free nodes 0..n-1) and its tridiagonal Jacobian."""
+    h, r_mid, dr, inv_g_r, inv_g_th, f_er, f_eth, s_rr, s_tt = element_fields(r, X, a, b, mu, eta, k_h)
+    n = r.shape[0] - 1
+    res = np.zeros(n + 1)
+    res[:-1] += -r_mid * s_rr + 0.5 * s_tt * dr
+    res[1:] += r_mid * s_rr + 0.5 * s_tt * dr
+    drr_der, drr_deth, dtt_der, dtt_deth = stress_tangent(f_er, f_eth, mu, eta, k_h)
+    X_mid = 0.5 * (X[1:] + X[:-1])
+    # d(f_er)/d r_left = -inv_g_r / h, d(f_er)/d r_right = +inv_g_r / h; d(f_eth)/d r = inv_g_th / (2 X_mid)
+    dfer = inv_g_r / h
+    dfeth = 0.5 * inv_g_th / X_mid
+    dsrr_l = -drr_der * dfer + drr_deth * dfeth
+    dsrr_r = drr_der * dfer + drr_deth * dfeth
+    dstt_l = -dtt_der * dfer + dtt_deth * dfeth
+    dstt_r = dtt_der * dfer + dtt_deth * dfeth
+    left_l = -0.5 * s_rr - r_mid * dsrr_l + 0.5 * dr * dstt_l - 0.5 * s_tt
+    left_r = -0.5 * s_rr - r_mid * dsrr_r + 0.5 * dr * dstt_r + 0.5 * s_tt
+    right_l = 0.5 * s_rr + r_mid * dsrr_l + 0.5 * dr * dstt_l - 0.5 * s_tt
+    right_r = 0.5 * s_rr + r_mid * dsrr_r + 0.5 * dr * dstt_r + 0.5 * s_tt
+    diag = np.zeros(n + 1)
+    diag[:-1] += left_l
+    diag[1:] += right_r
+    return res[:n], right_l[: n - 1], diag[:n], left_r[: n - 1]
+
+@_jit
+def solve_equilibrium(r_guess, X, a, b, mu, eta, k_h, tol, max_iter):
+    """Newton's method with step halving that keeps every element orientation-preserving.
+
+    Returns (r, converged, last correction size).
+    """
+    r = r_guess.copy()
+    n = r.shape[0] - 1
+    size = np.inf
+    for _ in range(max_iter):
+        res, lower, diag, upper = residual_jacobian(r, X, a, b, mu, eta, k_h)
+        step = solve_tridiagonal(lower, diag, upper, -res)
+        size = np.max(np.abs(step))
+        if not np.isfinite(size):
+            return r, False, size
+        damping = 1.0
+        trial = r.copy()
+        for _halving in range(30):
+            trial = r.copy()
+            trial[:n] += damping * step
+            if np.all(trial[1:] - trial[:-1] > 0.0) and trial[0] > 0.0:
+                break
+            damping *= 0.5
+        r = trial
+        if size * damping < tol:
+            return r, True, size
+    return r, False, size
+
+@_jit
+def rates(r, X, a, b, gamma, beta, zeta, mu, eta, k_h):
+    """d(a, b)/dt = gamma + (gamma_Dr, gamma_Dth) at the element stresses."""
+    fields = element_fields(r, X, a, b, mu, eta, k_h)
+    g_dr, g_dth = rearrangement_rates(fields[7], fields[8], beta, zeta)
+    return gamma + g_dr, gamma + g_dth
+
+@_jit
+def velocity(r, X, a, b, a_dot, b_dot, mu, eta, k_h):
+    """Nodal velocity from the time-differentiated equilibrium (v = 0 at r_out)."""
+    h, r_mid, dr, inv_g_r, inv_g_th, f_er, f_eth, s_rr, s_tt = element_fields(r, X, a, b, mu, eta, k_h)
+    drr_der, drr_deth, dtt_der, dtt_deth = stress_tangent(f_er, f_eth, mu, eta, k_h)
+    # f_er = lambda_r exp(-a): d f_er / dt at fixed r is -f_er da/dt.
+    srr_dot = -(drr_der * f_er * a_dot + drr_deth * f_eth * b_dot)
+    stt_dot = -(dtt_der * f_er * a_dot + dtt_deth * f_eth * b_dot)
+    n = r.shape[0] - 1
+    forcing = np.zeros(n + 1)
+    forcing[:-1] += -r_mid * srr_dot + 0.5 * dr * stt_dot
+    forcing[1:] += r_mid * srr_dot + 0.5 * dr * stt_dot
+    _, lower, diag, upper = residual_jacobian(r, X, a, b, mu, eta, k_h)
+    v = np.zeros(n + 1)
+    v[:n] = solve_tridiagonal(lower, diag, upper, -forcing[:n])
+    return v
+
+@_jit
+def areal_minimum(r, v, X):
+    """Minimum over elements of dv/dr + v/r, and the element where it is."""
+    rate = (v[1:] - v[:-1]) / (r[1:] - r[:-1]) + 0.5 * (v[1:] + v[:-1]) / (0.5 * (r[1:] + r[:-1]))
+    i = np.argmin(rate)
+    return rate[i], i
+
+@_jit
+def hermite_root(t0, t1, y0, y1, d0, d1, level):
+    """Time in [t0, t1] where the cubic Hermite interpolant of y reaches ``level``."""
+    lo, hi = 0.0, 1.0
+    dt = t1 - t0
+    for _ in range(60):
+        s = 0.5 * (lo + hi)
+        h00 = 2 * s**3 - 3 * s**2 + 1
+        h10 = s**3 - 2 * s**2 + s
+        h01 = -2 * s**3 + 3 * s**2
+        h11 = s**3 - s**2
+        value = h00 * y0 + h10 * dt * d0 + h01 * y1 + h11 * dt * d1
+        if (value - level) * (y0 - level) > 0:
+            lo = s
+        else:
+            hi = s
+    return t0 + 0.5 * (lo + hi) * dt
+
+@_jit
+def rk_step(y, r, k_first, dt, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h, newton_tol, newton_iter):
+    """One embedded RK step; returns (y_new, r_new, k_last, error vector, ok, newton size)."""
+    stages = B.shape[0]
+    K = np.empty((stages, 2 * n_el))
+    K[0] = k_first
+    r_stage = r.copy()
+    size = 0.0
+    for s in range(1, stages):
+        y_stage = y.copy()
+        for j in range(s):
+            if A[s, j] != 0.0:
+                y_stage += dt * A[s, j] * K[j]
+        r_stage, ok, size = solve_equilibrium(
+            r_stage, X, y_stage[:n_el], y_stage[n_el:], mu, eta, k_h, newton_tol, newton_iter
+        )
+        if not ok:
+            return y, r, k_first, np.zeros(2 * n_el), False, size
+        ka, kb = rates(r_stage, X, y_stage[:n_el], y_stage[n_el:], gamma, beta, zeta, mu, eta, k_h)
+        K[s, :n_el] = ka
+        K[s, n_el:] = kb
+    y_new = y.copy()
+    err = np.zeros(2 * n_el)
+    for j in range(stages):
+        y_new += dt * B[j] * K[j]
+        err += dt * E[j] * K[j]
+    # FSAL: the last stage is evaluated at y_new (c = 1, a[-1] = b).
+    return y_new, r_stage, K[stages - 1].copy(), err, True, size
+
+@_jit
+def advance(
+    y, r, k_first, v, scalars, t_target, X, A, B, E, C, error_order,
+    gamma, beta, zeta, mu, eta, k_h, closure_radius,
+    tol, dt_fixed, dt_max, newton_tol, newton_iter, max_steps,
+):
+    """Integrate from scalars[t] to t_target, or to closure; updates the state in place.
+
+    ``tol > 0``: adaptive steps with the mixed error norm |err| / (tol (1 + |y|));
+    otherwise fixed steps ``dt_fixed`` (the last one shortened to land on t_target).
+    Returns a status code (STATUS_OK, STATUS_CLOSED or a failure).
+    """
+    n_el = X.shape[0] - 1
+    t = scalars[0]
+    dt = scalars[1]
+    adaptive = tol > 0.0
+    factor = 1.0
+    while t < t_target - 1e-12 * max(1.0, abs(t_target)):
+        if scalars[7] >= max_steps:
+            scalars[10] = max_steps
+            scalars[9] = t
+            return STATUS_MAX_STEPS
+        if not adaptive:
+            dt = dt_fixed
+        dt = min(dt, dt_max)
+        last = t + dt >= t_target
+        h = t_target - t if last else dt
+        y_new, r_new, k_new, err, ok, size = rk_step(
+            y, r, k_first, h, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h, newton_tol, newton_iter
+        )
+        if adaptive:
+            if ok:
+                norm = math.sqrt(np.mean((err / (tol * (1.0 + np.maximum(np.abs(y), np.abs(y_new))))) ** 2))
+            else:
+                norm = np.inf
+            if not np.isfinite(norm) or norm > 1.0:
+                scalars[8] += 1
+                dt = h * (0.25 if not np.isfinite(norm) else max(0.2, 0.9 * norm ** (-1.0 / (error_order + 1))))
+                if dt < 1e-9:
+                    scalars[9] = t
+                    if not ok:
+                        scalars[10] = size
+                        return STATUS_NEWTON
+                    scalars[10] = dt
+                    return STATUS_STEP
+                continue
+            factor = 5.0 if norm == 0.0 else min(5.0, max(0.2, 0.9 * norm ** (-1.0 / (error_order + 1))))
+        elif not ok:
+            scalars[9] = t
+            scalars[10] = size
+            return STATUS_NEWTON
+        if not np.all(np.isfinite(y_new)):
+            scalars[9] = t
+            return STATUS_NONFINITE
+        v_new = velocity(r_new, X, y_new[:n_el], y_new[n_el:], k_new[:n_el], k_new[n_el:], mu, eta, k_h)
+        t_new = t + h
+        scalars[7] += 1
+        # Constriction onset: first time the element-wise areal rate turns negative.
+        areal_new, where = areal_minimum(r_new, v_new, X)
+        if np.isnan(scalars[3]) and areal_new < 0.0:
+            areal_old = scalars[2]
+            scalars[3] = t + h * areal_old / (areal_old - areal_new) if areal_old > 0 else t
+            scalars[4] = 0.5 * (X[where] + X[where + 1])
+            scalars[5] = 0.5 * (r_new[where] + r_new[where + 1])
+        scalars[2] = areal_new
+        if r_new[0] <= closure_radius:
+            t_close = hermite_root(t, t_new, r[0], r_new[0], v[0], v_new[0], closure_radius)
+            h_close = t_close - t
+            if h_close > 0.0:
+                y_c, r_c, k_c, _, ok_c, _ = rk_step(
+                    y, r, k_first, h_close, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h,
+                    newton_tol, newton_iter,
+                )
+                if ok_c:
+                    y_new, r_new, k_new = y_c, r_c, k_c
+                    v_new = velocity(r_new, X, y_new[:n_el], y_new[n_el:], k_new[:n_el], k_new[n_el:],
+                                     mu, eta, k_h)
+                    t_new = t_close
+            y[:] = y_new
+            r[:] = r_new
+            k_first[:] = k_new
+            v[:] = v_new
+            scalars[0] = t_new
+            scalars[6] = t_close
+            return STATUS_CLOSED
+        y[:] = y_new
+        r[:] = r_new
+        k_first[:] = k_new
+        v[:] = v_new
+        t = t_new
+        scalars[0] = t
+        if adaptive and not (last and h < dt):
+            # A step shortened to land on t_target says nothing about the next one.
+            dt = h * factor
+        scalars[1] = dt
+    return STATUS_OK
+
+
+def load_backend(name: str):
+    """Return the kernel module for backend ``name`` (``"numpy"`` or ``"numba"``)."""
+    import importlib.util
+    import sys
+
+    if name == "numpy":
+        return sys.modules[__name__]
+    if name != "numba":
+        raise ValueError(f"unknown backend {name!r}; choose 'numba' or 'numpy'")
+    module_name = __name__ + "_numba"
+    if module_name not in sys.modules:
+        import numba
+
+        spec = importlib.util.spec_from_file_location(module_name, __file__)
+        module = importlib.util.module_from_spec(spec)
+        module._JIT_DECORATOR = numba.njit(cache=True)
+        sys.modules[module_name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[module_name]

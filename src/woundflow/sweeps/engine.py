@@ -1,0 +1,203 @@
+"""The sweep engine: run a point function over many parameter sets, resumably.
+
+:func:`run_points` is the core: it opens (or resumes) the store in the output folder,
+sends only the points without a stored result to an executor in chunks, writes each
+chunk's records in one transaction as it arrives, and finally writes
+``DIR/results.csv`` (one row per point, in the given order, a column per parameter
+and outcome, then ``status`` and ``message``). The table depends only on the points
+and the stored results, so an interrupted and resumed sweep writes the same table
+as an uninterrupted one. :func:`sweep` is the closure/onset sweep of the CLI.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+from typing import Any, Callable, Mapping, NamedTuple, Sequence
+
+import pandas as pd
+
+from woundflow.errors import ParameterError
+from woundflow.params import Params
+from woundflow.sweeps.executors import Chunk, make_executor
+from woundflow.sweeps.grid import MODEL_PARAMETERS, full_points, grid_table, point_key
+from woundflow.sweeps.outcomes import ClosureOutcomes, function_spec
+from woundflow.sweeps.progress import SweepProgress
+from woundflow.sweeps.store import STORE_NAME, ResultStore
+
+__all__ = ["SweepResult", "run_points", "sweep", "RESULTS_NAME", "auto_chunk_size"]
+
+#: File name of the final table inside the output folder.
+RESULTS_NAME = "results.csv"
+
+
+class SweepResult(NamedTuple):
+    """What a sweep produced.
+
+    Attributes:
+        table: One row per point (parameters, outcomes, status, message).
+        out_dir: The output folder (store and ``results.csv``).
+        n_points: Number of distinct points.
+        n_cached: Points already in the store when this run started.
+        n_computed: Points computed by this run.
+        n_failed: Points recorded as failed (all runs).
+        elapsed_s: Wall time of this run (s).
+    """
+
+    table: pd.DataFrame
+    out_dir: Path
+    n_points: int
+    n_cached: int
+    n_computed: int
+    n_failed: int
+    elapsed_s: float
+
+
+def auto_chunk_size(n_pending: int, n_workers: int) -> int:
+    """Points per task: about 16 tasks per worker, between 1 and 64 points each."""
+    return max(1, min(64, math.ceil(n_pending / (16 * max(1, n_workers)))))
+
+
+def _chunks(items: Sequence[tuple[str, dict]], size: int) -> list[Chunk]:
+    return [list(items[i:i + size]) for i in range(0, len(items), size)]
+
+
+def results_table(points: Sequence[Mapping[str, float]], records: Mapping[str, Mapping[str, Any]],
+                  keys: Sequence[str] | None = None) -> pd.DataFrame:
+    """The final table: one row per point, parameters, outcomes, ``status``, ``message``.
+
+    Points without a record (the sweep was stopped) have status ``missing``.
+    """
+    keys = [point_key(p) for p in points] if keys is None else keys
+    param_columns = [n for n in MODEL_PARAMETERS] + (
+        ["closure_radius"] if any("closure_radius" in p for p in points) else [])
+    outcome_columns: list[str] = []
+    for rec in records.values():
+        for name in rec["outcomes"]:
+            if name not in outcome_columns:
+                outcome_columns.append(name)
+    rows = []
+    for index, (key, point) in enumerate(zip(keys, points)):
+        rec = records.get(key)
+        row: dict[str, Any] = {"point": index}
+        row.update({n: point.get(n, math.nan) for n in param_columns})
+        outcomes = rec["outcomes"] if rec else {}
+        row.update({n: outcomes.get(n, math.nan) for n in outcome_columns})
+        row["status"] = rec["status"] if rec else "missing"
+        row["message"] = rec["message"] if rec else ""
+        rows.append(row)
+    return pd.DataFrame(rows, columns=["point", *param_columns, *outcome_columns, "status", "message"])
+
+
+def run_points(
+    points: Sequence[Mapping[str, float]],
+    out_dir: str | Path,
+    function: Callable[[dict[str, float]], dict[str, Any]],
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    client: Any = None,
+    executor: Any = None,
+    chunk_size: int | None = None,
+    retry_failed: bool = False,
+    progress: bool = True,
+    description: str = "sweep",
+    on_records: Callable[[list[dict[str, Any]]], None] | None = None,
+    results_name: str = RESULTS_NAME,
+) -> SweepResult:
+    """Evaluate ``function`` at every point, resuming from the store in ``out_dir``.
+
+    Args:
+        points: Parameter sets (dicts of every model parameter, as from
+            :func:`~woundflow.sweeps.grid.full_points`).
+        out_dir: Output folder; holds ``results.sqlite`` and the final table.
+        function: Picklable point function (see :mod:`woundflow.sweeps.outcomes`).
+        workers: Local processes (default all cores; 1 = in this process).
+        scheduler: Address of a running ``dask.distributed`` scheduler (instead of local).
+        client: A ``distributed.Client`` (instead of ``scheduler``).
+        executor: Any executor object (overrides the three above).
+        chunk_size: Points per task (default :func:`auto_chunk_size`).
+        retry_failed: Run the points stored as failed again.
+        progress: Show a progress bar (done, failed, time left) on stderr.
+        description: Label of the progress bar.
+        on_records: Called with each chunk's records after they are stored.
+        results_name: File name of the final table (None: do not write it).
+
+    Returns:
+        A :class:`SweepResult`; ``table`` is also written to ``out_dir/results_name``.
+    """
+    start = time.perf_counter()
+    out_dir = Path(out_dir)
+    points = [dict(p) for p in points]
+    keys = [point_key(p) for p in points]
+    unique: dict[str, dict[str, float]] = {}
+    for key, point in zip(keys, points):
+        unique.setdefault(key, point)
+    store = ResultStore(out_dir / STORE_NAME, spec=function_spec(function))
+    try:
+        finished = store.finished_keys(include_failed=not retry_failed)
+        pending = [(k, p) for k, p in unique.items() if k not in finished]
+        n_cached = len(unique) - len(pending)
+        cached_failed = sum(1 for r in store.records([k for k in unique if k in finished]).values()
+                            if r["status"] == "failed")
+        bar = SweepProgress(len(unique), already=n_cached, failed=cached_failed, enabled=progress,
+                            description=description)
+        n_computed = 0
+        if pending:
+            owned = executor is None
+            executor = executor or make_executor(workers, scheduler, client)
+            try:
+                size = chunk_size or auto_chunk_size(len(pending), executor.n_workers)
+                for records in executor.run(function, _chunks(pending, int(size))):
+                    store.record(records)
+                    n_computed += len(records)
+                    bar.update(len(records), sum(r["status"] == "failed" for r in records))
+                    if on_records is not None:
+                        on_records(records)
+            finally:
+                bar.close()
+                if owned:
+                    executor.close()
+        else:
+            bar.close()
+        records = store.records(list(unique))
+    finally:
+        store.close()
+    table = results_table(points, records, keys)
+    if results_name:
+        table.to_csv(out_dir / results_name, index=False)
+    n_failed = int((table.drop_duplicates("point")["status"] == "failed").sum())
+    return SweepResult(table, out_dir, len(unique), n_cached, n_computed, n_failed,
+                       time.perf_counter() - start)
+
+
+def sweep(
+    base: Params,
+    out_dir: str | Path,
+    axes: Mapping[str, Sequence[float]] | None = None,
+    points: pd.DataFrame | None = None,
+    *,
+    t_end: float = 48.0,
+    n_cells: int | None = None,
+    rtol: float | None = None,
+    **options: Any,
+) -> SweepResult:
+    """Closure time, onset time and their ratio over a grid or a list of parameter sets.
+
+    Args:
+        base: Parameters that are not swept.
+        out_dir: Output folder (``results.sqlite``, ``results.csv``).
+        axes: ``{name: values}`` of a full grid (last axis fastest), or
+        points: A table with one row per parameter set (columns named after parameters).
+        t_end: Simulated time of each point (h).
+        n_cells, rtol: Solver resolution and tolerance (None: solver defaults).
+        **options: Passed to :func:`run_points` (workers, scheduler, progress, ...).
+    """
+    if (axes is None) == (points is None):
+        raise ParameterError("give either axes (a grid) or points (a table), not both or neither")
+    if not (t_end > 0):
+        raise ParameterError(f"t_end must be > 0 h, got {t_end!r}")
+    table = grid_table(axes) if axes is not None else points
+    full = full_points(base, table, source="grid" if axes is not None else "points")
+    return run_points(full, out_dir, ClosureOutcomes(float(t_end), n_cells, rtol), **options)

@@ -1,0 +1,83 @@
+"""Per-point functions of a sweep: parameters in, scalar outcomes out.
+
+A point function takes a dict of every model parameter and returns a dict of floats.
+It must be picklable (a module-level function, or an instance of a module-level
+class like :class:`ClosureOutcomes`) so that local processes and Dask workers can run
+it. A ``spec()`` method, if present, says what its results depend on; the results
+store checks it on resume.
+"""
+
+from __future__ import annotations
+
+import math
+import types
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from woundflow.params import Params
+
+__all__ = ["ClosureOutcomes", "function_spec", "onset_ratio", "solver_options"]
+
+
+def onset_ratio(onset_time: float, closure_time: float) -> float:
+    """Relative timing of constriction onset, onset_time / closure_time (`Fig6`); NaN if either is."""
+    if not (math.isfinite(onset_time) and math.isfinite(closure_time)) or closure_time <= 0:
+        return math.nan
+    return onset_time / closure_time
+
+
+def solver_options(n_cells: int | None, rtol: float | None) -> dict[str, Any]:
+    """Keyword arguments for ``lagrangian.run``, leaving out the defaults."""
+    options: dict[str, Any] = {}
+    if n_cells is not None:
+        options["n_cells"] = int(n_cells)
+    if rtol is not None:
+        options["rtol"] = float(rtol)
+    return options
+
+
+@dataclass(frozen=True)
+class ClosureOutcomes:
+    """Closure time, onset time and their ratio of one simulation (the lead's fast path).
+
+    Runs ``woundflow.solvers.lagrangian.run(params, t_end, output_times=[])``: no fields
+    are kept, only the scalar outcomes.
+
+    Attributes:
+        t_end: Simulated time (h); a gap not closed by then has ``closure_time`` NaN.
+        n_cells: Solver resolution (None: the solver's default).
+        rtol: Solver time-step tolerance (None: the solver's default).
+    """
+
+    t_end: float = 48.0
+    n_cells: int | None = None
+    rtol: float | None = None
+
+    def __call__(self, params: dict[str, float]) -> dict[str, float]:
+        from woundflow.solvers.lagrangian import run
+
+        raw = run(Params(**params), self.t_end, output_times=[], **solver_options(self.n_cells, self.rtol))
+        closure, onset = float(raw.closure_time), float(raw.onset_time)
+        return {
+            "closure_time": closure,
+            "onset_time": onset,
+            "onset_ratio": onset_ratio(onset, closure),
+            "onset_radius": float(raw.onset_radius),
+            "n_steps": float(raw.n_steps),
+        }
+
+    def spec(self) -> dict[str, Any]:
+        """What the outcomes depend on besides the parameters."""
+        return asdict(self)
+
+
+def function_spec(function: Any) -> dict[str, Any]:
+    """The specification of a point function recorded in (and checked by) the store.
+
+    Its qualified name, plus the dict of its ``spec()`` method if it has one.
+    """
+    target = function if isinstance(function, (types.FunctionType, types.BuiltinFunctionType)) else type(function)
+    spec: dict[str, Any] = {"function": f"{target.__module__}.{target.__qualname__}"}
+    if hasattr(function, "spec"):
+        spec.update(function.spec())
+    return spec

@@ -1,0 +1,192 @@
+"""The embedded results store of a sweep: one SQLite database in the output folder.
+
+Why SQLite (and not append-only CSV/JSON lines):
+
+* Each batch of results is one transaction. A transaction is either wholly in the
+  database or not at all, so a sweep killed at any instant (``kill -9``, a lost Dask
+  worker, a full disk) leaves a consistent store; there is no half-written last line
+  to detect and repair, as with appended text files.
+* The database runs in WAL mode with ``synchronous=FULL``: a committed batch survives
+  the death of the process and of the machine's power.
+* Only the sweep's driver process writes (workers return their results to it), so
+  there is no concurrent-writer locking; readers (a progress monitor, a test, another
+  shell running ``sqlite3``) can read while it runs.
+* It is in the Python standard library: nothing to install, one file to copy.
+
+Layout: table ``meta`` (name, value) holds the sweep's specification (the point
+function and its options), checked on resume; table ``results`` holds one row per
+finished point: key, parameters (JSON), status (``done`` / ``failed``), message,
+outcomes (JSON), elapsed seconds, finish time and attempts.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import time
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import pandas as pd
+
+from woundflow.errors import WoundflowError
+
+__all__ = ["ResultStore", "STORE_NAME", "SweepSpecError"]
+
+#: File name of the store inside a sweep's output folder.
+STORE_NAME = "results.sqlite"
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS meta (name TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE IF NOT EXISTS results (
+    key TEXT PRIMARY KEY,
+    params TEXT NOT NULL,
+    status TEXT NOT NULL CHECK (status IN ('done', 'failed')),
+    message TEXT NOT NULL DEFAULT '',
+    outcomes TEXT NOT NULL DEFAULT '{}',
+    elapsed REAL,
+    finished_at REAL,
+    attempts INTEGER NOT NULL DEFAULT 1
+);
+"""
+
+
+class SweepSpecError(WoundflowError, ValueError):
+    """The output folder holds a sweep with another specification."""
+
+
+def _dumps(value: Any, sort_keys: bool = True) -> str:
+    # json writes floats with repr (exact round trip) and NaN as NaN.
+    return json.dumps(value, sort_keys=sort_keys, separators=(",", ":"))
+
+
+class ResultStore:
+    """Results of one sweep, kept in ``DIR/results.sqlite``.
+
+    Args:
+        path: The database file (created with its folder if missing).
+        spec: What the results depend on besides the point (point function and its
+            options, e.g. ``t_end``). A new store records it; an existing one must hold
+            the same, or :class:`SweepSpecError` is raised (a resume with other options
+            would silently mix results).
+    """
+
+    def __init__(self, path: str | Path, spec: Mapping[str, Any] | None = None) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._db = sqlite3.connect(self.path, timeout=60.0, isolation_level=None)
+        self._db.execute("PRAGMA journal_mode=WAL")
+        self._db.execute("PRAGMA synchronous=FULL")
+        self._db.executescript(_SCHEMA)
+        if spec is not None:
+            self._check_spec(dict(spec))
+
+    # -- specification -------------------------------------------------------------
+    def _check_spec(self, spec: dict[str, Any]) -> None:
+        text = _dumps(spec)
+        row = self._db.execute("SELECT value FROM meta WHERE name = 'spec'").fetchone()
+        if row is None:
+            self._db.execute("INSERT INTO meta (name, value) VALUES ('spec', ?)", (text,))
+        elif row[0] != text:
+            old = json.loads(row[0])
+            changed = sorted(k for k in set(old) | set(spec) if old.get(k) != spec.get(k))
+            details = "; ".join(f"{k}: stored {old.get(k)!r}, now {spec.get(k)!r}" for k in changed)
+            raise SweepSpecError(
+                f"{self.path}: this folder holds a sweep with other options ({details}); "
+                "use another output folder or the same options to resume"
+            )
+
+    @property
+    def spec(self) -> dict[str, Any]:
+        """The stored specification ({} if none)."""
+        row = self._db.execute("SELECT value FROM meta WHERE name = 'spec'").fetchone()
+        return {} if row is None else json.loads(row[0])
+
+    # -- results -------------------------------------------------------------------
+    def finished_keys(self, include_failed: bool = True) -> set[str]:
+        """Keys of the points with a stored result (``done``, and ``failed`` if asked)."""
+        query = "SELECT key FROM results" + ("" if include_failed else " WHERE status = 'done'")
+        return {row[0] for row in self._db.execute(query)}
+
+    def record(self, records: Iterable[Mapping[str, Any]]) -> int:
+        """Write finished points in one transaction; returns how many were written.
+
+        Each record has ``key``, ``params`` (dict), ``status``, and optionally
+        ``message``, ``outcomes`` (dict), ``elapsed`` (s).
+        """
+        now = time.time()
+        rows = [
+            (
+                r["key"],
+                _dumps(r["params"]),
+                r["status"],
+                str(r.get("message", "")),
+                _dumps(r.get("outcomes", {}), sort_keys=False),
+                r.get("elapsed"),
+                now,
+            )
+            for r in records
+        ]
+        if not rows:
+            return 0
+        self._db.execute("BEGIN IMMEDIATE")
+        try:
+            self._db.executemany(
+                "INSERT INTO results (key, params, status, message, outcomes, elapsed, finished_at) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?) ON CONFLICT(key) DO UPDATE SET "
+                "params=excluded.params, status=excluded.status, message=excluded.message, "
+                "outcomes=excluded.outcomes, elapsed=excluded.elapsed, "
+                "finished_at=excluded.finished_at, attempts=results.attempts + 1",
+                rows,
+            )
+            self._db.execute("COMMIT")
+        except BaseException:
+            self._db.execute("ROLLBACK")
+            raise
+        return len(rows)
+
+    def count(self) -> dict[str, int]:
+        """Number of stored points by status."""
+        counts = {"done": 0, "failed": 0}
+        for status, n in self._db.execute("SELECT status, COUNT(*) FROM results GROUP BY status"):
+            counts[status] = n
+        return counts
+
+    def records(self, keys: Sequence[str] | None = None) -> dict[str, dict[str, Any]]:
+        """Stored rows as ``{key: {params, status, message, outcomes, elapsed, attempts}}``."""
+        cursor = self._db.execute(
+            "SELECT key, params, status, message, outcomes, elapsed, attempts FROM results"
+        )
+        wanted = None if keys is None else set(keys)
+        out = {}
+        for key, params, status, message, outcomes, elapsed, attempts in cursor:
+            if wanted is not None and key not in wanted:
+                continue
+            out[key] = {
+                "params": json.loads(params),
+                "status": status,
+                "message": message,
+                "outcomes": json.loads(outcomes),
+                "elapsed": elapsed,
+                "attempts": attempts,
+            }
+        return out
+
+    def frame(self) -> pd.DataFrame:
+        """Every stored row as a flat table (parameters and outcomes as columns)."""
+        rows = []
+        for key, rec in self.records().items():
+            rows.append({"key": key, **rec["params"], **rec["outcomes"], "status": rec["status"],
+                         "message": rec["message"], "elapsed_s": rec["elapsed"],
+                         "attempts": rec["attempts"]})
+        return pd.DataFrame(rows)
+
+    def close(self) -> None:
+        """Close the database connection."""
+        self._db.close()
+
+    def __enter__(self) -> "ResultStore":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
