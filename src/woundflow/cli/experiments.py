@@ -1,3 +1,224 @@
-"""Commands of this concept register on the shared app (filled in by its issue)."""
+"""``woundflow tracks``, ``piv``, ``border``, ``synth-tracks``, ``synth-piv``: microscope data to model inputs.
 
-from woundflow.cli.app import app  # noqa: F401
+Thin wrappers over :mod:`woundflow.experiments`; every error is a
+:class:`~woundflow.errors.WoundflowError` that ``woundflow.cli.main`` prints as one line.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from woundflow.cli.app import app
+from woundflow.errors import ParameterError
+
+__all__: list[str] = []
+
+
+def _center(text: Optional[str]) -> Optional[tuple[float, float]]:
+    from woundflow.experiments._units import parse_center
+
+    return None if text is None else parse_center(text)
+
+
+def _load_simulation(simulation: Optional[Path], preset_name: Optional[str], t_end: float, dt_output: float):
+    import woundflow as wf
+    from woundflow.io.datasets import load_dataset
+
+    if (simulation is None) == (preset_name is None):
+        raise ParameterError("give either a simulation file (netCDF from `woundflow simulate --out`) or --preset")
+    if simulation is not None:
+        if not simulation.exists():
+            raise ParameterError(f"{simulation}: no such simulation file")
+        return load_dataset(simulation)
+    return wf.simulate(wf.preset(preset_name), t_end=t_end, dt_output=dt_output)
+
+
+@app.command("tracks")
+def tracks_command(
+    file: Path = typer.Argument(..., help="Tracks: TrackMate spots CSV or XML, trackpy CSV, or CSV track_id,t,x,y."),
+    out: Path = typer.Option(..., "--out", "-o", help="Layer table CSV to write (what `woundflow fit` reads)."),
+    format: Optional[str] = typer.Option(None, "--format", "-f", help="trackmate, trackpy or csv (default: detect)."),
+    pixel_size: Optional[float] = typer.Option(None, "--pixel-size", help="um per pixel, for files in pixels."),
+    frame_interval: Optional[float] = typer.Option(None, "--frame-interval", help="h per frame, for files in frames."),
+    center: Optional[str] = typer.Option(None, "--center", help="Gap center X,Y in um."),
+    radius: Optional[float] = typer.Option(None, "--radius", help="Initial gap radius in um."),
+    mask: Optional[Path] = typer.Option(None, "--mask", help="TIFF mask of the first frame (gap nonzero): center and radius."),
+    n_layers: int = typer.Option(10, "--n-layers", help="Number of concentric layers."),
+    layer_width: float = typer.Option(50.0, "--layer-width", help="Layer width in um."),
+    window: int = typer.Option(3, "--window", help="Frames of the velocity window (odd, >= 3; 3 = central difference)."),
+    min_cells: int = typer.Option(5, "--min-cells", help="Leave out (and report) layer-times with fewer cells."),
+    condition: Optional[str] = typer.Option(None, "--condition", help="Value of a condition column (e.g. control)."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Figure of the layers (Fig1 a,b and Fig1S c)."),
+) -> None:
+    """Cell tracks -> per-layer radius, inward velocity, cell count and deviation angle."""
+    from woundflow.experiments import tracks as tr
+    from woundflow.io.layers import write_layer_table
+
+    spots = tr.read_tracks(file, format, pixel_size=pixel_size, frame_interval=frame_interval)
+    if mask is not None:
+        if center is not None or radius is not None:
+            raise ParameterError("give either --mask or --center with --radius, not both")
+        if pixel_size is None and spots.attrs.get("extent") is None:
+            typer.echo("woundflow: note: no --pixel-size: the mask is taken in um per pixel = 1", err=True)
+        gap_center, gap_radius = tr.gap_from_mask(mask, pixel_size or 1.0)
+        typer.echo(f"gap from {mask}: center ({gap_center[0]:.1f}, {gap_center[1]:.1f}) um, radius {gap_radius:.1f} um")
+    else:
+        if center is None or radius is None:
+            raise ParameterError("give the gap geometry: --center X,Y and --radius R (um), or --mask FIRST.tif")
+        gap_center, gap_radius = _center(center), radius
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", tr.PartialDataWarning)
+        table = tr.tracks_to_layers(spots, gap_center, gap_radius, n_layers=n_layers, layer_width=layer_width,
+                                    window=window, min_cells=min_cells, condition=condition)
+    for line in table.attrs.get("report", []):
+        typer.echo(f"woundflow: warning: {line}", err=True)
+    del caught
+    write_layer_table(table, out)
+    typer.echo(f"{table.attrs['n_tracks_used']} of {table.attrs['n_tracks']} tracks in {n_layers} layers; "
+               f"{len(table)} rows -> {out}")
+    if plot is not None:
+        import matplotlib.pyplot as plt
+
+        from woundflow.experiments.plots import plot_layers
+
+        plt.close(plot_layers(table, plot))
+        typer.echo(f"figure -> {plot}")
+
+
+@app.command("piv")
+def piv_command(
+    files: list[Path] = typer.Argument(..., help="PIV files, one per frame in time order (PIVlab txt/MAT, OpenPIV txt, CSV)."),
+    out: Path = typer.Option(..., "--out", "-o", help="Folder for strain_rates.nc, azimuthal.csv and figures."),
+    format: Optional[str] = typer.Option(None, "--format", "-f", help="pivlab, pivlab-mat, openpiv or csv (default: detect)."),
+    pixel_size: Optional[float] = typer.Option(None, "--pixel-size", help="um per pixel, for files in px."),
+    frame_interval: Optional[float] = typer.Option(None, "--frame-interval", help="h between frames (and within a pair)."),
+    t0: float = typer.Option(0.0, "--t0", help="Time of the first frame (h)."),
+    units: str = typer.Option("px", "--units", help="Units of OpenPIV files: px (px, px/frame), m (m, m/s) or um (um, um/h)."),
+    center: Optional[str] = typer.Option(None, "--center", help="Gap center X,Y in um, for the azimuthal averages."),
+    dr: Optional[float] = typer.Option(None, "--dr", help="Ring width in um (default 2 grid spacings)."),
+    plot: bool = typer.Option(False, "--plot", help="Also write the Fig2 maps and the azimuthal profiles."),
+) -> None:
+    """PIV velocity fields -> strain rates D = sym(grad v), invariants and azimuthal averages."""
+    from woundflow.experiments import piv as pv
+    from woundflow.io.datasets import save_dataset
+
+    fields = pv.read_piv(files, format, pixel_size=pixel_size, frame_interval=frame_interval, t0=t0, units=units)
+    rates = pv.strain_rates(fields)
+    out.mkdir(parents=True, exist_ok=True)
+    save_dataset(rates, out / "strain_rates.nc")
+    typer.echo(f"{rates.sizes['time']} frame(s) on a {rates.sizes['y']} x {rates.sizes['x']} grid -> {out / 'strain_rates.nc'}")
+    profiles = None
+    if center is not None:
+        profiles = pv.azimuthal_average(rates, _center(center), dr=dr)
+        profiles.to_dataframe().reset_index().to_csv(out / "azimuthal.csv", index=False, float_format="%.6g")
+        typer.echo(f"azimuthal averages -> {out / 'azimuthal.csv'}")
+    if plot:
+        import matplotlib.pyplot as plt
+
+        from woundflow.experiments.plots import plot_azimuthal, plot_strain_maps
+
+        for t in rates["time"].to_numpy():
+            plt.close(plot_strain_maps(rates, float(t), out / f"fig2_t{float(t):g}h.png"))
+        if profiles is not None:
+            plt.close(plot_azimuthal(profiles, out / "azimuthal.png"))
+        typer.echo(f"figures -> {out}")
+
+
+@app.command("border")
+def border_command(
+    masks: Path = typer.Argument(..., help="TIFF stack of binary gap masks (gap nonzero)."),
+    pixel_size: float = typer.Option(..., "--pixel-size", help="um per pixel."),
+    frame_interval: float = typer.Option(..., "--frame-interval", help="h per frame."),
+    out: Path = typer.Option(..., "--out", "-o", help="CSV of area, radius, circularity per frame."),
+    t0: float = typer.Option(0.0, "--t0", help="Time of the first frame (h)."),
+    closure_fraction: float = typer.Option(0.05, "--closure-fraction", help="Closed when R <= this x R(first frame)."),
+    plot: Optional[Path] = typer.Option(None, "--plot", help="Figure of radius and circularity (Fig1S b)."),
+) -> None:
+    """Gap masks -> area, equivalent radius, circularity and closure time over time."""
+    from woundflow.experiments.border import border_metrics, read_mask_stack
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        table = border_metrics(read_mask_stack(masks), pixel_size, frame_interval, t0=t0,
+                               closure_fraction=closure_fraction, source=str(masks))
+    for item in caught:
+        typer.echo(f"woundflow: warning: {item.message}", err=True)
+    table.to_csv(out, index=False, float_format="%.6g")
+    closure = table.attrs["closure_time"]
+    typer.echo(f"{len(table)} frames -> {out}; closure time "
+               + (f"{closure:g} h" if closure == closure else "not reached"))
+    if plot is not None:
+        import matplotlib.pyplot as plt
+
+        from woundflow.experiments.plots import plot_border
+
+        plt.close(plot_border(table, plot))
+        typer.echo(f"figure -> {plot}")
+
+
+@app.command("synth-tracks")
+def synth_tracks_command(
+    simulation: Optional[Path] = typer.Argument(None, help="Simulation netCDF (`woundflow simulate --out`)."),
+    out: Path = typer.Option(..., "--out", "-o", help="Track CSV to write (track_id, frame, t, x, y in um, h)."),
+    preset_name: Optional[str] = typer.Option(None, "--preset", "-p", help="Simulate this preset instead of reading a file."),
+    t_end: float = typer.Option(24.0, "--t-end", help="With --preset: final time (h)."),
+    dt_output: float = typer.Option(0.5, "--dt-output", help="With --preset: frame interval (h)."),
+    n_cells: int = typer.Option(2000, "--n-cells", help="Number of tracked cells."),
+    noise: float = typer.Option(1.0, "--noise", help="Positional noise (um, standard deviation in x and y)."),
+    rotation: float = typer.Option(0.0, "--rotation", help="Rigid rotation added to the flow (rad/h)."),
+    center: Optional[str] = typer.Option(None, "--center", help="Gap center X,Y in um (default r_out,r_out)."),
+    n_layers: int = typer.Option(10, "--n-layers", help="Layers seeded with cells."),
+    layer_width: float = typer.Option(50.0, "--layer-width", help="Layer width in um."),
+    seed: int = typer.Option(0, "--seed", help="Random seed."),
+) -> None:
+    """Synthetic cell tracks advected by a simulated flow (with noise)."""
+    from woundflow.experiments.synthetic import synthetic_tracks
+    from woundflow.experiments.tracks import write_tracks_csv
+
+    ds = _load_simulation(simulation, preset_name, t_end, dt_output)
+    tracks = synthetic_tracks(ds, n_cells=n_cells, noise=noise, rotation=rotation, center=_center(center),
+                              n_layers=n_layers, layer_width=layer_width, seed=seed)
+    write_tracks_csv(tracks, out)
+    cx, cy = tracks.attrs["center"]
+    typer.echo(f"{n_cells} tracks x {tracks['frame'].nunique()} frames -> {out}; analyse with "
+               f"`woundflow tracks {out} --center {cx:g},{cy:g} --radius {tracks.attrs['gap_radius']:g} --out layers.csv`")
+
+
+@app.command("synth-piv")
+def synth_piv_command(
+    simulation: Optional[Path] = typer.Argument(None, help="Simulation netCDF (`woundflow simulate --out`)."),
+    out: Path = typer.Option(..., "--out", "-o", help="CSV file (format csv) or folder (pivlab, openpiv)."),
+    format: str = typer.Option("csv", "--format", "-f", help="csv, pivlab (calibrated txt) or openpiv (px txt)."),
+    preset_name: Optional[str] = typer.Option(None, "--preset", "-p", help="Simulate this preset instead of reading a file."),
+    t_end: float = typer.Option(24.0, "--t-end", help="With --preset: final time (h)."),
+    dt_output: float = typer.Option(4.0, "--dt-output", help="With --preset: frame interval (h)."),
+    spacing: float = typer.Option(25.0, "--spacing", help="PIV grid spacing (um)."),
+    noise: float = typer.Option(0.5, "--noise", help="Velocity noise (um/h, standard deviation of u and v)."),
+    center: Optional[str] = typer.Option(None, "--center", help="Gap center X,Y in um (default r_out,r_out)."),
+    pixel_size: float = typer.Option(1.0, "--pixel-size", help="For --format openpiv: um per pixel."),
+    seed: int = typer.Option(0, "--seed", help="Random seed."),
+) -> None:
+    """Synthetic PIV fields sampled from a simulated flow on a grid (with noise)."""
+    from woundflow.experiments import piv as pv
+    from woundflow.experiments.synthetic import synthetic_piv
+
+    ds = _load_simulation(simulation, preset_name, t_end, dt_output)
+    fields = synthetic_piv(ds, spacing=spacing, noise=noise, center=_center(center), seed=seed)
+    if format == "csv":
+        pv.write_piv_csv(fields, out)
+        written = str(out)
+    elif format == "pivlab":
+        written = f"{len(pv.write_pivlab_txt(fields, out))} PIVlab files in {out}"
+    elif format == "openpiv":
+        times = fields["time"].to_numpy()
+        interval = float(times[1] - times[0]) if times.size > 1 else 1.0
+        written = f"{len(pv.write_openpiv_txt(fields, out, pixel_size=pixel_size, frame_interval=interval))} " \
+                  f"OpenPIV files in {out} (px, px/frame; --pixel-size {pixel_size:g} --frame-interval {interval:g})"
+    else:
+        raise ParameterError(f"unknown synthetic PIV format {format!r}; choose csv, pivlab or openpiv")
+    typer.echo(f"{fields.sizes['time']} frame(s), center ({fields.attrs['center_x']:g}, "
+               f"{fields.attrs['center_y']:g}) um -> {written}")

@@ -1,3 +1,183 @@
-"""Commands of this concept register on the shared app (filled in by its issue)."""
+"""``woundflow sweep``, ``fit``, ``synth`` and ``map``: thin layers over the sweep API."""
 
-from woundflow.cli.app import app  # noqa: F401
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Optional
+
+import pandas as pd
+import typer
+
+from woundflow.cli.app import app
+from woundflow.errors import ParameterError
+from woundflow.params import PRESETS, Params, parse_assignment, preset
+
+__all__ = ["base_params"]
+
+_WORKERS = typer.Option(None, "--workers", "-j", help="Local worker processes (default: all cores; 1: in process).")
+_SCHEDULER = typer.Option(None, "--scheduler", help="Address of a running dask.distributed scheduler, "
+                                                      "e.g. tcp://10.0.0.5:8786 (instead of local processes).")
+_PROGRESS = typer.Option(True, "--progress/--no-progress", help="Show the progress bar (done, failed, time left).")
+_N_CELLS = typer.Option(None, "--n-cells", help="Solver resolution (default: the solver's).")
+_TOL = typer.Option(None, "--tol", help="Solver time-step tolerance (default: the solver's).")
+_SET = typer.Option([], "--set", "-s", help="Override a base parameter, e.g. --set mu=1 (repeatable).")
+
+
+def base_params(name: Optional[str], assignments: list[str], default: str = "reference") -> Params:
+    """A preset (``default`` if None) with ``--set NAME=VALUE`` overrides."""
+    changes = dict(parse_assignment(text) for text in assignments)
+    return preset(name or default, **changes)
+
+
+def _summary(result) -> str:
+    return (f"{result.n_points} points: {result.n_cached} from the store, {result.n_computed} computed, "
+            f"{result.n_failed} failed ({result.elapsed_s:.1f} s)")
+
+
+@app.command("sweep")
+def sweep_command(
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder: results.sqlite (resumable) and results.csv."),
+    base: Optional[str] = typer.Option(None, "--base", "-b", help=f"Base preset ({', '.join(PRESETS)}; default reference)."),
+    params: list[str] = typer.Option([], "--param", "-P", help="Swept parameter: NAME=START:STOP:STEP (stop included) "
+                                                               "or NAME=A,B,C (repeatable; a grid of all)."),
+    points: Optional[Path] = typer.Option(None, "--points", help="CSV of parameter sets (one row each, columns "
+                                                                 "named after parameters) instead of --param."),
+    assignments: list[str] = _SET,
+    t_end: float = typer.Option(96.0, "--t-end", help="Simulated time per point (h)."),
+    workers: Optional[int] = _WORKERS,
+    scheduler: Optional[str] = _SCHEDULER,
+    chunk_size: Optional[int] = typer.Option(None, "--chunk-size", help="Points per task (default: automatic)."),
+    retry_failed: bool = typer.Option(False, "--retry-failed", help="Run points stored as failed again."),
+    n_cells: Optional[int] = _N_CELLS,
+    tol: Optional[float] = _TOL,
+    max_steps: Optional[int] = typer.Option(None, "--max-steps", help="Most time steps per point (default: the "
+                                                                      "solver's); a point needing more is failed."),
+    progress: bool = _PROGRESS,
+) -> None:
+    """Closure time, onset time and their ratio over a grid; rerun the same command to resume."""
+    from woundflow.sweeps import parse_axes, sweep
+
+    if bool(params) == (points is not None):
+        raise ParameterError("give --param ranges or --points FILE (one of the two)")
+    table = None
+    if points is not None:
+        if not points.exists():
+            raise ParameterError(f"{points}: no such file")
+        table = pd.read_csv(points)
+    result = sweep(base_params(base, assignments), out, axes=parse_axes(params) if params else None,
+                   points=table, t_end=t_end, n_cells=n_cells, tol=tol, max_steps=max_steps, workers=workers, scheduler=scheduler,
+                   chunk_size=chunk_size, retry_failed=retry_failed, progress=progress)
+    typer.echo(f"{_summary(result)}; table: {out / 'results.csv'}")
+
+
+@app.command("fit")
+def fit_command(
+    data: Path = typer.Argument(..., help="Layer velocities (CSV: layer, time, velocity[, radius, condition])."),
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder: fit.json, grid.csv, fit.png, landscape.png."),
+    base: Optional[str] = typer.Option(None, "--base", "-b", help="Preset of the parameters not swept (default reference)."),
+    params: list[str] = typer.Option([], "--param", "-P", help="Swept parameter range (as for sweep); "
+                                                               "with --grid, replaces that axis."),
+    grids: list[str] = typer.Option([], "--grid", "-g", help="Paper grid: paper-fiber-control, paper-fiber-treated, "
+                                                             "paper-nofiber-control, paper-nofiber-treated. Give two "
+                                                             "or more to compare models (AIC/BIC)."),
+    assignments: list[str] = _SET,
+    condition: Optional[str] = typer.Option(None, "--condition", help="Rows of this condition only."),
+    refine: bool = typer.Option(True, "--refine/--no-refine", help="Local refinement after the grid search."),
+    starts: int = typer.Option(3, "--starts", help="Refinement starts (best distinct grid points)."),
+    after_closure: str = typer.Option("zero", "--after-closure", help="Data after a simulated closure: 'zero' "
+                                                                      "(simulated velocity 0) or 'reject' (infinite error)."),
+    thickness: float = typer.Option(50.0, "--layer-thickness", help="Layer width (um)."),
+    workers: Optional[int] = _WORKERS,
+    scheduler: Optional[str] = _SCHEDULER,
+    n_cells: Optional[int] = _N_CELLS,
+    tol: Optional[float] = _TOL,
+    figures: bool = typer.Option(True, "--figures/--no-figures", help="Draw fit.png and landscape.png."),
+    progress: bool = _PROGRESS,
+) -> None:
+    """Fit layer velocities: grid search on the sweep engine, then bounded refinement."""
+    from woundflow.fitting import LayerObservations, compare_fits, fit, paper_grid
+    from woundflow.sweeps import parse_axes
+
+    if not grids and not params:
+        raise ParameterError("give --grid NAME or --param ranges to search")
+    observations = LayerObservations.read(data, condition)
+    extra = parse_axes(params)
+    models = {}
+    for name in grids or [None]:
+        fixed, axes = paper_grid(name) if name else ({}, {})
+        axes.update(extra)
+        models[name or "fit"] = (base_params(base, assignments).replace(**fixed), axes)
+    options = dict(refine=refine, n_starts=starts, after_closure=after_closure, thickness=thickness,
+                   n_cells=n_cells, tol=tol, figures=figures, workers=workers, scheduler=scheduler,
+                   progress=progress)
+    if len(models) == 1:
+        (name, (base_p, axes)), = models.items()
+        result = fit(observations, base_p, axes, out, name=name, **options)
+        shown = {k: result.summary[k] for k in ("grid_best", "refined_best", "information_criteria")}
+        typer.echo(json.dumps(shown, indent=2))
+        typer.echo(f"written: {out / 'fit.json'}, {out / 'grid.csv'}")
+        return
+    table = compare_fits(observations, models, out, **options)
+    typer.echo(table[["model", "error", "grid_error", "n_free", "aic", "bic", "delta_aic", "delta_bic"]]
+               .to_string(index=False))
+    typer.echo(f"written: {out / 'comparison.csv'} and one folder per model")
+
+
+@app.command("synth")
+def synth_command(
+    out: Path = typer.Option(..., "--out", "-o", help="Layer CSV to write."),
+    preset_name: str = typer.Option(..., "--preset", "-p", help=f"Parameters of the truth ({', '.join(PRESETS)})."),
+    assignments: list[str] = _SET,
+    noise: float = typer.Option(0.0, "--noise", help="Standard deviation of Gaussian noise on each velocity (um/h)."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the noise (numpy default_rng)."),
+    times: str = typer.Option("0:24:1", "--times", help="Data times (h): START:STOP:STEP or A,B,C."),
+    n_layers: int = typer.Option(10, "--layers", help="Number of 50 um layers."),
+    thickness: float = typer.Option(50.0, "--layer-thickness", help="Layer width (um)."),
+    condition: Optional[str] = typer.Option(None, "--condition", help="Value of a condition column (default: none)."),
+    n_cells: Optional[int] = _N_CELLS,
+    tol: Optional[float] = _TOL,
+) -> None:
+    """Synthetic layer velocities from a simulation plus documented Gaussian noise."""
+    from woundflow.fitting import synthesize
+    from woundflow.io.layers import write_layer_table
+    from woundflow.sweeps import parse_values
+
+    table = synthesize(base_params(preset_name, assignments), parse_values(times, "times"), noise=noise,
+                       seed=seed, n_layers=n_layers, thickness=thickness, condition=condition,
+                       n_cells=n_cells, tol=tol)
+    write_layer_table(table, out)
+    typer.echo(f"{len(table)} rows ({table['layer'].nunique()} layers, {table['time'].nunique()} times) -> {out}")
+
+
+@app.command("map")
+def map_command(
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder: map.nc, map.png, results.csv."),
+    base: Optional[str] = typer.Option(None, "--base", "-b", help="Base preset (default reference)."),
+    x: Optional[str] = typer.Option(None, "--x", help="x axis: NAME=START:STOP:STEP or NAME=A,B,C."),
+    y: Optional[str] = typer.Option(None, "--y", help="y axis (omit for a 1D sweep)."),
+    paper: bool = typer.Option(False, "--paper", help="The slices of the paper (Fig6, section 3.5) into OUT/NAME."),
+    assignments: list[str] = _SET,
+    t_end: float = typer.Option(120.0, "--t-end", help="Simulated time per point (h)."),
+    workers: Optional[int] = _WORKERS,
+    scheduler: Optional[str] = _SCHEDULER,
+    n_cells: Optional[int] = _N_CELLS,
+    tol: Optional[float] = _TOL,
+    progress: bool = _PROGRESS,
+) -> None:
+    """Closure time, onset time and their ratio over a 2D slice, drawn as the paper's Fig6."""
+    from woundflow.maps import paper_maps, parameter_map, save_map_figure
+    from woundflow.sweeps import parse_axis
+
+    options = dict(t_end=t_end, workers=workers, scheduler=scheduler, n_cells=n_cells, tol=tol, progress=progress)
+    if paper:
+        if x or y:
+            raise ParameterError("--paper runs the paper's slices; do not give --x/--y with it")
+        maps = paper_maps(out, **options)
+        typer.echo(f"written: {', '.join(str(out / name / 'map.png') for name in maps)}")
+        return
+    if x is None:
+        raise ParameterError("give --x NAME=RANGE (and usually --y), or --paper")
+    ds = parameter_map(base_params(base, assignments), parse_axis(x), parse_axis(y) if y else None, out, **options)
+    save_map_figure(ds, out / "map.png")
+    typer.echo(f"written: {out / 'map.nc'}, {out / 'map.png'}, {out / 'results.csv'}")

@@ -24,6 +24,7 @@ __all__ = [
     "space_time_map",
     "profile_panel",
     "robust_limits",
+    "centred_limits",
     "new_figure",
     "FULL_WIDTH",
 ]
@@ -137,20 +138,41 @@ def robust_limits(arrays: Sequence[np.ndarray], quantile: float = 0.005) -> tupl
     return float(lo), float(hi)
 
 
+def centred_limits(arrays: Sequence[np.ndarray], quantile: float = 0.02) -> tuple[float, float]:
+    """Robust limits made symmetric about 0 when the values change sign.
+
+    With a sequential map this puts 0 at mid-grey: darker is negative, lighter positive.
+    """
+    lo, hi = robust_limits(arrays, quantile)
+    if lo < 0.0 < hi:
+        m = max(-lo, hi)
+        return -m, m
+    return lo, hi
+
+
 def space_time_map(ax: Axes, ds: xr.Dataset, values: np.ndarray, vmin: float, vmax: float,
-                   zero_contour: bool = True):
+                   level: float | None = 0.0):
     """Draw ``values`` (time, X) over the moving domain (r horizontal, t vertical).
 
     The tissue occupies R(t) <= r <= r_out, so the left edge of the coloured region is
-    the gap border. A black line marks the zero level of sign-changing fields.
+    the gap border. A black line marks ``level`` (0 for rates and stresses, 1 for
+    stretches) where the field crosses it; ``None`` draws no line.
     """
     ti, xi = _strides(ds)
     r = field_values(ds, "r")[np.ix_(ti, xi)]
     t = np.broadcast_to(np.asarray(ds["time"].values, dtype=float)[ti, None], r.shape)
     z = values[np.ix_(ti, xi)]
     mesh = ax.pcolormesh(r, t, z, shading="gouraud", cmap=FIELD_CMAP, vmin=vmin, vmax=vmax, rasterized=False)
-    if zero_contour and np.nanmin(z) < 0 < np.nanmax(z) and z.shape[0] > 1:
-        ax.contour(r, t, z, levels=[0.0], colors="k", linewidths=0.6)
+    if level is not None:
+        # Rows or columns lying on the level (t = 0: no stress, unit stretch; the border,
+        # where sigma_rr = 0) would draw spurious dashes along the edges of the map.
+        on_level = np.abs(z - level) <= 1e-9 * max(float(np.nanmax(np.abs(z - level))), 1e-300)
+        rows = ~np.all(on_level, axis=1)
+        cols = ~np.all(on_level, axis=0)
+        zc = z[np.ix_(rows, cols)]
+        if rows.sum() > 1 and cols.sum() > 1 and np.nanmin(zc) < level < np.nanmax(zc):
+            ax.contour(r[np.ix_(rows, cols)], t[np.ix_(rows, cols)], zc, levels=[level], colors="k",
+                       linewidths=0.6)
     ax.set_xlim(0.0, float(np.nanmax(r)))
     ax.set_ylim(float(t[0, 0]), float(t[-1, 0]))
     return mesh

@@ -6,8 +6,9 @@ v/r = gamma + gamma_eth + gamma_Dth, areal dv/dr + v/r = 2 gamma + (gamma_er + g
 + (gamma_Dr + gamma_Dth). The figures show, for the radial, circumferential and areal
 components (rows), the fluidic (left), elastic (middle) and total (right) rates.
 
-Mechanical state (`Fig4S`, `FigS5`): strains (elastic stretches f_er, f_eth and the areal
-stretch f_er f_eth), stresses sigma_rr, sigma_thth and their isotropic and deviatoric parts.
+Mechanical state (`Fig4S`, `FigS5`): strains (elastic stretches f_er, f_eth, the areal
+stretch f_er f_eth and the thickness stretch f_ez), stresses sigma_rr, sigma_thth and their
+isotropic and deviatoric parts.
 """
 
 from __future__ import annotations
@@ -17,11 +18,13 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from woundflow.plots._common import (
     FULL_WIDTH,
     as_dataset,
     as_runs,
+    centred_limits,
     field_values,
     new_figure,
     profile_panel,
@@ -50,13 +53,13 @@ STRAIN_RATE_GRID: tuple[tuple[str, str, str], ...] = (
 STRAIN_RATE_COLUMNS = ("fluidic", "elastic", "total")
 STRAIN_RATE_ROWS = ("radial", "circumferential", "areal")
 
-#: Columns strains, stresses, isotropic/deviatoric parts (`Fig4S`); None leaves a gap.
-MECHANICAL_STATE_GRID: tuple[tuple[str | None, ...], ...] = (
-    ("f_er", "sigma_rr", "sigma_iso"),
-    ("f_eth", "sigma_thth", "sigma_dev"),
-    ("f_e_areal", None, None),
+#: Columns: strains (radial, circumferential), areal and thickness stretches, stresses,
+#: isotropic/deviatoric stress (`Fig4S`).
+MECHANICAL_STATE_GRID: tuple[tuple[str, ...], ...] = (
+    ("f_er", "f_e_areal", "sigma_rr", "sigma_iso"),
+    ("f_eth", "f_ez", "sigma_thth", "sigma_dev"),
 )
-MECHANICAL_STATE_COLUMNS = ("strains", "stresses", "isotropic / deviatoric")
+MECHANICAL_STATE_COLUMNS = ("strains", "areal / thickness", "stresses", "isotropic / deviatoric")
 
 
 def _title(fig, label: str, ds: xr.Dataset, multiple: bool, index: int) -> None:
@@ -72,8 +75,8 @@ def strain_rate_maps(runs: xr.Dataset | Mapping[str, xr.Dataset]) -> Figure:
     Per run a 3 x 3 grid: rows radial, circumferential, areal; columns fluidic
     (gamma_D), elastic (gamma_e), total (from the velocity). Horizontal axis the current
     radius r (the coloured region starts at the gap border R(t)), vertical axis time.
-    Panels of a row share one colour scale (0.5-99.5 % of the values); a black line
-    marks zero.
+    Panels of a row share one colour scale (2-98 % of the values, symmetric about 0
+    so that mid-grey is 0, darker contraction, lighter extension); a black line marks 0.
 
     Args:
         runs: A simulation Dataset or a mapping label -> Dataset (stacked, (a), (b), ...).
@@ -89,7 +92,7 @@ def strain_rate_maps(runs: xr.Dataset | Mapping[str, xr.Dataset]) -> Figure:
             axes = sub.subplots(3, 3, sharex=True, sharey=True)
             for row, names in enumerate(STRAIN_RATE_GRID):
                 values = [field_values(ds, n) for n in names]
-                vmin, vmax = robust_limits(values)
+                vmin, vmax = centred_limits(values)
                 for col, (name, z) in enumerate(zip(names, values)):
                     mesh = space_time_map(axes[row, col], ds, z, vmin, vmax)
                     axes[row, col].set_title(axis_label(name), fontsize=7.5)
@@ -123,9 +126,10 @@ def strain_rate_profiles(runs: xr.Dataset | Mapping[str, xr.Dataset],
 def mechanical_state_maps(runs: xr.Dataset | Mapping[str, xr.Dataset]) -> Figure:
     """Space-time maps of strains, stresses and their iso/deviatoric parts (`Fig4S`, `FigS5`).
 
-    Columns: elastic stretches (f_er, f_eth, f_er f_eth), stresses (sigma_rr,
-    sigma_thth), isotropic (sigma_rr + sigma_thth)/2 and deviatoric (sigma_rr - sigma_thth)/2
-    stress; each panel has its own colour bar, stretches with a black line at 1, stresses at 0.
+    Per run a 2 x 4 grid: elastic stretches f_er, f_eth; areal stretch f_er f_eth and
+    thickness stretch f_ez = 1/(f_er f_eth); stresses sigma_rr, sigma_thth; isotropic
+    (sigma_rr + sigma_thth)/2 and deviatoric (sigma_rr - sigma_thth)/2 stress. Each panel has
+    its own colour bar; a black line marks 1 for stretches and 0 for stresses.
 
     Args:
         runs: A simulation Dataset or a mapping label -> Dataset.
@@ -134,45 +138,29 @@ def mechanical_state_maps(runs: xr.Dataset | Mapping[str, xr.Dataset]) -> Figure
         The Figure.
     """
     items = [(label, as_dataset(ds, "mechanical_state_maps")) for label, ds in as_runs(runs)]
+    n_rows, n_cols = len(MECHANICAL_STATE_GRID), len(MECHANICAL_STATE_GRID[0])
     with publication_style():
-        fig = new_figure(FULL_WIDTH, 0.3 + 4.6 * len(items))
+        fig = new_figure(FULL_WIDTH, 0.3 + 3.3 * len(items))
         for index, (sub, (label, ds)) in enumerate(zip(run_subfigures(fig, len(items)), items)):
             _title(sub, label, ds, len(items) > 1, index)
-            axes = sub.subplots(3, 3, sharex=True, sharey=True)
+            axes = sub.subplots(n_rows, n_cols, sharex=True, sharey=True)
             for row, names in enumerate(MECHANICAL_STATE_GRID):
                 for col, name in enumerate(names):
                     ax = axes[row, col]
-                    if name is None:
-                        ax.set_visible(False)
-                        continue
                     z = field_values(ds, name)
-                    is_stretch = name.startswith("f_")
-                    shifted = z - 1.0 if is_stretch else z
                     vmin, vmax = robust_limits([z])
-                    mesh = space_time_map(ax, ds, z, vmin, vmax, zero_contour=False)
-                    if np.nanmin(shifted) < 0 < np.nanmax(shifted) and ds.sizes["time"] > 1:
-                        _level_contour(ax, ds, z, 1.0 if is_stretch else 0.0)
-                    cbar = sub.colorbar(mesh, ax=ax, extend="both", pad=0.01)
+                    mesh = space_time_map(ax, ds, z, vmin, vmax, level=1.0 if name.startswith("f_") else 0.0)
+                    cbar = sub.colorbar(mesh, ax=ax, extend="both", pad=0.01, aspect=15)
                     cbar.ax.tick_params(labelsize=6)
+                    cbar.locator = MaxNLocator(5)
+                    cbar.update_ticks()
                     ax.set_title(axis_label(name), fontsize=7.5)
-                    if col == 0:
-                        ax.set_ylabel(axis_label("time"))
-                    if row == 2 or (row == 1 and MECHANICAL_STATE_GRID[2][col] is None):
-                        ax.set_xlabel(axis_label("r"))
-                        ax.xaxis.set_tick_params(labelbottom=True)
-            for col in range(3):
+                axes[row, 0].set_ylabel(axis_label("time"))
+            for col in range(n_cols):
+                axes[-1, col].set_xlabel(axis_label("r"))
                 axes[0, col].annotate(MECHANICAL_STATE_COLUMNS[col], (0.5, 1.22), xycoords="axes fraction",
                                       ha="center", fontweight="bold")
     return fig
-
-
-def _level_contour(ax, ds: xr.Dataset, z: np.ndarray, level: float) -> None:
-    from woundflow.plots._common import _strides
-
-    ti, xi = _strides(ds)
-    r = field_values(ds, "r")[np.ix_(ti, xi)]
-    t = np.broadcast_to(np.asarray(ds["time"].values, dtype=float)[ti, None], r.shape)
-    ax.contour(r, t, z[np.ix_(ti, xi)], levels=[level], colors="k", linewidths=0.6)
 
 
 def mechanical_state_profiles(runs: xr.Dataset | Mapping[str, xr.Dataset],
@@ -192,33 +180,21 @@ def mechanical_state_profiles(runs: xr.Dataset | Mapping[str, xr.Dataset],
 
 def _profile_grid(runs, times, grid, column_titles, what: str, share_rows: bool) -> Figure:
     items = [(label, as_dataset(ds, what)) for label, ds in as_runs(runs)]
+    n_rows, n_cols = len(grid), len(grid[0])
     with publication_style():
-        fig = new_figure(FULL_WIDTH, 0.3 + 4.4 * len(items))
+        fig = new_figure(FULL_WIDTH, 0.5 + 1.45 * n_rows * len(items))
         for index, (sub, (label, ds)) in enumerate(zip(run_subfigures(fig, len(items)), items)):
             _title(sub, label, ds, len(items) > 1, index)
             indices = profile_time_indices(ds, times)
-            axes = sub.subplots(3, 3, sharex=True, sharey="row" if share_rows else False)
+            axes = sub.subplots(n_rows, n_cols, sharex=True, sharey="row" if share_rows else False)
             for row, names in enumerate(grid):
                 for col, name in enumerate(names):
                     ax = axes[row, col]
-                    if name is None:
-                        ax.set_visible(False)
-                        continue
                     profile_panel(ax, ds, name, indices)
                     ax.set_ylabel(axis_label(name))
-                    ax.set_xlabel("")
-                    if row == 2 or grid[min(row + 1, 2)][col] is None:
-                        ax.set_xlabel(axis_label("r"))
-                        ax.xaxis.set_tick_params(labelbottom=True)
-            for col in range(3):
+                    ax.set_xlabel(axis_label("r") if row == n_rows - 1 else "")
+            for col in range(n_cols):
                 axes[0, col].set_title(column_titles[col], fontweight="bold")
-            visible = [ax for ax in axes.ravel() if ax.get_visible()]
-            handles, labels = visible[0].get_legend_handles_labels()
-            target = axes[2, 2] if not axes[2, 2].get_visible() else None
-            if target is not None:
-                target.set_visible(True)
-                target.axis("off")
-                target.legend(handles, labels, loc="center")
-            else:
-                sub.legend(handles, labels, loc="outside lower center", ncol=len(labels))
+            handles, labels = axes[0, 0].get_legend_handles_labels()
+            sub.legend(handles, labels, loc="outside lower center", ncol=len(labels))
     return fig

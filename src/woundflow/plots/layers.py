@@ -9,6 +9,7 @@ import pandas as pd
 import xarray as xr
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import ScalarFormatter
 
 from woundflow.analysis.layers import SUBFLOW_COLUMNS, decay_distances
 from woundflow.errors import ParameterError
@@ -87,7 +88,7 @@ def layer_velocities(runs: RunData | Mapping[str, RunData], n_layers: int = 10,
                 if row == len(tables) - 1:
                     ax.set_xlabel(axis_label("time"))
             axes[row, 0].set_ylabel(f"{label}\ninward velocity (µm/h)")
-            _layer_legend(axes[row, -1], int(table["layer"].max()))
+        _layer_legend(axes[0, -1], max(int(t["layer"].max()) for _, t in tables))
     return fig
 
 
@@ -130,7 +131,8 @@ def layer_kinematics(runs: RunData | Mapping[str, RunData], data: RunData | Mapp
                 handles.append(Line2D([], [], color="0.2", linestyle="none", marker="o", markerfacecolor="none"))
                 names.append("data")
             axes[row, 0].legend(handles, names, loc="upper right")
-            _layer_legend(axes[row, 1], int(table["layer"].max()))
+            if row == 0:
+                _layer_legend(axes[row, 1], int(table["layer"].max()))
         for ax in axes[-1]:
             ax.set_xlabel(axis_label("time"))
         axes[0, 0].set_title("mean layer radius")
@@ -187,7 +189,9 @@ def velocity_profiles(runs: xr.Dataset | Mapping[str, xr.Dataset], times: Sequen
                     for col, xs in enumerate((rows["radius"] / r[i, 0], rows["radius"])):
                         axes[row, col].plot(xs, rows["velocity"], linestyle="none", marker="o",
                                             markerfacecolor="none", color=color)
-            axes[row, 0].set_xlabel(axis_label("rescaled_r"))
+            axes[row, 0].set_xscale("log")
+            axes[row, 0].xaxis.set_major_formatter(ScalarFormatter())
+            axes[row, 0].set_xlabel(axis_label("rescaled_r") + " (log scale)")
             axes[row, 1].set_xlabel(axis_label("r"))
             axes[row, 0].set_ylabel(f"{label}\n{axis_label('velocity')}")
             for ax in axes[row]:
@@ -218,26 +222,36 @@ def decay_distance_comparison(simulations: RunData | Mapping[str, RunData],
     """
     items = as_runs(simulations)
     measured = _matching(items, data)
+    colors = sequence_colors(len(fractions), stop=0.7)
     with publication_style():
-        fig = new_figure(min(FULL_WIDTH, 0.6 + 2.9 * len(items)), 2.5)
+        fig = new_figure(min(FULL_WIDTH, 1.4 + 2.6 * len(items)), 2.4)
         axes = np.atleast_1d(fig.subplots(1, len(items), sharey=True, squeeze=False)[0])
+        handles: dict[str, Line2D] = {}
         for ax, (label, run) in zip(axes, items):
             sim = decay_distances(run, fractions, interpolation=interpolation)
             for i, (frac, rows) in enumerate(sim.groupby("fraction_label", sort=False)):
                 style = FRACTION_MARKERS.get(frac, {"linestyle": "-"})
-                ax.plot(rows["time"], rows["distance"], color=sequence_colors(len(fractions))[i],
-                        linestyle=style["linestyle"], label=f"Sim {frac}")
+                (line,) = ax.plot(rows["time"], rows["distance"], color=colors[i],
+                                  linestyle=style["linestyle"])
+                handles.setdefault(f"Sim {frac}", line)
             obs = measured.get(label)
             if obs is not None:
                 exp = decay_distances(obs, fractions, interpolation=interpolation)
                 for i, (frac, rows) in enumerate(exp.groupby("fraction_label", sort=False)):
                     style = FRACTION_MARKERS.get(frac, {"marker": "o"})
-                    ax.plot(rows["time"], rows["distance"], color=sequence_colors(len(fractions))[i],
-                            linestyle="none", marker=style["marker"], markerfacecolor="none", label=f"Exp {frac}")
+                    (line,) = ax.plot(rows["time"], rows["distance"], color=colors[i], linestyle="none",
+                                      marker=style["marker"], markerfacecolor="none")
+                    handles.setdefault(f"Exp {frac}", line)
             ax.set_title(label)
             ax.set_xlabel(axis_label("time"))
-            ax.set_ylim(bottom=0.0)
-            ax.legend(loc="best", ncol=2 if obs is not None else 1,
-                      title="fraction of border velocity")
+        axes[0].set_ylim(bottom=0.0)
         axes[0].set_ylabel(axis_label("distance"))
+        names = sorted(handles, key=lambda n: (-_fraction_value(n.split()[1]), n.split()[0] != "Sim"))
+        fig.legend([handles[n] for n in names], names, loc="outside right upper",
+                   title="fraction of\nborder velocity")
     return fig
+
+
+def _fraction_value(label: str) -> float:
+    num, _, den = label.partition("/")
+    return float(num) / float(den or 1)

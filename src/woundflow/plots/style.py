@@ -121,7 +121,7 @@ def publication_style() -> Iterator[None]:
         yield
 
 
-def sequence_colors(n: int, cmap: str = FIELD_CMAP, start: float = 0.0, stop: float = 0.85) -> list:
+def sequence_colors(n: int, cmap: str = FIELD_CMAP, start: float = 0.0, stop: float = 0.8) -> list:
     """``n`` colours from dark to light along ``cmap`` (readable in greyscale)."""
     colormap = mpl.colormaps[cmap]
     return [colormap(x) for x in np.linspace(start, stop, max(int(n), 1))]

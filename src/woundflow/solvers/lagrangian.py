@@ -25,8 +25,8 @@ __all__ = ["RawRun", "run", "simulate_lagrangian", "material_mesh", "get_kernel"
 
 #: Default numerical settings (chosen by the convergence study in benchmarks/).
 DEFAULTS: dict[str, Any] = dict(
-    n_cells=48,
-    grading=8.0,
+    n_cells=96,
+    grading=16.0,
     tol=1e-6,
     scheme="bs3",
     dt_max=0.5,
@@ -110,12 +110,31 @@ def _nodal_from_elements(values: np.ndarray, X: np.ndarray) -> np.ndarray:
     return out
 
 
-def _nodal_stretches(r: np.ndarray, X: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Elastic stretches at the nodes: f_er = (dr/dX)/g_r, f_eth = (r/X)/g_th."""
+def _nodal_stretches(
+    r: np.ndarray, X: np.ndarray, a: np.ndarray, b: np.ndarray, params: Params
+) -> tuple[np.ndarray, np.ndarray]:
+    """Elastic stretches at the nodes: f_er = (dr/dX)/g_r, f_eth = (r/X)/g_th.
+
+    Inelastic stretches are recovered from the element midpoints to second order. At
+    the front node f_er is the root of sigma_rr(f_er, f_eth) = 0: the traction-free
+    condition (`eq:bc`) that the discrete solution satisfies weakly, imposed on the
+    recovered field so that the reported front stress is the boundary condition itself.
+    """
+    from woundflow.constitutive import stress_tangent, stresses
     from woundflow.fields import derivative_along
 
     f_er = derivative_along(r, X) * np.exp(-_nodal_from_elements(a, X))
     f_eth = r / X * np.exp(-_nodal_from_elements(b, X))
+    p = params
+    front_r, front_th = f_er[..., 0].copy(), f_eth[..., 0]
+    for _ in range(50):
+        s_rr, _ = stresses(front_r, front_th, p.mu, p.eta, p.k_h)
+        slope = stress_tangent(front_r, front_th, p.mu, p.eta, p.k_h)[0]
+        step = s_rr / slope
+        front_r = np.maximum(front_r - step, 0.5 * front_r)
+        if np.all(np.abs(step) <= 1e-13 * front_r):
+            break
+    f_er[..., 0] = front_r
     return f_er, f_eth
 
 
@@ -209,7 +228,7 @@ def run(
         r_out = np.array([rec[1] for rec in records])
         v_out = np.array([rec[2] for rec in records])
         y_out = np.array([rec[3] for rec in records])
-        f_er, f_eth = _nodal_stretches(r_out, X, y_out[:, :n_el], y_out[:, n_el:])
+        f_er, f_eth = _nodal_stretches(r_out, X, y_out[:, :n_el], y_out[:, n_el:], p)
     else:
         t_out = np.zeros(0)
         r_out = v_out = f_er = f_eth = np.zeros((0, X.shape[0]))
@@ -249,12 +268,14 @@ def simulate_lagrangian(
     if progress is True:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=float(t_end), unit="h", desc="simulate", bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} h [{elapsed}<{remaining}]")
+        bar = tqdm(
+            total=float(t_end), unit="h", desc="simulate", disable=None, mininterval=0.2,
+            bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} h [{elapsed}<{remaining}]",
+        )
 
         def tracker(t: float, R: float) -> None:
-            bar.n = min(t, float(t_end))
+            bar.update(min(t, float(t_end)) - bar.n)
             bar.set_postfix_str(f"R={R:.0f} um", refresh=False)
-            bar.refresh()
 
     else:
         tracker = progress or None

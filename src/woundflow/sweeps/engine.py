@@ -178,9 +178,10 @@ def sweep(
     axes: Mapping[str, Sequence[float]] | None = None,
     points: pd.DataFrame | None = None,
     *,
-    t_end: float = 48.0,
+    t_end: float = 96.0,
     n_cells: int | None = None,
-    rtol: float | None = None,
+    tol: float | None = None,
+    max_steps: int | None = None,
     **options: Any,
 ) -> SweepResult:
     """Closure time, onset time and their ratio over a grid or a list of parameter sets.
@@ -191,7 +192,7 @@ def sweep(
         axes: ``{name: values}`` of a full grid (last axis fastest), or
         points: A table with one row per parameter set (columns named after parameters).
         t_end: Simulated time of each point (h).
-        n_cells, rtol: Solver resolution and tolerance (None: solver defaults).
+        n_cells, tol, max_steps: Solver resolution, tolerance and step limit (None: defaults).
         **options: Passed to :func:`run_points` (workers, scheduler, progress, ...).
     """
     if (axes is None) == (points is None):
@@ -200,4 +201,4 @@ def sweep(
         raise ParameterError(f"t_end must be > 0 h, got {t_end!r}")
     table = grid_table(axes) if axes is not None else points
     full = full_points(base, table, source="grid" if axes is not None else "points")
-    return run_points(full, out_dir, ClosureOutcomes(float(t_end), n_cells, rtol), **options)
+    return run_points(full, out_dir, ClosureOutcomes(float(t_end), n_cells, tol, max_steps), **options)

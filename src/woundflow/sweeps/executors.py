@@ -95,6 +95,21 @@ def _mp_context() -> multiprocessing.context.BaseContext:
     return multiprocessing.get_context(method)
 
 
+def _die_with_parent() -> None:
+    """Worker initializer: on Linux, ask for SIGKILL when the driver process dies.
+
+    A sweep killed with ``kill -9`` then leaves no orphaned workers computing.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+            import signal
+
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
+
+
 class LocalExecutor:
     """Local worker processes (:class:`concurrent.futures.ProcessPoolExecutor`).
 
@@ -116,7 +131,8 @@ class LocalExecutor:
     def _new_pool(self) -> cf.ProcessPoolExecutor:
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
-        self._pool = cf.ProcessPoolExecutor(self.n_workers, mp_context=_mp_context())
+        self._pool = cf.ProcessPoolExecutor(self.n_workers, mp_context=_mp_context(),
+                                            initializer=_die_with_parent)
         return self._pool
 
     def run(self, function: PointFunction, chunks: Sequence[Chunk]) -> Iterator[list[dict[str, Any]]]:
@@ -126,11 +142,15 @@ class LocalExecutor:
         in_flight: dict[cf.Future, tuple[Chunk, int]] = {}
         limit = 2 * self.n_workers
         while queue or in_flight:
-            while queue and len(in_flight) < limit:
-                chunk, losses = queue.pop()
-                in_flight[pool.submit(evaluate_chunk, function, chunk)] = (chunk, losses)
-            done, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED)
             broken = False
+            while queue and len(in_flight) < limit and not broken:
+                chunk, losses = queue.pop()
+                try:
+                    in_flight[pool.submit(evaluate_chunk, function, chunk)] = (chunk, losses)
+                except cf.process.BrokenProcessPool:
+                    queue.append((chunk, losses))  # not started: no loss counted
+                    broken = True
+            done, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED) if in_flight else (set(), set())
             for future in done:
                 chunk, losses = in_flight.pop(future)
                 try:

@@ -26,13 +26,15 @@ def onset_ratio(onset_time: float, closure_time: float) -> float:
     return onset_time / closure_time
 
 
-def solver_options(n_cells: int | None, rtol: float | None) -> dict[str, Any]:
+def solver_options(n_cells: int | None, tol: float | None, max_steps: int | None = None) -> dict[str, Any]:
     """Keyword arguments for ``lagrangian.run``, leaving out the defaults."""
     options: dict[str, Any] = {}
+    if max_steps is not None:
+        options["max_steps"] = int(max_steps)
     if n_cells is not None:
         options["n_cells"] = int(n_cells)
-    if rtol is not None:
-        options["rtol"] = float(rtol)
+    if tol is not None:
+        options["tol"] = float(tol)
     return options
 
 
@@ -46,17 +48,20 @@ class ClosureOutcomes:
     Attributes:
         t_end: Simulated time (h); a gap not closed by then has ``closure_time`` NaN.
         n_cells: Solver resolution (None: the solver's default).
-        rtol: Solver time-step tolerance (None: the solver's default).
+        tol: Solver time-step tolerance (None: the solver's default).
+        max_steps: Most time steps per simulation (None: the solver's default); a
+            point needing more fails (recorded ``failed``, the sweep goes on).
     """
 
     t_end: float = 48.0
     n_cells: int | None = None
-    rtol: float | None = None
+    tol: float | None = None
+    max_steps: int | None = None
 
     def __call__(self, params: dict[str, float]) -> dict[str, float]:
         from woundflow.solvers.lagrangian import run
 
-        raw = run(Params(**params), self.t_end, output_times=[], **solver_options(self.n_cells, self.rtol))
+        raw = run(Params(**params), self.t_end, output_times=[], **solver_options(self.n_cells, self.tol, self.max_steps))
         closure, onset = float(raw.closure_time), float(raw.onset_time)
         return {
             "closure_time": closure,

@@ -1,0 +1,162 @@
+"""Writing figure sets to disk: one run (``--preset``) or every figure of the paper (``--paper``).
+
+These are the Python functions behind ``woundflow figures``; each writes the figures in
+the requested formats, the layer tables and decay distances as CSV next to them, and an
+``index.csv`` saying which file is which paper figure.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+
+import pandas as pd
+import xarray as xr
+
+from woundflow.errors import ParameterError
+from woundflow.params import Params
+
+__all__ = ["FIGURE_FORMATS", "save_figure", "write_run_figures", "write_paper_figures"]
+
+#: Formats ``save_figure`` writes (pdf and svg are vector output).
+FIGURE_FORMATS: tuple[str, ...] = ("pdf", "svg", "png")
+
+Progress = Callable[[str], None]
+
+
+def _check_formats(formats: Sequence[str]) -> tuple[str, ...]:
+    formats = tuple(dict.fromkeys(f.lower().lstrip(".") for f in formats))
+    bad = [f for f in formats if f not in FIGURE_FORMATS]
+    if bad or not formats:
+        raise ParameterError(f"figure format(s) {', '.join(bad) or '(none)'} not supported; choose from "
+                             f"{', '.join(FIGURE_FORMATS)}")
+    return formats
+
+
+def save_figure(fig, stem: Path, formats: Sequence[str] = ("pdf", "png")) -> list[Path]:
+    """Save ``fig`` as ``stem.<format>`` for each format, close it, return the paths."""
+    import matplotlib.pyplot as plt
+
+    paths = []
+    for fmt in _check_formats(formats):
+        path = Path(stem).with_suffix(f".{fmt}")
+        fig.savefig(path)
+        paths.append(path)
+    plt.close(fig)
+    return paths
+
+
+def _ensure_dir(out: Path) -> Path:
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"--out {out}: exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _noop(_: str) -> None:
+    return None
+
+
+def _write_tables(out: Path, name: str, ds: xr.Dataset) -> list[Path]:
+    from woundflow.analysis.layers import decay_distances, layers
+
+    layer_path = out / f"layers-{name}.csv"
+    layers(ds).to_csv(layer_path, index=False)
+    decay_path = out / f"decay-distances-{name}.csv"
+    decay_distances(ds).to_csv(decay_path, index=False)
+    return [layer_path, decay_path]
+
+
+def write_run_figures(
+    params: Params,
+    out: Path,
+    *,
+    label: str = "run",
+    t_end: float = 48.0,
+    formats: Sequence[str] = ("pdf", "png"),
+    data: pd.DataFrame | None = None,
+    simulate_options: Mapping[str, object] | None = None,
+    progress: Progress = _noop,
+) -> pd.DataFrame:
+    """Simulate one parameter set and write its whole figure set (``woundflow figures --preset``).
+
+    Args:
+        params: The parameters.
+        out: Output folder (created).
+        label: Name of the run in titles and file names.
+        t_end: Final time (h) if the gap has not closed.
+        formats: Figure formats (pdf, svg, png).
+        data: Optional measured layer table drawn over the simulation.
+        simulate_options: Extra options of :func:`woundflow.simulate`.
+        progress: Called with a short description after each step.
+
+    Returns:
+        The index of written files (columns ``file``, ``figure``, ``paper_figure``, ``runs``).
+    """
+    import woundflow as wf
+    from woundflow.plots.paper import SINGLE_RUN_FIGURES, run_figures
+
+    formats = _check_formats(formats)
+    out = _ensure_dir(out)
+    ds = wf.simulate(params, t_end=t_end, **dict(simulate_options or {}))
+    progress(f"simulated {label}")
+    rows = [{"file": p.name, "figure": "table", "paper_figure": "", "runs": label}
+            for p in _write_tables(out, label, ds)]
+    paper_names = {name: paper for name, _, _, paper in SINGLE_RUN_FIGURES}
+    for name, fig in run_figures(ds, label, data=data):
+        for path in save_figure(fig, out / f"{label}-{name}", formats):
+            rows.append({"file": path.name, "figure": name, "paper_figure": paper_names.get(name, ""),
+                         "runs": label})
+        progress(name)
+    index = pd.DataFrame(rows)
+    index.to_csv(out / "index.csv", index=False)
+    return index
+
+
+def write_paper_figures(
+    out: Path,
+    *,
+    t_end: float = 48.0,
+    formats: Sequence[str] = ("pdf", "png"),
+    data: Mapping[str, pd.DataFrame] | None = None,
+    simulate_options: Mapping[str, object] | None = None,
+    progress: Progress = _noop,
+) -> pd.DataFrame:
+    """Simulate every run of the paper and write every simulation figure (``--paper``).
+
+    Args:
+        out: Output folder (created).
+        t_end: Final time (h) of runs that do not close.
+        formats: Figure formats (pdf, svg, png).
+        data: Optional measured layer tables by condition (``control``, ``treated``).
+        simulate_options: Extra options of :func:`woundflow.simulate`.
+        progress: Called with a short description after each simulation and figure.
+
+    Returns:
+        The index of written files (columns ``file``, ``figure``, ``paper_figure``, ``runs``).
+    """
+    import woundflow as wf
+    from woundflow.plots.paper import PAPER_RUNS, paper_figures
+
+    formats = _check_formats(formats)
+    out = _ensure_dir(out)
+    if data:
+        unknown = set(data) - {"control", "treated"}
+        if unknown:
+            raise ParameterError(f"--data conditions must be control or treated, got {', '.join(sorted(unknown))}")
+    runs: dict[str, xr.Dataset] = {}
+    rows = []
+    for name, spec in PAPER_RUNS.items():
+        runs[name] = wf.simulate(spec.params(), t_end=t_end, **dict(simulate_options or {}))
+        for path in _write_tables(out, name, runs[name]):
+            rows.append({"file": path.name, "figure": "table", "paper_figure": "", "runs": name})
+        progress(f"simulated {name}")
+    for spec, fig in paper_figures(runs, data=data):
+        for path in save_figure(fig, out / spec.name, formats):
+            rows.append({"file": path.name, "figure": spec.draw.__name__, "paper_figure": spec.paper,
+                         "runs": " ".join(spec.runs)})
+        progress(spec.name)
+    index = pd.DataFrame(rows)
+    index.to_csv(out / "index.csv", index=False)
+    return index

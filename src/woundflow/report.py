@@ -1,0 +1,107 @@
+"""Run summaries: the numbers a user reads first, as a table and as an overview figure."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+__all__ = ["summary_table", "summary_text", "overview_figure"]
+
+
+def summary_table(ds: xr.Dataset, times: list[float] | None = None) -> pd.DataFrame:
+    """Gap radius and inward front velocity at a few times.
+
+    Args:
+        ds: A simulation Dataset.
+        times: Times (h); default 0, 1/4, 1/2, 3/4 of the run and its last time.
+
+    Returns:
+        DataFrame with columns ``time`` (h), ``R`` (um), ``front_velocity`` (inward, um/h).
+    """
+    t = ds["time"].values
+    if times is None:
+        times = sorted({float(x) for x in np.quantile(t, [0.0, 0.25, 0.5, 0.75])} | {float(t[-1])})
+    R = np.interp(times, t, ds["R"].values)
+    front = np.interp(times, t, -ds["v"].isel(X=0).values)
+    return pd.DataFrame({"time": times, "R": R, "front_velocity": front})
+
+
+def _hours(value: float) -> str:
+    return "not reached" if not math.isfinite(value) else f"{value:.2f} h"
+
+
+def summary_text(ds: xr.Dataset) -> str:
+    """A short human-readable summary of a run (closure, onset, R and front velocity)."""
+    a = ds.attrs
+    lines = [
+        f"parameters: beta={a['beta']:g} zeta={a['zeta']:g} eta={a['eta']:g} k_h={a['k_h']:g} "
+        f"gamma={a['gamma']:g} mu={a['mu']:g} r0={a['r0']:g} um r_out={a['r_out']:g} um",
+        f"solver: {a.get('solver', '?')} ({a.get('n_cells', a.get('n_points', '?'))} cells), "
+        f"{a.get('n_steps', '?')} steps, {a.get('wall_time_s', float('nan')):.2f} s",
+        f"closure time (R <= {a['closure_radius']:g} um): {_hours(a['closure_time'])}",
+    ]
+    onset = a["onset_time"]
+    where = f" at r = {a['onset_radius']:.0f} um (X = {a['onset_X']:.0f} um)" if math.isfinite(onset) else ""
+    lines.append(f"constriction onset (areal rate < 0): {_hours(onset)}{where}")
+    table = summary_table(ds)
+    lines.append("  time (h)    R (um)   inward front velocity (um/h)")
+    for row in table.itertuples():
+        lines.append(f"  {row.time:8.2f}  {row.R:8.1f}   {row.front_velocity:8.2f}")
+    return "\n".join(lines)
+
+
+def overview_figure(ds: xr.Dataset):
+    """Overview of a run: R(t) and front velocity, velocity profiles, areal-rate map.
+
+    Returns:
+        A matplotlib Figure with three panels.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), constrained_layout=True)
+    t = ds["time"].values
+    ax = axes[0]
+    ax.plot(t, ds["R"].values, color="k", label="R")
+    ax.set_xlabel("time (h)")
+    ax.set_ylabel("gap radius R (um)")
+    twin = ax.twinx()
+    twin.plot(t, -ds["v"].isel(X=0).values, color="0.5", ls="--", label="front velocity")
+    twin.set_ylabel("inward front velocity (um/h)")
+    for label, value, style in (("closure", ds.attrs["closure_time"], "-"), ("onset", ds.attrs["onset_time"], ":")):
+        if math.isfinite(value):
+            ax.axvline(value, color="k", lw=0.8, ls=style)
+            ax.annotate(label, (value, ax.get_ylim()[1]), xytext=(2, -10), textcoords="offset points", fontsize=8)
+    ax.set_title("gap radius and front velocity", fontsize=10)
+    ax = axes[1]
+    picks = np.unique(np.linspace(0, len(t) - 1, 5).round().astype(int))
+    cmap = plt.get_cmap("viridis")
+    for j, i in enumerate(picks):
+        ax.plot(ds["r"].values[i], -ds["v"].values[i], color=cmap(j / max(1, len(picks) - 1)), label=f"{t[i]:.1f} h")
+    ax.set_xlabel("radius r (um)")
+    ax.set_ylabel("inward velocity -v (um/h)")
+    ax.legend(fontsize=8, frameon=False)
+    ax.set_title("velocity profiles", fontsize=10)
+    ax = axes[2]
+    areal = ds["areal_rate"].values
+    limit = np.nanmax(np.abs(areal))
+    mesh = ax.pcolormesh(
+        np.broadcast_to(t[:, None], areal.shape), ds["r"].values, areal, cmap="RdBu_r",
+        vmin=-limit, vmax=limit, shading="gouraud",
+    )
+    ax.plot(t, ds["R"].values, color="k", lw=1)
+    ax.set_xlabel("time (h)")
+    ax.set_ylabel("radius r (um)")
+    fig.colorbar(mesh, ax=ax, label="areal rate dv/dr + v/r (1/h)")
+    ax.set_title("areal strain rate", fontsize=10)
+    a = ds.attrs
+    fig.suptitle(
+        f"beta={a['beta']:g}, zeta={a['zeta']:g}, eta={a['eta']:g}, k_h={a['k_h']:g}, gamma={a['gamma']:g}",
+        fontsize=10,
+    )
+    return fig

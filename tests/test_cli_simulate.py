@@ -1,0 +1,55 @@
+import math
+
+import pytest
+
+from woundflow.cli import main
+from woundflow.io import load_dataset
+
+
+def test_simulate_writes_dataset_and_figure(tmp_path, capsys):
+    out, fig = tmp_path / "run.nc", tmp_path / "run.png"
+    code = main(["simulate", "--preset", "treated-fiber", "--set", "beta=0.02", "--t-end", "12",
+                 "--out", str(out), "--plot", str(fig), "--no-progress"])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "closure time" in text and "constriction onset" in text and "front velocity" in text
+    ds = load_dataset(out)
+    assert ds.attrs["beta"] == 0.02 and ds.attrs["eta"] == 20.0
+    assert math.isnan(ds.attrs["closure_time"])  # 12 h is before closure
+    assert ds["time"].values[-1] == 12.0
+    assert fig.stat().st_size > 10_000
+
+
+def test_config_file_and_overrides(tmp_path, capsys):
+    config = tmp_path / "run.toml"
+    config.write_text('preset = "reference"\nt_end = 6\n[params]\neta = 40\n[solver]\nn_cells = 32\n')
+    out = tmp_path / "run.nc"
+    assert main(["simulate", "--config", str(config), "--set", "k_h=0.4", "--out", str(out), "--no-progress"]) == 0
+    ds = load_dataset(out)
+    assert (ds.attrs["eta"], ds.attrs["k_h"], ds.attrs["beta"]) == (40.0, 0.4, 0.01)
+    assert ds.attrs["n_cells"] == 32 and ds["time"].values[-1] == 6.0
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["simulate", "--preset", "nope"], "unknown preset"),
+        (["simulate", "--preset", "reference", "--set", "beta=-1"], "beta"),
+        (["simulate", "--preset", "reference", "--set", "kh=0.3"], "unknown parameter"),
+        (["simulate", "--preset", "reference", "--t-end", "-3"], "t_end"),
+        (["simulate", "--set", "beta=0.1"], "no value for"),
+        (["simulate", "--config", "/nonexistent.toml"], "no such configuration file"),
+    ],
+)
+def test_bad_input_is_one_clear_line(args, message, capsys):
+    code = main(args + ["--no-progress"])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("woundflow: error:") and message in err[0]
+
+
+def test_presets_command(capsys):
+    assert main(["presets"]) == 0
+    out = capsys.readouterr().out
+    for name in ("control-fiber", "treated-fiber", "control-nofiber", "treated-nofiber", "reference"):
+        assert name in out

@@ -1,0 +1,202 @@
+"""The default (Lagrangian) solver: analytic limit, measured convergence orders, invariants.
+
+Orders measured with these same runs (benchmarks/convergence.py prints them): space 2.0
+(R and front velocity), time 3.0 for the Bogacki-Shampine pair. Tests assert the
+measured order within +-0.35 of that, which any first-order slip would fail.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+import woundflow as wf
+from woundflow.analytic import initial_velocity
+from woundflow.fields import derivative_along
+from woundflow.solvers.lagrangian import run
+
+TIMES = np.array([0.0, 5.0, 10.0, 20.0])
+
+
+def observed_order(errors, ratio=2.0):
+    errors = np.asarray(errors)
+    return np.log(errors[:-1] / errors[1:]) / np.log(ratio)
+
+
+@pytest.mark.parametrize("name", list(wf.PRESETS))
+def test_initial_velocity_is_the_linear_elastic_solution(name):
+    # At t = 0 F_e = I, so Gamma_D = 0 for any beta, zeta: we also set them to 0 explicitly.
+    p = wf.preset(name, beta=0.0, zeta=0.0)
+    errors = []
+    for n in (24, 48, 96):
+        raw = run(p, 1.0, output_times=[0.0], n_cells=n)
+        exact = initial_velocity(p, raw.X)
+        errors.append(np.abs(raw.v[0] - exact).max() / np.abs(exact).max())
+    if p.k_h == 0.5:
+        # u = g (r + c1 r + c2/r) is reproduced exactly by linear elements with midpoint quadrature.
+        assert max(errors) < 1e-10
+    else:
+        assert errors[1] < 5e-5
+        assert np.all(np.abs(observed_order(errors) - 2.0) < 0.35)
+
+
+def test_initial_velocity_with_strong_anisotropic_fibers():
+    p = wf.Params(beta=0, zeta=0, eta=100, k_h=0.3, gamma=0.02)
+    errors = []
+    for n in (24, 48, 96):
+        raw = run(p, 1.0, output_times=[0.0], n_cells=n)
+        exact = initial_velocity(p, raw.X)
+        errors.append(np.abs(raw.v[0] - exact).max() / np.abs(exact).max())
+    assert np.all(np.abs(observed_order(errors) - 2.0) < 0.35)
+
+
+@pytest.fixture(scope="module")
+def space_refinement():
+    p = wf.preset("control-fiber")
+    return {n: run(p, 30.0, output_times=TIMES, n_cells=n, tol=1e-9) for n in (24, 48, 96, 192)}
+
+
+def test_space_convergence_order_of_R_and_front_velocity(space_refinement):
+    ref = space_refinement[192]
+    err_R, err_v = [], []
+    for n in (24, 48, 96):
+        raw = space_refinement[n]
+        err_R.append(np.abs(raw.r[1:, 0] - ref.r[1:, 0]).max())
+        err_v.append(np.abs(raw.v[1:, 0] - ref.v[1:, 0]).max())
+    orders_R = observed_order(err_R)
+    orders_v = observed_order(err_v)
+    assert abs(orders_R[0] - 2.0) < 0.35, orders_R
+    assert abs(orders_v[0] - 2.0) < 0.6, orders_v  # the front velocity converges at 2, pre-asymptotic at n=24
+    assert abs(orders_R[1] - 2.0) < 0.35 and abs(orders_v[1] - 2.0) < 0.35
+    # Default resolution meets the 0.1 % target on R(t) (relative to the refined run).
+    default = space_refinement[48]
+    assert np.max(np.abs(default.r[1:, 0] - ref.r[1:, 0]) / ref.r[1:, 0]) < 1e-3
+
+
+def test_time_convergence_order():
+    p = wf.preset("control-fiber")
+    ref = run(p, 20.0, output_times=TIMES, tol=1e-11, scheme="dopri5")
+    errors = []
+    for dt in (0.4, 0.2, 0.1):
+        raw = run(p, 20.0, output_times=TIMES, tol=0.0, dt_max=dt)
+        errors.append(np.abs(raw.r[1:, 0] - ref.r[1:, 0]).max())
+    assert np.all(np.abs(observed_order(errors) - 3.0) < 0.35), observed_order(errors)
+
+
+def test_adaptive_default_time_error_is_negligible():
+    p = wf.preset("treated-fiber")
+    ref = run(p, 40.0, output_times=TIMES, tol=1e-11, scheme="dopri5")
+    raw = run(p, 40.0, output_times=TIMES)
+    assert np.abs(raw.r[:, 0] - ref.r[:, 0]).max() < 1e-4 * p.r0
+    assert abs(raw.closure_time - ref.closure_time) < 1e-3
+
+
+@pytest.fixture(scope="module")
+def control_fiber():
+    return wf.simulate(wf.preset("control-fiber"), t_end=48.0, dt_output=0.5)
+
+
+def test_dataset_layout(control_fiber):
+    ds = control_fiber
+    expected = {
+        "R", "r", "v", "f_er", "f_eth", "f_ez", "sigma_rr", "sigma_thth", "sigma_iso", "sigma_dev",
+        "dv_dr", "v_over_r", "areal_rate", "gamma_Dr", "gamma_Dth", "gamma_er", "gamma_eth",
+        "v_g", "v_e", "v_D", "thickness", "dvz_dz",
+    }
+    assert expected <= set(ds.data_vars)
+    assert ds.sizes["X"] == 97 and ds["time"].values[0] == 0.0
+    assert ds["X"].values[0] == 850.0 and ds["X"].values[-1] == 1700.0
+    for key in ("beta", "zeta", "eta", "k_h", "gamma", "mu", "r0", "r_out", "closure_radius", "solver",
+                "n_cells", "woundflow_version", "closure_time", "onset_time", "onset_X", "onset_radius"):
+        assert key in ds.attrs
+    # The run stops at closure and its last frame is the closure time.
+    assert ds["time"].values[-1] == pytest.approx(ds.attrs["closure_time"])
+    assert ds["R"].values[-1] == pytest.approx(ds.attrs["closure_radius"], rel=1e-6)
+    assert np.all(np.isfinite(ds.to_array().values))
+    # The first frame is the instantaneous elastic response.
+    np.testing.assert_allclose(ds["v"].isel(time=0), initial_velocity(wf.preset("control-fiber"), ds.X), rtol=0, atol=2e-3)
+
+
+def test_invariants(control_fiber):
+    ds = control_fiber
+    assert np.all(ds["v"].isel(X=-1).values == 0.0)  # v(r_out) = 0
+    assert np.all(ds["r"].isel(X=-1).values == 1700.0)
+    assert np.abs(ds["sigma_rr"].isel(X=0)).max() < 1e-10  # sigma_rr(R) = 0
+    np.testing.assert_allclose(ds["f_ez"], 1 / (ds["f_er"] * ds["f_eth"]))
+    np.testing.assert_allclose(ds["dvz_dz"], 2 * ds.attrs["gamma"] - ds["dv_dr"] - ds["v_over_r"])
+    # Material points keep their order (no interpenetration) and the gap only shrinks.
+    assert np.all(np.diff(ds["r"].values, axis=1) > 0)
+    assert np.all(np.diff(ds["R"].values) < 0)
+
+
+def test_equilibrium_residual_and_subflows_converge(space_refinement):
+    """Strong-form checks on the recovered nodal fields of the weak (FE) solution.
+
+    The residual sigma_rr' + (sigma_rr - sigma_thth)/r, by finite differences of the
+    recovered stresses, is relative to |sigma_rr'| + |sigma_rr - sigma_thth|/r (r dr
+    weighted) at t = 5 and 10 h; measured orders 1.5 (48 -> 96 -> 192 -> 384 cells:
+    0.051, 0.018, 0.0064, 0.0023), as differentiating recovered fields costs half an order.
+    """
+    p = wf.preset("control-fiber")
+    residuals, subflow_errors = [], []
+    for n in (48, 96, 192):
+        raw = space_refinement[n]
+        ds = wf.fields.build_dataset(raw.time, raw.X, raw.r, raw.v, raw.f_er, raw.f_eth, p)
+        d = derivative_along(ds["sigma_rr"].values, ds["r"].values)[1:3]
+        h = ((ds["sigma_rr"] - ds["sigma_thth"]).values / ds["r"].values)[1:3]
+        weight = (ds["r"].values * np.gradient(ds["r"].values, axis=1))[1:3]
+        residuals.append(np.sqrt(np.sum((d + h) ** 2 * weight) / np.sum((d**2 + h**2) * weight)))
+        total = ds["v_g"] + ds["v_e"] + ds["v_D"]
+        subflow_errors.append(float(np.abs(ds["v"] - total).max() / np.abs(ds["v"]).max()))
+    assert residuals[-1] < 0.01
+    assert np.all(observed_order(residuals) > 1.2)
+    # v = v_g + v_e + v_D up to the quadrature of the sub-flow integrals: second order.
+    assert subflow_errors[0] < 0.02
+    assert np.all(np.abs(observed_order(subflow_errors) - 2.0) < 0.35)
+
+
+def test_numpy_backend_matches_numba():
+    p = wf.preset("treated-fiber")
+    a = run(p, 10.0, output_times=TIMES[:3], backend="numba")
+    b = run(p, 10.0, output_times=TIMES[:3], backend="numpy")
+    np.testing.assert_allclose(a.r, b.r, rtol=1e-10)
+    np.testing.assert_allclose(a.v, b.v, rtol=1e-8, atol=1e-9)
+
+
+def test_paper_qualitative_trends():
+    outcome = {name: run(wf.preset(name), 80.0, output_times=[]) for name in wf.PRESETS}
+    # Treated closes before control (with fibers), as in the experiments and the fits.
+    assert outcome["treated-fiber"].closure_time < outcome["control-fiber"].closure_time
+    # Fiber runs: areal constriction first appears at the front (in the first 50 um layer).
+    for name in ("control-fiber", "treated-fiber", "reference"):
+        assert outcome[name].onset_X - 850.0 < 50.0
+        # ... and before the no-fiber fits show any.
+        assert outcome[name].onset_time < min(outcome["control-nofiber"].onset_time, outcome["treated-nofiber"].onset_time)
+    # More thickness fluidity closes slower (section 3.5).
+    closure = [run(wf.preset("reference", zeta=z), 80.0, output_times=[]).closure_time for z in (0.0, 0.015, 0.03)]
+    assert closure[0] < closure[1] < closure[2]
+
+
+def test_no_closure_gives_nan_not_error():
+    raw = run(wf.preset("reference"), 5.0, output_times=[0.0, 5.0])
+    assert math.isnan(raw.closure_time) and raw.time[-1] == 5.0
+
+
+def test_failures_raise_with_time_and_reason():
+    p = wf.preset("control-fiber")
+    with pytest.raises(wf.SolverError, match=r"at t = .* maximum number of time steps"):
+        run(p, 48.0, output_times=[], max_steps=10)
+    with pytest.raises(wf.SolverError, match=r"at t = .*equilibrium did not converge"):
+        run(p, 48.0, output_times=[], newton_iter=1, tol=0.0, dt_max=5.0)
+
+
+def test_bad_options_are_named():
+    p = wf.preset("reference")
+    with pytest.raises(wf.ParameterError, match="n_cells"):
+        run(p, 1.0, n_cells=2)
+    with pytest.raises(wf.ParameterError, match="unknown solver option"):
+        run(p, 1.0, ncells=40)
+    with pytest.raises(wf.ParameterError, match="t_end"):
+        wf.simulate(p, t_end=-1.0)
+    with pytest.raises(wf.ParameterError, match="method"):
+        wf.simulate(p, t_end=1.0, method="magic")
