@@ -155,8 +155,7 @@ def element_fields(r, X, a, b, mu, eta, k_h):
     s_rr, s_tt = stresses(f_er, f_eth, mu, eta, k_h)
     return h, r_mid, dr, inv_g_r, inv_g_th, f_er, f_eth, s_rr, s_tt
 
-@_jit
-def residual_jacobian(r, X, a, b, mu, eta, k_h):
+def _residual_jacobian_vectorized(r, X, a, b, mu, eta, k_h):
     """Nodal residual (free nodes 0..n-1) and its tridiagonal Jacobian."""
     h, r_mid, dr, inv_g_r, inv_g_th, f_er, f_eth, s_rr, s_tt = element_fields(r, X, a, b, mu, eta, k_h)
     n = r.shape[0] - 1
@@ -180,6 +179,47 @@ def residual_jacobian(r, X, a, b, mu, eta, k_h):
     diag[:-1] += left_l
     diag[1:] += right_r
     return res[:n], right_l[: n - 1], diag[:n], left_r[: n - 1]
+
+def _residual_jacobian_loops(r, X, a, b, mu, eta, k_h):
+    """Same as the vectorized residual_jacobian, fused into one loop (compiled backend)."""
+    n = r.shape[0] - 1
+    res = np.zeros(n + 1)
+    diag = np.zeros(n + 1)
+    lower = np.empty(n - 1)
+    upper = np.empty(n - 1)
+    for e in range(n):
+        h = X[e + 1] - X[e]
+        X_mid = 0.5 * (X[e + 1] + X[e])
+        r_mid = 0.5 * (r[e + 1] + r[e])
+        dr = r[e + 1] - r[e]
+        inv_g_r = math.exp(-a[e])
+        inv_g_th = math.exp(-b[e])
+        f_er = dr / h * inv_g_r
+        f_eth = r_mid / X_mid * inv_g_th
+        s_rr, s_tt = stresses(f_er, f_eth, mu, eta, k_h)
+        drr_der, drr_deth, dtt_der, dtt_deth = stress_tangent(f_er, f_eth, mu, eta, k_h)
+        dfer = inv_g_r / h
+        dfeth = 0.5 * inv_g_th / X_mid
+        dsrr_l = -drr_der * dfer + drr_deth * dfeth
+        dsrr_r = drr_der * dfer + drr_deth * dfeth
+        dstt_l = -dtt_der * dfer + dtt_deth * dfeth
+        dstt_r = dtt_der * dfer + dtt_deth * dfeth
+        res[e] += -r_mid * s_rr + 0.5 * s_tt * dr
+        res[e + 1] += r_mid * s_rr + 0.5 * s_tt * dr
+        diag[e] += -0.5 * s_rr - r_mid * dsrr_l + 0.5 * dr * dstt_l - 0.5 * s_tt
+        diag[e + 1] += 0.5 * s_rr + r_mid * dsrr_r + 0.5 * dr * dstt_r + 0.5 * s_tt
+        if e < n - 1:
+            upper[e] = -0.5 * s_rr - r_mid * dsrr_r + 0.5 * dr * dstt_r + 0.5 * s_tt
+            lower[e] = 0.5 * s_rr + r_mid * dsrr_l + 0.5 * dr * dstt_l - 0.5 * s_tt
+    return res[:n], lower, diag[:n], upper
+
+
+if "_JIT_DECORATOR" in globals():
+    # Array temporaries dominate the vectorized form once compiled; loops avoid them.
+    residual_jacobian = _jit(_residual_jacobian_loops)
+else:
+    residual_jacobian = _residual_jacobian_vectorized
+
 
 @_jit
 def solve_equilibrium(r_guess, X, a, b, mu, eta, k_h, tol, max_iter):
@@ -259,8 +299,11 @@ def hermite_root(t0, t1, y0, y1, d0, d1, level):
     return t0 + 0.5 * (lo + hi) * dt
 
 @_jit
-def rk_step(y, r, k_first, dt, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h, newton_tol, newton_iter):
-    """One embedded RK step; returns (y_new, r_new, k_last, error vector, ok, newton size)."""
+def rk_step(y, r, v, k_first, dt, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h, newton_tol, newton_iter):
+    """One embedded RK step; returns (y_new, r_new, k_last, error vector, ok, newton size).
+
+    Newton at stage s starts from r + c_s dt v, the first-order predictor of r(t + c_s dt).
+    """
     stages = B.shape[0]
     K = np.empty((stages, 2 * n_el))
     K[0] = k_first
@@ -271,8 +314,11 @@ def rk_step(y, r, k_first, dt, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, 
         for j in range(s):
             if A[s, j] != 0.0:
                 y_stage += dt * A[s, j] * K[j]
+        r_guess = r + (C[s] * dt) * v
+        if not (np.all(r_guess[1:] - r_guess[:-1] > 0.0) and r_guess[0] > 0.0):
+            r_guess = r_stage
         r_stage, ok, size = solve_equilibrium(
-            r_stage, X, y_stage[:n_el], y_stage[n_el:], mu, eta, k_h, newton_tol, newton_iter
+            r_guess, X, y_stage[:n_el], y_stage[n_el:], mu, eta, k_h, newton_tol, newton_iter
         )
         if not ok:
             return y, r, k_first, np.zeros(2 * n_el), False, size
@@ -315,7 +361,7 @@ def advance(
         last = t + dt >= t_target
         h = t_target - t if last else dt
         y_new, r_new, k_new, err, ok, size = rk_step(
-            y, r, k_first, h, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h, newton_tol, newton_iter
+            y, r, v, k_first, h, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h, newton_tol, newton_iter
         )
         if adaptive:
             if ok:
@@ -357,7 +403,7 @@ def advance(
             h_close = t_close - t
             if h_close > 0.0:
                 y_c, r_c, k_c, _, ok_c, _ = rk_step(
-                    y, r, k_first, h_close, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h,
+                    y, r, v, k_first, h_close, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h,
                     newton_tol, newton_iter,
                 )
                 if ok_c:
