@@ -275,10 +275,23 @@ def velocity(r, X, a, b, a_dot, b_dot, mu, eta, k_h):
 
 @_jit
 def areal_minimum(r, v, X):
-    """Minimum over elements of dv/dr + v/r, and the element where it is."""
+    """Minimum of the areal rate dv/dr + v/r, and where it is (X and r).
+
+    Candidates: every element midpoint, and both boundary nodes, where the midpoint
+    values are extrapolated linearly in X; without the boundary nodes an onset at the
+    front would be seen half an element late (first order in h instead of second).
+    """
     rate = (v[1:] - v[:-1]) / (r[1:] - r[:-1]) + 0.5 * (v[1:] + v[:-1]) / (0.5 * (r[1:] + r[:-1]))
+    X_mid = 0.5 * (X[1:] + X[:-1])
     i = np.argmin(rate)
-    return rate[i], i
+    best, where_X, where_r = rate[i], X_mid[i], 0.5 * (r[i] + r[i + 1])
+    front = rate[0] + (rate[1] - rate[0]) * (X[0] - X_mid[0]) / (X_mid[1] - X_mid[0])
+    if front < best:
+        best, where_X, where_r = front, X[0], r[0]
+    back = rate[-1] + (rate[-2] - rate[-1]) * (X[-1] - X_mid[-1]) / (X_mid[-2] - X_mid[-1])
+    if back < best:
+        best, where_X, where_r = back, X[-1], r[-1]
+    return best, where_X, where_r
 
 @_jit
 def hermite_root(t0, t1, y0, y1, d0, d1, level):
@@ -390,13 +403,14 @@ def advance(
         v_new = velocity(r_new, X, y_new[:n_el], y_new[n_el:], k_new[:n_el], k_new[n_el:], mu, eta, k_h)
         t_new = t + h
         scalars[7] += 1
-        # Constriction onset: first time the element-wise areal rate turns negative.
-        areal_new, where = areal_minimum(r_new, v_new, X)
+        # Constriction onset: first time the areal rate turns negative somewhere
+        # (linear interpolation of its minimum between the two step ends).
+        areal_new, where_X, where_r = areal_minimum(r_new, v_new, X)
         if np.isnan(scalars[3]) and areal_new < 0.0:
             areal_old = scalars[2]
             scalars[3] = t + h * areal_old / (areal_old - areal_new) if areal_old > 0 else t
-            scalars[4] = 0.5 * (X[where] + X[where + 1])
-            scalars[5] = 0.5 * (r_new[where] + r_new[where + 1])
+            scalars[4] = where_X
+            scalars[5] = where_r
         scalars[2] = areal_new
         if r_new[0] <= closure_radius:
             t_close = hermite_root(t, t_new, r[0], r_new[0], v[0], v_new[0], closure_radius)

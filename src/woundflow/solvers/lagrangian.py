@@ -187,10 +187,10 @@ def run(
     v = fns.velocity(r, X, y[:n_el], y[n_el:], a0, b0, p.mu, p.eta, p.k_h)
     scalars = np.full(_kernel.N_SCALARS, np.nan)
     scalars[[0, 1, 7, 8]] = 0.0, opts["dt_initial"], 0.0, 0.0
-    areal0, where0 = fns.areal_minimum(r, v, X)
+    areal0, where_X, where_r = fns.areal_minimum(r, v, X)
     scalars[2] = areal0
     if areal0 < 0:
-        scalars[3:6] = 0.0, 0.5 * (X[where0] + X[where0 + 1]), 0.5 * (r[where0] + r[where0 + 1])
+        scalars[3:6] = 0.0, where_X, where_r
     dt_fixed = opts["dt_max"] if opts["tol"] <= 0 else 0.0
     closure_radius = p.closure_radius_um
     records: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = []
