@@ -200,3 +200,19 @@ def test_bad_options_are_named():
         wf.simulate(p, t_end=-1.0)
     with pytest.raises(wf.ParameterError, match="method"):
         wf.simulate(p, t_end=1.0, method="magic")
+
+
+def test_onset_and_closure_times_converge_at_second_order():
+    # control-nofiber, measured: onset 15.8650, 15.8230, 15.8124 (48, 96, 192 cells) against
+    # 15.8098 at 384 (order 2.0); closure 32.2383, 32.2513, 32.2564, 32.2581 and 32.2586 at
+    # 768: successive differences shrink by 2.5, 3.0, 3.4, i.e. the closure time (R -> 0.05 r0,
+    # the most singular instant) reaches second order only slowly.
+    p = wf.preset("control-nofiber")
+    raws = {n: run(p, 80.0, output_times=[], n_cells=n) for n in (48, 96, 192, 384)}
+    errors = [abs(raws[n].onset_time - raws[384].onset_time) for n in (48, 96)]
+    assert abs(np.log2(errors[0] / errors[1]) - 2.0) < 0.35, errors
+    closure = [raws[n].closure_time for n in (48, 96, 192, 384)]
+    steps = np.diff(closure)
+    ratios = steps[:-1] / steps[1:]
+    assert np.all(steps > 0) and np.all(ratios > 2.2) and ratios[-1] > ratios[0]
+    assert raws[96].onset_X == 850.0  # at the front node
