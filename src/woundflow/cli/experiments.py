@@ -47,10 +47,13 @@ def tracks_command(
     center: Optional[str] = typer.Option(None, "--center", help="Gap center X,Y in um."),
     radius: Optional[float] = typer.Option(None, "--radius", help="Initial gap radius in um."),
     mask: Optional[Path] = typer.Option(None, "--mask", help="TIFF mask of the first frame (gap nonzero): center and radius."),
+    mask_pixel_size: Optional[float] = typer.Option(
+        None, "--mask-pixel-size", help="um per mask pixel (default: --pixel-size, or the TrackMate XML's pixel width)."),
     n_layers: int = typer.Option(10, "--n-layers", help="Number of concentric layers."),
     layer_width: float = typer.Option(50.0, "--layer-width", help="Layer width in um."),
     window: int = typer.Option(3, "--window", help="Frames of the velocity window (odd, >= 3; 3 = central difference)."),
     min_cells: int = typer.Option(5, "--min-cells", help="Leave out (and report) layer-times with fewer cells."),
+    max_start_delay: int = typer.Option(0, "--max-start-delay", help="Assign tracks starting up to this many frames late."),
     condition: Optional[str] = typer.Option(None, "--condition", help="Value of a condition column (e.g. control)."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Figure of the layers (Fig1 a,b and Fig1S c)."),
 ) -> None:
@@ -62,21 +65,24 @@ def tracks_command(
     if mask is not None:
         if center is not None or radius is not None:
             raise ParameterError("give either --mask or --center with --radius, not both")
-        if pixel_size is None and spots.attrs.get("extent") is None:
-            typer.echo("woundflow: note: no --pixel-size: the mask is taken in um per pixel = 1", err=True)
-        gap_center, gap_radius = tr.gap_from_mask(mask, pixel_size or 1.0)
+        mask_pixel = mask_pixel_size or pixel_size or spots.attrs.get("pixel_width")
+        if mask_pixel is None:
+            raise ParameterError(
+                f"{mask}: the tracks are calibrated and give no pixel size: pass --mask-pixel-size (um per mask pixel)"
+            )
+        gap_center, gap_radius = tr.gap_from_mask(mask, mask_pixel)
         typer.echo(f"gap from {mask}: center ({gap_center[0]:.1f}, {gap_center[1]:.1f}) um, radius {gap_radius:.1f} um")
     else:
         if center is None or radius is None:
             raise ParameterError("give the gap geometry: --center X,Y and --radius R (um), or --mask FIRST.tif")
         gap_center, gap_radius = _center(center), radius
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", tr.PartialDataWarning)
+    with warnings.catch_warnings():  # the report is printed below, once
+        warnings.simplefilter("ignore", tr.PartialDataWarning)
         table = tr.tracks_to_layers(spots, gap_center, gap_radius, n_layers=n_layers, layer_width=layer_width,
-                                    window=window, min_cells=min_cells, condition=condition)
+                                    window=window, min_cells=min_cells, max_start_delay=max_start_delay,
+                                    condition=condition)
     for line in table.attrs.get("report", []):
         typer.echo(f"woundflow: warning: {line}", err=True)
-    del caught
     write_layer_table(table, out)
     typer.echo(f"{table.attrs['n_tracks_used']} of {table.attrs['n_tracks']} tracks in {n_layers} layers; "
                f"{len(table)} rows -> {out}")

@@ -4,10 +4,11 @@ Per frame of a TIFF stack (nonzero = gap), for the largest connected gap region:
 
 * ``area`` (um^2): number of gap pixels x pixel_size^2,
 * ``equivalent_radius`` (um): sqrt(area / pi), the radius R(t) compared with the model,
-* ``perimeter`` (um): length of the 0.5 iso-line of the mask (marching squares through
-  ``contourpy``), which for a digitized disk is within a few per cent of 2 pi R, unlike
-  pixel-edge counts (which overestimate it by 4/pi),
-* ``circularity``: 4 pi area / perimeter^2 (1 for a circle, smaller for wavy borders),
+* ``perimeter`` (um): length of the 0.5 iso-line (marching squares, ``contourpy``) of the
+  mask smoothed over 1 pixel; for a digitized disk it is within 0.6 % of 2 pi R, whereas
+  the raw staircase overestimates it by 5.5 % and pixel-edge counts by 4/pi,
+* ``circularity``: 4 pi area / perimeter^2 (1 for a circle, smaller for wavy borders; as
+  the perimeter of digitized shapes comes out 0.4-0.6 % long, a smooth shape reads ~1 % low),
 * ``center_x``, ``center_y`` (um): centroid of the region (pixel (i, j) at (j, i) * pixel_size),
 * ``closed``: whether R(t) <= ``closure_fraction`` x R(first frame) (the model's default
   closure radius is 5 % of r0); ``attrs["closure_time"]`` is the first such time (NaN if never).
@@ -64,7 +65,7 @@ def write_mask_stack(masks: np.ndarray, path: str | Path) -> Path:
     import tifffile
 
     path = Path(path)
-    tifffile.imwrite(path, (np.asarray(masks) != 0).astype(np.uint8) * 255)
+    tifffile.imwrite(path, (np.asarray(masks) != 0).astype(np.uint8) * 255, photometric="minisblack")
     return path
 
 
@@ -77,11 +78,18 @@ def gap_region(mask: np.ndarray) -> np.ndarray:
     return labels == (int(np.argmax(sizes)) + 1)
 
 
-def mask_perimeter(region: np.ndarray) -> float:
-    """Perimeter (pixels) of a boolean region: length of its marching-squares 0.5 iso-line."""
+def mask_perimeter(region: np.ndarray, smoothing: float = 1.0) -> float:
+    """Perimeter (pixels) of a boolean region: length of the 0.5 iso-line of the smoothed mask.
+
+    The mask is smoothed with a Gaussian of ``smoothing`` pixels before marching squares;
+    on the raw staircase the iso-line overestimates a circle's perimeter by 5.5 %, with
+    1 pixel the error is below 0.6 % for radii of 8 to 150 pixels (tests).
+    """
     import contourpy
 
-    padded = np.pad(np.asarray(region, dtype=float), 1)
+    padded = np.pad(np.asarray(region, dtype=float), int(np.ceil(4 * smoothing)) + 1)
+    if smoothing > 0:
+        padded = ndimage.gaussian_filter(padded, smoothing)
     lines = contourpy.contour_generator(z=padded, name="serial").lines(0.5)
     return float(sum(np.sum(np.hypot(*np.diff(line, axis=0).T)) for line in lines))
 

@@ -464,6 +464,7 @@ def _derivative(f: np.ndarray, step: float, axis: int) -> np.ndarray:
     forward = (plus - f) / step
     backward = (f - minus) / step
     out = np.where(np.isfinite(central), central, np.where(np.isfinite(forward), forward, backward))
+    out[~np.isfinite(f)] = np.nan  # no rate where the vector itself is missing
     return np.moveaxis(out, -1, axis)
 
 
@@ -561,7 +562,7 @@ def azimuthal_average(rates: xr.Dataset, center: tuple[float, float], *, dr: flo
         "radius_mean": (np.broadcast_to(rho, u.shape), "um", "mean distance of the valid vectors"),
     }
     nt = u.shape[0]
-    valid = np.isfinite(rates["areal_rate"].to_numpy()) & (ring >= 0)[None] & (ring < n_rings)[None]
+    valid = np.isfinite(rates["areal_rate"].to_numpy()) & ((ring >= 0) & (ring < n_rings) & (rho > 0))[None]
     flat_ring = np.where(valid, ring[None], n_rings)
     offset = (np.arange(nt)[:, None, None] * (n_rings + 1) + flat_ring).ravel()
     counts = np.bincount(offset, minlength=nt * (n_rings + 1)).reshape(nt, n_rings + 1)[:, :n_rings]

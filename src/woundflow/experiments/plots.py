@@ -84,10 +84,15 @@ def plot_strain_maps(rates: xr.Dataset, time: float, path: str | Path | None = N
 
 def plot_azimuthal(profiles: xr.Dataset, path: str | Path | None = None,
                    model: dict[str, np.ndarray] | None = None) -> plt.Figure:
-    """Ring averages of areal_rate and radial_extension vs radius, one line per time."""
+    """Ring averages of areal_rate and radial_extension vs radius (up to 8 times shown).
+
+    ``model`` may give arrays (time, radius) of the simulated ``areal_rate`` (and
+    ``radial_extension``) at the same rings, drawn dashed.
+    """
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    colors = plt.cm.plasma(np.linspace(0, 0.9, profiles.sizes["time"]))
-    for k, color in enumerate(colors):
+    shown = np.unique(np.linspace(0, profiles.sizes["time"] - 1, min(8, profiles.sizes["time"])).astype(int))
+    colors = plt.cm.plasma(np.linspace(0, 0.9, shown.size))
+    for k, color in zip(shown, colors):
         t = float(profiles["time"][k])
         axes[0].plot(profiles["radius"], profiles["areal_rate"][k], color=color, label=f"{t:g} h")
         axes[1].plot(profiles["radius"], profiles["radial_extension"][k], color=color)

@@ -12,13 +12,16 @@ border, and per layer and frame we average
 
 with ``n_cells`` the number of tracked cells that entered the average.
 
-Velocities are finite differences along each track: the slope of the least-squares line
-through the positions in a centred window of ``window`` frames (a first-order
-Savitzky-Golay derivative that uses the actual times, so bridged gaps are handled). With
-the default ``window=3`` this is the central difference (x[k+1] - x[k-1]) / (t[k+1] - t[k-1]);
-a wider window averages positional noise (the noise of the estimate falls as window^-3/2).
-At the ends of a track (or of a piece of it between two long gaps) the window is cut
-short, which makes the estimate one-sided there.
+Velocities are finite differences along each track: the slope at the spot of the
+least-squares parabola through ``window`` consecutive positions (a Savitzky-Golay
+derivative that uses the actual times, so bridged gaps are handled). In the interior the
+window is centred: with the default ``window=3`` this is the central difference
+(x[k+1] - x[k-1]) / (t[k+1] - t[k-1]); a wider window averages positional noise (the noise
+of the estimate falls as window^-3/2). At the ends of a track (or of a piece of it between
+two long gaps) the window is shifted inside the track, which gives the second-order
+one-sided difference (-3 x0 + 4 x1 - x2) / (2 dt) for ``window=3``: no first-order bias at
+the first frame, at the price of 3.6 times the noise of the central difference there (sqrt(26)/2 against
+sqrt(2)/2, in units of the positional noise over dt).
 
 Every reader returns the same tidy table of spots: ``track_id`` (the cell, or the lineage
 for a TrackMate track that divides), ``segment`` (a linear piece of a track: the unit of the
@@ -82,9 +85,16 @@ class PartialDataWarning(UserWarning):
 
 
 def _frames_from_times(t: np.ndarray) -> np.ndarray:
-    rounded = np.round(np.asarray(t, dtype=float), 6)
-    _, frame = np.unique(rounded, return_inverse=True)
-    return frame.astype(int)
+    """Frame numbers from times: multiples of the smallest time step (ranks if irregular)."""
+    t = np.asarray(t, dtype=float)
+    unique = np.unique(np.round(t, 9))
+    if unique.size > 1:
+        step = np.min(np.diff(unique))
+        position = (t - unique[0]) / step
+        frame = np.round(position)
+        if np.max(np.abs(position - frame)) < 1e-3:
+            return frame.astype(int)
+    return np.searchsorted(unique, np.round(t, 9)).astype(int)
 
 
 def validate_tracks(tracks: pd.DataFrame, source: str = "tracks", *, max_gap: int = 2) -> pd.DataFrame:
@@ -155,7 +165,7 @@ def validate_tracks(tracks: pd.DataFrame, source: str = "tracks", *, max_gap: in
     out["segment"] = np.cumsum(new_piece) - 1
     out.attrs = dict(tracks.attrs)
     out.attrs.setdefault("source", source)
-    out.attrs["n_long_gaps"] = int(
+    out.attrs["n_long_gaps"] = int(tracks.attrs.get("n_long_gaps", 0) or 0) + int(
         np.sum((seg_codes[1:] == seg_codes[:-1]) & (np.diff(frames) > 1 + max_gap))
     )
     return out[["track_id", "segment", "frame", "t", "x", "y"]
@@ -263,8 +273,17 @@ def read_trackmate_csv(path: str | Path, *, pixel_size: float | None = None,
         raise DataFileError(f"{source}: column 'TRACK_ID': no spot belongs to a track")
     if untracked.any():
         notes.append(f"{int(untracked.sum())} spot(s) without a TRACK_ID (not in any track) were left out")
-        table = table[~untracked.to_numpy()].reset_index(drop=True)
-        track = track[~untracked].reset_index(drop=True)
+        table = table[~untracked.to_numpy()]
+        track = track[~untracked]
+    for column in ("POSITION_X", "POSITION_Y") + (("FRAME",) if "FRAME" in table.columns else ("POSITION_T",)):
+        values = pd.to_numeric(table[column], errors="coerce").to_numpy(dtype=float)
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            line = int(table.index[bad[0]]) + n_header + 1
+            raise DataFileError(
+                f"{source}: line {line}, column {column!r}: {table[column].iloc[bad[0]]!r} is not a number "
+                f"({bad.size} such spot(s)); re-export the Spots table or drop these spots"
+            )
     space_unit = units.get("POSITION_X", "")
     if not space_unit:
         space_unit = "pixel" if pixel_size is not None else "micron"
@@ -390,7 +409,10 @@ def read_trackmate_xml(path: str | Path, *, pixel_size: float | None = None,
         px = 1.0 if is_pixel else float(image.get("pixelwidth", "1"))
         py = 1.0 if is_pixel else float(image.get("pixelheight", image.get("pixelwidth", "1")))
         extent = (0.0, float(image.get("width")) * px * scale, 0.0, float(image.get("height")) * py * scale)
-    return _finish(table, source, extent, [])
+    out = _finish(table, source, extent, [])
+    if extent is not None:
+        out.attrs["pixel_width"] = px * scale
+    return out
 
 
 def _read_trackmate_simple_xml(root: ET.Element, source: str, pixel_size: float | None,
@@ -560,48 +582,68 @@ def read_tracks(path: str | Path, format: str | None = None, *, pixel_size: floa
 
 
 def track_velocities(tracks: pd.DataFrame, window: int = 3) -> pd.DataFrame:
-    """Velocity (vx, vy, um/h) of every spot: local least-squares slope along its segment.
+    """Velocity (vx, vy, um/h) of every spot from a local least-squares fit along its segment.
+
+    A parabola in t is fitted to the positions of ``window`` consecutive spots of the
+    segment, centred on the spot where possible and shifted inside the segment at its
+    ends; its slope at the spot is the velocity. For evenly spaced frames and a centred
+    window this is the least-squares slope (window 3: the central difference); at the
+    ends it is the second-order one-sided difference (window 3: (-3 x0 + 4 x1 - x2) / 2dt).
+    Segments shorter than ``window`` use all their spots (two spots: the plain difference).
 
     Args:
-        tracks: A validated spots table (:func:`validate_tracks`).
-        window: Odd number of frames >= 3 of the centred window (cut short at segment
-            ends); 3 gives the central difference.
+        tracks: A validated spots table (:func:`validate_tracks`): rows of a segment are
+            contiguous and in time order.
+        window: Odd number of spots >= 3.
 
     Returns:
         A copy of ``tracks`` with columns ``vx``, ``vy`` (NaN for a segment of one spot).
     """
     if int(window) != window or window < 3 or window % 2 == 0:
         raise ParameterError(f"window must be an odd integer >= 3 frames, got {window!r}")
-    half = int(window) // 2
+    window = int(window)
+    half = window // 2
     seg = pd.factorize(tracks["segment"])[0]
     t = tracks["t"].to_numpy(dtype=float)
     n = len(t)
     index = np.arange(n)
-    s0 = np.zeros(n)
-    st = np.zeros(n)
-    stt = np.zeros(n)
-    sums = {c: (np.zeros(n), np.zeros(n)) for c in ("x", "y")}
+    is_start = np.ones(n, dtype=bool)
+    is_start[1:] = seg[1:] != seg[:-1]
+    seg_start = np.maximum.accumulate(np.where(is_start, index, 0))
+    seg_length = np.bincount(np.cumsum(is_start) - 1)[np.cumsum(is_start) - 1]
+    count = np.minimum(seg_length, window)
+    first = seg_start + np.clip(index - seg_start - half, 0, seg_length - count)
+    moments = np.zeros((5, n))
+    rhs = {c: np.zeros((3, n)) for c in ("x", "y")}
     values = {c: tracks[c].to_numpy(dtype=float) for c in ("x", "y")}
-    for shift in range(-half, half + 1):
-        j = index + shift
-        ok = (j >= 0) & (j < n)
-        ok[ok] &= seg[j[ok]] == seg[ok]
-        jj = np.where(ok, j, index)
-        dt = np.where(ok, t[jj] - t, 0.0)
-        s0 += ok
-        st += dt
-        stt += dt * dt
+    for k in range(window):
+        ok = k < count
+        j = np.where(ok, first + k, index)
+        dt = np.where(ok, t[j] - t, 0.0)
+        power = np.ones(n) * ok
+        for m in range(5):
+            moments[m] += power
+            power = power * dt
         for c in ("x", "y"):
-            dv = np.where(ok, values[c][jj] - values[c], 0.0)
-            sums[c][0][:] += dv
-            sums[c][1][:] += dt * dv
-    denominator = s0 * stt - st * st
-    with np.errstate(invalid="ignore", divide="ignore"):
-        good = (s0 >= 2) & (denominator > 0)
-        out = tracks.copy()
-        for c, name in (("x", "vx"), ("y", "vy")):
-            sx, stx = sums[c]
-            out[name] = np.where(good, (s0 * stx - st * sx) / np.where(good, denominator, 1.0), np.nan)
+            dv = np.where(ok, values[c][j] - values[c], 0.0)
+            rhs[c][0] += dv
+            rhs[c][1] += dv * dt
+            rhs[c][2] += dv * dt * dt
+    out = tracks.copy()
+    quadratic = count >= 3
+    linear = count == 2
+    s0, s1, s2, s3, s4 = moments
+    matrix = np.stack([np.stack([s0, s1, s2], -1), np.stack([s1, s2, s3], -1), np.stack([s2, s3, s4], -1)], -2)
+    matrix[~quadratic] = np.eye(3)
+    for c, name in (("x", "vx"), ("y", "vy")):
+        velocity = np.full(n, np.nan)
+        if quadratic.any():
+            b = np.where(quadratic[:, None], rhs[c].T, 0.0)
+            velocity[quadratic] = np.linalg.solve(matrix, b[..., None])[..., 0][quadratic, 1]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            slope = (s0 * rhs[c][1] - s1 * rhs[c][0]) / (s0 * s2 - s1 * s1)
+        velocity[linear] = slope[linear]
+        out[name] = velocity
     return out
 
 
@@ -724,6 +766,9 @@ def tracks_to_layers(
     layers = assign_layers(spots, center, radius, n_layers=n_layers, layer_width=layer_width,
                            max_start_delay=max_start_delay)
     report: list[str] = list(tracks.attrs.get("notes", []) or [])
+    if spots.attrs.get("n_long_gaps"):
+        report.append(f"{spots.attrs['n_long_gaps']} gap(s) of more than 2 missing frames inside tracks: the velocity "
+                      f"is estimated on each side separately (the cells keep their layer)")
     counts = layers["status"].value_counts()
     for status, meaning in (("late", f"start more than {max_start_delay} frame(s) after the first frame"),
                             ("in gap", "start inside the gap (check the center and radius)"),
@@ -772,7 +817,7 @@ def tracks_to_layers(
     table = table[~thin].drop(columns="frame")
     if table.empty:
         raise DataFileError(f"{source}: every (layer, time) has fewer than {min_cells} cells; "
-                            f"lower min_cells or use wider layers")
+                            f"lower min_cells or use wider layers ({'; '.join(report)})")
     if condition is not None:
         table["condition"] = condition
     table = validate_layer_table(table, source)
