@@ -70,7 +70,8 @@ def main() -> None:
     root = Path(tempfile.mkdtemp(prefix="bench_sweep_"))
     print(f"sample of the paper fiber-control grid; data: 10 layers x 25 times to 24 h; store in {root}")
     try:
-        base = timed("serial (baseline)", points[: args.serial_points], objective, root, workers=1)
+        stride = max(1, len(points) // args.serial_points)
+        base = timed("serial (baseline)", points[::stride], objective, root, workers=1)  # same mix of points
         local = timed(f"local {args.workers} processes", points, objective, root, workers=args.workers)
         print(f"  local / serial = {local / base:.2f}")
         if not args.no_dask:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import woundflow as wf
 from woundflow.analysis.layers import decay_distances, fraction_label, layers
@@ -197,3 +199,36 @@ def test_decay_distances_errors():
 
 def test_fraction_label():
     assert [fraction_label(f) for f in (0.5, 1 / 3, 0.25, 0.2)] == ["1/2", "1/3", "1/4", "1/5"]
+
+
+@settings(max_examples=25, deadline=None)
+@given(length=st.floats(30.0, 400.0), fraction=st.floats(0.05, 0.95))
+def test_decay_distance_is_length_times_log_inverse_fraction(length, fraction):
+    ds = exponential_dataset(length, normalized=False, times=(0.0, 5.0))
+    out = decay_distances(ds, fractions=[fraction])
+    expected = length * np.log(1.0 / fraction)
+    reachable = expected < (R_OUT - gap_radius(out["time"].to_numpy()))
+    np.testing.assert_allclose(out["distance"][reachable], expected, rtol=1e-4)
+    assert out["distance"][~reachable].isna().all()
+    table = layers(ds, n_layers=17, thickness=50.0)
+    from_layers = decay_distances(table, fractions=[fraction], interpolation="log")
+    within = expected < table.groupby("time")["radius"].agg(lambda r: r.max() - r.min()).to_numpy()
+    np.testing.assert_allclose(from_layers["distance"][within], expected, rtol=1e-6)
+    assert from_layers["distance"][~within].isna().all()
+
+
+def test_layer_velocity_is_rate_of_layer_radius_in_a_simulation():
+    """Second method: the inward velocity equals -d(radius)/dt of the tracked model point."""
+    ds = wf.simulate(wf.preset("control-fiber"), t_end=48.0, dt_output=0.1)
+    table = layers(ds)
+    for layer in (1, 5, 10):
+        rows = table[table["layer"] == layer]
+        t, radius, speed = (rows[c].to_numpy() for c in ("time", "radius", "velocity"))
+        rate = -np.gradient(radius, t, edge_order=2)
+        # central differences with dt = 0.1 h: error ~ dt^2 |r'''| / 6
+        np.testing.assert_allclose(rate[1:-1], speed[1:-1], atol=1e-3 * np.abs(speed).max())
+    np.testing.assert_allclose(table[table.layer == 1]["radius"].iloc[0], layer_points_first(), rtol=1e-12)
+
+
+def layer_points_first():
+    return wf.layer_model_points(R0)[0]

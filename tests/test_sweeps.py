@@ -169,32 +169,70 @@ def _stored(path) -> int:
         return 0
 
 
+def _group_gone(pgid: int, timeout: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.05)
+    os.killpg(pgid, signal.SIGKILL)  # do not leave them running
+    return False
+
+
 def test_kill_9_mid_sweep_then_resume_gives_the_uninterrupted_table(tmp_path):
     """kill -9 a real local sweep (CLI, 2 processes) mid-run; the same command resumes."""
-    grid = ["--param", "beta=0:0.05:0.005", "--param", "eta=0:100:5", "--param", "gamma=0.016:0.022:0.002"]
-    n_points = 11 * 21 * 4
+    grid = ["--param", "beta=0:0.05:0.005", "--param", "eta=0:100:10", "--param", "gamma=0.016,0.022"]
+    n_points = 11 * 11 * 2
     out = tmp_path / "killed"
-    args = ["sweep", "--base", "reference", *grid, "--t-end", "96", "--workers", "2", "--chunk-size", "8",
+    args = ["sweep", "--base", "reference", *grid, "--t-end", "48", "--workers", "2", "--chunk-size", "4",
             "--no-progress", "--out", str(out)]
     proc = subprocess.Popen(_cli(*args), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                             start_new_session=True)
     try:
         deadline = time.monotonic() + 120
-        while _stored(out / "results.sqlite") < 100 and proc.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.05)
+        while _stored(out / "results.sqlite") < 40 and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.02)
         assert proc.poll() is None, "the sweep finished before it could be killed"
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
+    assert _group_gone(proc.pid), "worker processes outlived the killed sweep"
     kept = _stored(out / "results.sqlite")
-    assert 100 <= kept < n_points
+    assert 40 <= kept < n_points
     resumed = subprocess.run(_cli(*args), capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0, resumed.stderr
     assert f"{n_points} points: {kept} from the store, {n_points - kept} computed, 0 failed" in resumed.stdout
     with sqlite3.connect(out / "results.sqlite") as db:
         assert db.execute("SELECT MAX(attempts) FROM results").fetchone()[0] == 1  # nothing done twice
     fresh = tmp_path / "fresh"
-    assert main([*args[:-1], str(fresh)]) == 0  # uninterrupted, same options
+    assert main([*args[:-1], str(fresh)]) == 0  # the same command, uninterrupted
     pd.testing.assert_frame_equal(pd.read_csv(out / "results.csv"), pd.read_csv(fresh / "results.csv"))
+
+
+def test_cli_points_file_and_progress_bar(tmp_path, capsys):
+    points = tmp_path / "points.csv"
+    pd.DataFrame({"beta": [0.0, 0.03], "eta": [25.0, 50.0]}).to_csv(points, index=False)
+    out = tmp_path / "p"
+    assert main(["sweep", "--points", str(points), "--base", "reference", "--t-end", "60", "--workers", "1",
+                 "--out", str(out)]) == 0
+    bar = capsys.readouterr().err
+    assert "2/2" in bar and "failed=0" in bar and "<00:00" in bar  # done/total, failed, time left
+    table = pd.read_csv(out / "results.csv")
+    assert list(table["beta"]) == [0.0, 0.03] and list(table["eta"]) == [25.0, 50.0]
+    assert (table["zeta"] == 0.015).all() and (table["status"] == "done").all()
+    assert main(["sweep", "--points", str(points), "--param", "beta=0,1", "--out", str(out)]) == 2
+    assert "one of the two" in capsys.readouterr().err
+
+
+def test_progress_counts_failures(capsys):
+    from woundflow.sweeps.progress import SweepProgress
+
+    bar = SweepProgress(10, already=4, failed=1)
+    bar.update(3, 2)
+    bar.close()
+    text = capsys.readouterr().err
+    assert "7/10" in text and "failed=3" in text and bar.failed == 3

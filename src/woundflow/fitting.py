@@ -35,7 +35,7 @@ import pandas as pd
 from woundflow.analysis.material_points import layer_model_points, sample_at_material_points
 from woundflow.errors import DataFileError, ParameterError, SolverError, WoundflowError
 from woundflow.io.layers import read_layer_table, validate_layer_table
-from woundflow.params import Params, preset
+from woundflow.params import Params
 from woundflow.sweeps.engine import run_points
 from woundflow.sweeps.grid import MODEL_PARAMETERS, full_points, grid_table, params_dict, parse_values
 from woundflow.sweeps.outcomes import onset_ratio, solver_options
@@ -196,13 +196,15 @@ def simulated_layer_velocities(
     *,
     n_cells: int | None = None,
     tol: float | None = None,
+    radius: bool = True,
 ) -> LayerSimulation:
     """Inward velocity of the layers' model points at the given times (`Sec.Fitting`).
 
     One run of the fast path ``woundflow.solvers.lagrangian.run(params, max(times),
     output_times=times)``; the velocity of layer i is v at its model point X_i
     (:func:`layer_model_points`), sampled with :func:`sample_at_material_points`;
-    inward = -v. Times after closure are NaN.
+    inward = -v. Times after closure are NaN. ``radius=False`` skips sampling the
+    current radii (left NaN; the fit's error does not need them).
 
     Raises:
         SolverError: The simulation failed.
@@ -210,6 +212,7 @@ def simulated_layer_velocities(
     """
     from woundflow.solvers.lagrangian import run
 
+    with_radius = radius
     times = np.asarray(times, dtype=float)
     if times.size == 0 or not np.all(np.isfinite(times)) or times.min() < 0 or not (times.max() > 0):
         raise ParameterError("times must be finite, >= 0 h and include a time > 0")
@@ -218,7 +221,7 @@ def simulated_layer_velocities(
     if X_points.max() > raw.X[-1]:
         raise ParameterError(f"{n_layers} layers of {thickness:g} um reach beyond r_out = {params.r_out:g} um")
     inward = np.full((times.size, X_points.size), np.nan)
-    radius = np.full_like(inward, np.nan)
+    radii = np.full_like(inward, np.nan)
     gap = np.full(times.size, np.nan)
     if raw.time.size:
         closure = raw.closure_time
@@ -228,11 +231,11 @@ def simulated_layer_velocities(
         found = (usable.size > 0) & (usable[rows] == times) if usable.size else np.zeros(times.size, bool)
         if found.any():
             v = sample_at_material_points(raw.X, raw.v[rows[found]], X_points)
-            r = sample_at_material_points(raw.X, raw.r[rows[found]], X_points)
             inward[found] = -v
-            radius[found] = r
+            if with_radius:
+                radii[found] = sample_at_material_points(raw.X, raw.r[rows[found]], X_points)
             gap[found] = raw.r[rows[found], 0]
-    return LayerSimulation(times, X_points, inward, radius, gap, float(raw.closure_time), float(raw.onset_time))
+    return LayerSimulation(times, X_points, inward, radii, gap, float(raw.closure_time), float(raw.onset_time))
 
 
 @dataclass(frozen=True, eq=False)
@@ -263,10 +266,10 @@ class LayerObjective:
         object.__setattr__(self, "_index", (np.searchsorted(times, self.observations.time),
                                             self.observations.layer - 1))
 
-    def simulate(self, params: Params) -> LayerSimulation:
+    def simulate(self, params: Params, radius: bool = True) -> LayerSimulation:
         """The simulated layers at the data times."""
         return simulated_layer_velocities(params, self.observations.times, self.observations.n_layers,
-                                          self.thickness, n_cells=self.n_cells, tol=self.tol)
+                                          self.thickness, n_cells=self.n_cells, tol=self.tol, radius=radius)
 
     def residuals_of(self, sim: LayerSimulation) -> tuple[np.ndarray, int]:
         """Residuals v_i^k - v_i(t_k) per observation, and the count after closure."""
@@ -279,13 +282,13 @@ class LayerObjective:
     def residuals(self, params: Mapping[str, float] | Params) -> np.ndarray:
         """Residual vector at ``params`` (``reject`` policy: inf where closed early)."""
         p = params if isinstance(params, Params) else Params(**params)
-        res, n_after = self.residuals_of(self.simulate(p))
+        res, n_after = self.residuals_of(self.simulate(p, radius=False))
         if n_after and self.after_closure == "reject":
             return np.full(res.shape, np.inf)
         return res
 
     def __call__(self, params: dict[str, float]) -> dict[str, float]:
-        sim = self.simulate(Params(**params))
+        sim = self.simulate(Params(**params), radius=False)
         res, n_after = self.residuals_of(sim)
         error = math.inf if (n_after and self.after_closure == "reject") else float(np.sqrt(np.sum(res * res)))
         return {
@@ -607,8 +610,3 @@ def synthesize(
     if condition is not None:
         table["condition"] = condition
     return validate_layer_table(table, "synthetic data")
-
-
-def base_for(name: str | None, overrides: Mapping[str, float] | None = None) -> Params:
-    """A preset with overrides (``reference`` when no name is given)."""
-    return preset(name or "reference", **dict(overrides or {}))

@@ -196,9 +196,10 @@ def _dataset(
     s_tt: np.ndarray,
     params: Params,
     attrs: dict,
+    R: np.ndarray | None = None,
 ) -> xr.Dataset:
     data = {
-        "R": ("time", params.r0 + u[:, 0]),
+        "R": ("time", params.r0 + u[:, 0] if R is None else R),
         "r": (("time", "X"), X[None, :] + u),
         "v": (("time", "X"), v),
         "f_er": (("time", "X"), 1.0 + e_r),
@@ -255,7 +256,8 @@ def isotropic_solution(
     s_tt = S + T / x**2
     e_r = 0.5 * (S / k2 - T / (p.mu * x**2))
     e_th = 0.5 * (S / k2 + T / (p.mu * x**2))
-    return _dataset(times, X, u, v, e_r, e_th, s_rr, s_tt, p, {"solver": "linear-closed-form"})
+    R = p.r0 * (1.0 + amp.A) + amp.B / p.r0
+    return _dataset(times, X, u, v, e_r, e_th, s_rr, s_tt, p, {"solver": "linear-closed-form"}, R)
 
 
 class _FEModel:

@@ -136,21 +136,35 @@ def plot_map(ds: xr.Dataset, mark: dict[str, float] | None = None, title: str | 
                 ax.axvline(mark[x], color="red", lw=1)
             continue
         ys = ds[y].to_numpy()
-        current = plt.get_cmap(cmap).copy()
-        current.set_bad("lightgray")
+        current = plt.get_cmap(cmap).with_extremes(bad="lightgray")
         mesh = ax.pcolormesh(xs, ys, np.ma.masked_invalid(values), shading="nearest", cmap=current)
         fig.colorbar(mesh, ax=ax, label=label)
         ax.set(xlabel=x, ylabel=y, title=label)
-        if x in mark and y in mark:
-            dx = np.diff(xs).min() if xs.size > 1 else 1.0
-            dy = np.diff(ys).min() if ys.size > 1 else 1.0
-            ax.add_patch(Rectangle((mark[x] - dx / 2, mark[y] - dy / 2), dx, dy, fill=False,
-                                   edgecolor="red", lw=2))
+        _frame(ax, xs, ys, mark.get(x), mark.get(y), Rectangle)
     shown = ", ".join(f"{n}={ds.attrs[n]:g}" for n in ("beta", "zeta", "eta", "k_h", "gamma")
                       if n not in (x, y))
     fig.suptitle(f"{title + ': ' if title else ''}{shown}; gray: not closed / no onset by "
                  f"t = {ds.attrs.get('t_end', float('nan')):g} h", fontsize=10)
     return fig
+
+
+def _on_axis(values: np.ndarray, value: float | None) -> float | None:
+    if value is None or values.size == 0:
+        return None
+    hits = np.flatnonzero(np.isclose(values, value, rtol=1e-9, atol=1e-12))
+    return float(values[hits[0]]) if hits.size else None
+
+
+def _frame(ax, xs: np.ndarray, ys: np.ndarray, x_mark: float | None, y_mark: float | None, Rectangle) -> None:
+    """Red frame (`Fig6`): the cell of the marked values, or their column / row if only one is on the grid."""
+    x_mark, y_mark = _on_axis(xs, x_mark), _on_axis(ys, y_mark)
+    if x_mark is None and y_mark is None:
+        return
+    dx = np.diff(xs).min() if xs.size > 1 else 1.0
+    dy = np.diff(ys).min() if ys.size > 1 else 1.0
+    x0, width = (x_mark - dx / 2, dx) if x_mark is not None else (xs.min() - dx / 2, np.ptp(xs) + dx)
+    y0, height = (y_mark - dy / 2, dy) if y_mark is not None else (ys.min() - dy / 2, np.ptp(ys) + dy)
+    ax.add_patch(Rectangle((x0, y0), width, height, fill=False, edgecolor="red", lw=2))
 
 
 def save_map_figure(ds: xr.Dataset, path: str | Path, title: str | None = None) -> Path:

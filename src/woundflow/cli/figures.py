@@ -65,14 +65,14 @@ def figures_command(
     matplotlib.use("Agg")  # files only; no display needed
     from tqdm import tqdm
 
-    from woundflow.plots.export import _check_formats, write_paper_figures, write_run_figures
+    from woundflow.plots.export import check_formats, write_paper_figures, write_run_figures
     from woundflow.plots.paper import PAPER_FIGURES, PAPER_RUNS, SINGLE_RUN_FIGURES
 
     if paper == (preset_name is not None):
         raise ParameterError("give exactly one of --preset NAME or --paper")
     if paper and assignments:
         raise ParameterError("--set applies to --preset only; --paper uses the paper's parameters")
-    formats = list(_check_formats(formats))
+    formats = list(check_formats(formats))
     if paper:
         tables = parse_data_options(data, ("control", "treated"))
         total = len(PAPER_RUNS) + len(PAPER_FIGURES)

@@ -77,7 +77,8 @@ def fit_command(
     out: Path = typer.Option(..., "--out", "-o", help="Output folder: fit.json, grid.csv, fit.png, landscape.png."),
     base: Optional[str] = typer.Option(None, "--base", "-b", help="Preset of the parameters not swept (default reference)."),
     params: list[str] = typer.Option([], "--param", "-P", help="Swept parameter range (as for sweep); "
-                                                               "with --grid, replaces that axis."),
+                                                               "with --grid, replaces that axis (values the "
+                                                               "grid fixes, e.g. eta=0 without fibers, stay)."),
     grids: list[str] = typer.Option([], "--grid", "-g", help="Paper grid: paper-fiber-control, paper-fiber-treated, "
                                                              "paper-nofiber-control, paper-nofiber-treated. Give two "
                                                              "or more to compare models (AIC/BIC)."),
@@ -106,7 +107,7 @@ def fit_command(
     models = {}
     for name in grids or [None]:
         fixed, axes = paper_grid(name) if name else ({}, {})
-        axes.update(extra)
+        axes.update({k: v for k, v in extra.items() if k not in fixed})  # a grid's fixed values stay
         models[name or "fit"] = (base_params(base, assignments).replace(**fixed), axes)
     options = dict(refine=refine, n_starts=starts, after_closure=after_closure, thickness=thickness,
                    n_cells=n_cells, tol=tol, figures=figures, workers=workers, scheduler=scheduler,

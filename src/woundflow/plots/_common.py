@@ -22,12 +22,16 @@ __all__ = [
     "field_values",
     "profile_time_indices",
     "space_time_map",
+    "set_map_limits",
     "profile_panel",
     "robust_limits",
     "centred_limits",
     "new_figure",
     "FULL_WIDTH",
 ]
+
+#: gid of the Gouraud-shaded meshes of space-time maps (found again when saving SVG).
+MAP_GID = "space-time-map"
 
 #: Width of a full-page figure, inches (183 mm).
 FULL_WIDTH = 7.2
@@ -139,15 +143,14 @@ def robust_limits(arrays: Sequence[np.ndarray], quantile: float = 0.005) -> tupl
 
 
 def centred_limits(arrays: Sequence[np.ndarray], quantile: float = 0.02) -> tuple[float, float]:
-    """Robust limits made symmetric about 0 when the values change sign.
+    """Robust limits made symmetric about 0: (-m, m) with m the larger robust extreme.
 
-    With a sequential map this puts 0 at mid-grey: darker is negative, lighter positive.
+    With a sequential map this puts 0 at mid-grey in every rate map: darker is negative
+    (contraction), lighter positive (extension), also for fields of one sign.
     """
     lo, hi = robust_limits(arrays, quantile)
-    if lo < 0.0 < hi:
-        m = max(-lo, hi)
-        return -m, m
-    return lo, hi
+    m = max(abs(lo), abs(hi))
+    return -m, m
 
 
 def space_time_map(ax: Axes, ds: xr.Dataset, values: np.ndarray, vmin: float, vmax: float,
@@ -162,7 +165,7 @@ def space_time_map(ax: Axes, ds: xr.Dataset, values: np.ndarray, vmin: float, vm
     r = field_values(ds, "r")[np.ix_(ti, xi)]
     t = np.broadcast_to(np.asarray(ds["time"].values, dtype=float)[ti, None], r.shape)
     z = values[np.ix_(ti, xi)]
-    mesh = ax.pcolormesh(r, t, z, shading="gouraud", cmap=FIELD_CMAP, vmin=vmin, vmax=vmax, rasterized=False)
+    mesh = ax.pcolormesh(r, t, z, shading="gouraud", cmap=FIELD_CMAP, vmin=vmin, vmax=vmax, gid=MAP_GID)
     if level is not None:
         # Rows or columns lying on the level (t = 0: no stress, unit stretch; the border,
         # where sigma_rr = 0) would draw spurious dashes along the edges of the map.
@@ -173,9 +176,20 @@ def space_time_map(ax: Axes, ds: xr.Dataset, values: np.ndarray, vmin: float, vm
         if rows.sum() > 1 and cols.sum() > 1 and np.nanmin(zc) < level < np.nanmax(zc):
             ax.contour(r[np.ix_(rows, cols)], t[np.ix_(rows, cols)], zc, levels=[level], colors="k",
                        linewidths=0.6)
-    ax.set_xlim(0.0, float(np.nanmax(r)))
-    ax.set_ylim(float(t[0, 0]), float(t[-1, 0]))
     return mesh
+
+
+def set_map_limits(axes, datasets: Sequence[xr.Dataset]) -> None:
+    """Limits of space-time maps: r from 0 (the gap) to r_out, t over the longest run.
+
+    Call after drawing, once per group of shared axes (the last call wins on shared axes).
+    """
+    t_lo = min(float(ds["time"].values[0]) for ds in datasets)
+    t_hi = max(float(ds["time"].values[-1]) for ds in datasets)
+    r_hi = max(float(np.nanmax(ds["r"].values)) for ds in datasets)
+    for ax in np.ravel(axes):
+        ax.set_xlim(0.0, r_hi)
+        ax.set_ylim(t_lo, t_hi if t_hi > t_lo else t_lo + 1.0)
 
 
 def profile_time_indices(ds: xr.Dataset, times: Sequence[float] | None = None, n: int = 5) -> np.ndarray:
@@ -200,7 +214,7 @@ def profile_panel(ax: Axes, ds: xr.Dataset, name: str, indices: np.ndarray, x: s
     for color, i in zip(sequence_colors(len(indices)), indices):
         ax.plot(xs[i], ys[i], color=color, label=f"t = {time[i]:.1f} h")
     if np.nanmin(ys[indices]) < 0 < np.nanmax(ys[indices]):
-        ax.axhline(0.0, color="0.6", linewidth=0.5, zorder=0)
+        ax.axhline(0.0, color="0.6", linewidth=0.5, zorder=0, gid="zero-line")
     ax.set_xlabel(axis_label(x))
     if legend:
         ax.legend(loc="best")

@@ -19,6 +19,7 @@ from woundflow.plots._common import (
     new_figure,
     parameter_summary,
     robust_limits,
+    set_map_limits,
     space_time_map,
 )
 from woundflow.plots.style import axis_label, publication_style
@@ -88,6 +89,7 @@ def compare_runs(runs: xr.Dataset | Mapping[str, xr.Dataset],
                 cbar.ax.tick_params(labelsize=6)
                 cbar.locator = MaxNLocator(4)
                 cbar.update_ticks()
+            set_map_limits(axes, [ds for _, ds in items])
             for row, (label, ds) in enumerate(items):
                 prefix = f"({chr(ord('a') + row)}) " if len(items) > 1 else ""
                 axes[row, 0].set_ylabel(f"{prefix}{label}\n{axis_label('time')}")

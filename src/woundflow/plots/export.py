@@ -16,15 +16,16 @@ import xarray as xr
 from woundflow.errors import ParameterError
 from woundflow.params import Params
 
-__all__ = ["FIGURE_FORMATS", "save_figure", "write_run_figures", "write_paper_figures"]
+__all__ = ["FIGURE_FORMATS", "check_formats", "save_figure", "write_run_figures", "write_paper_figures"]
 
-#: Formats ``save_figure`` writes (pdf and svg are vector output).
+#: Formats ``save_figure`` writes: pdf is fully vector (Gouraud-shaded maps), svg vector
+#: with the shaded maps embedded as images, png raster (200 dpi).
 FIGURE_FORMATS: tuple[str, ...] = ("pdf", "svg", "png")
 
 Progress = Callable[[str], None]
 
 
-def _check_formats(formats: Sequence[str]) -> tuple[str, ...]:
+def check_formats(formats: Sequence[str]) -> tuple[str, ...]:
     formats = tuple(dict.fromkeys(f.lower().lstrip(".") for f in formats))
     bad = [f for f in formats if f not in FIGURE_FORMATS]
     if bad or not formats:
@@ -34,16 +35,46 @@ def _check_formats(formats: Sequence[str]) -> tuple[str, ...]:
 
 
 def save_figure(fig, stem: Path, formats: Sequence[str] = ("pdf", "png")) -> list[Path]:
-    """Save ``fig`` as ``stem.<format>`` for each format, close it, return the paths."""
+    """Save ``fig`` as ``stem.<format>`` for each format, close it, return the paths.
+
+    Saving happens in :func:`~woundflow.plots.style.publication_style`, whose savefig and
+    font settings (text as text in SVG, vector glyphs in PDF, 200 dpi PNG) apply at save time.
+    """
     import matplotlib.pyplot as plt
 
+    from woundflow.plots.style import publication_style
+
     paths = []
-    for fmt in _check_formats(formats):
-        path = Path(stem).with_suffix(f".{fmt}")
-        fig.savefig(path)
-        paths.append(path)
+    with publication_style():
+        for i, fmt in enumerate(check_formats(formats)):
+            path = Path(f"{stem}.{fmt}")  # not with_suffix: stems may hold dots (beta-0.03)
+            if fmt == "svg":
+                _save_svg(fig, path)
+            else:
+                fig.savefig(path)
+            paths.append(path)
+            if i == 0:
+                # The layout (in inches) is the same for every format: keep the one just
+                # computed instead of solving the constrained layout again for each file.
+                fig.set_layout_engine("none")
     plt.close(fig)
     return paths
+
+
+def _save_svg(fig, path: Path) -> None:
+    """SVG has no Gouraud shading (matplotlib emulates it with one gradient per pixel
+    row, ~100 MB a figure): the shaded maps go in as embedded images, all else stays vector."""
+    from woundflow.plots._common import MAP_GID
+
+    shaded = [c for ax in fig.get_axes() for c in ax.collections
+              if c.get_gid() == MAP_GID and not c.get_rasterized()]
+    for mesh in shaded:
+        mesh.set_rasterized(True)
+    try:
+        fig.savefig(path)
+    finally:
+        for mesh in shaded:
+            mesh.set_rasterized(False)
 
 
 def _ensure_dir(out: Path) -> Path:
@@ -97,7 +128,7 @@ def write_run_figures(
     import woundflow as wf
     from woundflow.plots.paper import SINGLE_RUN_FIGURES, run_figures
 
-    formats = _check_formats(formats)
+    formats = check_formats(formats)
     out = _ensure_dir(out)
     ds = wf.simulate(params, t_end=t_end, **dict(simulate_options or {}))
     progress(f"simulated {label}")
@@ -139,7 +170,7 @@ def write_paper_figures(
     import woundflow as wf
     from woundflow.plots.paper import PAPER_RUNS, paper_figures
 
-    formats = _check_formats(formats)
+    formats = check_formats(formats)
     out = _ensure_dir(out)
     if data:
         unknown = set(data) - {"control", "treated"}

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-import numpy as np
 import xarray as xr
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
@@ -31,6 +30,7 @@ from woundflow.plots._common import (
     profile_time_indices,
     robust_limits,
     run_subfigures,
+    set_map_limits,
     space_time_map,
 )
 from woundflow.plots.style import axis_label, publication_style
@@ -59,7 +59,7 @@ MECHANICAL_STATE_GRID: tuple[tuple[str, ...], ...] = (
     ("f_er", "f_e_areal", "sigma_rr", "sigma_iso"),
     ("f_eth", "f_ez", "sigma_thth", "sigma_dev"),
 )
-MECHANICAL_STATE_COLUMNS = ("strains", "areal / thickness", "stresses", "isotropic / deviatoric")
+MECHANICAL_STATE_COLUMNS = ("strains", "areal / thickness", "stresses", "iso. / dev. parts")
 
 
 def _title(fig, label: str, ds: xr.Dataset, multiple: bool, index: int) -> None:
@@ -99,6 +99,7 @@ def strain_rate_maps(runs: xr.Dataset | Mapping[str, xr.Dataset]) -> Figure:
                 cbar = sub.colorbar(mesh, ax=axes[row, :], extend="both", shrink=0.9, pad=0.01)
                 cbar.set_label(f"{STRAIN_RATE_ROWS[row]} rate (1/h)")
                 axes[row, 0].set_ylabel(axis_label("time"))
+            set_map_limits(axes, [ds])
             for col in range(3):
                 axes[-1, col].set_xlabel(axis_label("r"))
                 axes[0, col].annotate(STRAIN_RATE_COLUMNS[col], (0.5, 1.22), xycoords="axes fraction",
@@ -156,6 +157,7 @@ def mechanical_state_maps(runs: xr.Dataset | Mapping[str, xr.Dataset]) -> Figure
                     cbar.update_ticks()
                     ax.set_title(axis_label(name), fontsize=7.5)
                 axes[row, 0].set_ylabel(axis_label("time"))
+            set_map_limits(axes, [ds])
             for col in range(n_cols):
                 axes[-1, col].set_xlabel(axis_label("r"))
                 axes[0, col].annotate(MECHANICAL_STATE_COLUMNS[col], (0.5, 1.22), xycoords="axes fraction",

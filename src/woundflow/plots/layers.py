@@ -25,7 +25,6 @@ from woundflow.plots._common import (
 )
 from woundflow.plots.style import (
     FRACTION_MARKERS,
-    SUBFLOW_STYLES,
     axis_label,
     publication_style,
     sequence_colors,
@@ -45,7 +44,10 @@ def _plot_layers(ax, table: pd.DataFrame, column: str, style: dict | None = None
     n_layers = int(table["layer"].max())
     colors = sequence_colors(n_layers)
     for layer, rows in table.groupby("layer"):
-        ax.plot(rows["time"], rows[column], color=colors[int(layer) - 1], **(style or {}))
+        options = dict(style or {})
+        if options.get("marker") not in (None, "", "None"):
+            options.setdefault("markevery", max(1, len(rows) // 30))  # at most ~30 markers a curve
+        ax.plot(rows["time"], rows[column], color=colors[int(layer) - 1], **options)
 
 
 def layer_velocities(runs: RunData | Mapping[str, RunData], n_layers: int = 10,
@@ -83,7 +85,7 @@ def layer_velocities(runs: RunData | Mapping[str, RunData], n_layers: int = 10,
             for col, column in enumerate(columns):
                 ax = axes[row, col]
                 _plot_layers(ax, table, column)
-                ax.axhline(0.0, color="0.6", linewidth=0.5, zorder=0)
+                ax.axhline(0.0, color="0.6", linewidth=0.5, zorder=0, gid="zero-line")
                 ax.set_title(titles[col] if row == 0 else "")
                 if row == len(tables) - 1:
                     ax.set_xlabel(axis_label("time"))
@@ -125,12 +127,11 @@ def layer_kinematics(runs: RunData | Mapping[str, RunData], data: RunData | Mapp
                                                                   "markerfacecolor": "none", "markersize": 2.5})
             axes[row, 0].set_ylabel(f"{label}\n{axis_label('radius')}")
             axes[row, 1].set_ylabel(axis_label("velocity"))
-            handles = [Line2D([], [], color="0.2", **line_style)]
-            names = ["simulation" if isinstance(run, xr.Dataset) else "layers"]
             if obs is not None:
-                handles.append(Line2D([], [], color="0.2", linestyle="none", marker="o", markerfacecolor="none"))
-                names.append("data")
-            axes[row, 0].legend(handles, names, loc="upper right")
+                handles = [Line2D([], [], color="0.2", **line_style),
+                           Line2D([], [], color="0.2", linestyle="none", marker="o", markerfacecolor="none")]
+                names = ["simulation" if isinstance(run, xr.Dataset) else "layers", "data"]
+                axes[row, 0].legend(handles, names, loc="upper right")
             if row == 0:
                 _layer_legend(axes[row, 1], int(table["layer"].max()))
         for ax in axes[-1]:
@@ -195,7 +196,7 @@ def velocity_profiles(runs: xr.Dataset | Mapping[str, xr.Dataset], times: Sequen
             axes[row, 1].set_xlabel(axis_label("r"))
             axes[row, 0].set_ylabel(f"{label}\n{axis_label('velocity')}")
             for ax in axes[row]:
-                ax.axhline(0.0, color="0.6", linewidth=0.5, zorder=0)
+                ax.axhline(0.0, color="0.6", linewidth=0.5, zorder=0, gid="zero-line")
             axes[row, 1].legend(loc="upper right")
         axes[0, 0].set_title("rescaled coordinate")
         axes[0, 1].set_title("Eulerian coordinate")

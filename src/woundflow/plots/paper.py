@@ -127,18 +127,14 @@ def paper_figures(runs: Mapping[str, xr.Dataset], data: Mapping[str, pd.DataFram
         missing = [name for name in spec.runs if name not in runs]
         if missing:
             raise KeyError(f"{spec.name} needs the run(s) {', '.join(missing)}")
-        selected = {_figure_label(spec, name): runs[name] for name in spec.runs}
+        selected = {PAPER_RUNS[name].label: runs[name] for name in spec.runs}
         kwargs = dict(spec.options)
         if spec.takes_data and data:
-            matched = {_figure_label(spec, name): data[_condition(name)]
+            matched = {PAPER_RUNS[name].label: data[_condition(name)]
                        for name in spec.runs if _condition(name) in data}
             if matched:
                 kwargs["data"] = matched
         yield spec, spec.draw(selected, **kwargs)
-
-
-def _figure_label(spec: FigureSpec, run_name: str) -> str:
-    return PAPER_RUNS[run_name].label
 
 
 def run_figures(ds: xr.Dataset, label: str, data: pd.DataFrame | None = None

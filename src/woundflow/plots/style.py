@@ -4,8 +4,8 @@ Every figure function draws inside :func:`publication_style`, so all figures sha
 fonts, sizes, line widths and colours without touching the user's global rcParams.
 Colours read in greyscale: field maps use ``cividis`` (lightness rises monotonically,
 so sign changes are marked by a black zero contour rather than by hue), families of
-curves (layers, times) are sampled from the same map dark to light, and the sub-flows
-differ by line style as well as by colour.
+curves (layers, times) are sampled from the same map dark to light, marker and line style
+tell the decay-distance fractions apart without colour.
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ import numpy as np
 __all__ = [
     "PUBLICATION_RC",
     "FIELD_CMAP",
-    "SUBFLOW_STYLES",
     "FRACTION_MARKERS",
     "publication_style",
     "sequence_colors",
@@ -51,20 +50,10 @@ PUBLICATION_RC: dict[str, object] = {
     "axes.grid": False,
     "figure.dpi": 100,
     "savefig.dpi": 200,
-    "savefig.bbox": "tight",
-    "savefig.pad_inches": 0.03,
-    "pdf.fonttype": 42,  # editable text in vector output
+    "pdf.fonttype": 3,  # glyphs as vector paths; 42 (editable) makes saving twice as slow
     "svg.fonttype": "none",
     "image.cmap": FIELD_CMAP,
     "mathtext.default": "regular",
-}
-
-#: Line style of each sub-flow of the decomposition v = v_g + v_e + v_D (`Fig3`).
-SUBFLOW_STYLES: dict[str, dict[str, object]] = {
-    "velocity": {"color": "0.0", "linestyle": "-", "label": "$v$ (total)"},
-    "v_g": {"color": "#1b9e77", "linestyle": "--", "label": "$v_g$ (growth)"},
-    "v_e": {"color": "#d95f02", "linestyle": "-.", "label": "$v_e$ (elastic)"},
-    "v_D": {"color": "#7570b3", "linestyle": ":", "label": "$v_D$ (fluidic)"},
 }
 
 #: Marker and line style per fraction of the border velocity (`Fig1` c).

@@ -29,8 +29,17 @@ interpolated to the current positions r = y^{-1}(X) of the fixed material points
 (the initial node radii), so the Dataset has the layout of
 :func:`woundflow.fields.build_dataset`.
 
+Grid. The r~ nodes are refined toward the front by a smooth exponential map (largest /
+smallest cell = ``grading``), where the gradients steepen as R(t) shrinks.
+
 Time stepping is classical fourth-order Runge-Kutta with a fixed step ``dt`` (shortened
 to land on output times and on the closure time); the spatial scheme is second order.
+Measured orders, the error-versus-cost comparison with the Lagrangian default and the
+agreement of both methods: ``docs/verification.md``.
+
+Backends. ``backend="numba"`` (default) runs compiled loops (:func:`_rk4_compiled`);
+``backend="numpy"`` the vectorized reference (:func:`_rk4_step`); they agree to
+round-off (tests/test_eulerian.py).
 """
 
 from __future__ import annotations
@@ -41,7 +50,7 @@ from typing import NamedTuple
 
 import numpy as np
 import xarray as xr
-from scipy.interpolate import CubicSpline
+from numba import njit
 from scipy.linalg import solve_banded
 
 from woundflow import constitutive
@@ -63,7 +72,7 @@ __all__ = [
 #: Default number of grid nodes in r~ (cells = n_points - 1).
 DEFAULT_N_POINTS = 201
 #: Default time step (h).
-DEFAULT_DT = 0.1
+DEFAULT_DT = 0.2
 #: Default ratio of the largest to the smallest cell (refinement toward the front).
 DEFAULT_GRADING = 64.0
 
@@ -301,21 +310,271 @@ def _rk4_step(p: Params, grid: _Grid, state: EulerianState, dt: float, lam: floa
         ft + w * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]),
         y + w * (k1[3] + 2 * k2[3] + 2 * k3[3] + k4[3]),
     )
+    return _checked(new)
+
+
+def _checked(new: EulerianState) -> EulerianState:
+    if _valid_compiled(float(new.R), new.f_er, new.f_eth):
+        return new
     if not (np.isfinite(new.R) and np.all(np.isfinite(new.f_er)) and np.all(np.isfinite(new.f_eth))):
-        raise SolverError("non-finite stretches; reduce dt or increase n_points")
-    if np.any(new.f_er <= 0) or np.any(new.f_eth <= 0):
-        raise SolverError("a stretch became non-positive; reduce dt")
-    return new
+        raise SolverError("non-finite stretches or velocity; reduce dt or increase n_points")
+    raise SolverError("a stretch became non-positive; reduce dt")
+
+
+# ----------------------------------------------------------------------------------
+# Compiled backend (numba): the same arithmetic as _rhs / _rk4_step, in loops. The
+# tridiagonal velocity system (plus the dR/dt column, by bordering) is solved by the
+# Thomas algorithm: it is a discrete 1D elliptic operator, diagonally dominant in
+# practice; a breakdown shows as non-finite values, reported as a SolverError.
+# tests/test_eulerian.py checks that both backends agree to round-off.
+# ----------------------------------------------------------------------------------
+
+_stresses_compiled = njit(cache=True)(constitutive.stresses)
+_tangent_compiled = njit(cache=True)(constitutive.stress_tangent)
+_rates_compiled = njit(cache=True)(constitutive.rearrangement_rates)
+
+
+@njit(cache=True)
+def _gradient_compiled(f, x, out):
+    n = f.shape[0]
+    for j in range(1, n - 1):
+        h0 = x[j] - x[j - 1]
+        h1 = x[j + 1] - x[j]
+        out[j] = -h1 / (h0 * (h0 + h1)) * f[j - 1] + (h1 - h0) / (h0 * h1) * f[j] + h0 / (h1 * (h0 + h1)) * f[j + 1]
+    a = x[1] - x[0]
+    b = x[2] - x[1]
+    out[0] = -(2 * a + b) / (a * (a + b)) * f[0] + (a + b) / (a * b) * f[1] - a / (b * (a + b)) * f[2]
+    a = x[n - 1] - x[n - 2]
+    b = x[n - 2] - x[n - 3]
+    out[n - 1] = (2 * a + b) / (a * (a + b)) * f[n - 1] - (a + b) / (a * b) * f[n - 2] + a / (b * (a + b)) * f[n - 3]
+
+
+@njit(cache=True)
+def _rhs_compiled(R, f_er, f_eth, y, sc, hs, w0, w1, r_out, mu, eta, k_h, beta, zeta, gamma, lam, forcing, use_forcing):
+    """Same contract as ``eulerian._rhs``: (dR/dt, df_er, df_eth, dy, v, residual)."""
+    n = sc.shape[0]
+    dR = r_out - R
+    inv = 1.0 / dR
+    rho = R + sc * dR
+    a, b = _stresses_compiled(f_er, f_eth, mu, eta, k_h)
+    a11, a12, a21, a22 = _tangent_compiled(f_er, f_eth, mu, eta, k_h)
+    g_dr, g_dth = _rates_compiled(a, b, beta, zeta)
+    ger = np.empty(n)
+    geth = np.empty(n)
+    gy = np.empty(n)
+    _gradient_compiled(f_er, sc, ger)
+    _gradient_compiled(f_eth, sc, geth)
+    _gradient_compiled(y, sc, gy)
+    a_l = np.empty(n)
+    a_r = np.empty(n)
+    a_z = np.empty(n)
+    a_c = np.empty(n)
+    b_l = np.empty(n)
+    b_r = np.empty(n)
+    b_z = np.empty(n)
+    b_c = np.empty(n)
+    er_l = np.empty(n)
+    er_r = np.empty(n)
+    er_z = np.empty(n)
+    er_c = np.empty(n)
+    et_l = np.empty(n)
+    et_z = np.empty(n)
+    et_c = np.empty(n)
+    for j in range(n):
+        om = 1.0 - sc[j]
+        er_l[j] = -0.5 * ger[j] * inv - f_er[j] / (hs[j] * dR)
+        er_r[j] = -0.5 * ger[j] * inv + f_er[j] / (hs[j] * dR)
+        er_z[j] = ger[j] * om * inv
+        er_c[j] = -(gamma + g_dr[j]) * f_er[j]
+        et_l[j] = -0.5 * geth[j] * inv + 0.5 * f_eth[j] / rho[j]
+        et_z[j] = geth[j] * om * inv
+        et_c[j] = -(gamma + g_dth[j]) * f_eth[j]
+        a_l[j] = a11[j] * er_l[j] + a12[j] * et_l[j]
+        a_r[j] = a11[j] * er_r[j] + a12[j] * et_l[j]
+        a_z[j] = a11[j] * er_z[j] + a12[j] * et_z[j]
+        a_c[j] = a11[j] * er_c[j] + a12[j] * et_c[j]
+        b_l[j] = a21[j] * er_l[j] + a22[j] * et_l[j]
+        b_r[j] = a21[j] * er_r[j] + a22[j] * et_l[j]
+        b_z[j] = a21[j] * er_z[j] + a22[j] * et_z[j]
+        b_c[j] = a21[j] * er_c[j] + a22[j] * et_c[j]
+    res = np.empty(n)
+    res[0] = w0 * a[0] + w1 * a[1]
+    lower = np.zeros(n)
+    diag = np.empty(n)
+    upper = np.zeros(n)
+    rhs1 = np.empty(n)
+    rhs2 = np.empty(n)
+    for i in range(1, n):
+        j, m = i, i - 1
+        drho = rho[j] - rho[m]
+        dsc = sc[j] - sc[m]
+        dflux = rho[j] * a[j] - rho[m] * a[m]
+        res[i] = dflux / drho - 0.5 * (b[j] + b[m])
+    for i in range(1, n):
+        j, m = i, i - 1
+        drho = rho[j] - rho[m]
+        dsc = sc[j] - sc[m]
+        dflux = rho[j] * a[j] - rho[m] * a[m]
+        lower[i] = -rho[m] * a_l[m] / drho - 0.5 * b_l[m]
+        diag[i] = rho[j] * a_l[j] / drho - rho[m] * a_r[m] / drho - 0.5 * (b_l[j] + b_r[m])
+        upper[i] = rho[j] * a_r[j] / drho - 0.5 * b_r[j]
+        rhs2[i] = (
+            (rho[j] * a_z[j] - rho[m] * a_z[m]) / drho
+            + (a[j] * (1.0 - sc[j]) - a[m] * (1.0 - sc[m])) / drho
+            + dflux * dsc / (drho * drho)
+            - 0.5 * (b_z[j] + b_z[m])
+        )
+        const = (rho[j] * a_c[j] - rho[m] * a_c[m]) / drho - 0.5 * (b_c[j] + b_c[m])
+        f = forcing[i] if use_forcing else -lam * res[i]
+        rhs1[i] = f - const
+    # row 0 (front traction), its v_2 entry eliminated with row 1
+    c0 = w0 * a_l[0]
+    c1 = w0 * a_r[0] + w1 * a_l[1]
+    c2 = w1 * a_r[1]
+    z0 = w0 * a_z[0] + w1 * a_z[1]
+    f0 = forcing[0] if use_forcing else -lam * res[0]
+    r0 = f0 - (w0 * a_c[0] + w1 * a_c[1])
+    factor = c2 / upper[1]
+    diag[0] = c0 - factor * lower[1]
+    upper[0] = c1 - factor * diag[1]
+    rhs2[0] = z0 - factor * rhs2[1]
+    rhs1[0] = r0 - factor * rhs1[1]
+    upper[n - 1] = 0.0
+    # Thomas algorithm, two right-hand sides
+    cp = np.empty(n)
+    x1 = np.empty(n)
+    x2 = np.empty(n)
+    beta_ = diag[0]
+    cp[0] = upper[0] / beta_
+    x1[0] = rhs1[0] / beta_
+    x2[0] = rhs2[0] / beta_
+    for i in range(1, n):
+        beta_ = diag[i] - lower[i] * cp[i - 1]
+        cp[i] = upper[i] / beta_
+        x1[i] = (rhs1[i] - lower[i] * x1[i - 1]) / beta_
+        x2[i] = (rhs2[i] - lower[i] * x2[i - 1]) / beta_
+    for i in range(n - 2, -1, -1):
+        x1[i] -= cp[i] * x1[i + 1]
+        x2[i] -= cp[i] * x2[i + 1]
+    dR_dt = x1[0] / (1.0 + x2[0])
+    v = np.zeros(n + 1)
+    for i in range(n):
+        v[i] = x1[i] - dR_dt * x2[i]
+    df_er = np.empty(n)
+    df_eth = np.empty(n)
+    dy = np.empty(n)
+    for j in range(n):
+        vl = v[j]
+        vr = v[j + 1]
+        df_er[j] = er_l[j] * vl + er_r[j] * vr + er_z[j] * dR_dt + er_c[j]
+        df_eth[j] = et_l[j] * (vl + vr) + et_z[j] * dR_dt + et_c[j]
+        v_rel = (0.5 * (vl + vr) - (1.0 - sc[j]) * dR_dt) * inv
+        dy[j] = -v_rel * gy[j]
+    return dR_dt, df_er, df_eth, dy, v, res
+
+
+@njit(cache=True)
+def _rk4_compiled(R, f_er, f_eth, y, dt, sc, hs, w0, w1, r_out, mu, eta, k_h, beta, zeta, gamma, lam, k1):
+    """One classical RK4 step; the stages use the drift forcing of the step's start."""
+    k1_R, k1_er, k1_eth, k1_y, _, k1_res = k1
+    forcing = -lam * k1_res
+    h = 0.5 * dt
+    k2 = _rhs_compiled(R + h * k1_R, f_er + h * k1_er, f_eth + h * k1_eth, y + h * k1_y, sc, hs, w0, w1, r_out,
+             mu, eta, k_h, beta, zeta, gamma, lam, forcing, True)
+    k3 = _rhs_compiled(R + h * k2[0], f_er + h * k2[1], f_eth + h * k2[2], y + h * k2[3], sc, hs, w0, w1, r_out,
+             mu, eta, k_h, beta, zeta, gamma, lam, forcing, True)
+    k4 = _rhs_compiled(R + dt * k3[0], f_er + dt * k3[1], f_eth + dt * k3[2], y + dt * k3[3], sc, hs, w0, w1, r_out,
+             mu, eta, k_h, beta, zeta, gamma, lam, forcing, True)
+    w = dt / 6.0
+    return (
+        R + w * (k1_R + 2 * k2[0] + 2 * k3[0] + k4[0]),
+        f_er + w * (k1_er + 2 * k2[1] + 2 * k3[1] + k4[1]),
+        f_eth + w * (k1_eth + 2 * k2[2] + 2 * k3[2] + k4[2]),
+        y + w * (k1_y + 2 * k2[3] + 2 * k3[3] + k4[3]),
+    )
+
+
+@njit(cache=True)
+def _areal_min_compiled(v, R, s, r_out):
+    """Minimum over the nodes of dv/dr + v/r (second-order differences) and its node."""
+    n = v.shape[0]
+    dR = r_out - R
+    best, where = np.inf, 0
+    for i in range(n):
+        if i == 0:
+            a, b = (s[1] - s[0]) * dR, (s[2] - s[1]) * dR
+            d = -(2 * a + b) / (a * (a + b)) * v[0] + (a + b) / (a * b) * v[1] - a / (b * (a + b)) * v[2]
+        elif i == n - 1:
+            a, b = (s[n - 1] - s[n - 2]) * dR, (s[n - 2] - s[n - 3]) * dR
+            d = (2 * a + b) / (a * (a + b)) * v[n - 1] - (a + b) / (a * b) * v[n - 2] + a / (b * (a + b)) * v[n - 3]
+        else:
+            h0, h1 = (s[i] - s[i - 1]) * dR, (s[i + 1] - s[i]) * dR
+            d = -h1 / (h0 * (h0 + h1)) * v[i - 1] + (h1 - h0) / (h0 * h1) * v[i] + h0 / (h1 * (h0 + h1)) * v[i + 1]
+        areal = d + v[i] / (R + s[i] * dR)
+        if areal < best:
+            best, where = areal, i
+    return best, where
+
+
+@njit(cache=True)
+def _lagrange4_compiled(x, values, xq):
+    """4-point Lagrange interpolation of the rows of ``values`` (m, n) at ``xq`` (q,)."""
+    n = x.shape[0]
+    m = values.shape[0]
+    out = np.empty((m, xq.shape[0]))
+    for q in range(xq.shape[0]):
+        i = np.searchsorted(x, xq[q]) - 2
+        i = min(max(i, 0), n - 4)
+        for k in range(4):
+            w = 1.0
+            for j in range(4):
+                if j != k:
+                    w *= (xq[q] - x[i + j]) / (x[i + k] - x[i + j])
+            if k == 0:
+                for r in range(m):
+                    out[r, q] = w * values[r, i]
+            else:
+                for r in range(m):
+                    out[r, q] += w * values[r, i + k]
+    return out
+
+
+def _lagrange4(x: np.ndarray, values: np.ndarray, xq: np.ndarray) -> np.ndarray:
+    """Local cubic (4-point Lagrange) interpolation on nonuniform nodes, O(h^4).
+
+    ``values`` (n,) or (m, n) has the nodes on its last axis; queries outside
+    [x[0], x[-1]] use the end stencils (extrapolation).
+    """
+    vals = np.asarray(values, dtype=float)
+    out = _lagrange4_compiled(
+        np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(np.atleast_2d(vals)), np.atleast_1d(np.asarray(xq, float))
+    )
+    return out[0] if vals.ndim == 1 else out
+
+
+@njit(cache=True)
+def _valid_compiled(R, f_er, f_eth):
+    if not np.isfinite(R):
+        return False
+    for j in range(f_er.shape[0]):
+        if not (f_er[j] > 0.0 and f_eth[j] > 0.0 and np.isfinite(f_er[j]) and np.isfinite(f_eth[j])):
+            return False
+    return True
 
 
 def _extend(values_cells: np.ndarray, grid: _Grid, left: float | None = None, right: float | None = None):
-    """Cell values plus values at r~ = 0 and 1 (given, or quadratic extrapolation)."""
+    """Cell values plus values at r~ = 0 and 1 (given, or cubic extrapolation)."""
     sc = grid.sc
     if left is None:
-        left = float(CubicSpline(sc[:4], values_cells[:4])(0.0))
+        left = _lagrange4(sc[:4], values_cells[..., :4], np.array([0.0]))[..., 0]
     if right is None:
-        right = float(CubicSpline(sc[-4:], values_cells[-4:])(1.0))
-    return np.concatenate(([0.0], sc, [1.0])), np.concatenate(([left], values_cells, [right]))
+        right = _lagrange4(sc[-4:], values_cells[..., -4:], np.array([1.0]))[..., 0]
+    lead = values_cells.shape[:-1]
+    s_ext = np.concatenate(([0.0], sc, [1.0]))
+    v_ext = np.concatenate(
+        (np.broadcast_to(left, lead)[..., None], values_cells, np.broadcast_to(right, lead)[..., None]), axis=-1
+    )
+    return s_ext, v_ext
 
 
 def _sample(p: Params, grid: _Grid, state: EulerianState, v: np.ndarray, X: np.ndarray):
@@ -323,13 +582,13 @@ def _sample(p: Params, grid: _Grid, state: EulerianState, v: np.ndarray, X: np.n
     s_ext, y_ext = _extend(state.y, grid, p.r0, p.r_out)
     if np.any(np.diff(y_ext) <= 0):
         raise SolverError("the reference map y(r) lost monotonicity; reduce dt or increase n_points")
-    s_at = CubicSpline(y_ext, s_ext)(X)
+    s_at = _lagrange4(y_ext, s_ext, X)
     s_at[0], s_at[-1] = 0.0, 1.0
     s_at = np.clip(s_at, 0.0, 1.0)
     r = state.R + s_at * (p.r_out - state.R)
-    v_at = CubicSpline(grid.s, v)(s_at)
-    f_er = CubicSpline(*_extend(state.f_er, grid))(s_at)
-    f_eth = CubicSpline(*_extend(state.f_eth, grid))(s_at)
+    v_at = _lagrange4(grid.s, v, s_at)
+    s_ext, f_ext = _extend(np.stack((state.f_er, state.f_eth)), grid)
+    f_er, f_eth = _lagrange4(s_ext, f_ext, s_at)
     return r, v_at, f_er, f_eth
 
 
@@ -360,7 +619,9 @@ def run_eulerian(
     output_times=None,
     dt_output: float = 0.5,
     drift_rate: float | None = None,
-    progress: bool = False,
+    backend: str = "numba",
+    cfl: float = 1.0,
+    progress=False,
 ) -> EulerianRun:
     """Integrate the Eulerian scheme and sample it at the material points (fast path).
 
@@ -375,7 +636,12 @@ def run_eulerian(
         dt_output: Output spacing when ``output_times`` is None (h).
         drift_rate: Baumgarte rate lambda (1/h) of the equilibrium drift control;
             default 0.5 / dt; 0 switches it off.
-        progress: Show a progress bar.
+        backend: ``"numba"`` (compiled loops, default) or ``"numpy"`` (vectorized
+            reference implementation; same results to round-off).
+        cfl: Largest advective Courant number |v~| dt / h; steps are shortened below
+            ``dt`` when it would be exceeded (fine grids).
+        progress: True for a progress bar, or a callable ``f(t, R)`` called at each
+            output time.
 
     Returns:
         :class:`EulerianRun` with fields on the material points X (initial node radii).
@@ -399,21 +665,54 @@ def run_eulerian(
     lam = 0.5 / dt if drift_rate is None else float(drift_rate)
     if not (lam >= 0 and lam * dt <= 2.0):
         raise ParameterError(f"drift_rate must be in [0, 2/dt] = [0, {2.0 / dt:g}] 1/h, got {lam:g}")
+    if not (0 < cfl <= 2.5):
+        raise ParameterError(f"cfl must be in (0, 2.5], got {cfl!r}")
+    if backend not in ("numba", "numpy"):
+        raise ParameterError(f"backend must be 'numba' or 'numpy', got {backend!r}")
     times = _output_times(t_end, output_times, dt_output)
     grid = _make_grid(n_points, grading)
     X = p.r0 + grid.s * (p.r_out - p.r0)
+    if backend == "numpy":
+
+        def rhs(st: EulerianState):
+            return _rhs(p, grid, st.R, st.f_er, st.f_eth, st.y, lam)
+
+        def step_fn(st: EulerianState, h: float, k):
+            return _rk4_step(p, grid, st, h, lam, k)
+
+        def areal_min_at(st: EulerianState, v: np.ndarray):
+            r_nodes = st.R + grid.s * (p.r_out - st.R)
+            areal = derivative_along(v, r_nodes) + v / r_nodes
+            i = int(np.argmin(areal))
+            return float(areal[i]), i
+
+    else:
+        args = (grid.sc, grid.hs, grid.w0, grid.w1, p.r_out, p.mu, p.eta, p.k_h, p.beta, p.zeta, p.gamma, lam)
+        no_forcing = np.zeros(grid.sc.size)
+
+        def rhs(st: EulerianState):
+            return _rhs_compiled(float(st.R), st.f_er, st.f_eth, st.y, *args, no_forcing, False)
+
+        def step_fn(st: EulerianState, h: float, k):
+            return _checked(EulerianState(*_rk4_compiled(float(st.R), st.f_er, st.f_eth, st.y, float(h), *args, k)))
+
+        def areal_min_at(st: EulerianState, v: np.ndarray):
+            m, i = _areal_min_compiled(v, float(st.R), grid.s, p.r_out)
+            return float(m), int(i)
+
     rc = p.closure_radius_um
     stress_scale = p.mu + p.eta
 
     bar = None
-    if progress:
-        from tqdm import tqdm
+    tracker = progress if callable(progress) else None
+    if progress is True:
+        from tqdm.auto import tqdm
 
         bar = tqdm(total=float(t_end), unit="h", desc="eulerian")
 
     state = initial_state(p, n_points, grading)
     t = 0.0
-    k1 = _rhs(p, grid, state.R, state.f_er, state.f_eth, state.y, lam)
+    k1 = rhs(state)
     frames: list[tuple[float, tuple]] = []
     out_idx = 0
     n_steps = 0
@@ -422,25 +721,26 @@ def run_eulerian(
     prev_min_areal = None
     max_res = 0.0
 
-    def areal_min(st: EulerianState, v: np.ndarray):
-        r_nodes = st.R + grid.s * (p.r_out - st.R)
-        areal = derivative_along(v, r_nodes) + v / r_nodes
-        i = int(np.argmin(areal))
-        return float(areal[i]), i, r_nodes[i]
+    prev_R = state.R
 
     def record_onset(t_now, st, v, t_prev):
-        nonlocal onset, prev_min_areal
-        m, i, r_i = areal_min(st, v)
-        if math.isnan(onset[0]) and m < 0:
-            if prev_min_areal is None:
-                t_on = t_now
-            else:
-                m0 = prev_min_areal
-                t_on = t_prev + (t_now - t_prev) * m0 / (m0 - m) if m0 > 0 else t_now
+        # First time the minimum areal rate crosses zero, interpolated linearly in time
+        # between steps; the radius is interpolated likewise, X from the reference map.
+        nonlocal onset, prev_min_areal, prev_R
+        if not math.isnan(onset[0]):
+            return
+        m, i = areal_min_at(st, v)
+        if m < 0:
+            frac = 1.0
+            if prev_min_areal is not None and prev_min_areal > 0:
+                frac = prev_min_areal / (prev_min_areal - m)
+            t_on = t_prev + (t_now - t_prev) * frac
+            R_on = prev_R + (st.R - prev_R) * frac
             s_ext, y_ext = _extend(st.y, grid, p.r0, p.r_out)
             X_on = float(np.interp(grid.s[i], s_ext, y_ext))
-            onset = (float(t_on), X_on, float(r_i))
+            onset = (float(t_on), X_on, float(R_on + grid.s[i] * (p.r_out - R_on)))
         prev_min_areal = m
+        prev_R = st.R
 
     record_onset(0.0, state, k1[4], 0.0)
     while out_idx < times.size and times[out_idx] <= 1e-12:
@@ -448,11 +748,17 @@ def run_eulerian(
         out_idx += 1
 
     t_stop = float(t_end)
+    one_minus_sc = 1.0 - grid.sc
     while t < t_stop - 1e-12:
-        step = min(dt, t_stop - t)
+        # Advective CFL guard: |v~| dt / h <= cfl (centred differences + RK4 are stable
+        # up to about 2.8); it only binds on fine grids with a large dt.
+        v_nodes = k1[4]
+        v_rel = np.abs(0.5 * (v_nodes[:-1] + v_nodes[1:]) - one_minus_sc * k1[0]) / ((p.r_out - state.R) * grid.hs)
+        rate = float(np.max(v_rel))
+        step = min(dt, t_stop - t, cfl / rate if rate > 0 else math.inf)
         if out_idx < times.size:
             step = min(step, times[out_idx] - t)
-        new = _rk4_step(p, grid, state, step, lam, k1)
+        new = step_fn(state, step, k1)
         if new.R <= rc:
             # Secant iteration on the step length so that the last frame is at closure.
             lo, hi = 0.0, step
@@ -460,7 +766,7 @@ def run_eulerian(
             for _ in range(30):
                 trial = lo + (hi - lo) * (R_lo - rc) / (R_lo - R_hi)
                 trial = min(max(trial, lo + 1e-3 * (hi - lo)), hi - 1e-3 * (hi - lo)) if _ < 29 else trial
-                cand = _rk4_step(p, grid, state, trial, lam, k1)
+                cand = step_fn(state, trial, k1)
                 if abs(cand.R - rc) <= 1e-10 * p.r0:
                     break
                 if cand.R > rc:
@@ -469,7 +775,7 @@ def run_eulerian(
                     hi, R_hi = trial, cand.R
             new, step = cand, trial
             t_new = t + step
-            k1 = _rhs(p, grid, new.R, new.f_er, new.f_eth, new.y, lam)
+            k1 = rhs(new)
             state, n_steps = new, n_steps + 1
             record_onset(t_new, state, k1[4], t)
             max_res = max(max_res, float(np.max(np.abs(k1[5]))) / stress_scale)
@@ -480,7 +786,7 @@ def run_eulerian(
         t_new = t + step
         state = new
         n_steps += 1
-        k1 = _rhs(p, grid, state.R, state.f_er, state.f_eth, state.y, lam)
+        k1 = rhs(state)
         max_res = max(max_res, float(np.max(np.abs(k1[5]))) / stress_scale)
         record_onset(t_new, state, k1[4], t)
         t_prev, t = t, t_new
@@ -490,6 +796,8 @@ def run_eulerian(
             t = float(times[out_idx])
             frames.append((t, _sample(p, grid, state, k1[4], X)))
             out_idx += 1
+            if tracker is not None:
+                tracker(t, float(state.R))
     if bar is not None:
         bar.close()
 
@@ -516,15 +824,24 @@ def simulate_eulerian(
     output_times=None,
     dt_output: float = 0.5,
     drift_rate: float | None = None,
-    progress: bool = False,
+    backend: str = "numba",
+    progress=False,
+    n_cells: int | None = None,
 ) -> xr.Dataset:
     """Simulate gap closure with the paper's fixed-domain Eulerian scheme.
 
-    Same arguments as :func:`run_eulerian`; returns the Dataset of
+    Same arguments as :func:`run_eulerian` (``n_cells``, if given, sets
+    ``n_points = n_cells + 1``, the resolution name of the default solver); returns the Dataset of
     :func:`woundflow.fields.build_dataset` (dims time, X; X = initial radii of the
     tracked material points) with ``solver = "eulerian"``, the resolution, the
     closure and onset times and ``max_equilibrium_residual`` in its attributes.
     """
+    if n_cells is not None:
+        if n_points != DEFAULT_N_POINTS:
+            raise ParameterError("give either n_points or n_cells, not both")
+        if int(n_cells) != n_cells or n_cells < 4:
+            raise ParameterError(f"n_cells must be an integer >= 4, got {n_cells!r}")
+        n_points = int(n_cells) + 1
     started = _time.perf_counter()
     raw = run_eulerian(
         params,
@@ -535,6 +852,7 @@ def simulate_eulerian(
         output_times=output_times,
         dt_output=dt_output,
         drift_rate=drift_rate,
+        backend=backend,
         progress=progress,
     )
     if raw.time.size == 0:
@@ -542,8 +860,10 @@ def simulate_eulerian(
     attrs = {
         "solver": "eulerian",
         "n_points": int(n_points),
+        "n_cells": int(n_points) - 1,
         "dt": float(dt),
         "grading": float(grading),
+        "backend": backend,
         "drift_rate": float(0.5 / dt if drift_rate is None else drift_rate),
         "n_steps": int(raw.n_steps),
         "closure_time": float(raw.closure_time),
@@ -551,6 +871,6 @@ def simulate_eulerian(
         "onset_X": float(raw.onset_X),
         "onset_radius": float(raw.onset_radius),
         "max_equilibrium_residual": float(raw.max_equilibrium_residual),
-        "wall_time": float(_time.perf_counter() - started),
+        "wall_time_s": float(_time.perf_counter() - started),
     }
     return build_dataset(raw.time, raw.X, raw.r, raw.v, raw.f_er, raw.f_eth, params, attrs)

@@ -4,7 +4,7 @@ Every executor takes chunks of points, ``[(key, params_dict), ...]``, runs
 :func:`evaluate_chunk` on each and yields each chunk's records as soon as it is done,
 in completion order. A point whose function raises is a ``failed`` record (the sweep
 goes on); a chunk lost with its worker process is run again, and a point that kills
-its worker again and again is recorded ``failed`` with that reason.
+its worker is recorded ``failed`` with that reason.
 """
 
 from __future__ import annotations
@@ -95,12 +95,41 @@ def _mp_context() -> multiprocessing.context.BaseContext:
     return multiprocessing.get_context(method)
 
 
-def _die_with_parent() -> None:
-    """Worker initializer: on Linux, ask for SIGKILL when the driver process dies.
+def _limit_blas_threads() -> None:
+    """Use one BLAS thread in a worker: the workers already use every core.
 
-    A sweep killed with ``kill -9`` then leaves no orphaned workers computing.
+    A forked worker inherits an OpenBLAS set up for all cores; its idle threads spin and
+    steal CPU from the other workers. Environment variables come too late after fork,
+    so call ``*openblas_set_num_threads*`` of every OpenBLAS loaded (best effort).
     """
+    import ctypes
+
+    try:
+        with open("/proc/self/maps") as maps:
+            paths = {line.split()[-1] for line in maps if "openblas" in line.lower() and "/" in line}
+    except OSError:
+        return
+    for path in paths:
+        try:
+            library = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for symbol in ("openblas_set_num_threads", "openblas_set_num_threads64_",
+                       "scipy_openblas_set_num_threads", "scipy_openblas_set_num_threads64_"):
+            setter = getattr(library, symbol, None)
+            if setter is not None:
+                setter(1)
+
+
+def _init_worker() -> None:
+    """Worker initializer: one BLAS thread; on Linux, die with the driver process.
+
+    ``PR_SET_PDEATHSIG`` makes the kernel send SIGKILL to the worker when the driver
+    dies, so a sweep killed with ``kill -9`` leaves no orphaned workers computing.
+    """
+    os.environ.update(OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1", MKL_NUM_THREADS="1")
     if sys.platform.startswith("linux"):
+        _limit_blas_threads()
         try:
             import ctypes
             import signal
@@ -115,8 +144,10 @@ class LocalExecutor:
 
     At most ``2 * workers`` chunks are in flight. If a worker process dies (killed,
     out of memory, a crash in compiled code) the pool is rebuilt and the chunks that
-    were in flight are run again; a chunk caught in two such losses is split into
-    single points, and a single point caught in two is recorded ``failed``.
+    were in flight become suspects: each is run again alone, so that a loss can be
+    blamed on it for sure; a suspect chunk lost alone is split into single points,
+    and a single point lost alone is recorded ``failed``. Points that merely shared
+    the pool with a crashing one are never failed.
 
     Args:
         workers: Number of processes (default: all cores, ``os.cpu_count()``).
@@ -132,43 +163,54 @@ class LocalExecutor:
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
         self._pool = cf.ProcessPoolExecutor(self.n_workers, mp_context=_mp_context(),
-                                            initializer=_die_with_parent)
+                                            initializer=_init_worker)
         return self._pool
 
     def run(self, function: PointFunction, chunks: Sequence[Chunk]) -> Iterator[list[dict[str, Any]]]:
         """Yield each chunk's records as it completes."""
-        queue: list[tuple[Chunk, int]] = [(list(c), 0) for c in reversed(chunks)]  # pop() from the end
+        queue: list[Chunk] = [list(c) for c in reversed(chunks)]  # pop() from the end
+        suspects: list[Chunk] = []
         pool = self._new_pool()
-        in_flight: dict[cf.Future, tuple[Chunk, int]] = {}
+        in_flight: dict[cf.Future, Chunk] = {}
         limit = 2 * self.n_workers
-        while queue or in_flight:
+        while queue or suspects or in_flight:
             broken = False
-            while queue and len(in_flight) < limit and not broken:
-                chunk, losses = queue.pop()
+            alone = bool(suspects) and not in_flight
+            if alone:  # a suspect runs with nothing else in flight
+                chunk = suspects.pop()
                 try:
-                    in_flight[pool.submit(evaluate_chunk, function, chunk)] = (chunk, losses)
+                    in_flight[pool.submit(evaluate_chunk, function, chunk)] = chunk
                 except cf.process.BrokenProcessPool:
-                    queue.append((chunk, losses))  # not started: no loss counted
+                    suspects.append(chunk)
+                    broken = True
+            while not alone and not suspects and queue and len(in_flight) < limit and not broken:
+                chunk = queue.pop()
+                try:
+                    in_flight[pool.submit(evaluate_chunk, function, chunk)] = chunk
+                except cf.process.BrokenProcessPool:
+                    queue.append(chunk)  # never started
                     broken = True
             done, _ = cf.wait(in_flight, return_when=cf.FIRST_COMPLETED) if in_flight else (set(), set())
             for future in done:
-                chunk, losses = in_flight.pop(future)
+                chunk = in_flight.pop(future)
                 try:
-                    yield future.result()
+                    records = future.result()
                 except cf.process.BrokenProcessPool:
                     broken = True
-                    in_flight[future] = (chunk, losses)  # handled below with the others
+                    in_flight[future] = chunk  # handled below with the others
+                else:
+                    yield records
             if broken:
                 lost = list(in_flight.values())
                 in_flight.clear()
-                for chunk, losses in lost:
-                    losses += 1
-                    if losses < 2:
-                        queue.append((chunk, losses))
-                    elif len(chunk) > 1:
-                        queue.extend(([point], 0) for point in chunk)
+                if alone and len(lost) == 1:  # lost with nothing else running: its own doing
+                    chunk = lost[0]
+                    if len(chunk) > 1:
+                        suspects.extend([point] for point in reversed(chunk))
                     else:
-                        yield _lost_records(chunk, "worker process died twice while running this point")
+                        yield _lost_records(chunk, "the worker process died while running this point")
+                else:
+                    suspects.extend(reversed(lost))
                 pool = self._new_pool()
 
     def close(self) -> None:
@@ -183,25 +225,30 @@ class DaskExecutor:
 
     Tasks lost with a worker are rescheduled by Dask itself; a chunk whose workers
     die ``distributed.scheduler.allowed-failures`` times (default 3) raises
-    ``KilledWorker`` and its points are recorded ``failed`` with that reason. Any
+    ``KilledWorker``: its points are then run one per task. Dask also blames tasks
+    merely queued on a dying worker, so a single point that raises ``KilledWorker`` is
+    run once more at the end, alone on the cluster, and recorded ``failed`` with that
+    reason only if it kills its workers again. Any
     other task-level error (e.g. woundflow missing on the workers) stops the sweep
     with :class:`SweepExecutionError`; what finished so far is kept.
 
     Args:
         address: Scheduler address, e.g. ``tcp://10.0.0.5:8786``.
         client: An existing ``distributed.Client`` (instead of ``address``).
+        timeout: Seconds to wait for the scheduler.
     """
 
-    def __init__(self, address: str | None = None, client: Any = None) -> None:
+    def __init__(self, address: str | None = None, client: Any = None, timeout: float = 10.0) -> None:
         from distributed import Client
 
         if client is None and address is None:
             raise WoundflowError("DaskExecutor needs a scheduler address or a Client")
         self._own_client = client is None
         try:
-            self.client = Client(address, timeout="30s") if client is None else client
+            self.client = Client(address, timeout=f"{timeout}s") if client is None else client
         except (OSError, TimeoutError) as exc:
-            raise SweepExecutionError(f"cannot connect to the Dask scheduler at {address}: {exc}") from None
+            raise SweepExecutionError(f"cannot connect to the Dask scheduler at {address} "
+                                      f"within {timeout:g} s: {exc}") from None
         info = self.client.scheduler_info()
         threads = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
         self.n_workers = max(1, threads)
@@ -214,18 +261,47 @@ class DaskExecutor:
         remote_function = self.client.scatter(function, broadcast=True) if _is_large(function) else function
         futures = [self.client.submit(evaluate_chunk, remote_function, chunk, pure=False) for chunk in chunks]
         chunk_of = {future.key: chunk for future, chunk in zip(futures, chunks)}
+        retries: dict[str, int] = {}
+        quarantine: list[Chunk] = []
         try:
-            for future in as_completed(futures):
-                chunk = chunk_of[future.key]
-                if future.status == "finished":
-                    yield future.result()
+            pending = as_completed(futures)
+            for future in pending:
+                chunk = chunk_of.pop(future.key)
+                try:
+                    records = future.result()
+                except KilledWorker:
+                    if len(chunk) == 1:  # maybe only queued on a dying worker: retry it alone at the end
+                        quarantine.append(chunk)
+                        continue
+                    for point in chunk:  # find the culprit: run the points one by one
+                        single = self.client.submit(evaluate_chunk, remote_function, [point], pure=False)
+                        chunk_of[single.key] = [point]
+                        futures.append(single)
+                        pending.add(single)
                     continue
-                exc = future.exception()
-                if isinstance(exc, KilledWorker):
-                    yield _lost_records(chunk, f"Dask workers died running this point ({exc})")
+                except Exception as exc:  # noqa: BLE001 - sorted below
+                    if future.status == "error":
+                        detail = "".join(traceback.format_exception_only(type(exc), exc)).strip()
+                        raise SweepExecutionError(f"Dask task failed outside the simulation: {detail}") from None
+                    # lost or cancelled without an error of its own (e.g. all workers gone): again
+                    retries[future.key] = tries = retries.pop(future.key, 0) + 1
+                    if tries > 3:
+                        raise SweepExecutionError(f"Dask task {future.key} was lost {tries} times "
+                                                  f"(status {future.status!r}); resume the sweep later") from None
+                    again = self.client.submit(evaluate_chunk, remote_function, chunk, pure=False)
+                    chunk_of[again.key] = chunk
+                    retries[again.key] = tries
+                    futures.append(again)
+                    pending.add(again)
                     continue
-                detail = "".join(traceback.format_exception_only(type(exc), exc)).strip()
-                raise SweepExecutionError(f"Dask task failed outside the simulation: {detail}")
+                yield records
+            for chunk in quarantine:  # nothing else runs now: a death is this point's doing
+                single = self.client.submit(evaluate_chunk, remote_function, chunk, pure=False)
+                futures.append(single)
+                try:
+                    yield single.result()
+                except KilledWorker as exc:
+                    yield _lost_records(chunk, f"Dask workers died running this point: {_failure_message(exc)}")
         finally:
             self.client.cancel(futures)
 

@@ -1,0 +1,219 @@
+"""Tests of the paper's fixed-domain Eulerian scheme (woundflow.solvers.eulerian).
+
+Checks against exact solutions (the closed-form elastic velocity at t = 0), measured
+convergence orders in space (2) and time (4), the drift of the equilibrium constraint,
+the reference-map tracking of material points, the boundary conditions, the Dataset
+layout, and input validation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import woundflow as wf
+from woundflow import constitutive, linear
+from woundflow.errors import ParameterError
+from woundflow.fields import VARIABLE_UNITS
+from woundflow.solvers import eulerian as eu
+
+
+def observed_order(errors: list[float], ratio: float = 2.0) -> np.ndarray:
+    """Orders log(e_k / e_{k+1}) / log(ratio) of successive refinements."""
+    e = np.asarray(errors)
+    return np.log(e[:-1] / e[1:]) / math.log(ratio)
+
+
+@pytest.mark.parametrize("name", ["control-fiber", "control-nofiber"])
+def test_initial_velocity_converges_at_second_order_to_closed_form(name):
+    p = wf.preset(name)
+    errors = []
+    for n in (41, 81, 161):
+        raw = eu.run_eulerian(p, 1.0, n_points=n, output_times=[0.0])
+        exact = linear.elastic_velocity(p, raw.X)
+        errors.append(np.max(np.abs(raw.v[0] - exact)))
+    orders = observed_order(errors)
+    assert np.all((orders > 1.9) & (orders < 2.1)), orders
+    assert errors[-1] < 1e-3 * abs(linear.elastic_velocity(p, np.array([p.r0]))[0])
+
+
+def test_time_stepping_is_fourth_order():
+    p = wf.preset("reference")
+    ref = eu.run_eulerian(p, 12.0, n_points=41, dt=0.025, output_times=[12.0])
+    errors = []
+    for dt in (0.8, 0.4, 0.2):
+        raw = eu.run_eulerian(p, 12.0, n_points=41, dt=dt, output_times=[12.0])
+        errors.append(np.max(np.abs(raw.r[0] - ref.r[0])) + np.max(np.abs(raw.v[0] - ref.v[0])))
+    orders = observed_order(errors)
+    assert np.all((orders > 3.6) & (orders < 4.4)), orders
+
+
+def test_space_convergence_of_the_gap_radius_is_second_order():
+    # R(12 h) at three resolutions against a fine run: second order.
+    p = wf.preset("treated-fiber")
+    fine = eu.run_eulerian(p, 12.0, n_points=641, output_times=[12.0]).r[0, 0]
+    errors = [abs(eu.run_eulerian(p, 12.0, n_points=n, output_times=[12.0]).r[0, 0] - fine) for n in (41, 81, 161)]
+    orders = observed_order(errors)
+    assert np.all((orders > 1.7) & (orders < 2.4)), (errors, orders)
+
+
+def test_discrete_constraint_is_differentiated_exactly():
+    # d/dt of the discrete equilibrium residual along the scheme's own rates is -lambda E.
+    p = wf.preset("control-fiber")
+    grid = eu._make_grid(61, eu.DEFAULT_GRADING)
+    state = eu.initial_state(p, 61)
+    for _ in range(40):
+        state = eu._rk4_step(p, grid, state, 0.1, 0.0)
+    bump = 1.0 + 1e-3 * np.sin(np.linspace(0.0, 7.0, state.f_er.size))
+    state = eu.EulerianState(state.R, state.f_er * bump, state.f_eth, state.y)
+    lam = 3.0
+    k = eu._rhs(p, grid, state.R, state.f_er, state.f_eth, state.y, lam)
+    eps = 1e-5
+
+    def shifted(sign):
+        return eu.EulerianState(*(x + sign * eps * dx for x, dx in zip(state, k[:4])))
+
+    d_res = (eu.equilibrium_residual(p, shifted(+1)) - eu.equilibrium_residual(p, shifted(-1))) / (2 * eps)
+    res = eu.equilibrium_residual(p, state)
+    assert np.max(np.abs(res)) > 1e-4
+    assert np.max(np.abs(d_res + lam * res)) < 1e-6 * np.max(np.abs(lam * res))
+
+
+def test_drift_control_damps_a_perturbed_constraint():
+    # Start off the constraint: with drift rate lambda the residual decays as exp(-lambda t).
+    p = wf.preset("reference")
+    grid = eu._make_grid(61, eu.DEFAULT_GRADING)
+    st = eu.initial_state(p, 61)
+    bump = 1.0 + 1e-4 * np.cos(np.linspace(0.0, 5.0, st.f_er.size))
+    st = eu.EulerianState(st.R, st.f_er * bump, st.f_eth, st.y)
+    res0 = np.max(np.abs(eu.equilibrium_residual(p, st)))
+    dt, lam, n = 0.05, 2.0, 20
+    for _ in range(n):
+        st = eu._rk4_step(p, grid, st, dt, lam)
+    res1 = np.max(np.abs(eu.equilibrium_residual(p, st)))
+    # With the forcing frozen over a step E_{n+1} = (1 - lambda dt) E_n + O(dt^5).
+    expected = res0 * (1.0 - lam * dt) ** n
+    assert res1 == pytest.approx(expected, rel=0.05)
+    assert res1 < 0.2 * res0
+
+
+def test_drift_stays_small_and_control_reduces_it():
+    p = wf.preset("treated-nofiber")  # purely elastic: the largest strains at closure
+    off = eu.run_eulerian(p, 48.0, n_points=61, output_times=[], drift_rate=0.0)
+    on = eu.run_eulerian(p, 48.0, n_points=61, output_times=[])
+    assert math.isfinite(on.closure_time)
+    # Stress residual far below the O(h^2) stress discretization error (~1e-3 here) ...
+    assert on.max_equilibrium_residual < 1e-6
+    # ... and an order of magnitude below the uncontrolled drift.
+    assert on.max_equilibrium_residual < 0.1 * off.max_equilibrium_residual
+
+
+@pytest.fixture(scope="module")
+def reference_dataset():
+    return wf.simulate(wf.preset("reference"), t_end=48.0, method="eulerian", n_points=101, dt_output=0.25)
+
+
+def test_dataset_layout_and_attributes(reference_dataset):
+    ds = reference_dataset
+    p = wf.preset("reference")
+    assert set(VARIABLE_UNITS) <= set(ds.data_vars)
+    assert ds["r"].dims == ("time", "X")
+    assert ds["X"].values[0] == p.r0 and ds["X"].values[-1] == p.r_out
+    assert ds.attrs["solver"] == "eulerian"
+    assert ds["time"].values[0] == 0.0
+    assert np.all(np.diff(ds["R"].values) < 0)
+    for key in ("closure_time", "onset_time", "onset_X", "onset_radius", "n_points", "dt", "grading"):
+        assert key in ds.attrs
+    # The run stops at closure: last frame at the closure time, R there = closure radius.
+    assert ds["time"].values[-1] == pytest.approx(ds.attrs["closure_time"], abs=1e-12)
+    assert ds["R"].values[-1] == pytest.approx(p.closure_radius_um, rel=1e-8)
+    assert ds.attrs["max_equilibrium_residual"] < 1e-8
+
+
+def test_boundary_conditions_hold(reference_dataset):
+    ds = reference_dataset
+    assert np.max(np.abs(ds["v"].isel(X=-1).values)) < 1e-12  # v(r_out) = 0
+    # traction-free front: sigma_rr(R) = 0 up to the second-order extrapolation error
+    scale = float(np.max(np.abs(ds["sigma_thth"].values)))
+    assert np.max(np.abs(ds["sigma_rr"].isel(X=0).values)) < 2e-3 * scale
+    # dR/dt = v(R): compare centred differences of R with the front velocity
+    t, R, vf = ds["time"].values, ds["R"].values, ds["v"].isel(X=0).values
+    dRdt = (R[2:] - R[:-2]) / (t[2:] - t[:-2])
+    ok = np.diff(t)[1:] > 0.2  # skip the shorter step into closure
+    assert np.max(np.abs(dRdt[ok] - vf[1:-1][ok])) < 2e-2 * np.max(np.abs(vf))
+
+
+def test_reference_map_tracks_material_points(reference_dataset):
+    # The sampled radii r(X, t) must move with the sampled velocity: dr/dt = v at fixed X.
+    ds = reference_dataset.isel(time=slice(0, -2))
+    t, r, v = ds["time"].values, ds["r"].values, ds["v"].values
+    drdt = (r[2:] - r[:-2]) / (t[2:, None] - t[:-2, None])
+    err = np.max(np.abs(drdt - v[1:-1]))
+    assert err < 1e-2 * np.max(np.abs(v))
+    # and the initial positions are the material coordinates
+    assert np.allclose(r[0], ds["X"].values)
+
+
+def test_stresses_follow_from_the_stretches(reference_dataset):
+    ds = reference_dataset
+    p = wf.preset("reference")
+    s_rr, s_tt = constitutive.stresses(ds["f_er"].values, ds["f_eth"].values, p.mu, p.eta, p.k_h)
+    assert np.allclose(ds["sigma_rr"].values, s_rr) and np.allclose(ds["sigma_thth"].values, s_tt)
+
+
+def test_simulate_dispatches_and_respects_output_times():
+    p = wf.preset("control-fiber")
+    ds = wf.simulate(p, t_end=6.0, method="eulerian", n_points=41, output_times=[0.0, 1.5, 6.0])
+    assert list(ds["time"].values) == [0.0, 1.5, 6.0]
+    assert math.isnan(ds.attrs["closure_time"])
+
+
+@pytest.mark.parametrize(
+    "options, fragment",
+    [
+        (dict(n_points=3), "n_points"),
+        (dict(dt=0.0), "dt"),
+        (dict(grading=0.5), "grading"),
+        (dict(output_times=[2.0, 1.0]), "output_times"),
+        (dict(drift_rate=-1.0), "drift_rate"),
+    ],
+)
+def test_bad_options_raise_parameter_error(options, fragment):
+    with pytest.raises(ParameterError, match=fragment):
+        eu.run_eulerian(wf.preset("reference"), 1.0, **options)
+
+
+@pytest.mark.parametrize("name", ["control-fiber", "treated-nofiber"])
+def test_numba_and_numpy_backends_agree(name):
+    p = wf.preset(name)
+    a = eu.run_eulerian(p, 48.0, n_points=41, output_times=[6.0, 24.0], backend="numba")
+    b = eu.run_eulerian(p, 48.0, n_points=41, output_times=[6.0, 24.0], backend="numpy")
+    assert a.closure_time == pytest.approx(b.closure_time, abs=1e-9)
+    for name_ in ("r", "v", "f_er", "f_eth"):
+        assert np.allclose(getattr(a, name_), getattr(b, name_), rtol=1e-9, atol=1e-9)
+    assert a.n_steps == b.n_steps
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(wf.PRESETS))
+def test_space_order_on_all_presets(name):
+    # Self-convergence of R(t) and the layer velocities over 0..24 h at 51..801 nodes.
+    from woundflow.analysis.material_points import layer_model_points, sample_at_material_points
+
+    p = wf.preset(name)
+    times = np.arange(0.0, 24.01, 2.0)
+    runs = [eu.run_eulerian(p, 24.0, n_points=n, output_times=times) for n in (51, 101, 201, 401, 801)]
+    q = [np.concatenate((r.r[:, 0], sample_at_material_points(r.X, r.v, layer_model_points(p.r0)).ravel())) for r in runs]
+    diffs = [np.max(np.abs(a - b)) for a, b in zip(q[:-1], q[1:])]
+    orders = observed_order(diffs)
+    assert np.all(orders[-2:] > 1.8), (diffs, orders)
+
+
+def test_velocity_field_of_the_initial_state_is_the_elastic_solution():
+    p = wf.preset("treated-fiber")
+    r, v = eu.velocity_field(p, eu.initial_state(p, 161))
+    assert r[0] == p.r0 and r[-1] == p.r_out
+    exact = linear.elastic_velocity(p, r)
+    assert np.max(np.abs(v - exact)) < 1e-3 * np.max(np.abs(exact))
