@@ -145,6 +145,8 @@ def test_cli_synth_fit_and_model_comparison(tmp_path, capsys):
     assert fiber["error"] == 0.0 and fiber["eta"] == 50.0 and nofiber["eta"] == 0.0  # eta stays fixed
     assert nofiber["error"] > 1.0 and fiber["delta_aic"] == 0.0 and nofiber["delta_aic"] > 0
     assert fiber["n_free"] == 3 and nofiber["n_free"] == 3
+    overall = json.loads((out / "fit.json").read_text())
+    assert overall["best_model"] == "paper-fiber-control" and overall["refined_best"]["error"] == 0.0
     for model in comparison.index:
         summary = json.loads((out / model / "fit.json").read_text())
         assert summary["refined_best"]["error"] <= summary["grid_best"]["error"]

@@ -414,6 +414,8 @@ def fit(
     Raises:
         SolverError: No grid point could be simulated.
     """
+    if int(n_starts) < 1 or int(max_nfev) < 1:
+        raise ParameterError(f"n_starts and max_nfev must be >= 1, got {n_starts!r} and {max_nfev!r}")
     out_dir = Path(out_dir)
     objective = LayerObjective(observations, thickness, after_closure, n_cells, tol)
     points = full_points(base, grid_table(axes), source="grid")
@@ -548,12 +550,16 @@ def compare_fits(
 
     Each model is fitted into ``out_dir/NAME``; ``out_dir/comparison.csv`` lists per
     model the error, the number of free parameters, AIC, BIC, their differences to the
-    best model and the refined parameters.
+    best model and the refined parameters; ``out_dir/fit.json`` holds ``best_model``
+    (lowest AIC), its ``grid_best`` and ``refined_best``, and every model's summary.
     """
     out_dir = Path(out_dir)
     rows = []
+    summaries = {}
     for name, (base, axes) in models.items():
         result = fit(observations, base, axes, out_dir / name, name=name, **options)
+        summaries[name] = {k: result.summary[k] for k in
+                           ("grid_best", "refined_best", "information_criteria", "free_parameters")}
         ic = result.summary["information_criteria"]
         rows.append({"model": name, "error": result.refined_best["error"],
                      "grid_error": result.grid_best["error"],
@@ -564,6 +570,10 @@ def compare_fits(
     for column in ("aic", "bic"):
         table[f"delta_{column}"] = table[column] - table[column].min()
     table.to_csv(out_dir / "comparison.csv", index=False)
+    best = str(table.loc[table["aic"].idxmin(), "model"])
+    overall = {"best_model": best, "criterion": "aic", "grid_best": summaries[best]["grid_best"],
+               "refined_best": summaries[best]["refined_best"], "models": summaries}
+    (out_dir / "fit.json").write_text(json.dumps(overall, indent=2, allow_nan=True))
     return table
 
 

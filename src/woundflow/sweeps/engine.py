@@ -128,6 +128,8 @@ def run_points(
         A :class:`SweepResult`; ``table`` is also written to ``out_dir/results_name``.
     """
     start = time.perf_counter()
+    if chunk_size is not None and int(chunk_size) < 1:
+        raise ParameterError(f"chunk_size must be >= 1 point, got {chunk_size!r}")
     out_dir = Path(out_dir)
     points = [dict(p) for p in points]
     keys = [point_key(p) for p in points]
