@@ -103,7 +103,11 @@ def test_layers_options_and_errors():
     with pytest.raises(ParameterError, match="beyond the outer boundary"):
         layers(ds, n_layers=20, thickness=50.0)
     with pytest.raises(ParameterError, match="lacks variable"):
-        layers(ds.drop_vars("v_D"))
+        layers(ds.drop_vars("v"))
+    # Without sub-flows (a prescribed kinematic field) the table has just the kinematics.
+    bare = layers(ds.drop_vars(["v_g", "v_e", "v_D"]))
+    assert not {"v_g", "v_e", "v_D"} & set(bare.columns)
+    np.testing.assert_array_equal(bare["velocity"], layers(ds)["velocity"])
 
 
 def test_lazy_exports():

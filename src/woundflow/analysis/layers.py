@@ -36,7 +36,7 @@ DEFAULT_FRACTIONS: tuple[float, ...] = (1 / 2, 1 / 3, 1 / 4)
 #: Sub-flow columns of a simulated layer table (inward, um/h; they sum to ``velocity``).
 SUBFLOW_COLUMNS: tuple[str, ...] = ("v_g", "v_e", "v_D")
 
-_SIMULATION_VARIABLES = ("r", "v", "v_g", "v_e", "v_D")
+_SIMULATION_VARIABLES = ("r", "v")
 
 
 def _require_variables(ds: xr.Dataset, names: Sequence[str]) -> None:
@@ -75,7 +75,7 @@ def layers(
         (layer, time), with columns ``layer``, ``time`` (h), ``radius`` (current radius of the
         model point, um), ``velocity`` (inward, -v, um/h), ``v_g``, ``v_e``, ``v_D`` (the
         growth, elastic and fluidic sub-flows, inward like ``velocity``, so that
-        velocity = v_g + v_e + v_D), ``initial_radius`` (X of the model point, um) and
+        velocity = v_g + v_e + v_D; left out when the Dataset has no sub-flows), ``initial_radius`` (X of the model point, um) and
         optionally ``condition``.
 
     Raises:
@@ -93,9 +93,12 @@ def layers(
             f"{outer_edge:g} um, beyond the outer boundary r_out = {X_nodes[-1]:g} um"
         )
     time = np.asarray(ds["time"].values, dtype=float)
+    # Sub-flows are sampled when present (any solver Dataset has them; a prescribed
+    # kinematic field may not).
+    names = _SIMULATION_VARIABLES + tuple(name for name in SUBFLOW_COLUMNS if name in ds.variables)
     sampled = {
         name: sample_at_material_points(X_nodes, ds[name].transpose("time", "X").values, points)
-        for name in _SIMULATION_VARIABLES
+        for name in names
     }
     n_times = time.size
     columns: dict[str, np.ndarray] = {
@@ -106,7 +109,8 @@ def layers(
         "velocity": -sampled["v"].T.ravel(),
     }
     for name in SUBFLOW_COLUMNS:
-        columns[name] = -sampled[name].T.ravel()
+        if name in sampled:
+            columns[name] = -sampled[name].T.ravel()
     columns["initial_radius"] = np.repeat(points, n_times)
     table = pd.DataFrame(columns)
     if condition is not None:

@@ -22,7 +22,7 @@ import pandas as pd
 import xarray as xr
 from scipy.interpolate import CubicSpline
 
-from woundflow.analysis.material_points import layer_model_points, sample_at_material_points
+from woundflow.analysis.material_points import sample_at_material_points
 from woundflow.errors import ParameterError
 
 __all__ = ["synthetic_tracks", "synthetic_piv", "model_profile", "model_layer_velocities", "default_center",
@@ -114,18 +114,10 @@ def model_layer_velocities(ds: xr.Dataset, *, n_layers: int = 10, layer_width: f
     (:func:`woundflow.analysis.material_points.layer_model_points`), as in the fit
     (paper section `Sec.Fitting`).
     """
+    from woundflow.analysis.layers import layers
+
     _check_simulation(ds)
-    X = ds["X"].to_numpy()
-    points = layer_model_points(float(X[0]), n_layers, layer_width)
-    v = sample_at_material_points(X, ds["v"].to_numpy(), points)
-    r = sample_at_material_points(X, ds["r"].to_numpy(), points)
-    t = ds["time"].to_numpy()
-    return pd.DataFrame({
-        "layer": np.repeat(np.arange(1, n_layers + 1), t.size),
-        "time": np.tile(t, n_layers),
-        "velocity": -v.T.ravel(),
-        "radius": r.T.ravel(),
-    })
+    return layers(ds, n_layers, layer_width)[["layer", "time", "velocity", "radius"]]
 
 
 def model_profile(ds: xr.Dataset, variable: str, radius: np.ndarray, times: np.ndarray | None = None) -> np.ndarray:
