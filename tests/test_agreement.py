@@ -7,7 +7,8 @@ Tolerances are derived from the convergence orders, not chosen by hand. Each met
 runs at three resolutions (ratio 2). For each quantity q the order p is observed from
 the three runs and clipped to [1, 2] (both schemes are second order, measured in
 ``test_eulerian.py`` and on docs/verification.md; a pre-asymptotic lower order makes the
-estimate larger), and the error of the finest run is estimated by Richardson as
+estimate larger, and an observed order above 3 - cancelling error terms - is replaced
+by 1), and the error of the finest run is estimated by Richardson as
 |q_mid - q_fine| / (2^p - 1). The two methods must agree within twice the sum of their
 estimated errors, and the difference must shrink at the observed order when both are
 refined (middle against finest resolution).
@@ -16,6 +17,7 @@ refined (middle against finest resolution).
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -25,6 +27,7 @@ from hypothesis import strategies as st
 import woundflow as wf
 from woundflow import constitutive
 from woundflow.analysis.material_points import layer_model_points, sample_at_material_points
+from woundflow.errors import SolverError
 from woundflow.solvers.eulerian import run_eulerian
 from woundflow.solvers.lagrangian import run as run_lagrangian
 
@@ -63,10 +66,18 @@ def _max_diff(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def _observed_order(d12: float, d23: float, p_max: float) -> float:
-    """Order log2(d12 / d23) of three runs (ratio 2), clipped to [1, p_max]."""
+    """Order log2(d12 / d23) of three runs (ratio 2), clipped to [1, p_max].
+
+    A ratio d12 / d23 above 2^(p_max + 1), faster than the formal order by more than
+    one, means cancelling error terms (pre-asymptotic): the next difference cannot be
+    predicted from it, so the conservative order 1 is used.
+    """
     if d23 == 0.0:
         return p_max
-    return float(np.clip(math.log2(max(d12, 1e-300) / d23), 1.0, p_max))
+    ratio = max(d12, 1e-300) / d23
+    if ratio > 2.0 ** (p_max + 1.0):
+        return 1.0
+    return float(np.clip(math.log2(ratio), 1.0, p_max))
 
 
 def compare_methods(params, t_end: float = 48.0, n_euler: int = 101, n_lagr: int = 48) -> dict[str, dict[str, float]]:
@@ -172,17 +183,50 @@ def grid_parameters(draw):
     return wf.Params(beta=beta, zeta=zeta, eta=eta, k_h=k_h, gamma=gamma)
 
 
+def _breakdown_time(run) -> float:
+    """Time (h) named by the SolverError of a run, NaN if the run succeeds."""
+    try:
+        run()
+    except SolverError as exc:
+        found = re.search(r"at t = ([0-9.eE+-]+) h", str(exc))
+        assert found, f"SolverError without a time: {exc}"
+        return float(found.group(1))
+    return math.nan
+
+
+def assert_agreement_or_common_breakdown(params, t_end: float = 48.0, n_euler: int = 101, n_lagr: int = 48) -> None:
+    """Both methods agree, or both fail (SolverError) at about the same time.
+
+    At extreme points (no fluidity, stiff fibers in compression) the front stalls and
+    the time-differentiated equilibrium becomes singular near closure; both solvers must
+    then report a SolverError instead of a wrong answer, within 1 h of each other (the
+    breakdown time itself moves by ~0.4 h with the Eulerian resolution).
+    """
+    try:
+        report = compare_methods(params, t_end, n_euler=n_euler, n_lagr=n_lagr)
+    except SolverError:
+        t_e = _breakdown_time(lambda: run_eulerian(params, t_end, n_points=2 * n_euler - 1, output_times=[]))
+        t_l = _breakdown_time(lambda: run_lagrangian(params, t_end, n_cells=2 * n_lagr, tol=L_TOL, output_times=[]))
+        assert math.isfinite(t_e) and math.isfinite(t_l), f"only one method failed: t_E = {t_e}, t_L = {t_l}; {params!r}"
+        assert abs(t_e - t_l) < 1.0, f"breakdown at t_E = {t_e} h but t_L = {t_l} h; {params!r}"
+        return
+    assert_agreement(report, repr(params))
+
+
 @settings(max_examples=3, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
 @given(params=grid_parameters())
 def test_methods_agree_on_random_grid_points(params):
-    assert_agreement(compare_methods(params, t_end=36.0), repr(params))
+    assert_agreement_or_common_breakdown(params, t_end=36.0)
 
 
 @pytest.mark.slow
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(params=grid_parameters())
 def test_methods_agree_on_many_random_grid_points(params):
-    assert_agreement(compare_methods(params), repr(params))
+    # One level finer than the default suite: near closure the Lagrangian R(t) and
+    # closure time converge non-monotonically at 48-192 cells for some points (e.g.
+    # beta = zeta = 0.047), which no three-level estimate can see.
+    assert_agreement_or_common_breakdown(params, n_euler=201, n_lagr=96)
 
 
 @pytest.mark.slow

@@ -15,7 +15,7 @@ import pytest
 
 import woundflow as wf
 from woundflow import constitutive, linear
-from woundflow.errors import ParameterError
+from woundflow.errors import ParameterError, SolverError
 from woundflow.fields import VARIABLE_UNITS
 from woundflow.solvers import eulerian as eu
 
@@ -217,3 +217,11 @@ def test_velocity_field_of_the_initial_state_is_the_elastic_solution():
     assert r[0] == p.r0 and r[-1] == p.r_out
     exact = linear.elastic_velocity(p, r)
     assert np.max(np.abs(v - exact)) < 1e-3 * np.max(np.abs(exact))
+
+
+def test_singular_equilibrium_is_reported_not_hidden():
+    # No fluidity and stiff fibers in compression: the front stalls near closure and the
+    # velocity problem becomes singular (the Lagrangian solver's Newton fails there too).
+    p = wf.Params(beta=0.0, zeta=0.0, eta=79.0, k_h=0.625, gamma=0.015625)
+    with pytest.raises(SolverError, match=r"at t = 3[45]\.\d+ h"):
+        eu.run_eulerian(p, 48.0, n_points=101, output_times=[])

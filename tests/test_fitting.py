@@ -151,3 +151,29 @@ def test_cli_synth_fit_and_model_comparison(tmp_path, capsys):
         summary = json.loads((out / model / "fit.json").read_text())
         assert summary["refined_best"]["error"] <= summary["grid_best"]["error"]
         assert len(pd.read_csv(out / model / "grid.csv")) == 8
+
+
+def test_paper_nofiber_grid_recovers_the_papers_control_values(tmp_path, capsys):
+    """The whole `paper-nofiber-control` grid (275 points) on noise-free data of the
+    paper's no-fiber control fit (table tab:no-fiber-reinforcement) finds it exactly."""
+    data = tmp_path / "control.csv"
+    assert main(["synth", "--preset", "control-nofiber", "--times", "0:24:2", "--out", str(data)]) == 0
+    out = tmp_path / "fit"
+    assert main(["fit", str(data), "--grid", "paper-nofiber-control", "--starts", "1", "--no-figures",
+                 "--no-progress", "--out", str(out)]) == 0
+    summary = json.loads((out / "fit.json").read_text())
+    assert summary["grid_best"]["error"] == 0.0 and summary["n_grid_points"] == 275
+    assert summary["grid_best"]["params"] == params_dict(wf.preset("control-nofiber"))
+
+
+@pytest.mark.slow
+def test_paper_fiber_grid_recovers_the_papers_control_values(tmp_path):
+    """The full 42,350-point `paper-fiber-control` grid (minutes on 2 cores)."""
+    data = tmp_path / "control.csv"
+    assert main(["synth", "--preset", "control-fiber", "--times", "0:24:1", "--out", str(data)]) == 0
+    out = tmp_path / "fit"
+    assert main(["fit", str(data), "--grid", "paper-fiber-control", "--starts", "1", "--no-progress",
+                 "--out", str(out)]) == 0
+    summary = json.loads((out / "fit.json").read_text())
+    assert summary["grid_best"]["error"] == 0.0 and summary["n_grid_points"] == 42_350
+    assert summary["grid_best"]["params"] == params_dict(wf.preset("control-fiber"))

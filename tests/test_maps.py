@@ -65,3 +65,5 @@ def test_cli_paper_maps(tmp_path):
         ds = xr.open_dataset(tmp_path / item.name / "map.nc", engine="h5netcdf")
         assert (tmp_path / item.name / "map.png").exists() and ds["failed"].sum() == 0
         assert math.isfinite(float(ds["closure_time"].min()))
+    zeta = xr.open_dataset(tmp_path / "zeta" / "map.nc", engine="h5netcdf")
+    assert np.all(np.diff(zeta["closure_time"].to_numpy()) > 0)  # "increasing zeta substantially slowed closure"

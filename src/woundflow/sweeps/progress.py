@@ -25,8 +25,8 @@ class SweepProgress:
         if enabled:
             from tqdm.auto import tqdm
 
-            # monitor_interval=0: no monitor thread (the local executor forks workers).
-            self._bar = tqdm(total=total, initial=already, desc=description, unit="pt", monitor_interval=0,
+            tqdm.monitor_interval = 0  # no monitor thread: the local executor forks workers
+            self._bar = tqdm(total=total, initial=already, desc=description, unit="pt",
                              file=sys.stderr, dynamic_ncols=True, smoothing=0.05,
                              bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
                                         "[{elapsed}<{remaining}, {rate_fmt}{postfix}]")
