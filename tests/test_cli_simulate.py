@@ -53,3 +53,10 @@ def test_presets_command(capsys):
     out = capsys.readouterr().out
     for name in ("control-fiber", "treated-fiber", "control-nofiber", "treated-nofiber", "reference"):
         assert name in out
+
+
+@pytest.mark.parametrize("args", [["simulate", "--bogus"], ["simulate", "--t-end", "abc"], ["nosuchcommand"]])
+def test_usage_errors_are_one_line(args, capsys):
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("woundflow: error:")

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import sys
 
-import click
+import typer
 
 from woundflow.cli.app import app
 from woundflow.errors import WoundflowError
@@ -22,16 +22,43 @@ from woundflow.cli import experiments as _experiments  # noqa: F401,E402
 __all__ = ["app", "main"]
 
 
+def _click_errors() -> tuple[tuple[type, ...], tuple[type, ...]]:
+    """(usage-error, abort) classes of the click Typer runs on: its vendored copy, or click."""
+    usage: list[type] = []
+    abort: list[type] = [typer.Abort]
+    try:  # typer >= 0.2x ships its own click as typer._click
+        from typer._click import exceptions as vendored
+
+        usage.append(vendored.ClickException)
+    except ImportError:
+        pass
+    try:
+        import click
+
+        usage.append(click.ClickException)
+        abort.append(click.exceptions.Abort)
+    except ImportError:
+        pass
+    return tuple(usage), tuple(abort)
+
+
+_USAGE_ERRORS, _ABORTS = _click_errors()
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns (and exits with) the exit status."""
     try:
         result = app(args=argv, standalone_mode=False, prog_name="woundflow")
-    except click.exceptions.Exit as exc:
+    except typer.Exit as exc:
         code = exc.exit_code
-    except click.ClickException as exc:
-        exc.show()
+    except _USAGE_ERRORS as exc:
+        if type(exc).__name__ == "NoArgsIsHelpError":
+            exc.show()  # the help text itself
+        else:
+            command = getattr(getattr(exc, "ctx", None), "command_path", "woundflow")
+            print(f"woundflow: error: {exc.format_message()} (see '{command} --help')", file=sys.stderr)
         code = exc.exit_code
-    except click.exceptions.Abort:
+    except _ABORTS:
         print("woundflow: aborted", file=sys.stderr)
         code = 130
     except (WoundflowError, ValueError, OSError) as exc:
