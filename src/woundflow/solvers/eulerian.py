@@ -773,14 +773,20 @@ def run_eulerian(
         step = min(dt, t_stop - t, cfl / rate if rate > 0 else math.inf)
         if out_idx < times.size:
             step = min(step, times[out_idx] - t)
-        new = step_fn(state, step, k1)
+        try:
+            new = step_fn(state, step, k1)
+        except SolverError as exc:
+            raise SolverError(
+                f"simulation failed at t = {t:.4g} h (R = {state.R:.4g} um): {exc}; parameters: {p.as_attrs()}"
+            ) from None
         if new.R <= rc:
             # Secant iteration on the step length so that the last frame is at closure.
             lo, hi = 0.0, step
             R_lo, R_hi = state.R, new.R
-            for _ in range(30):
+            for _iteration in range(30):
+                # regula falsi, kept off the bracket ends so that it cannot stall
                 trial = lo + (hi - lo) * (R_lo - rc) / (R_lo - R_hi)
-                trial = min(max(trial, lo + 1e-3 * (hi - lo)), hi - 1e-3 * (hi - lo)) if _ < 29 else trial
+                trial = min(max(trial, lo + 1e-3 * (hi - lo)), hi - 1e-3 * (hi - lo))
                 cand = step_fn(state, trial, k1)
                 if abs(cand.R - rc) <= 1e-10 * p.r0:
                     break
@@ -797,6 +803,8 @@ def run_eulerian(
             closure_time = t_new
             frames.append((t_new, _sample(p, grid, state, k1[4], X)))
             t = t_new
+            if tracker is not None:
+                tracker(t, float(state.R))
             break
         t_new = t + step
         state = new
@@ -804,7 +812,7 @@ def run_eulerian(
         k1 = rhs(state)
         max_res = check_constraint(t_new, state, k1, max_res)
         record_onset(t_new, state, k1[4], t)
-        t_prev, t = t, t_new
+        t = t_new
         if bar is not None:
             bar.update(step)
         if out_idx < times.size and abs(t - times[out_idx]) <= 1e-9 * max(1.0, t):
