@@ -216,3 +216,15 @@ def test_onset_and_closure_times_converge_at_second_order():
     ratios = steps[:-1] / steps[1:]
     assert np.all(steps > 0) and np.all(ratios > 2.2) and ratios[-1] > ratios[0]
     assert raws[96].onset_X == 850.0  # at the front node
+
+
+@pytest.mark.parametrize("gamma", [0.012, 0.028])
+@pytest.mark.parametrize("output_times", [[], None])
+def test_loss_of_ellipticity_is_reported_not_stepped_over(gamma, output_times):
+    # Strong fibers without fluidity: the radially compressed rear softens through the
+    # fiber term until d sigma_rr / d f_er < 0. Whatever the step sequence (set here by the
+    # output times), the run must stop with that reason, not return a run that never closes.
+    p = wf.Params(beta=0.0, zeta=0.0, eta=79.0, k_h=0.625, gamma=gamma)
+    for n in (48, 96):
+        with pytest.raises(wf.SolverError, match="lost ellipticity"):
+            run(p, 48.0, output_times=output_times, n_cells=n)

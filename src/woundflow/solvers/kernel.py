@@ -87,13 +87,16 @@ SCALAR_SLOTS = {
 }
 N_SCALARS = len(SCALAR_SLOTS)
 
-STATUS_OK, STATUS_CLOSED, STATUS_NEWTON, STATUS_STEP, STATUS_MAX_STEPS, STATUS_NONFINITE = range(6)
+STATUS_OK, STATUS_CLOSED, STATUS_NEWTON, STATUS_STEP, STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_ELLIPTICITY = range(7)
+STEP_OK, STEP_NEWTON, STEP_ELLIPTICITY = range(3)
 STATUS_MESSAGES = {
     STATUS_NEWTON: "the mechanical equilibrium did not converge (Newton's method: {value:.3g} um "
     "last correction) - the tissue may be too compressed near the front",
     STATUS_STEP: "the time step fell below {value:.3g} h (the problem became too stiff or singular)",
     STATUS_MAX_STEPS: "the maximum number of time steps ({value:.0f}) was exceeded",
     STATUS_NONFINITE: "a non-finite value appeared in the state",
+    STATUS_ELLIPTICITY: "the tissue lost ellipticity at X = {value:.4g} um (d sigma_rr / d f_er <= 0: the fiber "
+    "term softens the compressed tissue), so the quasi-static equilibrium has no unique solution beyond this time",
 }
 
 
@@ -274,6 +277,55 @@ def velocity(r, X, a, b, a_dot, b_dot, mu, eta, k_h):
     return v
 
 @_jit
+def radial_tangent_minimum(r, X, a, b, mu, eta, k_h):
+    """Smallest d sigma_rr / d f_er over the elements, and the X where it is.
+
+    The radial equilibrium is elliptic (a well-posed boundary-value problem for r)
+    only while this stays positive; it is the coefficient of r'' in the equilibrium.
+    """
+    smallest = np.inf
+    where = X[0]
+    for e in range(X.shape[0] - 1):
+        f_er = (r[e + 1] - r[e]) / (X[e + 1] - X[e]) * math.exp(-a[e])
+        f_eth = 0.5 * (r[e + 1] + r[e]) / (0.5 * (X[e + 1] + X[e])) * math.exp(-b[e])
+        value = stress_tangent(f_er, f_eth, mu, eta, k_h)[0]
+        if value < smallest:
+            smallest = value
+            where = 0.5 * (X[e + 1] + X[e])
+    return smallest, where
+
+
+@_jit
+def ellipticity_crossing(r_old, y_old, r_new, y_new, X, mu, eta, k_h):
+    """X of an element whose f_er jumped across its non-elliptic band in one step, else -1.
+
+    d sigma_rr / d f_er times f_er^3 is the cubic 4 A u^3 + 2 c u^2 + 2 mu / f_eth^2 in
+    u = f_er^2, with A = eta (1 - k_h)^2 and c = mu + eta (1 - k_h)(k_h f_eth^2 - 1). It
+    has a negative band (the fibers soften the compressed tissue) iff
+    c^3 / (27 A^2) + mu / f_eth^2 < 0, centred on u* = -c / (3 A). A state on either side
+    is elliptic, so checking states alone misses a snap through the band; f_eth moves
+    continuously (it is r/X over g_th), f_er is what can jump.
+    """
+    A = eta * (1.0 - k_h) ** 2
+    if A <= 0.0:
+        return -1.0
+    n_el = X.shape[0] - 1
+    for e in range(n_el):
+        h = X[e + 1] - X[e]
+        X_mid = 0.5 * (X[e + 1] + X[e])
+        f_eth = 0.5 * (r_new[e + 1] + r_new[e]) / X_mid * math.exp(-y_new[n_el + e])
+        c = mu + eta * (1.0 - k_h) * (k_h * f_eth * f_eth - 1.0)
+        if c >= 0.0 or c**3 / (27.0 * A * A) + mu / (f_eth * f_eth) >= 0.0:
+            continue
+        centre = -c / (3.0 * A)
+        u_old = ((r_old[e + 1] - r_old[e]) / h * math.exp(-y_old[e])) ** 2
+        u_new = ((r_new[e + 1] - r_new[e]) / h * math.exp(-y_new[e])) ** 2
+        if (u_old - centre) * (u_new - centre) < 0.0:
+            return X_mid
+    return -1.0
+
+
+@_jit
 def areal_minimum(r, v, X):
     """Minimum of the areal rate dv/dr + v/r, and where it is (X and r).
 
@@ -313,8 +365,10 @@ def hermite_root(t0, t1, y0, y1, d0, d1, level):
 
 @_jit
 def rk_step(y, r, v, k_first, dt, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h, newton_tol, newton_iter):
-    """One embedded RK step; returns (y_new, r_new, k_last, error vector, ok, newton size).
+    """One embedded RK step; returns (y_new, r_new, k_last, error vector, code, detail).
 
+    ``code`` is STEP_OK, STEP_NEWTON (``detail``: the last Newton correction) or
+    STEP_ELLIPTICITY (a stage state with d sigma_rr / d f_er <= 0; ``detail``: its X).
     Newton at stage s starts from r + c_s dt v, the first-order predictor of r(t + c_s dt).
     """
     stages = B.shape[0]
@@ -334,7 +388,10 @@ def rk_step(y, r, v, k_first, dt, X, n_el, A, B, E, C, gamma, beta, zeta, mu, et
             r_guess, X, y_stage[:n_el], y_stage[n_el:], mu, eta, k_h, newton_tol, newton_iter
         )
         if not ok:
-            return y, r, k_first, np.zeros(2 * n_el), False, size
+            return y, r, k_first, np.zeros(2 * n_el), STEP_NEWTON, size
+        tangent, tangent_X = radial_tangent_minimum(r_stage, X, y_stage[:n_el], y_stage[n_el:], mu, eta, k_h)
+        if tangent <= 0.0:
+            return y, r, k_first, np.zeros(2 * n_el), STEP_ELLIPTICITY, tangent_X
         ka, kb = rates(r_stage, X, y_stage[:n_el], y_stage[n_el:], gamma, beta, zeta, mu, eta, k_h)
         K[s, :n_el] = ka
         K[s, n_el:] = kb
@@ -344,7 +401,7 @@ def rk_step(y, r, v, k_first, dt, X, n_el, A, B, E, C, gamma, beta, zeta, mu, et
         y_new += dt * B[j] * K[j]
         err += dt * E[j] * K[j]
     # FSAL: the last stage is evaluated at y_new (c = 1, a[-1] = b).
-    return y_new, r_stage, K[stages - 1].copy(), err, True, size
+    return y_new, r_stage, K[stages - 1].copy(), err, STEP_OK, size
 
 @_jit
 def advance(
@@ -373,9 +430,10 @@ def advance(
         dt = min(dt, dt_max)
         last = t + dt >= t_target
         h = t_target - t if last else dt
-        y_new, r_new, k_new, err, ok, size = rk_step(
+        y_new, r_new, k_new, err, code, detail = rk_step(
             y, r, v, k_first, h, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h, newton_tol, newton_iter
         )
+        ok = code == STEP_OK
         if adaptive:
             if ok:
                 norm = math.sqrt(np.mean((err / (tol * (1.0 + np.maximum(np.abs(y), np.abs(y_new))))) ** 2))
@@ -385,21 +443,28 @@ def advance(
                 scalars[8] += 1
                 dt = h * (0.25 if not np.isfinite(norm) else max(0.2, 0.9 * norm ** (-1.0 / (error_order + 1))))
                 if dt < 1e-9:
+                    # Steps shrank to nothing: report why the last one failed.
                     scalars[9] = t
-                    if not ok:
-                        scalars[10] = size
+                    scalars[10] = detail if not ok else dt
+                    if code == STEP_NEWTON:
                         return STATUS_NEWTON
-                    scalars[10] = dt
+                    if code == STEP_ELLIPTICITY:
+                        return STATUS_ELLIPTICITY
                     return STATUS_STEP
                 continue
             factor = 5.0 if norm == 0.0 else min(5.0, max(0.2, 0.9 * norm ** (-1.0 / (error_order + 1))))
         elif not ok:
             scalars[9] = t
-            scalars[10] = size
-            return STATUS_NEWTON
+            scalars[10] = detail
+            return STATUS_NEWTON if code == STEP_NEWTON else STATUS_ELLIPTICITY
         if not np.all(np.isfinite(y_new)):
             scalars[9] = t
             return STATUS_NONFINITE
+        crossed = ellipticity_crossing(r, y, r_new, y_new, X, mu, eta, k_h)
+        if crossed >= 0.0:
+            scalars[9] = t + h
+            scalars[10] = crossed
+            return STATUS_ELLIPTICITY
         v_new = velocity(r_new, X, y_new[:n_el], y_new[n_el:], k_new[:n_el], k_new[n_el:], mu, eta, k_h)
         t_new = t + h
         scalars[7] += 1
@@ -408,19 +473,21 @@ def advance(
         areal_new, where_X, where_r = areal_minimum(r_new, v_new, X)
         if np.isnan(scalars[3]) and areal_new < 0.0:
             areal_old = scalars[2]
-            scalars[3] = t + h * areal_old / (areal_old - areal_new) if areal_old > 0 else t
+            fraction = areal_old / (areal_old - areal_new) if areal_old > 0 else 0.0
+            scalars[3] = t + h * fraction
             scalars[4] = where_X
-            scalars[5] = where_r
+            # The material point at where_X, moved back to the (interpolated) onset time.
+            scalars[5] = where_r + (1.0 - fraction) * (np.interp(where_X, X, r) - where_r)
         scalars[2] = areal_new
         if r_new[0] <= closure_radius:
             t_close = hermite_root(t, t_new, r[0], r_new[0], v[0], v_new[0], closure_radius)
             h_close = t_close - t
             if h_close > 0.0:
-                y_c, r_c, k_c, _, ok_c, _ = rk_step(
+                y_c, r_c, k_c, _, code_c, _ = rk_step(
                     y, r, v, k_first, h_close, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h,
                     newton_tol, newton_iter,
                 )
-                if ok_c:
+                if code_c == STEP_OK:
                     y_new, r_new, k_new = y_c, r_c, k_c
                     v_new = velocity(r_new, X, y_new[:n_el], y_new[n_el:], k_new[:n_el], k_new[n_el:],
                                      mu, eta, k_h)
