@@ -6,7 +6,7 @@ Usage::
 
 For each resolution it prints the error of R(t) and of the ten layer velocities over
 0..t_end against a Richardson-extrapolated fine Lagrangian reference, and the wall
-time as a ratio to the Lagrangian default (48 cells) measured in this process (best
+time as a ratio to the Lagrangian solver at 48 cells measured in this process (best
 of five, after a warm-up that loads the numba caches).
 """
 
@@ -56,7 +56,7 @@ def main(argv=None) -> None:
         R, v = _quantities(raw, p)
         results.append((method, n, np.max(np.abs(R - R_ref)), np.max(np.abs(v - v_ref)), wall))
     base = next(r[4] for r in results if r[0] == "lagrangian" and r[1] == 48)
-    print(f"preset {args.preset}, 0..{args.t_end:g} h; wall ratios against the Lagrangian default ({base * 1e3:.2f} ms)")
+    print(f"preset {args.preset}, 0..{args.t_end:g} h; wall ratios against the Lagrangian solver at 48 cells ({base * 1e3:.2f} ms)")
     print(f"{'method':<11} {'cells':>6} {'err R (um)':>11} {'err v (um/h)':>13} {'wall / L48':>11}")
     for method, n, err_r, err_v, wall in results:
         print(f"{method:<11} {n:>6d} {err_r:>11.3g} {err_v:>13.3g} {wall / base:>11.2f}")
