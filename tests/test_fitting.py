@@ -177,3 +177,50 @@ def test_paper_fiber_grid_recovers_the_papers_control_values(tmp_path):
     summary = json.loads((out / "fit.json").read_text())
     assert summary["grid_best"]["error"] == 0.0 and summary["n_grid_points"] == 42_350
     assert summary["grid_best"]["params"] == params_dict(wf.preset("control-fiber"))
+
+
+def test_standard_errors_match_the_scatter_of_refits():
+    """Gauss-Newton standard errors against a Monte Carlo: 30 noisy data sets (SD 1 um/h)
+    of one truth, each refitted by least squares; the empirical SD of the estimates must
+    match the reported standard error (30 samples: SD known to about 13 %, so +-40 %)."""
+    from scipy.optimize import least_squares
+
+    from woundflow.fitting import parameter_uncertainty
+
+    truth = wf.preset("control-fiber")
+    free = ["beta", "gamma", "eta"]
+    bounds = {"beta": (0.0, 0.05), "gamma": (0.012, 0.024), "eta": (10.0, 100.0)}
+    scale = np.array([bounds[n][1] - bounds[n][0] for n in free])
+    x_true = np.array([getattr(truth, n) for n in free])
+    estimates, reported = [], []
+    for seed in range(30):
+        obs = LayerObservations.from_table(synthesize(truth, TIMES, noise=1.0, seed=seed))
+        objective = LayerObjective(obs)
+        base = params_dict(truth)
+
+        def residual(z):
+            return objective.residuals({**base, **dict(zip(free, z * scale))})
+
+        z = least_squares(residual, x_true / scale, diff_step=1e-4, xtol=1e-10, ftol=1e-12).x
+        estimates.append(z * scale)
+        if seed < 5:
+            fitted = {**base, **dict(zip(free, z * scale))}
+            reported.append([parameter_uncertainty(objective, fitted, free, bounds)["standard_errors"][n] for n in free])
+    empirical = np.std(np.array(estimates), axis=0, ddof=1)
+    ratio = empirical / np.mean(np.array(reported), axis=0)
+    print("empirical SD / reported SE:", dict(zip(free, ratio.round(3))))
+    assert np.all((ratio > 0.6) & (ratio < 1.6)), dict(zip(free, ratio))
+    # Unbiased to within the standard error of the mean.
+    bias = np.abs(np.mean(np.array(estimates), axis=0) - x_true)
+    assert np.all(bias < 3 * empirical / np.sqrt(30)), dict(zip(free, bias))
+
+
+def test_fit_json_reports_uncertainty(tmp_path):
+    truth = wf.preset("control-fiber", beta=0.032)
+    obs = LayerObservations.from_table(synthesize(truth, TIMES, noise=1.0, seed=3))
+    axes = parse_axes(["beta=0.02:0.04:0.005", "gamma=0.014:0.018:0.002"])
+    result = fit(obs, wf.preset("control-fiber"), axes, tmp_path, workers=1, progress=False, figures=False, n_starts=1)
+    summary = json.loads((tmp_path / "fit.json").read_text())
+    se = summary["uncertainty"]["standard_errors"]
+    assert set(se) == {"beta", "gamma"} and all(0 < v < 0.01 for v in se.values())
+    assert abs(result.refined_best["params"]["beta"] - 0.032) < 4 * se["beta"]

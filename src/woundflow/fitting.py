@@ -45,6 +45,7 @@ __all__ = [
     "LayerSimulation",
     "simulated_layer_velocities",
     "LayerObjective",
+    "parameter_uncertainty",
     "FitResult",
     "fit",
     "compare_fits",
@@ -372,6 +373,49 @@ def _refine(objective: LayerObjective, base: dict[str, float], free: list[str],
     return params, error, int(solution.nfev)
 
 
+def parameter_uncertainty(
+    objective: LayerObjective,
+    params: Mapping[str, float],
+    free: Sequence[str],
+    bounds: Mapping[str, tuple[float, float]],
+    relative_step: float = 1e-3,
+) -> dict[str, Any]:
+    """Asymptotic standard errors of the free parameters at a least-squares optimum.
+
+    Gauss-Newton covariance: cov = s^2 (J^T J)^-1 with s^2 = RSS / (n - k) and J the
+    Jacobian of the residual vector (central differences of ``relative_step`` times each
+    parameter's range, one-sided at a bound). Valid near the optimum for Gaussian,
+    independent errors; a near-singular J^T J (a flat direction) shows as large errors
+    and a correlation near +-1.
+
+    Returns:
+        ``{"standard_errors": {name: se}, "correlation": {name: {name: rho}}, "dof": n - k}``.
+    """
+    names = list(free)
+    base = dict(params)
+    res0 = objective.residuals(base)
+    n, k = res0.size, len(names)
+    jac = np.empty((n, k))
+    for j, name in enumerate(names):
+        lo, hi = bounds[name]
+        step = relative_step * (hi - lo)
+        up, down = min(base[name] + step, hi), max(base[name] - step, lo)
+        res_up = objective.residuals({**base, name: up})
+        res_down = objective.residuals({**base, name: down})
+        jac[:, j] = (res_up - res_down) / (up - down)
+    dof = max(n - k, 1)
+    scale = float(np.sum(res0 * res0)) / dof
+    cov = scale * np.linalg.pinv(jac.T @ jac)
+    se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(se, se)
+    return {
+        "standard_errors": {name: float(v) for name, v in zip(names, se)},
+        "correlation": {a: {b: float(corr[i, j]) for j, b in enumerate(names)} for i, a in enumerate(names)},
+        "dof": int(dof),
+    }
+
+
 def _entry(params: Mapping[str, float], error: float) -> dict[str, Any]:
     return {"params": {n: float(params[n]) for n in MODEL_PARAMETERS if n in params}, "error": float(error)}
 
@@ -442,6 +486,12 @@ def fit(
                            "end": {n: params[n] for n in free}, "error": error, "nfev": nfev})
             if error < refined_best["error"]:
                 refined_best = _entry(params, error)
+    uncertainty = None
+    if refine and free and math.isfinite(refined_best["error"]):
+        try:
+            uncertainty = parameter_uncertainty(objective, refined_best["params"], free, bounds)
+        except WoundflowError:  # a neighbour of the optimum could not be simulated
+            uncertainty = None
     n_obs = len(observations)
     summary = {
         "model": name,
@@ -456,6 +506,7 @@ def fit(
         "after_closure": after_closure,
         "data": observations.source,
         "refinement_starts": starts,
+        "uncertainty": uncertainty,
     }
     (out_dir / "fit.json").write_text(json.dumps(summary, indent=2, allow_nan=True))
     if figures:
