@@ -81,7 +81,7 @@ def figures_command(
         params = preset(preset_name, **changes)
         tables = parse_data_options(data, None)
         total = 1 + len(SINGLE_RUN_FIGURES)
-    with tqdm(total=total, desc="figures", unit="step", disable=not progress, leave=False) as bar:
+    with tqdm(total=total, desc="figures", unit="step", disable=not progress, leave=True) as bar:
         def step(text: str) -> None:
             bar.set_postfix_str(text, refresh=False)
             bar.update(1)
