@@ -131,43 +131,51 @@ def _check_fractions(fractions: Sequence[float]) -> np.ndarray:
     return values
 
 
-def _first_crossing_linear(position: np.ndarray, speed: np.ndarray, level: float) -> float:
-    """First position where the piecewise-linear speed(position) falls to ``level``."""
+def _first_bracket(position: np.ndarray, speed: np.ndarray, level: float) -> tuple[int | None, float]:
+    """(j, x): the first node j with speed <= level, or (None, x) with x the answer already.
+
+    x is NaN when the speed never falls to ``level``, and position[0] when it starts there.
+    """
     below = np.flatnonzero(speed <= level)
     if below.size == 0:
-        return np.nan
+        return None, np.nan
     j = int(below[0])
-    if j == 0:
-        return float(position[0])
-    s0, s1 = speed[j - 1], speed[j]
-    w = (s0 - level) / (s0 - s1)
+    return (None, float(position[0])) if j == 0 else (j, np.nan)
+
+
+def _linear_weight(s0: float, s1: float, level: float) -> float:
+    return (s0 - level) / (s0 - s1)
+
+
+def _log_weight(s0: float, s1: float, level: float) -> float:
+    if s1 <= 0:  # no logarithm of a stopped or reversed layer: fall back to linear
+        return _linear_weight(s0, s1, level)
+    return np.log(s0 / level) / np.log(s0 / s1)
+
+
+def _crossing_between_nodes(position: np.ndarray, speed: np.ndarray, level: float, weight) -> float:
+    j, done = _first_bracket(position, speed, level)
+    if j is None:
+        return done
+    w = weight(speed[j - 1], speed[j], level)
     return float(position[j - 1] + w * (position[j] - position[j - 1]))
+
+
+def _first_crossing_linear(position: np.ndarray, speed: np.ndarray, level: float) -> float:
+    """First position where the piecewise-linear speed(position) falls to ``level``."""
+    return _crossing_between_nodes(position, speed, level, _linear_weight)
 
 
 def _first_crossing_log(position: np.ndarray, speed: np.ndarray, level: float) -> float:
     """As :func:`_first_crossing_linear` with speed interpolated log-linearly."""
-    below = np.flatnonzero(speed <= level)
-    if below.size == 0:
-        return np.nan
-    j = int(below[0])
-    if j == 0:
-        return float(position[0])
-    s0, s1 = speed[j - 1], speed[j]
-    if s1 <= 0:  # no logarithm of a stopped or reversed layer: fall back to linear
-        w = (s0 - level) / (s0 - s1)
-    else:
-        w = np.log(s0 / level) / np.log(s0 / s1)
-    return float(position[j - 1] + w * (position[j] - position[j - 1]))
+    return _crossing_between_nodes(position, speed, level, _log_weight)
 
 
 def _first_crossing_spline(position: np.ndarray, speed: np.ndarray, level: float) -> float:
     """First root of speed(position) = level for the cubic spline through the nodes."""
-    below = np.flatnonzero(speed <= level)
-    if below.size == 0:
-        return np.nan
-    j = int(below[0])
-    if j == 0:
-        return float(position[0])
+    j, done = _first_bracket(position, speed, level)
+    if j is None:
+        return done
     # The spline on a few nodes around the bracketing interval, solved in that interval.
     lo, hi = max(j - 3, 0), min(j + 3, position.size)
     spline = CubicSpline(position[lo:hi], speed[lo:hi])

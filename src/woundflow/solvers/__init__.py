@@ -6,14 +6,39 @@ of :func:`woundflow.fields.build_dataset`; :func:`simulate` picks one by name.
 
 from __future__ import annotations
 
-from typing import Any, Callable
+import math
+from typing import Any, Callable, NamedTuple
 
+import numpy as np
 import xarray as xr
 
 from woundflow.errors import ParameterError
 from woundflow.params import Params
 
-__all__ = ["simulate", "register_method", "METHODS"]
+__all__ = ["simulate", "register_method", "METHODS", "RawRun"]
+
+
+class RawRun(NamedTuple):
+    """Nodal arrays of a run on its material points, without the Dataset.
+
+    What every solver's fast path returns (sweeps and fits use it): ``time`` (nt,),
+    ``X`` (nx,), ``r``, ``v``, ``f_er``, ``f_eth`` (nt, nx), the scalar outcomes, and
+    diagnostics a method may leave at their defaults.
+    """
+
+    time: np.ndarray
+    X: np.ndarray
+    r: np.ndarray
+    v: np.ndarray
+    f_er: np.ndarray
+    f_eth: np.ndarray
+    closure_time: float
+    onset_time: float
+    onset_X: float
+    onset_radius: float
+    n_steps: int
+    n_rejected: int = 0  # rejected adaptive steps (Lagrangian)
+    max_equilibrium_residual: float = math.nan  # drift of the differentiated equilibrium (Eulerian)
 
 #: name -> function(params, t_end, **options) -> Dataset
 METHODS: dict[str, Callable[..., xr.Dataset]] = {}

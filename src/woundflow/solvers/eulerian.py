@@ -57,7 +57,7 @@ from woundflow import constitutive
 from woundflow.errors import ParameterError, SolverError
 from woundflow.fields import build_dataset, derivative_along
 from woundflow.params import Params
-from woundflow.solvers import register_method
+from woundflow.solvers import RawRun, register_method
 
 __all__ = [
     "simulate_eulerian",
@@ -97,21 +97,8 @@ class _Grid(NamedTuple):
     w1: float
 
 
-class EulerianRun(NamedTuple):
-    """Raw output of :func:`run_eulerian` on the fixed material points ``X``."""
-
-    time: np.ndarray
-    X: np.ndarray
-    r: np.ndarray
-    v: np.ndarray
-    f_er: np.ndarray
-    f_eth: np.ndarray
-    closure_time: float
-    onset_time: float
-    onset_X: float
-    onset_radius: float
-    n_steps: int
-    max_equilibrium_residual: float
+#: The Eulerian fast path returns the shared raw-run record (``max_equilibrium_residual`` set).
+EulerianRun = RawRun
 
 
 def _make_grid(n_points: int, grading: float = 1.0) -> _Grid:
@@ -831,8 +818,9 @@ def run_eulerian(
     for k, (tk, (r, v, fr, ft)) in enumerate(frames):
         tt[k] = tk
         arr["r"][k], arr["v"][k], arr["f_er"][k], arr["f_eth"][k] = r, v, fr, ft
-    return EulerianRun(
-        tt, X, arr["r"], arr["v"], arr["f_er"], arr["f_eth"], closure_time, *onset, n_steps, max_res
+    return RawRun(
+        tt, X, arr["r"], arr["v"], arr["f_er"], arr["f_eth"], closure_time, *onset, n_steps,
+        max_equilibrium_residual=max_res,
     )
 
 

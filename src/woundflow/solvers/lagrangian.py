@@ -10,7 +10,7 @@ from __future__ import annotations
 import functools
 import math
 import time as _time
-from typing import Any, Callable, NamedTuple, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import xarray as xr
@@ -18,7 +18,7 @@ import xarray as xr
 from woundflow.errors import ParameterError, SolverError
 from woundflow.fields import build_dataset
 from woundflow.params import Params
-from woundflow.solvers import register_method
+from woundflow.solvers import RawRun, register_method
 from woundflow.solvers import kernel as _kernel
 
 __all__ = ["RawRun", "run", "simulate_lagrangian", "material_mesh", "get_kernel", "DEFAULTS"]
@@ -36,23 +36,6 @@ DEFAULTS: dict[str, Any] = dict(
     max_steps=200_000,
     backend="numba",
 )
-
-
-class RawRun(NamedTuple):
-    """Nodal arrays of a run, without the Dataset (the fast path for sweeps and fits)."""
-
-    time: np.ndarray
-    X: np.ndarray
-    r: np.ndarray
-    v: np.ndarray
-    f_er: np.ndarray
-    f_eth: np.ndarray
-    closure_time: float
-    onset_time: float
-    onset_X: float
-    onset_radius: float
-    n_steps: int
-    n_rejected: int
 
 
 def material_mesh(params: Params, n_cells: int, grading: float) -> np.ndarray:
