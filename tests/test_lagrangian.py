@@ -68,9 +68,9 @@ def test_space_convergence_order_of_R_and_front_velocity(space_refinement):
     assert abs(orders_R[0] - 2.0) < 0.35, orders_R
     assert abs(orders_v[0] - 2.0) < 0.6, orders_v  # the front velocity converges at 2, pre-asymptotic at n=24
     assert abs(orders_R[1] - 2.0) < 0.35 and abs(orders_v[1] - 2.0) < 0.35
-    # Default resolution meets the 0.1 % target on R(t) (relative to the refined run).
-    default = space_refinement[48]
-    assert np.max(np.abs(default.r[1:, 0] - ref.r[1:, 0]) / ref.r[1:, 0]) < 1e-3
+    # Already 48 cells (half the default of 96) meet the 0.1 % target on R(t) to 20 h.
+    half_default = space_refinement[48]
+    assert np.max(np.abs(half_default.r[1:, 0] - ref.r[1:, 0]) / ref.r[1:, 0]) < 1e-3
 
 
 def test_time_convergence_order():
