@@ -6,11 +6,11 @@ import json
 from pathlib import Path
 from typing import Optional
 
-import pandas as pd
 import typer
 
 from woundflow.cli.app import app
 from woundflow.errors import ParameterError
+from woundflow.io.files import read_csv_file
 from woundflow.params import PRESETS, Params, parse_assignment, preset
 
 __all__ = ["base_params"]
@@ -62,9 +62,7 @@ def sweep_command(
         raise ParameterError("give --param ranges or --points FILE (one of the two)")
     table = None
     if points is not None:
-        if not points.exists():
-            raise ParameterError(f"{points}: no such file")
-        table = pd.read_csv(points)
+        table = read_csv_file(points)
     result = sweep(base_params(base, assignments), out, axes=parse_axes(params) if params else None,
                    points=table, t_end=t_end, n_cells=n_cells, tol=tol, max_steps=max_steps, workers=workers, scheduler=scheduler,
                    chunk_size=chunk_size, retry_failed=retry_failed, progress=progress)

@@ -46,6 +46,7 @@ import xarray as xr
 
 from woundflow.errors import DataFileError, ParameterError
 from woundflow.experiments._units import length_factor, time_factor
+from woundflow.io.files import read_csv_file
 
 __all__ = [
     "PIV_FORMATS",
@@ -325,12 +326,7 @@ def read_piv_csv(path: str | Path, *, pixel_size: float | None = None,
     """
     path = Path(path)
     source = str(path)
-    if not path.exists():
-        raise DataFileError(f"{source}: no such file")
-    try:
-        data = pd.read_csv(path)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise DataFileError(f"{source}: not a readable CSV file ({exc})") from None
+    data = read_csv_file(path)
     data.columns = [str(c).strip().lower() for c in data.columns]
     missing = [c for c in ("x", "y", "u", "v") if c not in data.columns]
     if missing:

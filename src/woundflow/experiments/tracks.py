@@ -54,6 +54,7 @@ import pandas as pd
 
 from woundflow.errors import DataFileError, ParameterError
 from woundflow.experiments._units import length_factor, time_factor
+from woundflow.io.files import read_csv_file
 from woundflow.io.layers import validate_layer_table
 
 __all__ = [
@@ -458,11 +459,8 @@ def read_trackpy(data: pd.DataFrame | str | Path, *, pixel_size: float | None = 
     interval (h) are required.
     """
     if isinstance(data, (str, Path)):
-        path = Path(data)
-        source = str(path)
-        if not path.exists():
-            raise DataFileError(f"{source}: no such file")
-        data = pd.read_csv(path)
+        source = str(Path(data))
+        data = read_csv_file(data)
     else:
         source = "trackpy DataFrame"
     missing = [c for c in ("x", "y", "frame", "particle") if c not in data.columns]
@@ -498,12 +496,7 @@ def read_tracks_csv(path: str | Path, *, pixel_size: float | None = None,
     """
     path = Path(path)
     source = str(path)
-    if not path.exists():
-        raise DataFileError(f"{source}: no such file")
-    try:
-        data = pd.read_csv(path)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise DataFileError(f"{source}: not a readable CSV file ({exc})") from None
+    data = read_csv_file(path)
     data.columns = [str(c).strip() for c in data.columns]
     if "t" not in data.columns and "frame" in data.columns and frame_interval is not None:
         data["t"] = data["frame"]

@@ -8,6 +8,7 @@ from woundflow.io.layers import (
     write_layer_table,
 )
 from woundflow.io.datasets import load_dataset, save_dataset
+from woundflow.io.files import read_csv_file
 
 __all__ = [
     "LAYER_COLUMNS",
@@ -17,4 +18,5 @@ __all__ = [
     "write_layer_table",
     "load_dataset",
     "save_dataset",
+    "read_csv_file",
 ]

@@ -19,6 +19,7 @@ OPTIONAL_LAYER_COLUMNS: tuple[str, ...] = ("radius", "condition")
 
 
 from woundflow.errors import DataFileError
+from woundflow.io.files import read_csv_file
 
 
 def _where(source: str | None) -> str:
@@ -84,14 +85,7 @@ def validate_layer_table(table: pd.DataFrame, source: str | None = None) -> pd.D
 
 def read_layer_table(path: str | Path) -> pd.DataFrame:
     """Read and validate a layer-velocity CSV (see :func:`validate_layer_table`)."""
-    path = Path(path)
-    if not path.exists():
-        raise DataFileError(f"{path}: no such file")
-    try:
-        table = pd.read_csv(path)
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-        raise DataFileError(f"{path}: not a readable CSV file ({exc})") from None
-    return validate_layer_table(table, source=str(path))
+    return validate_layer_table(read_csv_file(path), source=str(path))
 
 
 def write_layer_table(table: pd.DataFrame, path: str | Path) -> Path:
