@@ -128,6 +128,8 @@ def run(
     output_times: Sequence[float] | np.ndarray | None = None,
     dt_output: float = 0.5,
     progress: Callable[[float, float], None] | None = None,
+    stop: Callable[[float, np.ndarray, np.ndarray, np.ndarray], bool] | None = None,
+    stretches: bool = True,
     **options: Any,
 ) -> RawRun:
     """Integrate the model and return nodal arrays at the output times (no Dataset).
@@ -140,6 +142,13 @@ def run(
             closure time is appended. ``[]`` records nothing (only the scalar outcomes).
         dt_output: Output interval when ``output_times`` is None (h).
         progress: Called as ``progress(t, R)`` after each output interval.
+        stop: Called as ``stop(t, X, r, v)`` at each recorded output time (the solver's
+            live arrays: copy what you keep); when it returns True the run ends there, with the
+            frames recorded so far. Those frames are exactly the ones of the unstopped run:
+            the steps up to an output time do not depend on later output times. A stopped
+            run has ``closure_time`` NaN and the onset found so far.
+        stretches: Recover the nodal elastic stretches ``f_er``, ``f_eth`` (False: NaN,
+            for callers that need only ``r`` and ``v``, e.g. a fit).
         **options: Numerical settings, see :data:`DEFAULTS` (``n_cells``, ``grading``, ``tol``
             (<= 0 for fixed steps of ``dt_max``), ``scheme`` (``bs3``/``dopri5``), ``backend``...).
 
@@ -181,11 +190,12 @@ def run(
     def record() -> None:
         records.append((scalars[0], r.copy(), v.copy(), y.copy()))
 
+    closed = stopped = False
     if targets.size and targets[0] == 0.0:
         record()
         targets = targets[1:]
-    closed = False
-    for t_target in list(targets) + ([t_end] if not targets.size or targets[-1] < t_end else []):
+        stopped = stop is not None and bool(stop(0.0, X, r, v))
+    for t_target in [] if stopped else list(targets) + ([t_end] if not targets.size or targets[-1] < t_end else []):
         status = fns.advance(
             y, r, k_first, v, scalars, float(t_target), X, tableau.a, tableau.b, tableau.e, tableau.c,
             tableau.error_order, p.gamma, p.beta, p.zeta, p.mu, p.eta, p.k_h, closure_radius,
@@ -202,16 +212,20 @@ def run(
         if closed or t_target in targets:
             if targets.size or closed:
                 record()
+                stopped = not closed and stop is not None and bool(stop(float(scalars[0]), X, r, v))
         if progress is not None:
             progress(float(scalars[0]), float(r[0]))
-        if closed:
+        if closed or stopped:
             break
     if records:
         t_out = np.array([rec[0] for rec in records])
         r_out = np.array([rec[1] for rec in records])
         v_out = np.array([rec[2] for rec in records])
         y_out = np.array([rec[3] for rec in records])
-        f_er, f_eth = _nodal_stretches(r_out, X, y_out[:, :n_el], y_out[:, n_el:], p)
+        if stretches:
+            f_er, f_eth = _nodal_stretches(r_out, X, y_out[:, :n_el], y_out[:, n_el:], p)
+        else:
+            f_er = f_eth = np.full_like(r_out, np.nan)
     else:
         t_out = np.zeros(0)
         r_out = v_out = f_er = f_eth = np.zeros((0, X.shape[0]))
