@@ -1,0 +1,326 @@
+"""Layer observations, simulated layers and the paper's error (appendix `Sec.Fitting`).
+
+The paper's error of a parameter set against measured inward layer velocities is
+
+    E = sqrt( sum_{i, k} (v_i^k - v_i(t_k))^2 ),
+
+the measured inward velocity v_i^k of layer i at data time t_k against the simulated
+inward velocity of the layer's model point (the material point at the band's
+area-weighted mean initial radius, :func:`~woundflow.analysis.material_points.layer_model_points`).
+
+Simulations that close before the last data time: at data times after the simulated
+closure the simulated inward velocity is taken as 0 (the gap has closed, the tissue
+has stopped); such a fit is penalized by the velocities it cannot reproduce, and
+``n_after_closure`` counts these data points. ``after_closure="reject"`` gives such
+points an infinite error instead (they can never be the best).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, NamedTuple, Sequence
+
+import numpy as np
+import pandas as pd
+
+from woundflow.analysis.material_points import layer_model_points, sample_at_material_points
+from woundflow.errors import DataFileError, ParameterError
+from woundflow.io.layers import read_layer_table, validate_layer_table
+from woundflow.params import Params
+from woundflow.sweeps.outcomes import onset_ratio, solver_options
+
+__all__ = [
+    "LayerObservations",
+    "LayerSimulation",
+    "simulated_layer_velocities",
+    "LayerObjective",
+    "information_criteria",
+    "synthesize",
+    "AFTER_CLOSURE_POLICIES",
+]
+
+#: What a simulation closing before a data time contributes there (see module doc).
+AFTER_CLOSURE_POLICIES = ("zero", "reject")
+
+
+# --------------------------------------------------------------------------------------
+# observations and simulated layers
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class LayerObservations:
+    """Measured inward layer velocities, one entry per (layer, time).
+
+    Attributes:
+        layer: Layer number of each observation (1 = front).
+        time: Data time (h).
+        velocity: Inward velocity (um/h).
+        radius: Measured layer radius (um), NaN where not given.
+        source: Where the data came from (quoted in messages and ``fit.json``).
+    """
+
+    layer: np.ndarray
+    time: np.ndarray
+    velocity: np.ndarray
+    radius: np.ndarray
+    source: str = "data"
+
+    @classmethod
+    def from_table(cls, table: pd.DataFrame, source: str = "data", condition: str | None = None
+                   ) -> "LayerObservations":
+        """Validate a layer table (CONVENTIONS.md) and keep one condition.
+
+        Raises:
+            DataFileError: Invalid table, or several conditions and none chosen.
+        """
+        table = validate_layer_table(table, source)
+        if "condition" in table.columns:
+            conditions = sorted(map(str, table["condition"].unique()))
+            if condition is not None:
+                table = table[table["condition"].astype(str) == condition]
+                if table.empty:
+                    raise DataFileError(f"{source}: no rows with condition {condition!r}; "
+                                        f"conditions: {', '.join(conditions)}")
+            elif len(conditions) > 1:
+                raise DataFileError(f"{source}: several conditions ({', '.join(conditions)}); "
+                                    "choose one (--condition)")
+        elif condition is not None:
+            raise DataFileError(f"{source}: no 'condition' column to select {condition!r} from")
+        if not (table["time"].max() > 0):
+            raise DataFileError(f"{source}: every data time is 0 h; need data at t > 0")
+        radius = table["radius"].to_numpy(float) if "radius" in table.columns else np.full(len(table), np.nan)
+        return cls(table["layer"].to_numpy(int), table["time"].to_numpy(float),
+                   table["velocity"].to_numpy(float), radius, source)
+
+    @classmethod
+    def read(cls, path: str | Path, condition: str | None = None) -> "LayerObservations":
+        """Read a layer CSV (see :func:`woundflow.io.layers.read_layer_table`)."""
+        table = read_layer_table(path)
+        return cls.from_table(table, str(path), condition)
+
+    @property
+    def times(self) -> np.ndarray:
+        """Distinct data times, increasing."""
+        return np.unique(self.time)
+
+    @property
+    def n_layers(self) -> int:
+        """Number of layers the data reaches (the highest layer number)."""
+        return int(self.layer.max())
+
+    def __len__(self) -> int:
+        return int(self.velocity.size)
+
+    def digest(self) -> str:
+        """A hash of the data (recorded in the sweep store so a resume uses the same data)."""
+        h = hashlib.sha1()
+        for array in (self.layer.astype(np.int64), self.time, self.velocity):
+            h.update(np.ascontiguousarray(array).tobytes())
+        return h.hexdigest()[:16]
+
+    def table(self) -> pd.DataFrame:
+        """The observations as a layer table."""
+        out = pd.DataFrame({"layer": self.layer, "time": self.time, "velocity": self.velocity})
+        if np.isfinite(self.radius).any():
+            out["radius"] = self.radius
+        return out
+
+
+class LayerSimulation(NamedTuple):
+    """Simulated kinematics of the layers' model points at requested times.
+
+    Attributes:
+        time: The requested times (h), shape (nt,).
+        layer_X: Initial radii of the model points (um), shape (nl,).
+        inward: Inward velocity -v at the model points (um/h), shape (nt, nl); NaN at
+            times after closure.
+        radius: Current radius of the model points (um), shape (nt, nl); NaN after closure.
+        gap_radius: R(t) (um), shape (nt,); NaN after closure.
+        closure_time: h, NaN if not closed by the last time.
+        onset_time: First time with areal_rate < 0 (h), NaN if never.
+    """
+
+    time: np.ndarray
+    layer_X: np.ndarray
+    inward: np.ndarray
+    radius: np.ndarray
+    gap_radius: np.ndarray
+    closure_time: float
+    onset_time: float
+
+
+def simulated_layer_velocities(
+    params: Params,
+    times: Sequence[float] | np.ndarray,
+    n_layers: int = 10,
+    thickness: float = 50.0,
+    *,
+    n_cells: int | None = None,
+    tol: float | None = None,
+    radius: bool = True,
+) -> LayerSimulation:
+    """Inward velocity of the layers' model points at the given times (`Sec.Fitting`).
+
+    One run of the fast path ``woundflow.solvers.lagrangian.run(params, max(times),
+    output_times=times)``; the velocity of layer i is v at its model point X_i
+    (:func:`layer_model_points`), sampled with :func:`sample_at_material_points`;
+    inward = -v. Times after closure are NaN. ``radius=False`` skips sampling the
+    current radii (left NaN; the fit's error does not need them).
+
+    Raises:
+        SolverError: The simulation failed.
+        ParameterError: No time > 0, or a negative time.
+    """
+    from woundflow.solvers.lagrangian import run
+
+    with_radius = radius
+    times = np.asarray(times, dtype=float)
+    if times.size == 0 or not np.all(np.isfinite(times)) or times.min() < 0 or not (times.max() > 0):
+        raise ParameterError("times must be finite, >= 0 h and include a time > 0")
+    raw = run(params, float(times.max()), output_times=times, **solver_options(n_cells, tol))
+    X_points = layer_model_points(params.r0, n_layers, thickness)
+    if X_points.max() > raw.X[-1]:
+        raise ParameterError(f"{n_layers} layers of {thickness:g} um reach beyond r_out = {params.r_out:g} um")
+    inward = np.full((times.size, X_points.size), np.nan)
+    radii = np.full_like(inward, np.nan)
+    gap = np.full(times.size, np.nan)
+    if raw.time.size:
+        closure = raw.closure_time
+        usable = raw.time if math.isnan(closure) else raw.time[raw.time <= closure]
+        rows = np.searchsorted(usable, times)
+        rows = np.minimum(rows, max(usable.size - 1, 0))
+        found = (usable.size > 0) & (usable[rows] == times) if usable.size else np.zeros(times.size, bool)
+        if found.any():
+            v = sample_at_material_points(raw.X, raw.v[rows[found]], X_points)
+            inward[found] = -v
+            if with_radius:
+                radii[found] = sample_at_material_points(raw.X, raw.r[rows[found]], X_points)
+            gap[found] = raw.r[rows[found], 0]
+    return LayerSimulation(times, X_points, inward, radii, gap, float(raw.closure_time), float(raw.onset_time))
+
+
+@dataclass(frozen=True, eq=False)
+class LayerObjective:
+    """The paper's error of one parameter set against layer observations (a point function).
+
+    Picklable, so that the sweep engine can run it in worker processes or on Dask.
+
+    Attributes:
+        observations: The data.
+        thickness: Layer width (um).
+        after_closure: ``"zero"`` or ``"reject"`` (see the module doc).
+        n_cells, tol: Solver resolution and tolerance (None: defaults).
+    """
+
+    observations: LayerObservations
+    thickness: float = 50.0
+    after_closure: str = "zero"
+    n_cells: int | None = None
+    tol: float | None = None
+    _index: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.after_closure not in AFTER_CLOSURE_POLICIES:
+            raise ParameterError(f"after_closure must be one of {', '.join(AFTER_CLOSURE_POLICIES)}, "
+                                 f"got {self.after_closure!r}")
+        times = self.observations.times
+        object.__setattr__(self, "_index", (np.searchsorted(times, self.observations.time),
+                                            self.observations.layer - 1))
+
+    def simulate(self, params: Params, radius: bool = True) -> LayerSimulation:
+        """The simulated layers at the data times."""
+        return simulated_layer_velocities(params, self.observations.times, self.observations.n_layers,
+                                          self.thickness, n_cells=self.n_cells, tol=self.tol, radius=radius)
+
+    def residuals_of(self, sim: LayerSimulation) -> tuple[np.ndarray, int]:
+        """Residuals v_i^k - v_i(t_k) per observation, and the count after closure."""
+        t_index, l_index = self._index
+        simulated = sim.inward[t_index, l_index]
+        after = ~np.isfinite(simulated)
+        simulated = np.where(after, 0.0, simulated)
+        return self.observations.velocity - simulated, int(after.sum())
+
+    def residuals(self, params: Mapping[str, float] | Params) -> np.ndarray:
+        """Residual vector at ``params`` (``reject`` policy: inf where closed early)."""
+        p = params if isinstance(params, Params) else Params(**params)
+        res, n_after = self.residuals_of(self.simulate(p, radius=False))
+        if n_after and self.after_closure == "reject":
+            return np.full(res.shape, np.inf)
+        return res
+
+    def __call__(self, params: dict[str, float]) -> dict[str, float]:
+        sim = self.simulate(Params(**params), radius=False)
+        res, n_after = self.residuals_of(sim)
+        error = math.inf if (n_after and self.after_closure == "reject") else float(np.sqrt(np.sum(res * res)))
+        return {
+            "error": error,
+            "closure_time": sim.closure_time,
+            "onset_time": sim.onset_time,
+            "onset_ratio": onset_ratio(sim.onset_time, sim.closure_time),
+            "n_after_closure": float(n_after),
+        }
+
+    def spec(self) -> dict[str, Any]:
+        """What the errors depend on besides the parameters (checked on resume)."""
+        return {"data": self.observations.digest(), "n_observations": len(self.observations),
+                "thickness": self.thickness, "after_closure": self.after_closure,
+                "n_cells": self.n_cells, "tol": self.tol}
+
+
+def information_criteria(error: float, n_observations: int, n_free: int) -> dict[str, float]:
+    """AIC and BIC of a least-squares fit with Gaussian errors of unknown variance.
+
+    With RSS = error^2: AIC = n ln(RSS/n) + 2k, BIC = n ln(RSS/n) + k ln n (k free
+    parameters, n observations). Lower is better; compare models on the same data.
+    """
+    n, k = int(n_observations), int(n_free)
+    rss = max(float(error) ** 2, 1e-300) if math.isfinite(error) else math.inf
+    base = n * math.log(rss / n) if math.isfinite(rss) else math.inf
+    return {"aic": base + 2 * k, "bic": base + k * math.log(n)}
+
+
+# --------------------------------------------------------------------------------------
+# synthetic data
+# --------------------------------------------------------------------------------------
+def synthesize(
+    params: Params,
+    times: Sequence[float] | np.ndarray,
+    *,
+    noise: float = 0.0,
+    seed: int = 0,
+    n_layers: int = 10,
+    thickness: float = 50.0,
+    condition: str | None = None,
+    n_cells: int | None = None,
+    tol: float | None = None,
+) -> pd.DataFrame:
+    """Layer data from a simulation plus Gaussian noise, to test fitting.
+
+    The velocities are exactly what :func:`fit` simulates (:func:`simulated_layer_velocities`
+    at the same times), plus independent normal noise of standard deviation ``noise``
+    (um/h) on each velocity, drawn by ``numpy.random.default_rng(seed)`` in (layer, time)
+    order; radii are noise-free. Times after the simulated closure are left out.
+
+    Returns:
+        A layer table (``layer``, ``time``, ``velocity``, ``radius``, [``condition``]).
+    """
+    if not (noise >= 0) or not math.isfinite(noise):
+        raise ParameterError(f"noise must be a finite standard deviation >= 0 um/h, got {noise!r}")
+    times = np.unique(np.asarray(times, dtype=float))
+    sim = simulated_layer_velocities(params, times, n_layers, thickness, n_cells=n_cells, tol=tol)
+    rng = np.random.default_rng(seed)
+    rows = []
+    for layer in range(n_layers):
+        for k, t in enumerate(times):
+            if not np.isfinite(sim.inward[k, layer]):
+                continue
+            rows.append({"layer": layer + 1, "time": float(t), "velocity": float(sim.inward[k, layer]),
+                         "radius": float(sim.radius[k, layer])})
+    table = pd.DataFrame(rows)
+    if noise > 0:
+        table["velocity"] = table["velocity"] + rng.normal(0.0, noise, len(table))
+    if condition is not None:
+        table["condition"] = condition
+    return validate_layer_table(table, "synthetic data")

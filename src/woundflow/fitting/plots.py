@@ -1,0 +1,75 @@
+"""Figures of a fit: data against the model (`Fig3S`) and the grid's error landscape."""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+import pandas as pd
+
+from woundflow.fitting.objective import LayerObjective
+from woundflow.params import Params
+
+__all__ = ["plot_fit", "plot_landscape"]
+
+
+def plot_fit(objective: LayerObjective, params: Params, title: str | None = None):
+    """Data against the fit (`Fig3S`): inward velocity against time, r/R(t) and r.
+
+    Model lines are the simulated layers at the data times; markers are the data (at the
+    measured radius where given, else at the simulated model-point radius).
+    """
+    import matplotlib.pyplot as plt
+
+    obs = objective.observations
+    sim = objective.simulate(params)
+    t_index, l_index = objective._index
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5), constrained_layout=True)
+    colors = plt.cm.viridis(np.linspace(0, 0.9, obs.n_layers))
+    for layer in range(obs.n_layers):
+        mask = obs.layer == layer + 1
+        axes[0].plot(sim.time, sim.inward[:, layer], color=colors[layer], lw=1.5)
+        axes[0].plot(obs.time[mask], obs.velocity[mask], "o", ms=3, color=colors[layer], label=f"L{layer + 1}")
+    radius = np.where(np.isfinite(obs.radius), obs.radius, sim.radius[t_index, l_index])
+    gap = sim.gap_radius[t_index]
+    times = obs.times
+    tcolors = plt.cm.plasma(np.linspace(0, 0.9, times.size))
+    for k, t in enumerate(times):
+        m = obs.time == t
+        axes[1].plot(sim.radius[k] / sim.gap_radius[k], sim.inward[k], color=tcolors[k], lw=1)
+        axes[1].plot(radius[m] / gap[m], obs.velocity[m], "o", ms=3, color=tcolors[k])
+        axes[2].plot(sim.radius[k], sim.inward[k], color=tcolors[k], lw=1)
+        axes[2].plot(radius[m], obs.velocity[m], "o", ms=3, color=tcolors[k])
+    axes[0].set(xlabel="time (h)", ylabel="inward velocity (um/h)", title="layers (lines: model)")
+    axes[0].legend(fontsize=7, ncol=2)
+    axes[1].set(xlabel="r / R(t)", ylabel="inward velocity (um/h)", title="rescaled coordinate")
+    axes[2].set(xlabel="r (um)", ylabel="inward velocity (um/h)", title="Eulerian coordinate")
+    shown = ", ".join(f"{n}={getattr(params, n):.4g}" for n in ("beta", "zeta", "eta", "k_h", "gamma"))
+    fig.suptitle(f"{title + ': ' if title else ''}{shown}", fontsize=10)
+    return fig
+
+
+def plot_landscape(grid: pd.DataFrame, free: Sequence[str]):
+    """Error landscape in pairs of parameters: the minimum grid error over the others."""
+    import matplotlib.pyplot as plt
+
+    pairs = [(a, b) for i, a in enumerate(free) for b in free[i + 1:]]
+    ncols = min(4, len(pairs))
+    nrows = math.ceil(len(pairs) / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4 * ncols, 3.4 * nrows), constrained_layout=True,
+                             squeeze=False)
+    ok = grid[grid["status"] == "done"].copy()
+    ok["error"] = ok["error"].astype(float).replace(np.inf, np.nan)
+    for ax, (a, b) in zip(axes.flat, pairs):
+        table = ok.groupby([b, a])["error"].min().unstack(a)
+        mesh = ax.pcolormesh(table.columns.to_numpy(), table.index.to_numpy(), table.to_numpy(),
+                             shading="nearest", cmap="viridis_r")
+        best = ok.loc[ok["error"].idxmin()] if ok["error"].notna().any() else None
+        if best is not None:
+            ax.plot(best[a], best[b], "r*", ms=10)
+        ax.set(xlabel=a, ylabel=b)
+        fig.colorbar(mesh, ax=ax, label="min error (um/h)")
+    for ax in list(axes.flat)[len(pairs):]:
+        ax.set_visible(False)
+    return fig
