@@ -59,6 +59,8 @@ class LayerObservations:
         velocity: Inward velocity (um/h).
         radius: Measured layer radius (um), NaN where not given.
         source: Where the data came from (quoted in messages and ``fit.json``).
+        sem: Standard error of each velocity (um/h, from a ``velocity_sem`` or ``sem``
+            column, as ``woundflow tracks`` writes), None when the table has none.
     """
 
     layer: np.ndarray
@@ -66,6 +68,7 @@ class LayerObservations:
     velocity: np.ndarray
     radius: np.ndarray
     source: str = "data"
+    sem: np.ndarray | None = None
 
     @classmethod
     def from_table(cls, table: pd.DataFrame, source: str = "data", condition: str | None = None
@@ -92,7 +95,7 @@ class LayerObservations:
             raise DataFileError(f"{source}: every data time is 0 h; need data at t > 0")
         radius = table["radius"].to_numpy(float) if "radius" in table.columns else np.full(len(table), np.nan)
         return cls(table["layer"].to_numpy(int), table["time"].to_numpy(float),
-                   table["velocity"].to_numpy(float), radius, source)
+                   table["velocity"].to_numpy(float), radius, source, _read_sem(table, source))
 
     @classmethod
     def read(cls, path: str | Path, condition: str | None = None) -> "LayerObservations":
@@ -118,6 +121,8 @@ class LayerObservations:
         h = hashlib.sha1()
         for array in (self.layer.astype(np.int64), self.time, self.velocity):
             h.update(np.ascontiguousarray(array).tobytes())
+        if self.sem is not None:
+            h.update(np.ascontiguousarray(self.sem).tobytes())
         return h.hexdigest()[:16]
 
     def table(self) -> pd.DataFrame:
@@ -125,7 +130,28 @@ class LayerObservations:
         out = pd.DataFrame({"layer": self.layer, "time": self.time, "velocity": self.velocity})
         if np.isfinite(self.radius).any():
             out["radius"] = self.radius
+        if self.sem is not None:
+            out["velocity_sem"] = self.sem
         return out
+
+
+#: Columns read as the standard error of each velocity, in this order of preference.
+SEM_COLUMNS = ("velocity_sem", "sem")
+
+
+def _read_sem(table: pd.DataFrame, source: str) -> np.ndarray | None:
+    """The standard-error column of a validated layer table, checked (> 0, finite), or None."""
+    column = next((c for c in SEM_COLUMNS if c in table.columns), None)
+    if column is None:
+        return None
+    values = pd.to_numeric(table[column], errors="coerce").to_numpy(float)
+    bad = np.flatnonzero(~(np.isfinite(values) & (values > 0)))
+    if bad.size:
+        row = int(bad[0])
+        raise DataFileError(f"{source}: row {row + 1} (sorted by layer, time), column {column!r}: a standard "
+                            f"error must be a finite number > 0, got {table[column].iloc[row]!r} ({bad.size} such "
+                            "row(s)); drop the column or fit with --weights none")
+    return values
 
 
 class LayerSimulation(NamedTuple):
