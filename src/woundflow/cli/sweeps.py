@@ -93,6 +93,13 @@ def fit_command(
     tol: Optional[float] = _TOL,
     figures: bool = typer.Option(True, "--figures/--no-figures", help="Draw fit.png and landscape.png."),
     progress: bool = _PROGRESS,
+    weights: str = typer.Option("auto", "--weights", help="Noise model of the likelihood: 'sem' (the data's "
+                                                          "velocity_sem column), 'none' (one unknown level); "
+                                                          "'auto': sem when the data have it."),
+    sigma: Optional[float] = typer.Option(None, "--sigma", help="A fixed noise level (um/h) instead of --weights."),
+    profile: bool = typer.Option(False, "--profile", help="Profile likelihood of every free parameter: "
+                                                          "intervals in fit.json, profiles.csv, profiles.png."),
+    level: float = typer.Option(0.95, "--level", help="Confidence level of the profile intervals."),
 ) -> None:
     """Fit layer velocities: grid search on the sweep engine, then bounded refinement."""
     from woundflow.fitting import LayerObservations, compare_fits, fit, paper_grid
@@ -109,11 +116,12 @@ def fit_command(
         models[name or "fit"] = (base_params(base, assignments).replace(**fixed), axes)
     options = dict(refine=refine, n_starts=starts, after_closure=after_closure, thickness=thickness,
                    n_cells=n_cells, tol=tol, figures=figures, workers=workers, scheduler=scheduler,
-                   progress=progress)
+                   progress=progress, weights=weights, sigma=sigma, profile=profile, level=level)
     if len(models) == 1:
         (name, (base_p, axes)), = models.items()
         result = fit(observations, base_p, axes, out, name=name, **options)
-        shown = {k: result.summary[k] for k in ("grid_best", "refined_best", "information_criteria")}
+        shown = {k: result.summary[k] for k in ("grid_best", "refined_best", "information_criteria", "likelihood",
+                                                "intervals") if result.summary[k] is not None}
         typer.echo(json.dumps(shown, indent=2))
         typer.echo(f"written: {out / 'fit.json'}, {out / 'grid.csv'}")
         return

@@ -11,7 +11,7 @@ import pandas as pd
 from woundflow.fitting.objective import LayerObjective
 from woundflow.params import Params
 
-__all__ = ["plot_fit", "plot_landscape"]
+__all__ = ["plot_fit", "plot_landscape", "plot_profiles"]
 
 
 def plot_fit(objective: LayerObjective, params: Params, title: str | None = None):
@@ -71,5 +71,36 @@ def plot_landscape(grid: pd.DataFrame, free: Sequence[str]):
         ax.set(xlabel=a, ylabel=b)
         fig.colorbar(mesh, ax=ax, label="min error (um/h)")
     for ax in list(axes.flat)[len(pairs):]:
+        ax.set_visible(False)
+    return fig
+
+
+def plot_profiles(profiles):
+    """Profile likelihoods: 2 (nll - nll_min) against each free parameter, with the LR
+    threshold, the interval (shaded) and the estimate; a non-identifiable parameter
+    (a profile flat to a bound) is named so in its title.
+
+    Args:
+        profiles: A :class:`~woundflow.fitting.uncertainty.ProfileResult`.
+    """
+    import matplotlib.pyplot as plt
+
+    names = list(profiles.intervals)
+    ncols = min(4, len(names))
+    nrows = math.ceil(len(names) / ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(3.8 * ncols, 3.2 * nrows), constrained_layout=True,
+                             squeeze=False)
+    for ax, name in zip(axes.flat, names, strict=False):
+        part = profiles.table[profiles.table["parameter"] == name].sort_values("value")
+        interval = profiles.intervals[name]
+        ax.plot(part["value"], part["delta"], "o-", ms=3, color="C0")
+        ax.axhline(profiles.threshold, color="C3", ls="--", lw=1, label=f"{interval['level']:.0%} threshold")
+        ax.axvspan(interval["lower"], interval["upper"], color="C0", alpha=0.12)
+        ax.axvline(interval["estimate"], color="k", lw=0.8)
+        flag = "" if interval["identifiable"] else " (not identifiable)"
+        ax.set(xlabel=name, ylabel="2 (nll - nll_min)", title=f"{name}{flag}",
+               ylim=(-0.2, max(2.0 * profiles.threshold, 1.0)))
+    axes.flat[0].legend(fontsize=7)
+    for ax in list(axes.flat)[len(names):]:
         ax.set_visible(False)
     return fig

@@ -20,7 +20,8 @@ import pandas as pd
 
 from woundflow.errors import ParameterError, SolverError, WoundflowError
 from woundflow.fitting.objective import LayerObjective, LayerObservations, information_criteria
-from woundflow.fitting.uncertainty import parameter_uncertainty
+from woundflow.fitting.likelihood import GaussianLikelihood, maximize_likelihood
+from woundflow.fitting.uncertainty import ProfileResult, parameter_uncertainty, profile_likelihood
 from woundflow.params import Params
 from woundflow.sweeps.engine import run_points
 from woundflow.sweeps.grid import MODEL_PARAMETERS, full_points, grid_table, params_dict, parse_values
@@ -70,6 +71,7 @@ class FitResult(NamedTuple):
         grid: Every grid point with its error (``grid.csv``).
         summary: Everything written to ``fit.json``.
         out_dir: Output folder.
+        profiles: The profile likelihoods (``profile=True``), else None.
     """
 
     grid_best: dict[str, Any]
@@ -77,6 +79,12 @@ class FitResult(NamedTuple):
     grid: pd.DataFrame
     summary: dict[str, Any]
     out_dir: Path
+    profiles: ProfileResult | None = None
+
+    @property
+    def intervals(self) -> dict[str, dict[str, Any]] | None:
+        """Profile-likelihood intervals ``{name: {"lower", "upper", "level", "identifiable", ...}}``."""
+        return None if self.profiles is None else self.profiles.intervals
 
 
 def _best_rows(grid: pd.DataFrame, n: int) -> pd.DataFrame:
@@ -131,6 +139,10 @@ def fit(
     tol: float | None = None,
     figures: bool = True,
     name: str | None = None,
+    weights: str = "auto",
+    sigma: float | None = None,
+    profile: bool = False,
+    level: float = 0.95,
     **sweep_options: Any,
 ) -> FitResult:
     """Grid search over ``axes`` (on the sweep engine), then bounded multi-start refinement.
@@ -149,6 +161,14 @@ def fit(
         n_cells, tol: Solver resolution and tolerance.
         figures: Draw the figures.
         name: Label of this model in ``fit.json`` (e.g. the grid name).
+        weights, sigma: The likelihood (:class:`~woundflow.fitting.likelihood.GaussianLikelihood`):
+            ``fit.json["likelihood"]`` holds its maximum (from the refined point), chi^2 per
+            degree of freedom and the noise level; the grid search and ``refined_best`` stay
+            on the paper's unweighted error.
+        profile: Profile every free parameter from the maximum-likelihood point
+            (:func:`~woundflow.fitting.uncertainty.profile_likelihood`): ``intervals`` in
+            ``fit.json``, ``profiles.csv`` and ``profiles.png``.
+        level: Confidence level of the profile intervals.
         **sweep_options: For :func:`~woundflow.sweeps.run_points` (workers, scheduler, ...).
 
     Raises:
@@ -189,6 +209,9 @@ def fit(
         except WoundflowError:  # a neighbour of the optimum could not be simulated
             uncertainty = None
     n_obs = len(observations)
+    likelihood = GaussianLikelihood(objective, weights, sigma)
+    statistics, profiles = _likelihood_summary(likelihood, refined_best["params"], free, bounds, refine, profile,
+                                               level, sweep_options)
     summary = {
         "model": name,
         "grid_best": grid_best,
@@ -203,15 +226,37 @@ def fit(
         "data": observations.source,
         "refinement_starts": starts,
         "uncertainty": uncertainty,
+        "likelihood": statistics,
+        "intervals": None if profiles is None else profiles.intervals,
     }
+    if profiles is not None:
+        profiles.table.to_csv(out_dir / "profiles.csv", index=False)
     (out_dir / "fit.json").write_text(json.dumps(summary, indent=2, allow_nan=True))
     if figures:
-        _draw_figures(objective, Params(**refined_best["params"]), grid, free, out_dir, name)
-    return FitResult(grid_best, refined_best, grid, summary, out_dir)
+        _draw_figures(objective, Params(**refined_best["params"]), grid, free, out_dir, name, profiles)
+    return FitResult(grid_best, refined_best, grid, summary, out_dir, profiles)
+
+
+def _likelihood_summary(likelihood: GaussianLikelihood, params: Mapping[str, float], free: list[str],
+                        bounds: dict[str, tuple[float, float]], refine: bool, profile: bool, level: float,
+                        sweep_options: Mapping[str, Any]) -> tuple[dict[str, Any], ProfileResult | None]:
+    """The likelihood's maximum (refined from ``params`` unless the weights are the paper's),
+    its statistics and, if asked, the profiles."""
+    optimum = dict(params)
+    if refine and free and likelihood.mode != "none":  # with equal weights the refined point is the MLE
+        optimum = maximize_likelihood(likelihood, optimum, free, bounds).params
+    profiles = None
+    if profile and free:
+        profiles = profile_likelihood(likelihood, optimum, free, bounds, level=level,
+                                      workers=sweep_options.get("workers"), scheduler=sweep_options.get("scheduler"))
+        optimum = profiles.optimum
+    statistics = {**likelihood.statistics(optimum, len(free)),
+                  "params": {n: float(optimum[n]) for n in MODEL_PARAMETERS if n in optimum}}
+    return statistics, profiles
 
 
 def _draw_figures(objective: LayerObjective, params: Params, grid: pd.DataFrame, free: list[str],
-                  out_dir: Path, name: str | None) -> None:
+                  out_dir: Path, name: str | None, profiles: ProfileResult | None = None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -225,6 +270,12 @@ def _draw_figures(objective: LayerObjective, params: Params, grid: pd.DataFrame,
     if len(free) >= 2:
         fig = plot_landscape(grid, free)
         fig.savefig(out_dir / "landscape.png", dpi=120)
+        plt.close(fig)
+    if profiles is not None:
+        from woundflow.fitting.plots import plot_profiles
+
+        fig = plot_profiles(profiles)
+        fig.savefig(out_dir / "profiles.png", dpi=120)
         plt.close(fig)
 
 

@@ -306,7 +306,7 @@ def profile_likelihood(
     start = time.perf_counter()
     free = list(free)
     bounds = check_bounds(free, bounds)
-    optimum = {k: float(v) for k, v in optimum.items()}
+    optimum = {k: v for k, v in optimum.items() if k != "nll"}
     threshold = lr_threshold(level)
     se = local_standard_errors(likelihood, optimum, free, bounds)
     spans = np.array([bounds[n][1] - bounds[n][0] for n in free])
