@@ -47,7 +47,7 @@ def test_zero_noise_grid_containing_the_truth_recovers_it_exactly(truth_data, tm
     obs = LayerObservations.from_table(truth_data)
     axes = parse_axes(["beta=0.02:0.04:0.005", "eta=40,50,60", "gamma=0.014:0.018:0.002"])
     result = fit(obs, wf.preset("reference", zeta=0.015, k_h=0.6), axes, tmp_path, workers=2, progress=False,
-                 n_starts=2)
+                 n_starts=2, exhaustive=True)
     truth = params_dict(wf.preset("control-fiber"))
     assert result.grid_best["error"] == 0.0 and result.grid_best["params"] == truth
     assert result.refined_best["error"] == 0.0 and result.refined_best["params"] == truth

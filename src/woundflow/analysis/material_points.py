@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from scipy.interpolate import CubicSpline
 
 from woundflow.errors import ParameterError
 
-__all__ = ["layer_model_points", "sample_at_material_points"]
+__all__ = ["layer_model_points", "sample_at_material_points", "spline_weights"]
 
 
 def layer_model_points(r0: float, n_layers: int = 10, thickness: float = 50.0) -> np.ndarray:
@@ -33,6 +35,14 @@ def layer_model_points(r0: float, n_layers: int = 10, thickness: float = 50.0) -
     return (2.0 / 3.0) * (outer**3 - inner**3) / (outer**2 - inner**2)
 
 
+def _check_inside(X_nodes: np.ndarray, X_points: np.ndarray) -> None:
+    if X_points.size and (X_points.min() < X_nodes[0] or X_points.max() > X_nodes[-1]):
+        raise ParameterError(
+            f"material points must lie in [{X_nodes[0]:g}, {X_nodes[-1]:g}] um, "
+            f"got [{X_points.min():g}, {X_points.max():g}]"
+        )
+
+
 def sample_at_material_points(X_nodes: np.ndarray, values: np.ndarray, X_points: np.ndarray) -> np.ndarray:
     """Interpolate nodal fields (..., nx) given on material nodes at material points.
 
@@ -44,9 +54,26 @@ def sample_at_material_points(X_nodes: np.ndarray, values: np.ndarray, X_points:
     """
     X_nodes = np.asarray(X_nodes, dtype=float)
     X_points = np.asarray(X_points, dtype=float)
-    if X_points.size and (X_points.min() < X_nodes[0] or X_points.max() > X_nodes[-1]):
-        raise ParameterError(
-            f"material points must lie in [{X_nodes[0]:g}, {X_nodes[-1]:g}] um, "
-            f"got [{X_points.min():g}, {X_points.max():g}]"
-        )
+    _check_inside(X_nodes, X_points)
     return CubicSpline(X_nodes, np.asarray(values, dtype=float), axis=-1)(X_points)
+
+
+@functools.lru_cache(maxsize=16)
+def _spline_weights(X_bytes: bytes, points_bytes: bytes) -> np.ndarray:
+    X = np.frombuffer(X_bytes)
+    weights = CubicSpline(X, np.eye(X.size), axis=0)(np.frombuffer(points_bytes))
+    weights.flags.writeable = False
+    return weights
+
+
+def spline_weights(X_nodes: np.ndarray, X_points: np.ndarray) -> np.ndarray:
+    """Matrix W such that ``W @ values`` samples nodal ``values`` at ``X_points`` as
+    :func:`sample_at_material_points` does (the not-a-knot cubic spline is linear in the values).
+
+    One matrix per mesh (cached) instead of one spline per frame: what a fit evaluating many
+    frames of the same mesh needs. Shape (len(X_points), len(X_nodes)).
+    """
+    X_nodes = np.ascontiguousarray(X_nodes, dtype=float)
+    X_points = np.ascontiguousarray(X_points, dtype=float)
+    _check_inside(X_nodes, X_points)
+    return _spline_weights(X_nodes.tobytes(), X_points.tobytes())

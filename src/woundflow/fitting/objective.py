@@ -26,7 +26,7 @@ from typing import Any, Mapping, NamedTuple, Sequence
 import numpy as np
 import pandas as pd
 
-from woundflow.analysis.material_points import layer_model_points, sample_at_material_points
+from woundflow.analysis.material_points import layer_model_points, sample_at_material_points, spline_weights
 from woundflow.errors import DataFileError, ParameterError
 from woundflow.io.layers import read_layer_table, validate_layer_table
 from woundflow.params import Params
@@ -219,12 +219,43 @@ def simulated_layer_velocities(
         rows = np.minimum(rows, max(usable.size - 1, 0))
         found = (usable.size > 0) & (usable[rows] == times) if usable.size else np.zeros(times.size, bool)
         if found.any():
-            v = sample_at_material_points(raw.X, raw.v[rows[found]], X_points)
-            inward[found] = -v
+            # Row by row with the spline's weight matrix: the same arithmetic as the grid
+            # error (LayerObjective.bounded_error), so synthetic data reproduce it bitwise.
+            weights = spline_weights(raw.X, X_points)
+            inward[found] = [-(weights @ raw.v[row]) for row in rows[found]]
             if with_radius:
                 radii[found] = sample_at_material_points(raw.X, raw.r[rows[found]], X_points)
             gap[found] = raw.r[rows[found], 0]
     return LayerSimulation(times, X_points, inward, radii, gap, float(raw.closure_time), float(raw.onset_time))
+
+
+class _ErrorAccumulator:
+    """Stop hook of :meth:`LayerObjective.bounded_error`: the squared residuals, data time by data time."""
+
+    def __init__(self, blocks: tuple, X_points: np.ndarray, prune_above: float) -> None:
+        self.blocks = blocks  # per data time: (observed velocities, their layer indices)
+        self.X_points = X_points
+        self.prune_above = prune_above
+        self.n_done = 0
+        self.squares = 0.0
+        self._weights: np.ndarray | None = None
+
+    def __call__(self, t: float, X: np.ndarray, r: np.ndarray, v: np.ndarray) -> bool:
+        if self._weights is None:
+            self._weights = spline_weights(X, self.X_points)
+        velocity, layer = self.blocks[self.n_done]
+        simulated = -(self._weights @ v)[layer]
+        residual = velocity - np.where(np.isfinite(simulated), simulated, 0.0)
+        self.squares += float(np.dot(residual, residual))
+        self.n_done += 1
+        return math.sqrt(self.squares) > self.prune_above
+
+    def add_after_closure(self) -> int:
+        """The next data time is after the closure: simulated velocity 0. Returns its count."""
+        velocity, _ = self.blocks[self.n_done]
+        self.squares += float(np.dot(velocity, velocity))
+        self.n_done += 1
+        return velocity.size
 
 
 @dataclass(frozen=True, eq=False)
@@ -246,14 +277,18 @@ class LayerObjective:
     n_cells: int | None = None
     tol: float | None = None
     _index: tuple = field(init=False, repr=False, compare=False)
+    _blocks: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.after_closure not in AFTER_CLOSURE_POLICIES:
             raise ParameterError(f"after_closure must be one of {', '.join(AFTER_CLOSURE_POLICIES)}, "
                                  f"got {self.after_closure!r}")
         times = self.observations.times
-        object.__setattr__(self, "_index", (np.searchsorted(times, self.observations.time),
-                                            self.observations.layer - 1))
+        t_index, l_index = np.searchsorted(times, self.observations.time), self.observations.layer - 1
+        object.__setattr__(self, "_index", (t_index, l_index))
+        velocity = self.observations.velocity
+        object.__setattr__(self, "_blocks", tuple((velocity[t_index == k], l_index[t_index == k])
+                                                  for k in range(times.size)))
 
     def simulate(self, params: Params, radius: bool = True) -> LayerSimulation:
         """The simulated layers at the data times."""
@@ -277,16 +312,59 @@ class LayerObjective:
         return res
 
     def __call__(self, params: dict[str, float]) -> dict[str, float]:
-        sim = self.simulate(Params(**params), radius=False)
-        res, n_after = self.residuals_of(sim)
-        error = math.inf if (n_after and self.after_closure == "reject") else float(np.sqrt(np.sum(res * res)))
-        return {
-            "error": error,
-            "closure_time": sim.closure_time,
-            "onset_time": sim.onset_time,
-            "onset_ratio": onset_ratio(sim.onset_time, sim.closure_time),
-            "n_after_closure": float(n_after),
-        }
+        return self.bounded_error(params)
+
+    def bounded_error(self, params: Mapping[str, float], prune_above: float = math.inf) -> dict[str, float]:
+        """The paper's error of a grid point, or a lower bound of it once that exceeds ``prune_above``.
+
+        One simulation with the data times as output times; a stop hook adds each data
+        time's squared residuals as the solver passes it (time after time, within a time
+        in data order) and stops the run as soon as the square root of the partial sum S_k
+        is > ``prune_above``. The partial sum is a true lower bound: a floating-point sum of
+        non-negative terms never decreases, and the steps up to a data time do not depend
+        on later ones (``lagrangian.run(stop=...)``), so an unstopped run reaches a sum >= S_k
+        bitwise. With ``prune_above`` = inf (the default, and ``__call__``) nothing stops:
+        the exact error, computed by the same code as a pruned search's.
+
+        Returns:
+            ``error`` (NaN if pruned), ``error_lower_bound`` (= ``error`` if not pruned),
+            ``pruned_at`` (the data time (h) after which the run stopped, NaN if not pruned),
+            ``simulated_time`` (h), ``closure_time``, ``onset_time``, ``onset_ratio``,
+            ``n_after_closure`` (NaN if pruned: not reached).
+
+        Raises:
+            SolverError: The simulation failed before it could stop.
+            ParameterError: The layers reach beyond ``r_out``.
+        """
+        from woundflow.solvers.lagrangian import run
+
+        times = self.observations.times
+        p = params if isinstance(params, Params) else Params(**params)
+        X_points = layer_model_points(p.r0, self.observations.n_layers, self.thickness)
+        if X_points.max() > p.r_out:
+            raise ParameterError(f"{self.observations.n_layers} layers of {self.thickness:g} um reach beyond "
+                                 f"r_out = {p.r_out:g} um")
+        hook = _ErrorAccumulator(self._blocks, X_points, float(prune_above))
+        raw = run(p, float(times.max()), output_times=times, stop=hook, stretches=False,
+                  **solver_options(self.n_cells, self.tol))
+        closed = not math.isnan(raw.closure_time)
+        nan = math.nan
+        if hook.n_done < times.size and not closed:  # stopped by the hook
+            stopped = float(times[hook.n_done - 1])
+            return {"error": nan, "error_lower_bound": math.sqrt(hook.squares), "pruned_at": stopped,
+                    "simulated_time": stopped, "closure_time": nan, "onset_time": nan, "onset_ratio": nan,
+                    "n_after_closure": nan}
+        n_after = 0
+        for k in range(hook.n_done, times.size):  # data times after the closure (or at it)
+            if raw.time.size and raw.time[-1] == times[k]:
+                hook(times[k], raw.X, raw.r[-1], raw.v[-1])
+            else:
+                n_after += hook.add_after_closure()
+        error = math.inf if (n_after and self.after_closure == "reject") else math.sqrt(hook.squares)
+        return {"error": error, "error_lower_bound": error, "pruned_at": nan,
+                "simulated_time": float(raw.closure_time) if closed else float(times.max()),
+                "closure_time": float(raw.closure_time), "onset_time": float(raw.onset_time),
+                "onset_ratio": onset_ratio(raw.onset_time, raw.closure_time), "n_after_closure": float(n_after)}
 
     def spec(self) -> dict[str, Any]:
         """What the errors depend on besides the parameters (checked on resume)."""

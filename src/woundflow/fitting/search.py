@@ -20,6 +20,7 @@ import pandas as pd
 
 from woundflow.errors import ParameterError, SolverError, WoundflowError
 from woundflow.fitting.objective import LayerObjective, LayerObservations, information_criteria
+from woundflow.fitting.pruning import DEFAULT_TOP_K, pruned_search
 from woundflow.fitting.likelihood import GaussianLikelihood, maximize_likelihood
 from woundflow.fitting.uncertainty import ProfileResult, parameter_uncertainty, profile_likelihood
 from woundflow.params import Params
@@ -143,6 +144,8 @@ def fit(
     sigma: float | None = None,
     profile: bool = False,
     level: float = 0.95,
+    exhaustive: bool = False,
+    top_k: int = DEFAULT_TOP_K,
     **sweep_options: Any,
 ) -> FitResult:
     """Grid search over ``axes`` (on the sweep engine), then bounded multi-start refinement.
@@ -169,6 +172,13 @@ def fit(
             (:func:`~woundflow.fitting.uncertainty.profile_likelihood`): ``intervals`` in
             ``fit.json``, ``profiles.csv`` and ``profiles.png``.
         level: Confidence level of the profile intervals.
+        exhaustive: Evaluate every grid point fully (``OUT/results.sqlite``; ``landscape.png``
+            needs it). Default: the pruned search of :mod:`woundflow.fitting.pruning`, which
+            returns the same best ``top_k`` points with the same errors and lists the others
+            in ``grid.csv`` with ``status`` ``pruned``, their ``error_lower_bound`` and the data
+            time ``pruned_at`` at which their simulation stopped.
+        top_k: How many best grid points a pruned search must get exactly (at least
+            ``n_starts``).
         **sweep_options: For :func:`~woundflow.sweeps.run_points` (workers, scheduler, ...).
 
     Raises:
@@ -180,12 +190,13 @@ def fit(
     objective = LayerObjective(observations, thickness, after_closure, n_cells, tol)
     points = full_points(base, grid_table(axes), source="grid")
     sweep_options.setdefault("description", f"fit {name}" if name else "fit")
-    result = run_points(points, out_dir, objective, results_name="grid.csv", **sweep_options)
-    grid = result.table
+    grid, search = _grid_search(points, tuple(len(v) for v in axes.values()), out_dir, objective, exhaustive,
+                                max(int(top_k), int(n_starts)), sweep_options)
     best = _best_rows(grid, max(1, n_starts))
     if best.empty:
         reasons = grid["message"].replace("", np.nan).dropna().unique()[:3]
-        raise SolverError(f"no grid point gave a finite error ({result.n_failed} failed; e.g. {'; '.join(reasons)})")
+        raise SolverError(f"no grid point gave a finite error ({search['n_failed']} failed; "
+                          f"e.g. {'; '.join(map(str, reasons))})")
     row0 = best.iloc[0]
     grid_best = _entry(row0, row0["error"])
     free = [n for n, values in axes.items() if len(values) > 1]
@@ -219,8 +230,9 @@ def fit(
         "free_parameters": free,
         "bounds": bounds,
         "n_observations": n_obs,
-        "n_grid_points": result.n_points,
-        "n_failed": result.n_failed,
+        "n_grid_points": len(grid),
+        "n_failed": search["n_failed"],
+        "search": search,
         "information_criteria": information_criteria(refined_best["error"], n_obs, len(free)),
         "after_closure": after_closure,
         "data": observations.source,
@@ -233,8 +245,28 @@ def fit(
         profiles.table.to_csv(out_dir / "profiles.csv", index=False)
     (out_dir / "fit.json").write_text(json.dumps(summary, indent=2, allow_nan=True))
     if figures:
-        _draw_figures(objective, Params(**refined_best["params"]), grid, free, out_dir, name, profiles)
+        _draw_figures(objective, Params(**refined_best["params"]), grid if exhaustive else None, free, out_dir,
+                      name, profiles)
     return FitResult(grid_best, refined_best, grid, summary, out_dir, profiles)
+
+
+def _grid_search(points: list[dict[str, float]], shape: tuple[int, ...], out_dir: Path, objective: LayerObjective,
+                 exhaustive: bool, top_k: int, sweep_options: dict[str, Any]) -> tuple[pd.DataFrame, dict[str, Any]]:
+    """The grid table (also written to ``grid.csv``) and what the search did (``fit.json["search"]``)."""
+    if exhaustive:
+        result = run_points(points, out_dir, objective, results_name="grid.csv", **sweep_options)
+        grid = result.table
+        search: dict[str, Any] = {"mode": "exhaustive", "elapsed_s": result.elapsed_s}
+    else:
+        found = pruned_search(points, shape, out_dir, objective, top_k=top_k, **sweep_options)
+        grid = found.table
+        grid.to_csv(out_dir / "grid.csv", index=False)
+        search = {"mode": "pruned", "top_k": found.top_k, "threshold": found.threshold,
+                  "n_pruned": int((grid["status"] == "pruned").sum()), "rounds": found.rounds,
+                  "elapsed_s": found.elapsed_s}
+    hours = grid["simulated_time"].astype(float) if "simulated_time" in grid.columns else pd.Series(dtype=float)
+    search.update(n_failed=int((grid["status"] == "failed").sum()), simulated_hours=math.fsum(hours.dropna()))
+    return grid, search
 
 
 def _likelihood_summary(likelihood: GaussianLikelihood, params: Mapping[str, float], free: list[str],
@@ -255,7 +287,7 @@ def _likelihood_summary(likelihood: GaussianLikelihood, params: Mapping[str, flo
     return statistics, profiles
 
 
-def _draw_figures(objective: LayerObjective, params: Params, grid: pd.DataFrame, free: list[str],
+def _draw_figures(objective: LayerObjective, params: Params, grid: pd.DataFrame | None, free: list[str],
                   out_dir: Path, name: str | None, profiles: ProfileResult | None = None) -> None:
     import matplotlib
 
@@ -267,7 +299,7 @@ def _draw_figures(objective: LayerObjective, params: Params, grid: pd.DataFrame,
     fig = plot_fit(objective, params, title=name)
     fig.savefig(out_dir / "fit.png", dpi=120)
     plt.close(fig)
-    if len(free) >= 2:
+    if len(free) >= 2 and grid is not None:  # the landscape needs every error (an exhaustive search)
         fig = plot_landscape(grid, free)
         fig.savefig(out_dir / "landscape.png", dpi=120)
         plt.close(fig)

@@ -1,0 +1,192 @@
+"""Pruned grid search: the solver's stop hook, the error's lower bound, exactness against the
+exhaustive search (ties and failed points included) and resumption after an interruption."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import woundflow as wf
+from woundflow.fitting import LayerObjective, LayerObservations, fit, synthesize
+from woundflow.fitting.pruning import pruned_search
+from woundflow.solvers.lagrangian import run
+from woundflow.sweeps import full_points, grid_table, params_dict, parse_axes, run_points
+
+TIMES = np.arange(0.0, 24.0 + 1e-9, 2.0)
+N_CELLS = 24  # coarse: these tests compare two searches at the same resolution, not accuracy
+
+
+def _top(table: pd.DataFrame, k: int) -> pd.DataFrame:
+    done = table[(table["status"] == "done") & np.isfinite(table["error"].astype(float))]
+    return done.sort_values(["error", "point"]).head(k)[["point", "error"]].reset_index(drop=True)
+
+
+def _same(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(a[k] == b[k] or (math.isnan(a[k]) and math.isnan(b[k])) for k in a)
+
+
+def _grid(axes_text: list[str], base: wf.Params) -> tuple[list[dict], tuple[int, ...]]:
+    axes = parse_axes(axes_text)
+    return full_points(base, grid_table(axes)), tuple(len(v) for v in axes.values())
+
+
+@pytest.fixture(scope="module")
+def objective():
+    data = synthesize(wf.preset("control-fiber", beta=0.027, gamma=0.017), TIMES, noise=1.0, seed=3, n_cells=N_CELLS)
+    return LayerObjective(LayerObservations.from_table(data), n_cells=N_CELLS)
+
+
+def test_stopped_run_has_exactly_the_frames_of_the_full_run():
+    params = wf.preset("control-fiber")
+    full = run(params, 24.0, output_times=TIMES)
+    seen = []
+
+    def stop(t, X, r, v):
+        seen.append(t)
+        return len(seen) == 4
+
+    stopped = run(params, 24.0, output_times=TIMES, stop=stop)
+    assert seen == list(TIMES[:4]) and np.array_equal(stopped.time, full.time[:4])
+    for name in ("r", "v", "f_er", "f_eth"):
+        assert np.array_equal(getattr(stopped, name), getattr(full, name)[:4]), name
+    assert math.isnan(stopped.closure_time) and stopped.n_steps < full.n_steps
+
+
+def test_bounded_error_is_a_lower_bound_and_the_exact_error_when_not_pruned(objective):
+    params = params_dict(wf.preset("control-fiber", beta=0.01, eta=80.0))
+    exact = objective(params)
+    assert exact["error"] == objective.bounded_error(params, math.inf)["error"]
+    crossed = 0
+    for threshold in np.linspace(0.0, 1.2 * exact["error"], 13):
+        out = objective.bounded_error(params, threshold)
+        if math.isnan(out["error"]):  # pruned
+            crossed += 1
+            assert threshold < out["error_lower_bound"] <= exact["error"]
+            assert out["pruned_at"] in TIMES and out["simulated_time"] == out["pruned_at"]
+        else:
+            assert _same(out, exact)  # bitwise the exhaustive outcome
+    assert crossed >= 8  # the thresholds below the error stop the run
+
+
+def test_pruned_search_equals_exhaustive_including_ties(objective, tmp_path):
+    """eta = 0: k_h has no effect, so every error appears twice (exact ties); an odd k cuts a tie."""
+    points, shape = _grid(["beta=0:0.04:0.01", "zeta=0,0.015,0.03", "gamma=0.014:0.02:0.002", "k_h=0.3,0.6"],
+                          wf.preset("control-fiber", eta=0.0))
+    exhaustive = run_points(points, tmp_path / "all", objective, workers=1, progress=False).table
+    errors = exhaustive["error"].to_numpy()
+    assert np.array_equal(errors[0::2], errors[1::2])  # the ties
+    for k in (1, 5, 9):
+        pruned = pruned_search(points, shape, tmp_path / f"k{k}", objective, top_k=k, workers=1, progress=False)
+        pd.testing.assert_frame_equal(_top(pruned.table, k), _top(exhaustive, k))
+        assert len(pruned.table) == len(points) and (pruned.table["status"] == "pruned").sum() > len(points) // 3
+        is_pruned = pruned.table["status"] == "pruned"
+        bound = pruned.table.loc[is_pruned, "error_lower_bound"]
+        assert (bound > pruned.threshold).all() and (bound <= exhaustive.loc[is_pruned, "error"]).all()
+        kept = pruned.table["status"] == "done"
+        assert np.array_equal(pruned.table.loc[kept, "error"], exhaustive.loc[kept, "error"])  # bitwise
+
+
+def test_pruned_search_equals_exhaustive_with_failed_points(tmp_path):
+    """beta = zeta = 0, eta = 70 or 90, k_h = 0.7: gamma >= 0.018 loses ellipticity before 24 h."""
+    data = synthesize(wf.preset("control-fiber", beta=0.0, zeta=0.0, eta=90.0, k_h=0.7, gamma=0.016), TIMES,
+                      noise=1.0, seed=5, n_cells=N_CELLS)
+    objective = LayerObjective(LayerObservations.from_table(data), n_cells=N_CELLS)
+    points, shape = _grid(["beta=0,0.005", "eta=70,90", "gamma=0.014:0.024:0.002"],
+                          wf.preset("control-fiber", zeta=0.0, k_h=0.7))
+    exhaustive = run_points(points, tmp_path / "all", objective, workers=2, progress=False).table
+    failed = exhaustive["status"] == "failed"
+    assert failed.sum() >= 2 and exhaustive["message"][failed].str.contains("ellipticity").all()
+    pruned = pruned_search(points, shape, tmp_path / "pruned", objective, top_k=3, workers=2, progress=False)
+    pd.testing.assert_frame_equal(_top(pruned.table, 3), _top(exhaustive, 3))
+    assert pruned.table.loc[failed, "status"].isin(["failed", "pruned"]).all()
+    assert (pruned.table.loc[~failed, "status"] != "failed").all()
+
+
+def test_fit_default_is_pruned_and_gives_the_exhaustive_answer(objective, tmp_path):
+    axes = parse_axes(["beta=0.015:0.035:0.005", "eta=30:70:10", "gamma=0.013:0.021:0.002"])
+    base = wf.preset("control-fiber")
+    options = dict(workers=2, progress=False, figures=False, refine=False, n_cells=N_CELLS, top_k=6)
+    pruned = fit(objective.observations, base, axes, tmp_path / "pruned", **options)
+    full = fit(objective.observations, base, axes, tmp_path / "full", exhaustive=True, **options)
+    assert pruned.grid_best == full.grid_best
+    pd.testing.assert_frame_equal(_top(pruned.grid, 6), _top(full.grid, 6))
+    grid = pd.read_csv(tmp_path / "pruned" / "grid.csv")
+    assert len(grid) == 5 * 5 * 5 and set(grid["status"]) == {"done", "pruned"}
+    pruned_rows = grid[grid["status"] == "pruned"]
+    assert pruned_rows["error"].isna().all() and np.isfinite(pruned_rows[["error_lower_bound", "pruned_at"]].to_numpy()).all()
+    assert pruned.summary["search"]["mode"] == "pruned"
+    assert pruned.summary["search"]["simulated_hours"] < 0.6 * full.summary["search"]["simulated_hours"]
+
+
+class _Interrupt(Exception):
+    pass
+
+
+def test_interrupted_pruned_search_resumes_to_the_uninterrupted_table(objective, tmp_path):
+    points, shape = _grid(["beta=0:0.04:0.01", "zeta=0,0.015,0.03", "eta=30,60", "gamma=0.014:0.02:0.002"],
+                          wf.preset("control-fiber"))
+    whole = pruned_search(points, shape, tmp_path / "whole", objective, top_k=4, workers=1, progress=False)
+    for stop_after in (1, 4, 9):  # chunks of records before the interruption (rounds 0, 1, later)
+        seen = []
+
+        def interrupt(records, seen=seen, stop_after=stop_after):
+            seen.append(len(records))
+            if len(seen) == stop_after:
+                raise _Interrupt
+
+        out = tmp_path / f"cut{stop_after}"
+        with pytest.raises(_Interrupt):
+            pruned_search(points, shape, out, objective, top_k=4, workers=1, progress=False, chunk_size=3,
+                          on_records=interrupt)
+        resumed = pruned_search(points, shape, out, objective, top_k=4, workers=1, progress=False)
+        pd.testing.assert_frame_equal(resumed.table, whole.table)
+        assert resumed.rounds == [{**r, "elapsed_s": resumed.rounds[i]["elapsed_s"]} for i, r in enumerate(whole.rounds)]
+
+
+def _group_gone(pgid: int, timeout: float = 10.0) -> bool:
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        try:
+            os.killpg(pgid, 0)
+        except ProcessLookupError:
+            return True
+        time.sleep(0.1)
+    os.killpg(pgid, signal.SIGKILL)
+    return False
+
+
+def test_kill_9_mid_pruned_fit_then_resume_gives_the_uninterrupted_grid(objective, tmp_path):
+    """kill -9 a real pruned fit (CLI, 2 processes) once its second round has started; the same
+    command resumes to the grid.csv of an uninterrupted fit (run in process, same options)."""
+    data = tmp_path / "data.csv"
+    objective.observations.table().to_csv(data, index=False)
+    ranges = ["beta=0:0.05:0.01", "gamma=0.012:0.022:0.002", "eta=20:80:30"]
+    fit(LayerObservations.read(data), wf.preset("control-fiber"), parse_axes(ranges), tmp_path / "whole",
+        n_cells=N_CELLS, refine=False, figures=False, workers=2, progress=False, top_k=5)
+    args = [str(data), *[f"--param={r}" for r in ranges], "--base", "control-fiber", "--n-cells", str(N_CELLS),
+            "--no-refine", "--no-figures", "--no-progress", "--workers", "2", "--top-k", "5"]
+    killed = tmp_path / "killed"
+    cli = [sys.executable, "-c", "from woundflow.cli import main; main()", "fit", *args, "--out", str(killed)]
+    proc = subprocess.Popen(cli, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    try:
+        deadline = time.time() + 120
+        while not list(killed.glob("search-*/round-01/results.sqlite")) and time.time() < deadline:
+            time.sleep(0.01)
+        assert proc.poll() is None, "the fit finished before it could be killed"
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert _group_gone(proc.pid), "worker processes outlived the killed fit"
+    assert not (killed / "grid.csv").exists()
+    subprocess.run(cli, check=True, capture_output=True, timeout=300)
+    pd.testing.assert_frame_equal(pd.read_csv(killed / "grid.csv"), pd.read_csv(tmp_path / "whole" / "grid.csv"))
