@@ -21,6 +21,7 @@ _LAZY = {
     "layer_model_points": "woundflow.analysis.material_points",
     "layers": "woundflow.analysis.layers",
     "decay_distances": "woundflow.analysis.layers",
+    "explore": "woundflow.explorer",
 }
 
 
@@ -37,6 +38,7 @@ __all__ = [
     "layer_model_points",
     "layers",
     "decay_distances",
+    "explore",
     "Params",
     "preset",
     "PRESETS",

@@ -1,0 +1,155 @@
+"""Interactive explorer in the browser: move a slider, see the gap close (``woundflow explore``).
+
+A Bokeh server application. Bokeh rather than Panel because the page needs nothing
+Panel adds on top of Bokeh (sliders, a file input, buttons and four plots are Bokeh
+widgets), Bokeh is one dependency where Panel brings Bokeh plus param, pyviz_comms,
+markdown and more, and the Bokeh server serves BokehJS from the installed Python package
+(``/static/``), so the page works offline without any CDN.
+
+Usage::
+
+    import woundflow as wf
+    app = wf.explore(preset="control-fiber", data="layers.csv")
+    app.serve(port=5006)           # blocking; opens a browser tab
+    app.show()                     # or, in Jupyter (after bokeh.io.output_notebook())
+
+The page: sliders for beta, zeta, eta, k_H, gamma and r_out (the paper's grid ranges
+shaded), a preset selector and reset, R(t) with closure and onset, the 10 layer velocities
+with the data and the paper's error, the areal-rate map, the sub-flows v_g, v_e, v_D at a
+chosen time, and downloads of the parameters (TOML for ``woundflow simulate --config``),
+the figure (PNG) and the run (NetCDF).
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+import webbrowser
+from pathlib import Path
+
+from woundflow.errors import ParameterError
+from woundflow.params import PARAMETER_NAMES, PRESETS
+
+__all__ = ["Explorer", "explore", "free_port"]
+
+
+def free_port(address: str = "127.0.0.1") -> int:
+    """A TCP port that is free on ``address`` now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind((address, 0))
+        return int(sock.getsockname()[1])
+
+
+def _url_overrides(arguments: dict[str, list[bytes]]) -> tuple[str | None, dict[str, float]]:
+    """Preset and parameter values given in the page's URL (``?preset=reference&beta=0.02``)."""
+    preset_name = None
+    values: dict[str, float] = {}
+    for key, raw in arguments.items():
+        text = raw[-1].decode(errors="replace")
+        if key == "preset":
+            preset_name = text
+        elif key in PARAMETER_NAMES:
+            try:
+                values[key] = float(text)
+            except ValueError:
+                raise ParameterError(f"URL argument {key}={text!r} is not a number") from None
+    return preset_name, values
+
+
+class Explorer:
+    """The explorer application: one page per browser session.
+
+    Args:
+        preset: Preset the sliders start from.
+        data: Layer CSV (CONVENTIONS.md) to overlay, or None (data can also be uploaded in
+            the page).
+        t_end: Final time (h).
+        condition: Condition to keep when the data have several.
+
+    Raises:
+        ParameterError: Unknown preset.
+        DataFileError: Invalid data file.
+    """
+
+    def __init__(self, preset: str = "control-fiber", data: str | Path | None = None,
+                 t_end: float = 48.0, condition: str | None = None) -> None:
+        from woundflow.fitting import LayerObservations
+
+        if preset not in PRESETS:
+            raise ParameterError(f"unknown preset {preset!r}; choose one of {', '.join(PRESETS)}")
+        if not (math.isfinite(t_end) and t_end > 0):
+            raise ParameterError(f"t_end must be a finite time > 0 h, got {t_end!r}")
+        self.preset = preset
+        self.t_end = float(t_end)
+        self.observations = LayerObservations.read(data, condition) if data is not None else None
+        self.pages: list = []
+
+    def modify_doc(self, doc) -> None:
+        """Build a page on a Bokeh Document (the Bokeh ``FunctionHandler`` entry point)."""
+        from woundflow.explorer.page import ExplorerPage
+
+        context = getattr(doc, "session_context", None)
+        request = getattr(context, "request", None)
+        preset_name, overrides = _url_overrides(getattr(request, "arguments", None) or {})
+        page = ExplorerPage(doc, preset_name if preset_name in PRESETS else self.preset, self.observations,
+                            overrides, self.t_end)
+        self.pages.append(page)
+
+    @property
+    def application(self):
+        """The Bokeh ``Application`` (for ``bokeh.io.show`` or a Bokeh ``Server``)."""
+        from bokeh.application import Application
+        from bokeh.application.handlers import FunctionHandler
+
+        return Application(FunctionHandler(self.modify_doc))
+
+    def server(self, port: int = 5006, address: str = "127.0.0.1"):
+        """A Bokeh ``Server`` for the page at ``http://address:port/`` (not started)."""
+        from bokeh.server.server import Server
+
+        origins = [f"{address}:{port}", f"localhost:{port}", f"127.0.0.1:{port}"]
+        return Server({"/": self.application}, port=port, address=address, allow_websocket_origin=origins,
+                      num_procs=1)
+
+    def serve(self, port: int = 5006, address: str = "127.0.0.1", open_browser: bool = True,
+              announce=print) -> None:
+        """Serve the page until interrupted (Ctrl-C); optionally open it in a browser."""
+        server = self.server(port, address)
+        server.start()
+        url = f"http://{address}:{port}/"
+        announce(f"woundflow explorer at {url} (Ctrl-C stops it)")
+        if open_browser:
+            server.io_loop.add_callback(webbrowser.open_new_tab, url)
+        try:
+            server.io_loop.start()
+        except KeyboardInterrupt:
+            pass
+        finally:
+            server.stop()
+
+    def show(self, notebook_url: str = "localhost:8888") -> None:
+        """Show the page in a Jupyter notebook (call ``bokeh.io.output_notebook()`` first)."""
+        from bokeh.io import show
+
+        show(self.application, notebook_url=notebook_url)
+
+    def _ipython_display_(self) -> None:  # Jupyter: the object displays as the page
+        self.show()
+
+
+def explore(preset: str = "control-fiber", data: str | Path | None = None, t_end: float = 48.0,
+            condition: str | None = None) -> Explorer:
+    """The interactive explorer as an application object (see :class:`Explorer`).
+
+    Args:
+        preset: Preset the sliders start from (CONVENTIONS.md).
+        data: Layer CSV to overlay, with the paper's error (`Sec.Fitting`) shown.
+        t_end: Final time of the runs (h).
+        condition: Condition to keep when the data have several.
+
+    Returns:
+        An :class:`Explorer`: ``.serve(port)`` in a script, ``.show()`` or plain display in
+        Jupyter, ``.application`` for a Bokeh server of your own.
+    """
+    return Explorer(preset, data, t_end, condition)
+

@@ -1,0 +1,256 @@
+"""What the explorer computes for one parameter set, without any web framework.
+
+The page (:mod:`woundflow.explorer.page`) only moves these results into plots: one
+:func:`compute` call runs the model (`eq:radial_system`, `eq:bc`) with
+:func:`woundflow.simulate`, samples the paper's 10 layers (:func:`woundflow.layers`), and,
+when layer data are loaded, evaluates the paper's fitting error exactly as ``woundflow fit``
+does (:class:`woundflow.fitting.LayerObjective`, appendix `Sec.Fitting`). Failures are
+kept as messages, so that the page can show them instead of a blank plot.
+"""
+
+from __future__ import annotations
+
+import base64
+import io
+import math
+import tempfile
+import time as _time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+from woundflow.errors import DataFileError, ParameterError, SolverError
+from woundflow.params import PRESETS, Params, preset
+
+__all__ = [
+    "SliderSpec",
+    "SLIDERS",
+    "DT_OUTPUT",
+    "DEFAULT_T_END",
+    "ExplorerRun",
+    "compute",
+    "initial_values",
+    "params_toml",
+    "areal_rate_map",
+    "subflows_at",
+    "read_observations",
+    "netcdf_bytes",
+    "encode",
+    "PRESET_NAMES",
+]
+
+#: The presets the page offers.
+PRESET_NAMES: tuple[str, ...] = tuple(PRESETS)
+
+#: Output interval of the explorer's runs (h); the tests simulate with the same value.
+DT_OUTPUT = 0.25
+#: Final time of a run that has not closed (h).
+DEFAULT_T_END = 48.0
+
+
+class SliderSpec(NamedTuple):
+    """A parameter slider: its range, step, and the range the paper's grid searches cover.
+
+    ``start``/``end`` stay inside the physical range of CONVENTIONS.md (``beta``, ``zeta``,
+    ``eta`` >= 0, ``k_h`` in [0, 1], ``r_out`` > r0); ``grid`` is the union of the paper's
+    grid-search ranges (appendix `Sec.Fitting`), marked on the slider; None where the paper
+    has no grid (``r_out``, which it does not state).
+    """
+
+    name: str
+    label: str
+    unit: str
+    start: float
+    end: float
+    step: float
+    grid: tuple[float, float] | None
+
+
+SLIDERS: tuple[SliderSpec, ...] = (
+    SliderSpec("beta", "β planar fluidity", "1/(μ h)", 0.0, 0.1, 0.001, (0.0, 0.05)),
+    SliderSpec("zeta", "ζ thickness fluidity", "1/(μ h)", 0.0, 0.1, 0.001, (0.0, 0.05)),
+    SliderSpec("eta", "η fiber modulus", "μ", 0.0, 150.0, 1.0, (10.0, 100.0)),
+    SliderSpec("k_h", "k_H fiber dispersion", "–", 0.0, 1.0, 0.01, (0.3, 0.7)),
+    SliderSpec("gamma", "γ growth rate", "1/h", 0.0, 0.06, 0.0005, (0.012, 0.036)),
+    SliderSpec("r_out", "r_out outer boundary", "μm", 900.0, 4000.0, 10.0, None),
+)
+
+
+def initial_values(preset_name: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Parameter values of a preset with optional overrides (validated as ``Params``).
+
+    Raises:
+        ParameterError: Unknown preset or an invalid override.
+    """
+    return preset(preset_name, **(overrides or {})).model_dump()
+
+
+@dataclass
+class ExplorerRun:
+    """The explorer's result for one parameter set.
+
+    Attributes:
+        values: The parameter values asked for (valid or not).
+        t_end: Final time (h).
+        params: The validated parameters (None if invalid).
+        ds: The simulation Dataset (None if it failed).
+        layers: The simulated layer table (:func:`woundflow.layers`), None if failed.
+        fit: ``LayerObjective``'s result (``error``, ``n_after_closure``, ...) when data are
+            loaded, else None.
+        message: Why the run or the error evaluation failed (the exception's text), else None.
+        seconds: Wall time of :func:`compute` (s).
+    """
+
+    values: dict[str, Any]
+    t_end: float
+    params: Params | None = None
+    ds: xr.Dataset | None = None
+    layers: pd.DataFrame | None = None
+    fit: dict[str, float] | None = None
+    message: str | None = None
+    seconds: float = math.nan
+
+    @property
+    def ok(self) -> bool:
+        """True when the simulation succeeded."""
+        return self.ds is not None
+
+    @property
+    def closure_time(self) -> float:
+        """Closure time (h), NaN if not closed or failed."""
+        return float(self.ds.attrs["closure_time"]) if self.ok else math.nan
+
+    @property
+    def onset_time(self) -> float:
+        """Constriction onset time (h), NaN if none or failed."""
+        return float(self.ds.attrs["onset_time"]) if self.ok else math.nan
+
+
+def compute(values: dict[str, Any], t_end: float = DEFAULT_T_END, observations=None) -> ExplorerRun:
+    """Simulate one parameter set, sample its layers and (with data) the paper's error.
+
+    Args:
+        values: Parameter values (names of CONVENTIONS.md).
+        t_end: Final time (h) if the gap has not closed before.
+        observations: A :class:`~woundflow.fitting.LayerObservations`, or None.
+
+    Returns:
+        An :class:`ExplorerRun`; a ``ParameterError`` or ``SolverError`` is caught and kept
+        as its ``message`` (the type name first), so this never raises for bad parameters.
+    """
+    from woundflow.analysis.layers import layers
+    from woundflow.solvers import simulate
+
+    started = _time.perf_counter()
+    run = ExplorerRun(values=dict(values), t_end=float(t_end))
+    try:
+        run.params = Params(**values)
+        run.ds = simulate(run.params, float(t_end), dt_output=DT_OUTPUT)
+        run.layers = layers(run.ds)
+        if observations is not None:
+            from woundflow.fitting import LayerObjective
+
+            # The same objective (and default resolution) as `woundflow fit`.
+            run.fit = LayerObjective(observations)(run.params.model_dump())
+    except (ParameterError, SolverError) as exc:
+        run.message = f"{type(exc).__name__}: {exc}"
+    run.seconds = _time.perf_counter() - started
+    return run
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return repr(float(value))
+
+
+def params_toml(params: Params, t_end: float = DEFAULT_T_END) -> str:
+    """The parameters as a run configuration for ``woundflow simulate --config``.
+
+    Every field of ``params`` is written (``closure_radius`` only when set), so the file
+    reproduces the run without a preset.
+    """
+    lines = [
+        "# woundflow run configuration, written by `woundflow explore`",
+        "# run it with: woundflow simulate --config FILE",
+        f"t_end = {_toml_value(t_end)}",
+        "",
+        "[params]",
+    ]
+    for name, value in params.model_dump().items():
+        if value is not None:
+            lines.append(f"{name} = {_toml_value(value)}")
+    return "\n".join(lines) + "\n"
+
+
+def areal_rate_map(ds: xr.Dataset, n_r: int = 240) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The areal rate dv/dr + v/r on a fixed (time, r) grid, NaN outside the tissue.
+
+    Each output time's profile (on the moving material points r(t, X)) is interpolated
+    linearly onto ``n_r`` radii from 0 to r_out; radii in the gap (r < R(t)) are NaN.
+
+    Returns:
+        ``(time, r, values)`` with ``values`` of shape (len(time), n_r).
+    """
+    t = np.asarray(ds["time"].values, dtype=float)
+    r_nodes = np.asarray(ds["r"].values, dtype=float)
+    rate = np.asarray(ds["areal_rate"].values, dtype=float)
+    r_grid = np.linspace(0.0, float(ds.attrs["r_out"]), n_r)
+    values = np.full((t.size, n_r), np.nan)
+    for i in range(t.size):
+        inside = (r_grid >= r_nodes[i, 0]) & (r_grid <= r_nodes[i, -1])
+        values[i, inside] = np.interp(r_grid[inside], r_nodes[i], rate[i])
+    return t, r_grid, values
+
+
+def subflows_at(ds: xr.Dataset, time: float) -> dict[str, np.ndarray]:
+    """Inward velocity and its sub-flows v_g, v_e, v_D against r at the output time nearest ``time``.
+
+    Inward means -v (CONVENTIONS.md), so that the curves read like the paper's `Fig3`.
+
+    Returns:
+        ``{"time": t, "r": ..., "v": ..., "v_g": ..., "v_e": ..., "v_D": ...}`` (um, um/h).
+    """
+    frame = ds.sel(time=float(time), method="nearest")
+    out: dict[str, Any] = {"time": float(frame["time"]), "r": np.asarray(frame["r"].values, dtype=float)}
+    for name in ("v", "v_g", "v_e", "v_D"):
+        out[name] = -np.asarray(frame[name].values, dtype=float)
+    return out
+
+
+def read_observations(content: bytes | str | Path, source: str = "data"):
+    """Layer observations from a CSV file path or the bytes of an uploaded file.
+
+    Raises:
+        DataFileError: The file is not a valid layer table (CONVENTIONS.md) or has several
+            conditions.
+    """
+    from woundflow.fitting import LayerObservations
+
+    if isinstance(content, (str, Path)):
+        return LayerObservations.read(content)
+    try:
+        table = pd.read_csv(io.BytesIO(content))
+    except (ValueError, UnicodeDecodeError, pd.errors.ParserError) as exc:
+        raise DataFileError(f"{source}: not a readable CSV file ({exc})") from None
+    return LayerObservations.from_table(table, source)
+
+
+def netcdf_bytes(ds: xr.Dataset) -> bytes:
+    """The Dataset as the netCDF file ``woundflow simulate --out`` writes."""
+    from woundflow.io.datasets import save_dataset
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = save_dataset(ds, Path(folder) / "run.nc")
+        return path.read_bytes()
+
+
+def encode(content: bytes | str) -> str:
+    """Base64 text of a download (what the page's JavaScript turns back into a file)."""
+    raw = content.encode() if isinstance(content, str) else content
+    return base64.b64encode(raw).decode("ascii")
+

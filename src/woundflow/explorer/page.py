@@ -1,0 +1,341 @@
+"""The explorer's page: Bokeh widgets and plots bound to :func:`woundflow.explorer.model.compute`.
+
+Every widget change schedules one redraw after :data:`DEBOUNCE_MS`; changes arriving in
+the meantime join that redraw (it reads the widgets when it runs), so a dragged slider
+redraws continuously at most every :data:`DEBOUNCE_MS` plus one simulation, and a burst of
+changes costs one simulation. A failed run leaves the last good curves in place and shows
+its message in the page.
+"""
+
+from __future__ import annotations
+
+import html
+import math
+from typing import Any
+
+import numpy as np
+
+from woundflow.errors import DataFileError, ParameterError
+from woundflow.explorer import model
+from woundflow.explorer.model import SLIDERS, ExplorerRun, SliderSpec
+
+__all__ = ["ExplorerPage", "DEBOUNCE_MS", "TITLE"]
+
+#: Delay between a widget change and the redraw it triggers (ms).
+DEBOUNCE_MS = 120
+#: Page title and header.
+TITLE = "woundflow explorer"
+
+_DOWNLOAD_JS = """
+const d = source.data;
+if (!d.name || d.name.length === 0) { return; }
+const raw = atob(d.b64[0]);
+const bytes = new Uint8Array(raw.length);
+for (let i = 0; i < raw.length; i++) { bytes[i] = raw.charCodeAt(i); }
+const blob = new Blob([bytes], {type: d.mime[0]});
+const link = document.createElement("a");
+link.href = URL.createObjectURL(blob);
+link.download = d.name[0];
+document.body.appendChild(link);
+link.click();
+link.remove();
+setTimeout(() => URL.revokeObjectURL(link.href), 10000);
+"""
+
+_LAYER_PALETTE = (
+    "#00204c", "#0c336f", "#3a476c", "#575c6d", "#6f706f", "#878477", "#a19a78", "#bdb070", "#d9c764", "#f6df4f",
+)
+
+
+def _diverging_palette(n: int = 256) -> list[str]:
+    """Blue (constriction, < 0) to white to red (expansion, > 0), as matplotlib's RdBu_r."""
+    import matplotlib
+    from matplotlib.colors import to_hex
+
+    return [to_hex(c) for c in matplotlib.colormaps["RdBu_r"](np.linspace(0.0, 1.0, n))]
+
+
+def _grid_band_css(spec: SliderSpec) -> str:
+    """CSS shading the part of a slider's track that the paper's grid covers."""
+    if spec.grid is None:
+        return ""
+    span = spec.end - spec.start
+    lo = 100.0 * (spec.grid[0] - spec.start) / span
+    hi = 100.0 * (spec.grid[1] - spec.start) / span
+    return (
+        ".noUi-target { background: linear-gradient(to right, #e8e8e8 0%, #e8e8e8 "
+        f"{lo:.2f}%, #9ecae1 {lo:.2f}%, #9ecae1 {hi:.2f}%, #e8e8e8 {hi:.2f}%, #e8e8e8 100%); }}"
+    )
+
+
+def _number_format(step: float) -> str:
+    """Numbro format showing as many decimals as the slider step has."""
+    decimals = max(0, -int(math.floor(math.log10(step) + 1e-9)))
+    return "0." + "0" * decimals if decimals else "0"
+
+
+def _slider_title(spec: SliderSpec) -> str:
+    grid = f"; paper grid {spec.grid[0]:g}–{spec.grid[1]:g} (blue)" if spec.grid else ""
+    return f"{spec.label} ({spec.unit}{grid})"
+
+
+def _hours(value: float, t_end: float, css_class: str) -> str:
+    if math.isfinite(value):
+        return f"<span class='{css_class}'>{value:.2f}</span> h"
+    return f"<span class='{css_class}'>not reached</span> by {t_end:g} h"
+
+
+class ExplorerPage:
+    """One browser session's page (built on a Bokeh Document).
+
+    Args:
+        doc: The Bokeh Document of the session.
+        preset_name: Preset the sliders start from (and reset to).
+        observations: Layer data shown over the model layers, or None.
+        overrides: Parameter values replacing the preset's at start (e.g. from the URL).
+        t_end: Final time (h).
+    """
+
+    def __init__(self, doc, preset_name: str = "control-fiber", observations=None,
+                 overrides: dict[str, Any] | None = None, t_end: float = model.DEFAULT_T_END) -> None:
+        self.doc = doc
+        self.preset_name = preset_name
+        self.observations = observations
+        self.pending = None
+        self.last: ExplorerRun | None = None
+        self.run: ExplorerRun | None = None
+        self._build_widgets(model.initial_values(preset_name, overrides), t_end)
+        self._build_plots()
+        doc.title = TITLE
+        doc.add_root(self._layout())
+        self.redraw()
+
+    # ------------------------------------------------------------------ widgets
+    def _build_widgets(self, values: dict[str, Any], t_end: float) -> None:
+        from bokeh.models import (
+            Button,
+            ColumnDataSource,
+            CustomJS,
+            Div,
+            FileInput,
+            InlineStyleSheet,
+            Select,
+            Slider,
+            Spinner,
+        )
+
+        self.header = Div(text=f"<h1 style='margin:0'>{TITLE}</h1><div>fluidized growth-elasticity model of "
+                               "gap closure: move a slider and the gap closes again</div>",
+                          css_classes=["wf-header"])
+        self.preset = Select(title="preset", value=self.preset_name, options=list(model.PRESET_NAMES),
+                             name="preset")
+        self.sliders: dict[str, Slider] = {}
+        for spec in SLIDERS:
+            slider = Slider(start=spec.start, end=spec.end, step=spec.step, value=float(values[spec.name]),
+                            title=_slider_title(spec), name=spec.name, format=_number_format(spec.step),
+                            css_classes=[f"wf-slider-{spec.name}"], width=330,
+                            stylesheets=[InlineStyleSheet(css=_grid_band_css(spec))])
+            slider.on_change("value", self._changed)
+            self.sliders[spec.name] = slider
+        self.fixed = {k: v for k, v in values.items() if k not in self.sliders}
+        self.t_end = Spinner(title="t_end (h)", low=1.0, high=500.0, step=1.0, value=float(t_end), width=120,
+                             name="t_end")
+        self.t_end.on_change("value", self._changed)
+        self.time = Slider(start=0.0, end=1.0, step=model.DT_OUTPUT, value=0.0, title="sub-flows at time (h)",
+                           name="time", width=330)
+        self.time.on_change("value", lambda attr, old, new: self._draw_subflows())
+        self.preset.on_change("value", lambda attr, old, new: self.reset())
+        self.reset_button = Button(label="reset to preset", name="reset", width=160)
+        self.reset_button.on_click(self.reset)
+        self.upload = FileInput(accept=".csv", name="upload", title="layer data (CSV)")
+        self.upload.on_change("value", self._uploaded)
+        self.status = Div(text="", css_classes=["wf-status"], width=360)
+        self.message = Div(text="", css_classes=["wf-message"], width=360)
+        self.download_source = ColumnDataSource(data=dict(name=[], mime=[], b64=[], nonce=[]))
+        self.download_source.js_on_change("data", CustomJS(args=dict(source=self.download_source), code=_DOWNLOAD_JS))
+        self.downloads = {}
+        for kind, label in (("toml", "parameters (TOML)"), ("png", "figure (PNG)"), ("nc", "run (NetCDF)")):
+            button = Button(label=label, name=f"download-{kind}", width=110)
+            button.on_click(lambda event, kind=kind: self.download(kind))
+            self.downloads[kind] = button
+
+    # ------------------------------------------------------------------ plots
+    def _build_plots(self) -> None:
+        from bokeh.models import ColorBar, ColumnDataSource, Label, LinearColorMapper, Span
+        from bokeh.plotting import figure
+
+        size = dict(width=470, height=300, tools="pan,wheel_zoom,box_zoom,reset,save")
+        self.r_source = ColumnDataSource(data=dict(time=[], R=[]))
+        self.fig_r = figure(title="gap radius R(t)", x_axis_label="time (h)", y_axis_label="R (μm)", **size)
+        self.fig_r.line("time", "R", source=self.r_source, line_width=2, color="black")
+        self.closure_span = Span(dimension="height", line_color="firebrick", line_width=2, visible=False)
+        self.onset_span = Span(dimension="height", line_color="darkorange", line_dash="dashed", line_width=2,
+                               visible=False)
+        self.closure_label = Label(x=0, y=10, x_units="data", y_units="screen", text="", text_font_size="10pt",
+                                   text_color="firebrick", text_align="right")
+        self.onset_label = Label(x=0, y=30, x_units="data", y_units="screen", text="", text_font_size="10pt",
+                                 text_color="darkorange")
+        for item in (self.closure_span, self.onset_span, self.closure_label, self.onset_label):
+            self.fig_r.add_layout(item)
+
+        self.layer_source = ColumnDataSource(data=dict(xs=[], ys=[], color=[], layer=[]))
+        self.data_source = ColumnDataSource(data=dict(time=[], velocity=[], color=[], layer=[]))
+        self.fig_layers = figure(title="layer velocities (lines: model, circles: data)", x_axis_label="time (h)",
+                                 y_axis_label="inward velocity (μm/h)", **size)
+        self.fig_layers.multi_line("xs", "ys", color="color", source=self.layer_source, line_width=1.6)
+        self.fig_layers.scatter("time", "velocity", color="color", source=self.data_source, size=5,
+                                fill_alpha=0.25)
+        self.fig_layers.x_range.range_padding = 0.02
+
+        self.map_source = ColumnDataSource(data=dict(image=[], x=[], y=[], dw=[], dh=[]))
+        self.mapper = LinearColorMapper(palette=_diverging_palette(), low=-0.05, high=0.05,
+                                        nan_color=(0, 0, 0, 0))
+        self.fig_map = figure(title="areal rate dv/dr + v/r (1/h; red: expansion, blue: constriction)",
+                              x_axis_label="radius r (μm)", y_axis_label="time (h)", **size)
+        self.fig_map.image("image", x="x", y="y", dw="dw", dh="dh", color_mapper=self.mapper,
+                           source=self.map_source)
+        self.fig_map.line("R", "time", source=self.r_source, color="black", line_width=1.5)
+        self.fig_map.add_layout(ColorBar(color_mapper=self.mapper, width=10), "right")
+
+        self.sub_source = ColumnDataSource(data=dict(r=[], v=[], v_g=[], v_e=[], v_D=[]))
+        self.fig_sub = figure(title="sub-flows v = v_g + v_e + v_D (inward)", x_axis_label="radius r (μm)",
+                              y_axis_label="inward velocity (μm/h)", **size)
+        for name, color, dash in (("v", "black", "solid"), ("v_g", "seagreen", "dashed"),
+                                  ("v_e", "royalblue", "dotdash"), ("v_D", "firebrick", "dotted")):
+            self.fig_sub.line("r", name, source=self.sub_source, color=color, line_dash=dash, line_width=2,
+                              legend_label=name)
+        self.fig_sub.legend.location = "top_right"
+
+    def _layout(self):
+        from bokeh.layouts import column, gridplot, row
+
+        controls = column(self.preset, *self.sliders.values(), row(self.t_end, self.reset_button),
+                          self.time, self.upload, row(*self.downloads.values()), self.status, self.message)
+        plots = gridplot([[self.fig_r, self.fig_layers], [self.fig_map, self.fig_sub]], toolbar_location="right")
+        return column(self.header, row(controls, plots))
+
+    # ------------------------------------------------------------------ events
+    def _changed(self, attr: str, old: Any, new: Any) -> None:
+        if self.pending is None:
+            self.pending = self.doc.add_timeout_callback(self._fire, DEBOUNCE_MS)
+
+    def _fire(self) -> None:
+        self.pending = None
+        self.redraw()
+
+    def values(self) -> dict[str, Any]:
+        """The parameter values the widgets show now."""
+        return {**self.fixed, **{name: float(s.value) for name, s in self.sliders.items()}}
+
+    def reset(self, event: Any = None) -> None:
+        """Set every slider to the chosen preset's values (one redraw)."""
+        values = model.initial_values(self.preset.value)
+        self.fixed = {k: v for k, v in values.items() if k not in self.sliders}
+        for name, slider in self.sliders.items():
+            slider.value = float(values[name])
+        self._changed("value", None, None)
+
+    def _uploaded(self, attr: str, old: Any, new: Any) -> None:
+        import base64
+
+        name = self.upload.filename or "uploaded file"
+        try:
+            self.observations = model.read_observations(base64.b64decode(new), name)
+        except (DataFileError, ParameterError) as exc:
+            self._show_message(f"{type(exc).__name__}: {exc}")
+            return
+        self._changed("value", None, None)
+
+    # ------------------------------------------------------------------ drawing
+    def redraw(self) -> ExplorerRun:
+        """Compute the current parameters and update every plot and text."""
+        run = model.compute(self.values(), float(self.t_end.value or model.DEFAULT_T_END), self.observations)
+        self.run = run
+        if run.ok:
+            self.last = run
+            self._draw(run)
+        self._draw_status(run)
+        return run
+
+    def _draw(self, run: ExplorerRun) -> None:
+        ds = run.ds
+        t = np.asarray(ds["time"].values, dtype=float)
+        self.r_source.data = dict(time=t, R=np.asarray(ds["R"].values, dtype=float))
+        for span, label, value, name in ((self.closure_span, self.closure_label, run.closure_time, "closure"),
+                                         (self.onset_span, self.onset_label, run.onset_time, "onset")):
+            span.visible = math.isfinite(value)
+            span.location = value if math.isfinite(value) else 0.0
+            label.x = value if math.isfinite(value) else 0.0
+            label.text = f" {name} {value:.2f} h " if math.isfinite(value) else ""
+        table = run.layers
+        groups = [(int(k), g) for k, g in table.groupby("layer")]
+        self.layer_source.data = dict(
+            xs=[g["time"].to_numpy() for _, g in groups], ys=[g["velocity"].to_numpy() for _, g in groups],
+            color=[_LAYER_PALETTE[(k - 1) % 10] for k, _ in groups], layer=[k for k, _ in groups])
+        obs = self.observations
+        if obs is None:
+            self.data_source.data = dict(time=[], velocity=[], color=[], layer=[])
+        else:
+            self.data_source.data = dict(time=obs.time, velocity=obs.velocity, layer=obs.layer,
+                                         color=[_LAYER_PALETTE[(k - 1) % 10] for k in obs.layer])
+        times, radii, values = model.areal_rate_map(ds)
+        finite = values[np.isfinite(values)]
+        limit = float(np.quantile(np.abs(finite), 0.98)) if finite.size else 1.0
+        self.mapper.update(low=-max(limit, 1e-6), high=max(limit, 1e-6))
+        self.map_source.data = dict(image=[values], x=[0.0], y=[times[0]], dw=[radii[-1]],
+                                    dh=[max(times[-1] - times[0], 1e-6)])
+        first = self.time.end == 1.0 and self.time.value == 0.0
+        self.time.update(end=max(float(t[-1]), model.DT_OUTPUT))
+        if first:  # start the sub-flow panel mid-run, where all three sub-flows are at work
+            self.time.value = model.DT_OUTPUT * round(0.5 * float(t[-1]) / model.DT_OUTPUT)
+        elif self.time.value > t[-1]:
+            self.time.value = float(t[-1])
+        self._draw_subflows()
+
+    def _draw_subflows(self) -> None:
+        if self.last is None:
+            return
+        flows = model.subflows_at(self.last.ds, float(self.time.value))
+        self.sub_source.data = {k: flows[k] for k in ("r", "v", "v_g", "v_e", "v_D")}
+        self.fig_sub.title.text = f"sub-flows v = v_g + v_e + v_D (inward) at t = {flows['time']:.2f} h"
+
+    def _draw_status(self, run: ExplorerRun) -> None:
+        shown = " ".join(f"{k}={v!r}" for k, v in run.values.items() if v is not None)
+        lines = [f"<b>parameters</b> <code class='wf-params'>{html.escape(shown)}</code>"]
+        if run.ok:
+            lines.append(f"<b>closure time</b> {_hours(run.closure_time, run.t_end, 'wf-closure')}")
+            lines.append(f"<b>constriction onset</b> {_hours(run.onset_time, run.t_end, 'wf-onset')}")
+        if run.fit is not None:
+            lines.append(f"<b>paper's error E</b> <span class='wf-error'>{run.fit['error']:.6g}</span> μm/h "
+                         f"({len(self.observations)} data points, {run.fit['n_after_closure']:.0f} after closure)")
+        lines.append(f"<span class='wf-timing'>computed in {1000 * run.seconds:.0f} ms</span>")
+        self.status.text = "<br>".join(lines)
+        self._show_message(run.message)
+
+    def _show_message(self, message: str | None) -> None:
+        if message:
+            self.message.text = (f"<div class='wf-failure' style='color:#a00;border:1px solid #a00;padding:4px'>"
+                                 f"{html.escape(message)}</div>")
+        else:
+            self.message.text = ""
+
+    # ------------------------------------------------------------------ downloads
+    def download(self, kind: str) -> None:
+        """Send the current parameters (TOML), figure (PNG) or run (NetCDF) to the browser."""
+        run = self.last
+        if run is None:
+            self._show_message("nothing to download: no simulation has succeeded yet")
+            return
+        if kind == "toml":  # the parameters shown, even when their run failed
+            current = self.run if self.run is not None and self.run.params is not None else run
+            name, mime, content = ("woundflow-params.toml", "application/toml",
+                                   model.params_toml(current.params, current.t_end))
+        elif kind == "png":
+            from woundflow.explorer.figure import figure_png
+
+            name, mime, content = ("woundflow-explorer.png", "image/png",
+                                   figure_png(run, self.observations, float(self.time.value)))
+        else:
+            name, mime, content = "woundflow-run.nc", "application/x-netcdf", model.netcdf_bytes(run.ds)
+        nonce = (self.download_source.data.get("nonce") or [0])[0] + 1
+        self.download_source.data = dict(name=[name], mime=[mime], b64=[model.encode(content)], nonce=[nonce])

@@ -1,0 +1,126 @@
+"""The explorer's computations and page logic, without a browser (see test_explorer_browser.py)."""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import tomllib
+
+import numpy as np
+import pytest
+
+import woundflow as wf
+from woundflow.cli import main
+from woundflow.cli.simulate import load_config, resolve_params
+from woundflow.fitting import LayerObservations, synthesize
+from woundflow.io.datasets import load_dataset
+
+pytest.importorskip("bokeh", reason="the explorer needs Bokeh: pip install 'woundflow[explorer]'")
+
+from bokeh.document import Document  # noqa: E402
+
+from woundflow.explorer import model  # noqa: E402
+from woundflow.explorer.page import ExplorerPage  # noqa: E402
+
+#: Strong fibers without fluidity: the tissue loses ellipticity (see test_lagrangian.py).
+FAILING = dict(beta=0.0, zeta=0.0, eta=80.0, k_h=0.6, gamma=0.016)
+
+
+@pytest.fixture(scope="module")
+def data_file(tmp_path_factory):
+    truth = wf.preset("control-fiber", beta=0.025)
+    path = tmp_path_factory.mktemp("explorer") / "layers.csv"
+    synthesize(truth, np.arange(0.0, 25.0, 2.0), noise=1.0, seed=3).to_csv(path, index=False)
+    return path
+
+
+def test_toml_download_reproduces_the_run_through_simulate_config(tmp_path):
+    params = wf.preset("reference", beta=0.0123, r_out=2000.0, closure_radius=30.0)
+    path = tmp_path / "run.toml"
+    path.write_text(model.params_toml(params, 30.0))
+    config = load_config(path)
+    assert resolve_params(None, config, []) == params and config["t_end"] == 30.0
+    out = tmp_path / "run.nc"
+    assert main(["simulate", "--config", str(path), "--out", str(out), "--no-progress"]) == 0
+    assert load_dataset(out).attrs["beta"] == 0.0123
+
+
+def test_areal_rate_map_interpolates_the_moving_profiles_and_blanks_the_gap():
+    ds = wf.simulate(wf.preset("control-fiber"), 48.0, dt_output=2.0)
+    times, radii, values = model.areal_rate_map(ds, n_r=401)
+    i = times.size // 2
+    r_nodes, rate = ds["r"].values[i], ds["areal_rate"].values[i]
+    assert np.all(np.isnan(values[i, radii < r_nodes[0]]))
+    inside = (radii >= r_nodes[0]) & (radii <= r_nodes[-1])
+    assert np.all(np.isfinite(values[i, inside]))
+    # Linear interpolation between nodes stays within the node values of its interval.
+    j = np.searchsorted(r_nodes, radii[inside]).clip(1, r_nodes.size - 1)
+    lo, hi = np.minimum(rate[j - 1], rate[j]), np.maximum(rate[j - 1], rate[j])
+    assert np.all((values[i, inside] >= lo - 1e-12) & (values[i, inside] <= hi + 1e-12))
+
+
+def test_subflows_add_up_to_the_inward_velocity():
+    ds = wf.simulate(wf.preset("reference"), 48.0, dt_output=1.0)
+    flows = model.subflows_at(ds, 10.2)
+    assert flows["time"] == 10.0
+    # The sub-flows are quadratures of the strain rates (woundflow.fields): measured 8.7e-5 of the
+    # largest velocity apart at the default mesh, the bound of test_layers.py is 1e-3.
+    total = flows["v_g"] + flows["v_e"] + flows["v_D"]
+    np.testing.assert_allclose(total, flows["v"], atol=1e-3 * np.abs(flows["v"]).max())
+    np.testing.assert_array_equal(flows["v"], -ds["v"].sel(time=10.0).values)
+
+
+def test_compute_keeps_failures_as_messages():
+    bad = model.compute({**wf.PRESETS["reference"], "k_h": 1.5})
+    assert not bad.ok and bad.message.startswith("ParameterError: k_h")
+    failed = model.compute(FAILING)
+    with pytest.raises(wf.SolverError) as direct:
+        wf.simulate(wf.Params(**FAILING), 48.0, dt_output=model.DT_OUTPUT)
+    assert not failed.ok and failed.message == f"SolverError: {direct.value}"
+    assert "lost ellipticity" in failed.message
+
+
+def test_error_shown_is_the_error_of_woundflow_fit(data_file, tmp_path):
+    values = wf.preset("control-fiber", beta=0.027).model_dump()
+    run = model.compute(values, 48.0, LayerObservations.read(data_file))
+    out = tmp_path / "fit"
+    code = main(["fit", str(data_file), "--base", "control-fiber", "--param", "beta=0.027", "--no-refine",
+                 "--no-figures", "--workers", "1", "--no-progress", "--out", str(out)])
+    assert code == 0
+    fitted = json.loads((out / "fit.json").read_text())["grid_best"]
+    assert fitted["params"]["beta"] == 0.027
+    assert run.fit["error"] == pytest.approx(fitted["error"], rel=1e-12)
+
+
+def test_page_redraws_and_downloads_without_a_browser(data_file, tmp_path):
+    doc = Document()
+    page = ExplorerPage(doc, "control-fiber", LayerObservations.read(data_file), {"gamma": 0.018})
+    assert doc.title == "woundflow explorer"
+    assert page.sliders["gamma"].value == 0.018 and page.sliders["beta"].value == 0.03
+    page.sliders["beta"].value = 0.02
+    run = page.redraw()
+    expected = wf.simulate(wf.preset("control-fiber", beta=0.02, gamma=0.018), 48.0, dt_output=model.DT_OUTPUT)
+    assert run.closure_time == expected.attrs["closure_time"]
+    assert f"{expected.attrs['closure_time']:.2f}</span> h" in page.status.text
+    assert len(page.layer_source.data["xs"]) == 10 and len(page.data_source.data["time"]) > 0
+    assert page.closure_span.location == run.closure_time and page.onset_span.location == run.onset_time
+    contents = {}
+    for kind in ("toml", "png", "nc"):
+        page.download(kind)
+        data = page.download_source.data
+        contents[kind] = (data["name"][0], base64.b64decode(data["b64"][0]))
+    assert tomllib.loads(contents["toml"][1].decode())["params"]["beta"] == 0.02
+    assert contents["png"][1][:8] == b"\x89PNG\r\n\x1a\n"
+    nc = tmp_path / contents["nc"][0]
+    nc.write_bytes(contents["nc"][1])
+    assert load_dataset(nc).attrs["closure_time"] == run.closure_time
+
+    for name, value in FAILING.items():
+        page.sliders[name].value = value
+    failed = page.redraw()
+    assert not failed.ok and "lost ellipticity" in page.message.text
+    assert len(page.r_source.data["time"]) == len(run.ds["time"])  # the last good curves stay
+    page.preset.value = "treated-nofiber"  # reset to another preset
+    assert page.sliders["beta"].value == 0.0 and page.sliders["gamma"].value == 0.03
+    assert math.isfinite(page.redraw().closure_time) and page.message.text == ""
