@@ -124,3 +124,11 @@ def test_page_redraws_and_downloads_without_a_browser(data_file, tmp_path):
     page.preset.value = "treated-nofiber"  # reset to another preset
     assert page.sliders["beta"].value == 0.0 and page.sliders["gamma"].value == 0.03
     assert math.isfinite(page.redraw().closure_time) and page.message.text == ""
+
+
+def test_explore_command_names_a_bad_preset_and_data_file(tmp_path, capsys):
+    assert main(["explore", "--preset", "nope", "--no-browser"]) == 2
+    assert "unknown preset 'nope'" in capsys.readouterr().err
+    missing = tmp_path / "missing.csv"
+    assert main(["explore", "--data", str(missing), "--no-browser"]) == 2
+    assert "missing.csv" in capsys.readouterr().err

@@ -30,7 +30,7 @@ from pathlib import Path
 from woundflow.errors import ParameterError
 from woundflow.params import PARAMETER_NAMES, PRESETS
 
-__all__ = ["Explorer", "explore", "free_port"]
+__all__ = ["Explorer", "BackgroundServer", "explore", "free_port"]
 
 
 def free_port(address: str = "127.0.0.1") -> int:
@@ -127,6 +127,14 @@ class Explorer:
         finally:
             server.stop()
 
+    def start_in_background(self, port: int | None = None, address: str = "127.0.0.1") -> BackgroundServer:
+        """Serve the page from a daemon thread of this process (scripts, tests, benchmarks).
+
+        Returns:
+            A :class:`BackgroundServer`; its ``url`` is ready when this returns, ``stop()`` ends it.
+        """
+        return BackgroundServer(self, free_port(address) if port is None else port, address)
+
     def show(self, notebook_url: str = "localhost:8888") -> None:
         """Show the page in a Jupyter notebook (call ``bokeh.io.output_notebook()`` first)."""
         from bokeh.io import show
@@ -135,6 +143,47 @@ class Explorer:
 
     def _ipython_display_(self) -> None:  # Jupyter: the object displays as the page
         self.show()
+
+
+class BackgroundServer:
+    """A Bokeh server of an :class:`Explorer` running on its own event loop in a daemon thread."""
+
+    def __init__(self, explorer: Explorer, port: int, address: str = "127.0.0.1") -> None:
+        import asyncio
+        import threading
+
+        self.url = f"http://{address}:{port}/"
+        started = threading.Event()
+        failure: list[BaseException] = []
+
+        def run() -> None:
+            asyncio.set_event_loop(asyncio.new_event_loop())
+            try:
+                self.server = explorer.server(port, address)
+                self.server.start()
+            except BaseException as exc:  # reported to the caller below
+                failure.append(exc)
+                started.set()
+                return
+            started.set()
+            self.server.io_loop.start()
+
+        self.thread = threading.Thread(target=run, name=f"woundflow-explorer-{port}", daemon=True)
+        self.thread.start()
+        started.wait(60)
+        if failure:
+            raise failure[0]
+
+    def stop(self) -> None:
+        """Stop the server and its thread."""
+        loop = self.server.io_loop
+
+        def halt() -> None:
+            self.server.stop()
+            loop.stop()
+
+        loop.add_callback(halt)
+        self.thread.join(10)
 
 
 def explore(preset: str = "control-fiber", data: str | Path | None = None, t_end: float = 48.0,

@@ -108,6 +108,7 @@ class ExplorerPage:
         self._build_plots()
         doc.title = TITLE
         doc.add_root(self._layout())
+        doc.add_root(self.download_source)  # no plot shows it, yet the browser must have it
         self.redraw()
 
     # ------------------------------------------------------------------ widgets
@@ -124,9 +125,8 @@ class ExplorerPage:
             Spinner,
         )
 
-        self.header = Div(text=f"<h1 style='margin:0'>{TITLE}</h1><div>fluidized growth-elasticity model of "
-                               "gap closure: move a slider and the gap closes again</div>",
-                          css_classes=["wf-header"])
+        self.header = Div(text=f"<h1 class='wf-title' style='margin:0'>{TITLE}</h1><div>fluidized "
+                               "growth-elasticity model of gap closure: move a slider and the gap closes again</div>")
         self.preset = Select(title="preset", value=self.preset_name, options=list(model.PRESET_NAMES),
                              name="preset")
         self.sliders: dict[str, Slider] = {}
@@ -154,8 +154,8 @@ class ExplorerPage:
         self.download_source = ColumnDataSource(data=dict(name=[], mime=[], b64=[], nonce=[]))
         self.download_source.js_on_change("data", CustomJS(args=dict(source=self.download_source), code=_DOWNLOAD_JS))
         self.downloads = {}
-        for kind, label in (("toml", "parameters (TOML)"), ("png", "figure (PNG)"), ("nc", "run (NetCDF)")):
-            button = Button(label=label, name=f"download-{kind}", width=110)
+        for kind, label in (("toml", "params TOML"), ("png", "figure PNG"), ("nc", "run NetCDF")):
+            button = Button(label=label, name=f"download-{kind}", width=105)
             button.on_click(lambda event, kind=kind: self.download(kind))
             self.downloads[kind] = button
 
@@ -236,11 +236,20 @@ class ExplorerPage:
         self._changed("value", None, None)
 
     def _uploaded(self, attr: str, old: Any, new: Any) -> None:
+        # The browser sends the file's contents before its name: read both on the next tick.
+        self.doc.add_next_tick_callback(self._read_upload)
+
+    def _read_upload(self) -> None:
         import base64
 
-        name = self.upload.filename or "uploaded file"
+        from bokeh.core.property.descriptors import UnsetValueError
+
         try:
-            self.observations = model.read_observations(base64.b64decode(new), name)
+            name = self.upload.filename or "uploaded file"
+        except UnsetValueError:
+            name = "uploaded file"
+        try:
+            self.observations = model.read_observations(base64.b64decode(self.upload.value), name)
         except (DataFileError, ParameterError) as exc:
             self._show_message(f"{type(exc).__name__}: {exc}")
             return

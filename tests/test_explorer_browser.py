@@ -1,0 +1,200 @@
+"""The explorer in a real browser: Playwright driving Debian's headless Chromium.
+
+The server is ``wf.explore(...)`` on 127.0.0.1 and a free port. Every request the page makes must stay on that server
+(the JavaScript comes from the installed Bokeh package, no CDN). Set
+``WOUNDFLOW_SCREENSHOTS=DIR`` to keep the screenshots (default: the test's tmp folder).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import time
+import tomllib
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import woundflow as wf
+from woundflow.cli import main
+from woundflow.fitting import synthesize
+from woundflow.io.datasets import load_dataset
+
+pytest.importorskip("bokeh", reason="the explorer needs Bokeh: pip install 'woundflow[explorer]'")
+sync_api = pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright: pip install playwright")
+
+from woundflow.explorer.model import DT_OUTPUT  # noqa: E402
+
+CHROMIUM = os.environ.get("WOUNDFLOW_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
+if not Path(CHROMIUM).exists():
+    pytest.skip(f"browser tests need Chromium at {CHROMIUM} (apt-get install -y chromium)", allow_module_level=True)
+
+PARAMS_PATTERN = re.compile(r"(\w+)=([-+0-9.eE]+)")
+
+
+@pytest.fixture(scope="module")
+def data_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("browser") / "layers.csv"
+    synthesize(wf.preset("control-fiber", beta=0.025), np.arange(0.0, 25.0, 2.0), noise=1.0, seed=5).to_csv(
+        path, index=False)
+    return path
+
+
+@pytest.fixture(scope="module")
+def server(data_file):
+    """``wf.explore(data=...)`` served on 127.0.0.1 and a free port, and the page's HTML source.
+
+    In a thread of this process rather than through ``woundflow explore`` in a subprocess:
+    the same server, 5 s less start-up (imports and the compiled kernel are shared);
+    test_explorer.py checks the command line's wiring.
+    """
+    running = wf.explore("control-fiber", data=data_file).start_in_background()
+    with urllib.request.urlopen(running.url, timeout=30) as response:
+        source = response.read().decode()
+    yield running.url, source
+    running.stop()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with sync_api.sync_playwright() as playwright:
+        try:
+            instance = playwright.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        except sync_api.Error as exc:
+            pytest.skip(f"Chromium at {CHROMIUM} does not start: {exc}")
+        yield instance
+        instance.close()
+
+
+@pytest.fixture
+def page(browser, server):
+    context = browser.new_context(viewport={"width": 1400, "height": 900}, accept_downloads=True)
+    page = context.new_page()
+    foreign = []
+    host = server[0].rstrip("/")
+    page.on("request", lambda request: None if request.url.startswith((host, host.replace("http", "ws"), "blob:",
+                                                                         "data:")) else foreign.append(request.url))
+    page.foreign_requests = foreign
+    yield page
+    context.close()
+
+
+def _screenshot(page, name: str, tmp_path: Path) -> Path:
+    folder = Path(os.environ.get("WOUNDFLOW_SCREENSHOTS", tmp_path))
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{name}.png"
+    page.screenshot(path=str(path))
+    assert path.stat().st_size > 10_000
+    return path
+
+
+def _open(page, url: str) -> None:
+    page.goto(url)
+    page.locator(".wf-params").wait_for(timeout=30_000)
+
+
+def _shown_params(page) -> dict[str, float]:
+    return {k: float(v) for k, v in PARAMS_PATTERN.findall(page.locator(".wf-params").inner_text())}
+
+
+def _wait_for_change(page, selector: str, old: str, timeout: float = 10.0) -> tuple[str, float]:
+    """New text of ``selector`` once it differs from ``old``, and the seconds it took."""
+    started = time.perf_counter()
+    while time.perf_counter() - started < timeout:
+        text = page.locator(selector).inner_text() if page.locator(selector).count() else ""
+        if text != old:
+            return text, time.perf_counter() - started
+        time.sleep(0.01)
+    raise AssertionError(f"{selector} still shows {old!r} after {timeout} s")
+
+
+def _press(page, slider: str, key: str, times: int = 1) -> None:
+    handle = page.locator(f".wf-slider-{slider} .noUi-handle")
+    handle.focus()
+    for _ in range(times):
+        handle.press(key)
+
+
+def test_page_is_woundflow_and_served_offline(server, page, tmp_path):
+    url, source = server
+    scripts = re.findall(r"<script[^>]+src=\"([^\"]+)\"", source)
+    assert scripts and all(s.startswith("/static/") for s in scripts), scripts
+    assert "cdn." not in source
+    _open(page, url)
+    assert page.title() == "woundflow explorer"
+    assert "woundflow" in page.locator(".wf-title").inner_text()
+    assert page.locator("canvas").count() >= 4
+    assert page.foreign_requests == []
+
+
+def test_moving_a_slider_shows_the_closure_time_of_simulate(server, page, tmp_path):
+    _open(page, server[0])
+    before = page.locator(".wf-closure").inner_text()
+    _press(page, "beta", "ArrowRight", 2)
+    after, seconds = _wait_for_change(page, ".wf-closure", before)
+    shown = _shown_params(page)
+    assert shown["beta"] == pytest.approx(0.032, abs=1e-12)
+    ds = wf.simulate(wf.Params(**shown), 48.0, dt_output=DT_OUTPUT)
+    assert after == f"{ds.attrs['closure_time']:.2f}"
+    assert page.locator(".wf-onset").inner_text() == f"{ds.attrs['onset_time']:.2f}"
+    print(f"end-to-end redraw after a key press: {seconds * 1000:.0f} ms")
+    assert seconds < 2.0  # the 0.5 s target is measured by benchmarks/bench_explorer.py
+    _screenshot(page, "explorer", tmp_path)
+
+
+def test_error_shown_is_woundflow_fit_error(server, page, data_file, tmp_path):
+    _open(page, server[0])
+    error = float(page.locator(".wf-error").inner_text())
+    shown = _shown_params(page)
+    fixed = [f"--set={k}={shown[k]!r}" for k in ("zeta", "eta", "k_h", "gamma", "r_out")]
+    out = tmp_path / "fit"
+    assert main(["fit", str(data_file), "--base", "control-fiber", f"--param=beta={shown['beta']!r}", *fixed,
+                 "--no-refine", "--no-figures", "--workers", "1", "--no-progress", "--out", str(out)]) == 0
+    import json
+
+    fitted = json.loads((out / "fit.json").read_text())["grid_best"]["error"]
+    assert error == pytest.approx(fitted, rel=1e-5)  # shown with 6 significant digits
+
+    # A file uploaded in the page replaces the data; a bad one shows why.
+    bad = tmp_path / "bad.csv"
+    bad.write_text("layer,time\n1,0\n")
+    page.locator("input[type=file]").set_input_files(str(bad))
+    page.locator(".wf-failure").wait_for(timeout=10_000)
+    assert "bad.csv" in page.locator(".wf-failure").inner_text()
+    assert "velocity" in page.locator(".wf-failure").inner_text()
+
+
+def test_failing_parameters_show_the_solver_message(server, page, tmp_path):
+    # k_h 0.56 -> 0.58 with strong fibers and no fluidity: the tissue loses ellipticity.
+    _open(page, server[0] + "?beta=0&zeta=0&eta=80&k_h=0.56&gamma=0.016")
+    assert page.locator(".wf-failure").count() == 0
+    _press(page, "k_h", "ArrowRight", 2)
+    page.locator(".wf-failure").wait_for(timeout=10_000)
+    message = page.locator(".wf-failure").inner_text()
+    shown = _shown_params(page)
+    assert shown["k_h"] == pytest.approx(0.58, abs=1e-12)
+    with pytest.raises(wf.SolverError) as direct:
+        wf.simulate(wf.Params(**shown), 48.0, dt_output=DT_OUTPUT)
+    assert message == f"SolverError: {direct.value}"
+    assert page.locator("canvas").count() >= 4  # the last good plots stay
+    _screenshot(page, "explorer-failure", tmp_path)
+
+
+def test_downloads(server, page, tmp_path):
+    _open(page, server[0] + "?preset=reference&beta=0.02")
+    closure = float(page.locator(".wf-closure").inner_text())
+    files = {}
+    for kind in ("toml", "nc"):  # the PNG's contents: test_explorer.py
+        with page.expect_download(timeout=20_000) as info:
+            page.locator(f".bk-btn:text-is('{_LABELS[kind]}')").click()
+        files[kind] = tmp_path / info.value.suggested_filename
+        info.value.save_as(files[kind])
+    config = tomllib.loads(files["toml"].read_text())  # `simulate --config` reads it: test_explorer.py
+    assert config["params"]["beta"] == 0.02 and config["params"]["eta"] == wf.PRESETS["reference"]["eta"]
+    assert f"{load_dataset(files['nc']).attrs['closure_time']:.2f}" == f"{closure:.2f}"
+
+
+_LABELS = {"toml": "params TOML", "nc": "run NetCDF"}
