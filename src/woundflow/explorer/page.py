@@ -323,8 +323,10 @@ class ExplorerPage:
 
     def _show_message(self, message: str | None) -> None:
         if message:
+            kept = ("<div style='color:#555'>The plots show the last parameters that ran.</div>"
+                    if self.last is not None else "")
             self.message.text = (f"<div class='wf-failure' style='color:#a00;border:1px solid #a00;padding:4px'>"
-                                 f"{html.escape(message)}</div>")
+                                 f"{html.escape(message)}</div>{kept}")
         else:
             self.message.text = ""
 
