@@ -171,9 +171,9 @@ class ExplorerPage:
         self.closure_span = Span(dimension="height", line_color="firebrick", line_width=2, visible=False)
         self.onset_span = Span(dimension="height", line_color="darkorange", line_dash="dashed", line_width=2,
                                visible=False)
-        self.closure_label = Label(x=0, y=10, x_units="data", y_units="screen", text="", text_font_size="10pt",
+        self.closure_label = Label(x=0, y=200, x_units="data", y_units="screen", text="", text_font_size="10pt",
                                    text_color="firebrick", text_align="right")
-        self.onset_label = Label(x=0, y=30, x_units="data", y_units="screen", text="", text_font_size="10pt",
+        self.onset_label = Label(x=0, y=10, x_units="data", y_units="screen", text="", text_font_size="10pt",
                                  text_color="darkorange")
         for item in (self.closure_span, self.onset_span, self.closure_label, self.onset_label):
             self.fig_r.add_layout(item)
