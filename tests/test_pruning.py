@@ -121,7 +121,8 @@ def test_fit_default_is_pruned_and_gives_the_exhaustive_answer(objective, tmp_pa
     grid = pd.read_csv(tmp_path / "pruned" / "grid.csv")
     assert len(grid) == 5 * 5 * 5 and set(grid["status"]) == {"done", "pruned"}
     pruned_rows = grid[grid["status"] == "pruned"]
-    assert pruned_rows["error"].isna().all() and np.isfinite(pruned_rows[["error_lower_bound", "pruned_at"]].to_numpy()).all()
+    assert pruned_rows["error"].isna().all()
+    assert np.isfinite(pruned_rows[["error_lower_bound", "pruned_at"]].to_numpy()).all()
     assert pruned.summary["search"]["mode"] == "pruned"
     assert pruned.summary["search"]["simulated_hours"] < 0.6 * full.summary["search"]["simulated_hours"]
 
@@ -148,7 +149,8 @@ def test_interrupted_pruned_search_resumes_to_the_uninterrupted_table(objective,
                           on_records=interrupt)
         resumed = pruned_search(points, shape, out, objective, top_k=4, workers=1, progress=False)
         pd.testing.assert_frame_equal(resumed.table, whole.table)
-        assert resumed.rounds == [{**r, "elapsed_s": resumed.rounds[i]["elapsed_s"]} for i, r in enumerate(whole.rounds)]
+        timing = [{**r, "elapsed_s": 0.0} for r in resumed.rounds]
+        assert timing == [{**r, "elapsed_s": 0.0} for r in whole.rounds]
 
 
 def _group_gone(pgid: int, timeout: float = 10.0) -> bool:
@@ -190,3 +192,18 @@ def test_kill_9_mid_pruned_fit_then_resume_gives_the_uninterrupted_grid(objectiv
     assert not (killed / "grid.csv").exists()
     subprocess.run(cli, check=True, capture_output=True, timeout=300)
     pd.testing.assert_frame_equal(pd.read_csv(killed / "grid.csv"), pd.read_csv(tmp_path / "whole" / "grid.csv"))
+
+
+def test_weighted_grid_error_is_chi_and_its_pruned_search_is_exact(objective, tmp_path):
+    table = objective.observations.table()
+    table["velocity_sem"] = 0.5 + 0.25 * (table["layer"] % 3)  # unequal standard errors
+    weighted = LayerObjective(LayerObservations.from_table(table), n_cells=N_CELLS, weights="sem")
+    params = params_dict(wf.preset("control-fiber", beta=0.02))
+    chi = math.sqrt(np.sum((weighted.residuals(params) / table["velocity_sem"].to_numpy()) ** 2))
+    assert weighted(params)["error"] == pytest.approx(chi, rel=1e-12)
+    points, shape = _grid(["beta=0:0.04:0.01", "zeta=0,0.015,0.03", "gamma=0.014:0.02:0.002"],
+                          wf.preset("control-fiber"))
+    exhaustive = run_points(points, tmp_path / "all", weighted, workers=1, progress=False).table
+    pruned = pruned_search(points, shape, tmp_path / "pruned", weighted, top_k=4, workers=1, progress=False)
+    pd.testing.assert_frame_equal(_top(pruned.table, 4), _top(exhaustive, 4))
+    assert (pruned.table["status"] == "pruned").sum() > len(points) // 3

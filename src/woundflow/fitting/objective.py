@@ -233,7 +233,7 @@ class _ErrorAccumulator:
     """Stop hook of :meth:`LayerObjective.bounded_error`: the squared residuals, data time by data time."""
 
     def __init__(self, blocks: tuple, X_points: np.ndarray, prune_above: float) -> None:
-        self.blocks = blocks  # per data time: (observed velocities, their layer indices)
+        self.blocks = blocks  # per data time: (observed velocities, their layer indices, 1 / their weight)
         self.X_points = X_points
         self.prune_above = prune_above
         self.n_done = 0
@@ -243,17 +243,18 @@ class _ErrorAccumulator:
     def __call__(self, t: float, X: np.ndarray, r: np.ndarray, v: np.ndarray) -> bool:
         if self._weights is None:
             self._weights = spline_weights(X, self.X_points)
-        velocity, layer = self.blocks[self.n_done]
+        velocity, layer, scale = self.blocks[self.n_done]
         simulated = -(self._weights @ v)[layer]
-        residual = velocity - np.where(np.isfinite(simulated), simulated, 0.0)
+        residual = (velocity - np.where(np.isfinite(simulated), simulated, 0.0)) * scale
         self.squares += float(np.dot(residual, residual))
         self.n_done += 1
         return math.sqrt(self.squares) > self.prune_above
 
     def add_after_closure(self) -> int:
         """The next data time is after the closure: simulated velocity 0. Returns its count."""
-        velocity, _ = self.blocks[self.n_done]
-        self.squares += float(np.dot(velocity, velocity))
+        velocity, _, scale = self.blocks[self.n_done]
+        residual = velocity * scale
+        self.squares += float(np.dot(residual, residual))
         self.n_done += 1
         return velocity.size
 
@@ -269,6 +270,10 @@ class LayerObjective:
         thickness: Layer width (um).
         after_closure: ``"zero"`` or ``"reject"`` (see the module doc).
         n_cells, tol: Solver resolution and tolerance (None: defaults).
+        weights: The grid error's weights (:meth:`bounded_error`, ``__call__``): ``"none"``,
+            the paper's error, or ``"sem"``: each residual divided by its standard error
+            (the data's ``velocity_sem``), i.e. sqrt(chi^2). :meth:`residuals` stay unweighted
+            (:class:`~woundflow.fitting.likelihood.GaussianLikelihood` weights them itself).
     """
 
     observations: LayerObservations
@@ -276,6 +281,7 @@ class LayerObjective:
     after_closure: str = "zero"
     n_cells: int | None = None
     tol: float | None = None
+    weights: str = "none"
     _index: tuple = field(init=False, repr=False, compare=False)
     _blocks: tuple = field(init=False, repr=False, compare=False)
 
@@ -286,8 +292,13 @@ class LayerObjective:
         times = self.observations.times
         t_index, l_index = np.searchsorted(times, self.observations.time), self.observations.layer - 1
         object.__setattr__(self, "_index", (t_index, l_index))
+        if self.weights not in ("none", "sem"):
+            raise ParameterError(f"weights must be 'none' or 'sem', got {self.weights!r}")
+        if self.weights == "sem" and self.observations.sem is None:
+            raise DataFileError(f"{self.observations.source}: weights 'sem' need a velocity_sem column")
         velocity = self.observations.velocity
-        object.__setattr__(self, "_blocks", tuple((velocity[t_index == k], l_index[t_index == k])
+        scale = np.ones_like(velocity) if self.weights == "none" else 1.0 / self.observations.sem
+        object.__setattr__(self, "_blocks", tuple((velocity[t_index == k], l_index[t_index == k], scale[t_index == k])
                                                   for k in range(times.size)))
 
     def simulate(self, params: Params, radius: bool = True) -> LayerSimulation:
@@ -370,7 +381,7 @@ class LayerObjective:
         """What the errors depend on besides the parameters (checked on resume)."""
         return {"data": self.observations.digest(), "n_observations": len(self.observations),
                 "thickness": self.thickness, "after_closure": self.after_closure,
-                "n_cells": self.n_cells, "tol": self.tol}
+                "n_cells": self.n_cells, "tol": self.tol, **({"weights": "sem"} if self.weights == "sem" else {})}
 
 
 def information_criteria(error: float, n_observations: int, n_free: int) -> dict[str, float]:
