@@ -90,3 +90,21 @@ def test_unreachable_scheduler_is_a_clear_error():
 
     with pytest.raises(SweepExecutionError, match="cannot connect to the Dask scheduler at tcp://127.0.0.1:9"):
         DaskExecutor("tcp://127.0.0.1:9", timeout=1.0)
+
+
+def test_pruned_fit_search_on_dask_equals_the_local_one(cluster, tmp_path):
+    """The pruned grid search of a fit runs on the cluster and ends with the local table."""
+    from woundflow.fitting import LayerObjective, LayerObservations, synthesize
+    from woundflow.fitting.pruning import pruned_search
+
+    local, client = cluster
+    times = np.arange(0.0, 24.0 + 1e-9, 4.0)
+    data = synthesize(preset("control-fiber"), times, noise=1.0, seed=2, n_cells=16)
+    objective = LayerObjective(LayerObservations.from_table(data), n_cells=16)
+    axes = {"beta": parse_values("0.01:0.04:0.01"), "gamma": parse_values("0.012:0.02:0.002")}
+    points = full_points(preset("control-fiber"), grid_table(axes))
+    shape = (len(axes["beta"]), len(axes["gamma"]))
+    on_dask = pruned_search(points, shape, tmp_path / "dask", objective, top_k=3, client=client, progress=False)
+    here = pruned_search(points, shape, tmp_path / "local", objective, top_k=3, workers=1, progress=False)
+    pd.testing.assert_frame_equal(on_dask.table, here.table)
+    assert (here.table["status"] == "pruned").any()
