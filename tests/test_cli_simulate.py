@@ -60,3 +60,49 @@ def test_usage_errors_are_one_line(args, capsys):
     assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("woundflow: error:")
+
+
+def test_every_run_option_is_settable_in_the_solver_table(tmp_path):
+    config = tmp_path / "run.toml"
+    config.write_text('preset = "reference"\n[solver]\nt_end = 6\nmethod = "lagrangian"\ndt_output = 2\nn_cells = 32\n')
+    out = tmp_path / "run.nc"
+    assert main(["simulate", "--config", str(config), "--out", str(out), "--no-progress"]) == 0
+    ds = load_dataset(out)
+    assert list(ds["time"].values) == [0.0, 2.0, 4.0, 6.0] and ds.attrs["n_cells"] == 32
+    # the command line overrides the configuration
+    assert main(["simulate", "--config", str(config), "--t-end", "4", "--out", str(out), "--no-progress"]) == 0
+    assert load_dataset(out)["time"].values[-1] == 4.0
+
+
+def test_an_option_given_twice_in_a_configuration_is_one_clear_line(tmp_path, capsys):
+    config = tmp_path / "run.toml"
+    config.write_text('preset = "reference"\nt_end = 6\n[solver]\nt_end = 8\n')
+    assert main(["simulate", "--config", str(config), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "t_end" in err[0] and "[solver]" in err[0]
+
+
+def test_help_prints_bracketed_words_as_written(capsys):
+    assert main(["simulate", "--help"]) == 0
+    assert "[params], [solver]" in capsys.readouterr().out
+
+
+def test_simulate_from_fit_runs_the_best_fit(tmp_path):
+    data = tmp_path / "data.csv"
+    assert main(["synth", "--preset", "treated-fiber", "--set", "beta=0.02", "--set", "r_out=1500",
+                 "--times", "1:8:1", "--out", str(data)]) == 0
+    fit_dir = tmp_path / "fit"
+    assert main(["fit", str(data), "--base", "treated-fiber", "--set", "r_out=1500", "--param", "beta=0.01,0.02,0.03",
+                 "--no-refine", "--no-figures", "--workers", "1", "--no-progress", "--out", str(fit_dir)]) == 0
+    out = tmp_path / "best.nc"
+    assert main(["simulate", "--from-fit", str(fit_dir / "fit.json"), "--t-end", "2", "--out", str(out),
+                 "--no-progress"]) == 0
+    ds = load_dataset(out)
+    assert ds.attrs["beta"] == 0.02 and ds.attrs["r_out"] == 1500.0 and ds.attrs["eta"] == 20.0
+
+
+def test_from_fit_with_a_preset_is_refused(tmp_path, capsys):
+    fit_json = tmp_path / "fit.json"
+    fit_json.write_text("{}")
+    assert main(["simulate", "--from-fit", str(fit_json), "--preset", "reference", "--no-progress"]) == 2
+    assert "--from-fit" in capsys.readouterr().err

@@ -118,7 +118,7 @@ def reference_dataset():
 def test_dataset_layout_and_attributes(reference_dataset):
     ds = reference_dataset
     p = wf.preset("reference")
-    assert set(VARIABLE_UNITS) <= set(ds.data_vars)
+    assert set(VARIABLE_UNITS) <= set(ds.variables)
     assert ds["r"].dims == ("time", "X")
     assert ds["X"].values[0] == p.r0 and ds["X"].values[-1] == p.r_out
     assert ds.attrs["solver"] == "eulerian"

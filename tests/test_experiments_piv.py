@@ -19,7 +19,7 @@ PIXEL, DT = 2.0, 0.25
 
 
 def _assert_linear_field(rates: xr.Dataset) -> None:
-    valid = np.isfinite(rates["u"].to_numpy())
+    valid = np.isfinite(rates["vx"].to_numpy())
     assert valid.sum() >= 11
     assert np.isfinite(rates["D_xx"].to_numpy()).sum() >= valid.sum() - 2  # masked neighbours only
     for name, value in (("D_xx", D_XX), ("D_yy", D_YY), ("D_xy", D_XY), ("areal_rate", D_XX + D_YY),
@@ -50,7 +50,7 @@ def test_every_text_format_gives_the_strain_rate_of_the_fixture(name, kwargs):
 
 def test_invalid_pivlab_vectors_are_masked():
     piv = pv.read_piv(DATA / "pivlab_calibrated_0001.txt")
-    assert int(np.isnan(piv["u"].to_numpy()).sum()) == 1
+    assert int(np.isnan(piv["vx"].to_numpy()).sum()) == 1
     assert piv.sizes == {"time": 1, "y": 3, "x": 4}
 
 
@@ -95,7 +95,7 @@ def test_pivlab_mat_single_frame_and_session_export(tmp_path):
     last = rates["D_xx"].to_numpy()[2]
     assert np.isfinite(last).sum() == 10  # the masked vector and its neighbour at the grid edge
     np.testing.assert_allclose(last[np.isfinite(last)], 3 * D_XX, rtol=1e-6)
-    assert int(np.isnan(rates["u"].to_numpy()).sum()) == n
+    assert int(np.isnan(rates["vx"].to_numpy()).sum()) == n
 
 
 def _field(u_func, spacing=10.0, half=400.0):

@@ -167,12 +167,12 @@ def test_synthetic_commands_feed_the_analysis_commands(flow, tmp_path):
     assert cli.main(["synth-piv", str(sim), "--out", str(pivlab), "--format", "pivlab", "--spacing", "50"]) == 0
     read_back = pv.read_piv(sorted(pivlab.glob("*.txt")), frame_interval=0.5)
     direct = sy.synthetic_piv(flow.isel(time=slice(0, 13)), spacing=50.0, noise=0.5, seed=0)
-    np.testing.assert_allclose(read_back["u"], direct["u"], rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(read_back["vx"], direct["vx"], rtol=1e-6, atol=1e-9)
     openpiv = tmp_path / "openpiv"
     assert cli.main(["synth-piv", str(sim), "--out", str(openpiv), "--format", "openpiv", "--spacing", "50",
                      "--pixel-size", "2"]) == 0
     read_back = pv.read_piv(sorted(openpiv.glob("*.txt")), "openpiv", pixel_size=2.0, frame_interval=0.5)
-    np.testing.assert_allclose(read_back["v"], direct["v"], rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(read_back["vy"], direct["vy"], rtol=1e-5, atol=1e-6)
 
 
 def test_end_to_end_on_the_solver(tmp_path):

@@ -103,7 +103,7 @@ def test_dataset_layout(control_fiber):
         "dv_dr", "v_over_r", "areal_rate", "gamma_Dr", "gamma_Dth", "gamma_er", "gamma_eth",
         "v_g", "v_e", "v_D", "thickness", "dvz_dz",
     }
-    assert expected <= set(ds.data_vars)
+    assert expected <= set(ds.variables)
     assert ds.sizes["X"] == 97 and ds["time"].values[0] == 0.0
     assert ds["X"].values[0] == 850.0 and ds["X"].values[-1] == 1700.0
     for key in ("beta", "zeta", "eta", "k_h", "gamma", "mu", "r0", "r_out", "closure_radius", "solver",

@@ -33,31 +33,33 @@ from woundflow.params import Params
 
 __all__ = ["build_dataset", "derivative_along", "integrate_from_outer", "VARIABLE_UNITS"]
 
+#: (CF/UDUNITS unit, long name) of every variable. Stresses and energies are in units of the
+#: shear modulus mu: their CF unit is "1" and their long name says "/ mu".
 VARIABLE_UNITS: dict[str, tuple[str, str]] = {
     "R": ("um", "gap radius R(t)"),
     "r": ("um", "current radius of the material point"),
-    "v": ("um/h", "radial velocity (outward positive)"),
+    "v": ("um h-1", "radial velocity (outward positive)"),
     "f_er": ("1", "radial elastic stretch"),
     "f_eth": ("1", "circumferential elastic stretch"),
     "f_ez": ("1", "thickness elastic stretch 1/(f_er f_eth)"),
-    "sigma_rr": ("mu", "radial Cauchy stress"),
-    "sigma_thth": ("mu", "circumferential Cauchy stress"),
-    "sigma_iso": ("mu", "isotropic stress (s_rr + s_thth)/2"),
-    "sigma_dev": ("mu", "deviatoric stress (s_rr - s_thth)/2"),
-    "dv_dr": ("1/h", "radial strain rate dv/dr"),
-    "v_over_r": ("1/h", "circumferential strain rate v/r"),
-    "areal_rate": ("1/h", "areal strain rate dv/dr + v/r"),
-    "gamma_Dr": ("1/h", "radial fluidic rearrangement rate"),
-    "gamma_Dth": ("1/h", "circumferential fluidic rearrangement rate"),
-    "gamma_er": ("1/h", "radial elastic strain rate dv/dr - gamma - gamma_Dr"),
-    "gamma_eth": ("1/h", "circumferential elastic strain rate v/r - gamma - gamma_Dth"),
-    "v_g": ("um/h", "growth sub-flow, integral of gamma from r_out"),
-    "v_e": ("um/h", "elastic sub-flow, integral of gamma_er from r_out"),
-    "v_D": ("um/h", "fluidic sub-flow, integral of gamma_Dr from r_out"),
+    "sigma_rr": ("1", "radial Cauchy stress / mu"),
+    "sigma_thth": ("1", "circumferential Cauchy stress / mu"),
+    "sigma_iso": ("1", "isotropic stress (s_rr + s_thth)/2 / mu"),
+    "sigma_dev": ("1", "deviatoric stress (s_rr - s_thth)/2 / mu"),
+    "dv_dr": ("h-1", "radial strain rate dv/dr"),
+    "v_over_r": ("h-1", "circumferential strain rate v/r"),
+    "areal_rate": ("h-1", "areal strain rate dv/dr + v/r"),
+    "gamma_Dr": ("h-1", "radial fluidic rearrangement rate"),
+    "gamma_Dth": ("h-1", "circumferential fluidic rearrangement rate"),
+    "gamma_er": ("h-1", "radial elastic strain rate dv/dr - gamma - gamma_Dr"),
+    "gamma_eth": ("h-1", "circumferential elastic strain rate v/r - gamma - gamma_Dth"),
+    "v_g": ("um h-1", "growth sub-flow, integral of gamma from r_out"),
+    "v_e": ("um h-1", "elastic sub-flow, integral of gamma_er from r_out"),
+    "v_D": ("um h-1", "fluidic sub-flow, integral of gamma_Dr from r_out"),
     "thickness": ("1", "thickness relative to the initial thickness h/h0"),
-    "dvz_dz": ("1/h", "out-of-plane strain rate 2 gamma - dv/dr - v/r"),
-    "dissipation": ("mu/h", "rearrangement power sigma : Gamma_D"),
-    "energy_density": ("mu", "elastic energy per unit volume W(F_e)"),
+    "dvz_dz": ("h-1", "out-of-plane strain rate 2 gamma - dv/dr - v/r"),
+    "dissipation": ("h-1", "rearrangement power sigma : Gamma_D / mu"),
+    "energy_density": ("1", "elastic energy per unit volume W(F_e) / mu"),
 }
 
 
@@ -173,6 +175,9 @@ def build_dataset(
             "X": ("X", X, {"units": "um", "long_name": "initial radius (material coordinate)"}),
         },
     )
+    # r(time, X) is where each material point is: a coordinate, so that fields plot against it
+    # (ds.areal_rate.plot(x="r", y="time")).
+    ds = ds.set_coords("r")
     from woundflow import __version__
 
     ds.attrs.update(p.as_attrs())

@@ -497,6 +497,8 @@ def fit(
         "model": name,
         "grid_best": grid_best,
         "refined_best": refined_best,
+        # what `woundflow simulate --from-fit` needs to run the best fit: the fixed values too
+        "base_parameters": base.model_dump(),
         "free_parameters": free,
         "bounds": bounds,
         "n_observations": n_obs,
@@ -610,7 +612,8 @@ def compare_fits(
     for name, (base, axes) in models.items():
         result = fit(observations, base, axes, out_dir / name, name=name, **options)
         summaries[name] = {k: result.summary[k] for k in
-                           ("grid_best", "refined_best", "information_criteria", "free_parameters")}
+                           ("grid_best", "refined_best", "base_parameters", "information_criteria",
+                            "free_parameters")}
         ic = result.summary["information_criteria"]
         rows.append({"model": name, "error": result.refined_best["error"],
                      "grid_error": result.grid_best["error"],
@@ -623,7 +626,8 @@ def compare_fits(
     table.to_csv(out_dir / "comparison.csv", index=False)
     best = str(table.loc[table["aic"].idxmin(), "model"])
     overall = {"best_model": best, "criterion": "aic", "grid_best": summaries[best]["grid_best"],
-               "refined_best": summaries[best]["refined_best"], "models": summaries}
+               "refined_best": summaries[best]["refined_best"],
+               "base_parameters": summaries[best]["base_parameters"], "models": summaries}
     (out_dir / "fit.json").write_text(json.dumps(overall, indent=2, allow_nan=True))
     return table
 

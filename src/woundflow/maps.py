@@ -19,7 +19,8 @@ import numpy as np
 import xarray as xr
 
 from woundflow.errors import ParameterError
-from woundflow.params import Params, preset
+from woundflow.io.datasets import save_dataset
+from woundflow.params import Params, parameter_attrs, preset
 from woundflow.sweeps.engine import sweep
 from woundflow.sweeps.grid import parse_values
 
@@ -96,7 +97,7 @@ def parameter_map(
     table = result.table
     dims = [y[0], x[0]] if y is not None else [x[0]]
     shape = tuple(len(axes[d]) for d in dims)
-    coords = {d: (d, np.asarray(axes[d], float)) for d in dims}
+    coords = {d: (d, np.asarray(axes[d], float), parameter_attrs(d)) for d in dims}
     data = {}
     for name, (label, _) in OUTCOMES.items():
         values = table[name].to_numpy(float) if name in table else np.full(len(table), np.nan)
@@ -104,11 +105,12 @@ def parameter_map(
     data["failed"] = (dims, (table["status"] == "failed").to_numpy().astype("int8").reshape(shape),
                       {"long_name": "simulation failed"})
     ds = xr.Dataset(data, coords=coords)
-    ds.attrs.update(base.as_attrs())
+    # The swept parameters are coordinates: the base values of those would only mislead.
+    ds.attrs.update({name: value for name, value in base.as_attrs().items() if name not in dims})
     ds.attrs["t_end"] = float(t_end)
     ds.attrs["x"] = x[0]
     ds.attrs["y"] = y[0] if y is not None else ""
-    ds.to_netcdf(out_dir / "map.nc", engine="h5netcdf")
+    save_dataset(ds, out_dir / "map.nc")
     return ds
 
 

@@ -148,6 +148,18 @@ PRESETS: dict[str, dict[str, float]] = {
 }
 
 
+def parameter_attrs(name: str) -> dict[str, str]:
+    """CF attributes (``units``, ``long_name``) of a parameter, e.g. for a swept axis."""
+    if name not in _RANGES:
+        return {"long_name": name}
+    unit, meaning = _RANGES[name][4], _RANGES[name][5]
+    cf_unit = {"-": "1", "stress unit": "1", "1/(mu h)": "h-1", "mu": "1", "1/h": "h-1"}.get(unit, unit)
+    attrs = {"units": cf_unit, "long_name": meaning}
+    if unit in {"1/(mu h)", "mu", "stress unit"}:
+        attrs["comment"] = f"in units of {unit} (stresses in units of the shear modulus mu)"
+    return attrs
+
+
 def preset(name: str, **changes: Any) -> Params:
     """Return the parameters of a named preset, optionally with some values changed.
 

@@ -10,4 +10,6 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    # Plain help text: "[params]" and similar must print as written, not be read as rich markup.
+    rich_markup_mode=None,
 )

@@ -114,12 +114,17 @@ def piv_command(
 
     fields = pv.read_piv(files, format, pixel_size=pixel_size, frame_interval=frame_interval, t0=t0, units=units)
     rates = pv.strain_rates(fields)
+    # Everything that can fail on the user's options runs before anything is written.
+    gap_center = _center(center)
+    profiles = None if gap_center is None else pv.azimuthal_average(rates, gap_center, dr=dr)
+    if frame_interval is not None:
+        rates.attrs["frame_interval"] = float(frame_interval)
+    if gap_center is not None:
+        rates.attrs["center_x"], rates.attrs["center_y"] = (float(c) for c in gap_center)
     out.mkdir(parents=True, exist_ok=True)
     save_dataset(rates, out / "strain_rates.nc")
     typer.echo(f"{rates.sizes['time']} frame(s) on a {rates.sizes['y']} x {rates.sizes['x']} grid -> {out / 'strain_rates.nc'}")
-    profiles = None
-    if center is not None:
-        profiles = pv.azimuthal_average(rates, _center(center), dr=dr)
+    if profiles is not None:
         profiles.to_dataframe().reset_index().to_csv(out / "azimuthal.csv", index=False, float_format="%.6g")
         typer.echo(f"azimuthal averages -> {out / 'azimuthal.csv'}")
     if plot:

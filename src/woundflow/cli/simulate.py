@@ -12,7 +12,7 @@ from woundflow.cli.app import app
 from woundflow.errors import ParameterError
 from woundflow.params import PARAMETER_NAMES, PRESETS, Params, parse_assignment, preset
 
-__all__ = ["load_config", "resolve_params"]
+__all__ = ["fit_parameters", "load_config", "resolve_params", "run_options"]
 
 _CONFIG_KEYS = {"preset", "t_end", "method", "params", "solver"}
 
@@ -43,10 +43,34 @@ def load_config(path: Path) -> dict[str, Any]:
     return config
 
 
-def resolve_params(preset_name: str | None, config: dict[str, Any], assignments: list[str]) -> Params:
-    """Parameters from a preset, then the config's [params], then ``--set`` assignments."""
+def fit_parameters(path: Path) -> dict[str, Any]:
+    """The best parameters of a fit (``fit.json`` of ``woundflow fit``): its fixed base values
+    updated with the refined best (or, without refinement, the grid's best)."""
+    import json
+
+    try:
+        summary = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ParameterError(f"{path}: no such fit file (give the fit.json that `woundflow fit --out DIR` wrote)") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ParameterError(f"{path}: not a JSON fit summary ({exc})") from None
+    best = (summary.get("refined_best") or {}).get("params") or (summary.get("grid_best") or {}).get("params")
+    if not isinstance(best, dict) or "base_parameters" not in summary:
+        raise ParameterError(f"{path}: no best parameters and base_parameters in it; is it a fit.json of woundflow fit?")
+    values = {k: v for k, v in summary["base_parameters"].items() if v is not None}
+    values.update(best)
+    return values
+
+
+def resolve_params(preset_name: str | None, config: dict[str, Any], assignments: list[str],
+                   from_fit: Path | None = None) -> Params:
+    """Parameters from a preset (or a fit's best), then the config's [params], then ``--set``."""
     base_name = preset_name or config.get("preset")
+    if from_fit is not None and base_name:
+        raise ParameterError("give either a preset or --from-fit, not both (use --set to change a fitted value)")
     values: dict[str, Any] = preset(base_name).model_dump() if base_name else {}
+    if from_fit is not None:
+        values = fit_parameters(from_fit)
     values.update(config.get("params", {}))
     for text in assignments:
         name, value = parse_assignment(text)
@@ -55,6 +79,28 @@ def resolve_params(preset_name: str | None, config: dict[str, Any], assignments:
     if missing:
         raise ParameterError(f"no value for {', '.join(missing)}: give --preset, a config [params] table or --set")
     return Params(**values)
+
+
+def run_options(config: dict[str, Any], given: dict[str, Any], source: Path | None = None) -> dict[str, Any]:
+    """The solver options of a run, each from one place.
+
+    ``t_end`` and ``method`` may stand at the top level of the configuration or in its
+    ``[solver]`` table, not in both; options given on the command line (``given``, None
+    when absent) override the configuration.
+
+    Raises:
+        ParameterError: an option given twice in the configuration.
+    """
+    options = dict(config.get("solver", {}))
+    for key in ("t_end", "method"):
+        if key in config:
+            if key in options:
+                raise ParameterError(
+                    f"{source}: {key} is given both at the top level and in [solver]; give it in one place"
+                )
+            options[key] = config[key]
+    options.update({key: value for key, value in given.items() if value is not None})
+    return options
 
 
 @app.command("presets")
@@ -70,10 +116,11 @@ def presets_command() -> None:
 def simulate_command(
     preset_name: Optional[str] = typer.Option(None, "--preset", "-p", help=f"Base preset: {', '.join(PRESETS)}."),
     assignments: list[str] = typer.Option([], "--set", "-s", help="Override a parameter, e.g. --set beta=0.02 (repeatable)."),
-    config: Optional[Path] = typer.Option(None, "--config", "-c", help="TOML file with preset, [params], [solver]."),
+    from_fit: Optional[Path] = typer.Option(None, "--from-fit", help="Run the best fit of this fit.json (woundflow fit)."),
+    config: Optional[Path] = typer.Option(None, "--config", "-c", help="TOML file with preset, [params], [solver]; command-line options override it."),
     t_end: Optional[float] = typer.Option(None, "--t-end", help="Final time in h if not closed before (default 48)."),
     method: Optional[str] = typer.Option(None, "--method", help="Solver: lagrangian (default) or eulerian."),
-    dt_output: float = typer.Option(0.5, "--dt-output", help="Output interval (h)."),
+    dt_output: Optional[float] = typer.Option(None, "--dt-output", help="Output interval in h (default 0.5)."),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="Write the Dataset to this netCDF file."),
     plot: Optional[Path] = typer.Option(None, "--plot", help="Write an overview figure (png, pdf, svg)."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
@@ -84,11 +131,11 @@ def simulate_command(
     from woundflow.solvers import simulate
 
     cfg = load_config(config) if config else {}
-    params = resolve_params(preset_name, cfg, assignments)
-    final_time = t_end if t_end is not None else float(cfg.get("t_end", 48.0))
-    options = dict(cfg.get("solver", {}))
+    params = resolve_params(preset_name, cfg, assignments, from_fit)
+    options = run_options(cfg, {"t_end": t_end, "method": method, "dt_output": dt_output}, source=config)
+    final_time = float(options.pop("t_end", 48.0))
     ds = simulate(
-        params, final_time, method=method or cfg.get("method", "lagrangian"), dt_output=dt_output,
+        params, final_time, method=options.pop("method", "lagrangian"), dt_output=options.pop("dt_output", 0.5),
         progress=progress, **options,
     )
     typer.echo(summary_text(ds))

@@ -379,7 +379,9 @@ def _detect_format(path: Path) -> str:
 
 
 def piv_dataset(times: Sequence[float], frames: Sequence[Frame], source: str = "PIV") -> xr.Dataset:
-    """Stack frames on one grid into a Dataset (time, y, x) with u, v (um/h)."""
+    """Stack frames on one grid into a Dataset (time, y, x) with vx, vy (um/h).
+
+    (Not ``v``: in woundflow ``v`` is the radial velocity of a simulation.)"""
     if len(frames) == 0:
         raise DataFileError(f"{source}: no PIV frames")
     x, y = frames[0][0], frames[0][1]
@@ -389,8 +391,8 @@ def piv_dataset(times: Sequence[float], frames: Sequence[Frame], source: str = "
     u = np.stack([f[2] for f in frames])
     v = np.stack([f[3] for f in frames])
     return xr.Dataset(
-        {"u": (("time", "y", "x"), u, {"units": "um/h", "long_name": "velocity along x"}),
-         "v": (("time", "y", "x"), v, {"units": "um/h", "long_name": "velocity along y"})},
+        {"vx": (("time", "y", "x"), u, {"units": "um/h", "long_name": "velocity along x"}),
+         "vy": (("time", "y", "x"), v, {"units": "um/h", "long_name": "velocity along y"})},
         coords={"time": ("time", np.asarray(times, dtype=float), {"units": "h"}),
                 "x": ("x", x, {"units": "um"}), "y": ("y", y, {"units": "um"})},
         attrs={"source": source},
@@ -477,8 +479,8 @@ def strain_rates(piv: xr.Dataset) -> xr.Dataset:
     if x.size < 2 or y.size < 2:
         raise DataFileError("the PIV grid needs at least 2 x 2 vectors to differentiate")
     dx, dy = float(x[1] - x[0]), float(y[1] - y[0])
-    u = piv["u"].to_numpy()
-    v = piv["v"].to_numpy()
+    u = piv["vx"].to_numpy()
+    v = piv["vy"].to_numpy()
     du_dx, dv_dx = _derivative(u, dx, -1), _derivative(v, dx, -1)
     du_dy, dv_dy = _derivative(u, dy, -2), _derivative(v, dy, -2)
     dxy = 0.5 * (du_dy + dv_dx)
@@ -524,7 +526,8 @@ def azimuthal_average(rates: xr.Dataset, center: tuple[float, float], *, dr: flo
     y = rates["y"].to_numpy()
     spacing = float(min(abs(x[1] - x[0]), abs(y[1] - y[0])))
     check_center(center, (x.min() - spacing / 2, x.max() + spacing / 2, y.min() - spacing / 2,
-                          y.max() + spacing / 2), str(rates.attrs.get("source", "PIV")))
+                          y.max() + spacing / 2), str(rates.attrs.get("source", "PIV")),
+                 hint="e.g. the gap center that `woundflow border` reports for the first mask")
     dr = 2.0 * spacing if dr is None else float(dr)
     if not dr > 0:
         raise ParameterError(f"ring width dr must be > 0 um, got {dr!r}")
@@ -537,8 +540,8 @@ def azimuthal_average(rates: xr.Dataset, center: tuple[float, float], *, dr: flo
     with np.errstate(invalid="ignore", divide="ignore"):
         c, s = X / rho, Y / rho
     theta = np.arctan2(Y, X)
-    u = rates["u"].to_numpy()
-    v = rates["v"].to_numpy()
+    u = rates["vx"].to_numpy()
+    v = rates["vy"].to_numpy()
     dxx, dyy, dxy = (rates[k].to_numpy() for k in ("D_xx", "D_yy", "D_xy"))
     d_rr = c * c * dxx + 2 * c * s * dxy + s * s * dyy
     d_tt = s * s * dxx - 2 * c * s * dxy + c * c * dyy
@@ -585,9 +588,9 @@ def azimuthal_average(rates: xr.Dataset, center: tuple[float, float], *, dr: flo
 
 
 def write_piv_csv(piv: xr.Dataset, path: str | Path) -> Path:
-    """Write u, v as the plain CSV ``time, x, y, u, v`` (h, um, um/h); returns the path."""
+    """Write vx, vy as the plain CSV ``time, x, y, u, v`` (h, um, um/h: PIV's own column names)."""
     path = Path(path)
-    table = piv[["u", "v"]].to_dataframe().reset_index()[["time", "x", "y", "u", "v"]]
+    table = piv[["vx", "vy"]].rename({"vx": "u", "vy": "v"}).to_dataframe().reset_index()[["time", "x", "y", "u", "v"]]
     table.to_csv(path, index=False, float_format="%.6g")
     return path
 
@@ -600,8 +603,8 @@ def write_pivlab_txt(piv: xr.Dataset, directory: str | Path, *, stem: str = "PIV
     X, Y = np.meshgrid(piv["x"].to_numpy() * 1e-6, piv["y"].to_numpy() * 1e-6)
     to_si = 1e-6 / 3600.0
     for k in range(piv.sizes["time"]):
-        u = piv["u"].to_numpy()[k] * to_si
-        v = piv["v"].to_numpy()[k] * to_si
+        u = piv["vx"].to_numpy()[k] * to_si
+        v = piv["vy"].to_numpy()[k] * to_si
         path = directory / f"{stem}_{k + 1:04d}.txt"
         with path.open("w") as fh:
             fh.write("PIVlab by W.Th. & E.J.S., ASCII chart output - synthetic\n")
@@ -621,8 +624,8 @@ def write_openpiv_txt(piv: xr.Dataset, directory: str | Path, *, pixel_size: flo
     X, Y = np.meshgrid(piv["x"].to_numpy() / pixel_size, piv["y"].to_numpy() / pixel_size)
     paths = []
     for k in range(piv.sizes["time"]):
-        u = piv["u"].to_numpy()[k] * frame_interval / pixel_size
-        v = piv["v"].to_numpy()[k] * frame_interval / pixel_size
+        u = piv["vx"].to_numpy()[k] * frame_interval / pixel_size
+        v = piv["vy"].to_numpy()[k] * frame_interval / pixel_size
         mask = ~np.isfinite(u)
         table = np.column_stack([X.ravel(), Y.ravel(), np.where(mask, 0.0, u).ravel(),
                                  np.where(mask, 0.0, v).ravel(), np.zeros(u.size), mask.ravel().astype(float)])

@@ -699,8 +699,11 @@ def gap_from_mask(mask: np.ndarray | str | Path, pixel_size: float = 1.0) -> tup
 
 
 def check_center(center: tuple[float, float], extent: tuple[float, float, float, float] | None,
-                 source: str = "") -> None:
-    """Raise when the gap center lies outside the image extent (xmin, xmax, ymin, ymax) in um."""
+                 source: str = "", hint: str = "or estimate it from the first gap mask (--mask)") -> None:
+    """Raise when the gap center lies outside the image extent (xmin, xmax, ymin, ymax) in um.
+
+    ``hint`` ends the message: what else the calling command offers to find the center.
+    """
     if extent is None:
         return
     x, y = center
@@ -709,8 +712,7 @@ def check_center(center: tuple[float, float], extent: tuple[float, float, float,
         where = f"{source}: " if source else ""
         raise DataFileError(
             f"{where}the gap center ({x:g}, {y:g}) um lies outside the image [{x0:g}, {x1:g}] x "
-            f"[{y0:g}, {y1:g}] um; give the center in um (not pixels) in the image's coordinates, "
-            f"or estimate it from the first gap mask (--mask)"
+            f"[{y0:g}, {y1:g}] um; give the center in um (not pixels) in the image's coordinates, {hint}"
         )
 
 

@@ -75,7 +75,7 @@ def compare_runs(runs: xr.Dataset | Mapping[str, xr.Dataset],
                     continue
                 name = names[col]
                 values = [field_values(ds, name) for _, ds in items]
-                is_rate = _units(items[0][1], name) == "1/h"
+                is_rate = _units(items[0][1], name) == "h-1"
                 vmin, vmax = centred_limits(values) if is_rate else robust_limits(values)
                 for row, ((label, ds), z) in enumerate(zip(items, values)):
                     ax = axes[row, col]
