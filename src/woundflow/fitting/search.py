@@ -1,0 +1,269 @@
+"""Fitting the model to layer velocities: grid search on the sweep engine, then refinement.
+
+The paper (appendix `Sec.Fitting`) calibrates the model by a brute-force grid search
+minimizing the error of :mod:`woundflow.fitting.objective`. :func:`fit` runs that grid
+search on :func:`woundflow.sweeps.run_points` (resumable, local or Dask), then a bounded
+local refinement (``scipy.optimize.least_squares`` on the residual vector, multi-start
+from the best grid points) that never ends worse than the grid's best, and writes
+``fit.json``, ``grid.csv`` and the figures.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any, Mapping, NamedTuple, Sequence
+
+import numpy as np
+import pandas as pd
+
+from woundflow.errors import ParameterError, SolverError, WoundflowError
+from woundflow.fitting.objective import LayerObjective, LayerObservations, information_criteria
+from woundflow.fitting.uncertainty import parameter_uncertainty
+from woundflow.params import Params
+from woundflow.sweeps.engine import run_points
+from woundflow.sweeps.grid import MODEL_PARAMETERS, full_points, grid_table, params_dict, parse_values
+
+__all__ = [
+    "FitResult",
+    "fit",
+    "compare_fits",
+    "PAPER_GRIDS",
+    "paper_grid",
+]
+
+_FIBER = {"beta": "0:0.05:0.005", "zeta": "0:0.05:0.005", "eta": "10:100:10", "k_h": "0.3:0.7:0.1"}
+_NOFIBER = {"beta": "0:0.05:0.005", "zeta": "0:0.02:0.005"}
+
+#: The grid searches of appendix `Sec.Fitting` (tables `tab:fiber-reinforcement`,
+#: `tab:no-fiber-reinforcement`): name -> (fixed parameters, swept ranges).
+PAPER_GRIDS: dict[str, tuple[dict[str, float], dict[str, str]]] = {
+    "paper-fiber-control": ({}, {**_FIBER, "gamma": "0.012:0.024:0.002"}),
+    "paper-fiber-treated": ({}, {**_FIBER, "gamma": "0.020:0.028:0.002"}),
+    "paper-nofiber-control": ({"eta": 0.0, "k_h": 0.5}, {**_NOFIBER, "gamma": "0.022:0.030:0.002"}),
+    "paper-nofiber-treated": ({"eta": 0.0, "k_h": 0.5}, {**_NOFIBER, "gamma": "0.024:0.036:0.002"}),
+}
+
+
+def paper_grid(name: str) -> tuple[dict[str, float], dict[str, tuple[float, ...]]]:
+    """Fixed parameters and axes of a paper grid (``paper-fiber-control`` ...).
+
+    Raises:
+        ParameterError: Unknown name.
+    """
+    if name not in PAPER_GRIDS:
+        raise ParameterError(f"unknown grid {name!r}; choose one of {', '.join(PAPER_GRIDS)}")
+    fixed, ranges = PAPER_GRIDS[name]
+    return dict(fixed), {k: parse_values(v, k) for k, v in ranges.items()}
+
+
+# --------------------------------------------------------------------------------------
+# fit
+# --------------------------------------------------------------------------------------
+class FitResult(NamedTuple):
+    """Outcome of :func:`fit`.
+
+    Attributes:
+        grid_best: ``{"params": {...}, "error": e}`` of the best grid point.
+        refined_best: Same after refinement (never worse than ``grid_best``).
+        grid: Every grid point with its error (``grid.csv``).
+        summary: Everything written to ``fit.json``.
+        out_dir: Output folder.
+    """
+
+    grid_best: dict[str, Any]
+    refined_best: dict[str, Any]
+    grid: pd.DataFrame
+    summary: dict[str, Any]
+    out_dir: Path
+
+
+def _best_rows(grid: pd.DataFrame, n: int) -> pd.DataFrame:
+    ok = grid[(grid["status"] == "done") & np.isfinite(grid["error"].astype(float))]
+    return ok.sort_values(["error", "point"]).head(n)
+
+
+def _refine(objective: LayerObjective, base: dict[str, float], free: list[str],
+            bounds: dict[str, tuple[float, float]], start: dict[str, float], max_nfev: int
+            ) -> tuple[dict[str, float], float, int]:
+    from scipy.optimize import least_squares
+
+    lo = np.array([bounds[n][0] for n in free])
+    span = np.array([bounds[n][1] - bounds[n][0] for n in free])
+    penalty = 1e3 + np.abs(objective.observations.velocity)
+
+    def to_params(z: np.ndarray) -> dict[str, float]:
+        values = lo + np.clip(z, 0.0, 1.0) * span
+        return {**base, **{n: float(v) for n, v in zip(free, values)}}
+
+    def residual(z: np.ndarray) -> np.ndarray:
+        try:
+            res = objective.residuals(to_params(z))
+        except WoundflowError:
+            return penalty
+        return np.where(np.isfinite(res), res, penalty)
+
+    z0 = np.array([(start[n] - bounds[n][0]) / (bounds[n][1] - bounds[n][0]) for n in free])
+    solution = least_squares(residual, np.clip(z0, 0.0, 1.0), bounds=(0.0, 1.0), method="trf",
+                             diff_step=1e-3, x_scale=1.0, max_nfev=max_nfev, xtol=1e-8, ftol=1e-10)
+    params = to_params(solution.x)
+    error = float(np.sqrt(np.sum(residual(solution.x) ** 2)))
+    return params, error, int(solution.nfev)
+
+
+def _entry(params: Mapping[str, float], error: float) -> dict[str, Any]:
+    return {"params": {n: float(params[n]) for n in MODEL_PARAMETERS if n in params}, "error": float(error)}
+
+
+def fit(
+    observations: LayerObservations,
+    base: Params,
+    axes: Mapping[str, Sequence[float]],
+    out_dir: str | Path,
+    *,
+    refine: bool = True,
+    n_starts: int = 3,
+    max_nfev: int = 40,
+    thickness: float = 50.0,
+    after_closure: str = "zero",
+    n_cells: int | None = None,
+    tol: float | None = None,
+    figures: bool = True,
+    name: str | None = None,
+    **sweep_options: Any,
+) -> FitResult:
+    """Grid search over ``axes`` (on the sweep engine), then bounded multi-start refinement.
+
+    Args:
+        observations: Layer velocities.
+        base: Parameters that are not swept.
+        axes: ``{name: values}`` of the grid (e.g. :func:`paper_grid`).
+        out_dir: Output folder: ``results.sqlite`` (resumable), ``grid.csv``, ``fit.json``,
+            ``fit.png`` (data against the best fit, `Fig3S`), ``landscape.png``.
+        refine: Run the local refinement after the grid search.
+        n_starts: Refinement starts, from the best distinct grid points.
+        max_nfev: Residual evaluations per start (least_squares ``max_nfev``).
+        thickness: Layer width (um).
+        after_closure: ``"zero"`` or ``"reject"`` (module doc).
+        n_cells, tol: Solver resolution and tolerance.
+        figures: Draw the figures.
+        name: Label of this model in ``fit.json`` (e.g. the grid name).
+        **sweep_options: For :func:`~woundflow.sweeps.run_points` (workers, scheduler, ...).
+
+    Raises:
+        SolverError: No grid point could be simulated.
+    """
+    if int(n_starts) < 1 or int(max_nfev) < 1:
+        raise ParameterError(f"n_starts and max_nfev must be >= 1, got {n_starts!r} and {max_nfev!r}")
+    out_dir = Path(out_dir)
+    objective = LayerObjective(observations, thickness, after_closure, n_cells, tol)
+    points = full_points(base, grid_table(axes), source="grid")
+    sweep_options.setdefault("description", f"fit {name}" if name else "fit")
+    result = run_points(points, out_dir, objective, results_name="grid.csv", **sweep_options)
+    grid = result.table
+    best = _best_rows(grid, max(1, n_starts))
+    if best.empty:
+        reasons = grid["message"].replace("", np.nan).dropna().unique()[:3]
+        raise SolverError(f"no grid point gave a finite error ({result.n_failed} failed; e.g. {'; '.join(reasons)})")
+    row0 = best.iloc[0]
+    grid_best = _entry(row0, row0["error"])
+    free = [n for n, values in axes.items() if len(values) > 1]
+    bounds = {n: (float(min(axes[n])), float(max(axes[n]))) for n in free}
+    refined_best = dict(grid_best)
+    starts = []
+    if refine and free:
+        fixed = params_dict(base)
+        for _, row in best.iterrows():
+            start = {n: float(row[n]) for n in free}
+            point_base = {**fixed, **{n: float(row[n]) for n in MODEL_PARAMETERS}}
+            params, error, nfev = _refine(objective, point_base, free, bounds, start, max_nfev)
+            starts.append({"start": start, "start_error": float(row["error"]),
+                           "end": {n: params[n] for n in free}, "error": error, "nfev": nfev})
+            if error < refined_best["error"]:
+                refined_best = _entry(params, error)
+    uncertainty = None
+    if refine and free and math.isfinite(refined_best["error"]):
+        try:
+            uncertainty = parameter_uncertainty(objective, refined_best["params"], free, bounds)
+        except WoundflowError:  # a neighbour of the optimum could not be simulated
+            uncertainty = None
+    n_obs = len(observations)
+    summary = {
+        "model": name,
+        "grid_best": grid_best,
+        "refined_best": refined_best,
+        # what `woundflow simulate --from-fit` needs to run the best fit: the fixed values too
+        "base_parameters": base.model_dump(),
+        "free_parameters": free,
+        "bounds": bounds,
+        "n_observations": n_obs,
+        "n_grid_points": result.n_points,
+        "n_failed": result.n_failed,
+        "information_criteria": information_criteria(refined_best["error"], n_obs, len(free)),
+        "after_closure": after_closure,
+        "data": observations.source,
+        "refinement_starts": starts,
+        "uncertainty": uncertainty,
+    }
+    (out_dir / "fit.json").write_text(json.dumps(summary, indent=2, allow_nan=True))
+    if figures:
+        _draw_figures(objective, Params(**refined_best["params"]), grid, free, out_dir, name)
+    return FitResult(grid_best, refined_best, grid, summary, out_dir)
+
+
+def _draw_figures(objective: LayerObjective, params: Params, grid: pd.DataFrame, free: list[str],
+                  out_dir: Path, name: str | None) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from woundflow.fitting.plots import plot_fit, plot_landscape
+
+    fig = plot_fit(objective, params, title=name)
+    fig.savefig(out_dir / "fit.png", dpi=120)
+    plt.close(fig)
+    if len(free) >= 2:
+        fig = plot_landscape(grid, free)
+        fig.savefig(out_dir / "landscape.png", dpi=120)
+        plt.close(fig)
+
+
+def compare_fits(
+    observations: LayerObservations,
+    models: Mapping[str, tuple[Params, Mapping[str, Sequence[float]]]],
+    out_dir: str | Path,
+    **options: Any,
+) -> pd.DataFrame:
+    """Fit several models (e.g. with and without fibers) and compare them.
+
+    Each model is fitted into ``out_dir/NAME``; ``out_dir/comparison.csv`` lists per
+    model the error, the number of free parameters, AIC, BIC, their differences to the
+    best model and the refined parameters; ``out_dir/fit.json`` holds ``best_model``
+    (lowest AIC), its ``grid_best`` and ``refined_best``, and every model's summary.
+    """
+    out_dir = Path(out_dir)
+    rows = []
+    summaries = {}
+    for name, (base, axes) in models.items():
+        result = fit(observations, base, axes, out_dir / name, name=name, **options)
+        summaries[name] = {k: result.summary[k] for k in
+                           ("grid_best", "refined_best", "base_parameters", "information_criteria",
+                            "free_parameters")}
+        ic = result.summary["information_criteria"]
+        rows.append({"model": name, "error": result.refined_best["error"],
+                     "grid_error": result.grid_best["error"],
+                     "n_free": len(result.summary["free_parameters"]),
+                     "n_observations": result.summary["n_observations"], **ic,
+                     **result.refined_best["params"]})
+    table = pd.DataFrame(rows)
+    for column in ("aic", "bic"):
+        table[f"delta_{column}"] = table[column] - table[column].min()
+    table.to_csv(out_dir / "comparison.csv", index=False)
+    best = str(table.loc[table["aic"].idxmin(), "model"])
+    overall = {"best_model": best, "criterion": "aic", "grid_best": summaries[best]["grid_best"],
+               "refined_best": summaries[best]["refined_best"],
+               "base_parameters": summaries[best]["base_parameters"], "models": summaries}
+    (out_dir / "fit.json").write_text(json.dumps(overall, indent=2, allow_nan=True))
+    return table
