@@ -14,6 +14,7 @@ from woundflow.experiments import piv as pv
 from woundflow.experiments import synthetic as sy
 from woundflow.experiments import tracks as tr
 from woundflow.io.datasets import save_dataset
+from woundflow import cli
 from woundflow.io.layers import read_layer_table
 
 # the prescribed test flow of synthetic.kinematic_dataset (treated-fiber geometry)
@@ -192,3 +193,24 @@ def test_end_to_end_on_the_solver(tmp_path):
     inside = (rings > front + 75.0) & (rings < R_OUT - 75.0)
     scale = np.nanmax(np.abs(model_rate[inside]))
     assert np.nanmax(np.abs(prof["areal_rate"].to_numpy() - model_rate)[inside]) < 0.05 * scale
+
+
+@pytest.mark.parametrize("format, extra", [("csv", []), ("trackmate-csv", []), ("trackmate-xml", []),
+                                           ("trackpy", ["--pixel-size", "0.65", "--frame-interval", "0.5"])])
+def test_synthetic_tracks_in_every_format_read_back_to_the_same_layers(tmp_path, format, extra):
+    sim = tmp_path / "sim.nc"
+    assert cli.main(["simulate", "-p", "treated-fiber", "--t-end", "4", "--out", str(sim), "--no-progress"]) == 0
+    layers = {}
+    for fmt in ("csv", format):
+        suffix = ".xml" if fmt == "trackmate-xml" else ".csv"
+        tracks = tmp_path / f"tracks-{fmt}{suffix}"
+        pixel = ["--pixel-size", "0.65"] if fmt == "trackpy" else []
+        assert cli.main(["synth-tracks", str(sim), "--format", fmt, *pixel, "--n-cells", "300", "--noise", "0.5",
+                         "--out", str(tracks)]) == 0
+        out = tmp_path / f"layers-{fmt}.csv"
+        read_extra = extra if fmt == format else []
+        assert cli.main(["tracks", str(tracks), *read_extra, "--center", "1700,1700", "--radius", "850",
+                         "--out", str(out)]) == 0
+        layers[fmt] = read_layer_table(out)
+    np.testing.assert_allclose(layers[format]["velocity"], layers["csv"]["velocity"], rtol=1e-5, atol=1e-4)
+    np.testing.assert_array_equal(layers[format]["n_cells"], layers["csv"]["n_cells"])

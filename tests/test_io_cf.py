@@ -53,9 +53,16 @@ def test_saved_simulation_has_cf_attributes(run, tmp_path):
 
 
 def test_r_is_a_coordinate_fields_plot_against(run):
+    import matplotlib.pyplot as plt
+
     assert "r" in run.coords and "r" not in run.indexes
-    mesh = run.areal_rate.plot(x="r", y="time")
-    np.testing.assert_allclose(mesh.axes.get_xlim(), (run.r.min(), run.r.max()), rtol=0.05)
+    fig, ax = plt.subplots()
+    run.areal_rate.plot(x="r", y="time", ax=ax)
+    low, high = ax.get_xlim()
+    plt.close(fig)
+    # the cells are drawn at the current radii (edges half a cell beyond the outermost nodes)
+    assert low <= float(run.r.min()) and high >= float(run.r.max())
+    assert high - low < 1.1 * float(run.r.max() - run.r.min())
 
 
 @cf_checker

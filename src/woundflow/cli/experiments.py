@@ -174,7 +174,10 @@ def border_command(
 @app.command("synth-tracks")
 def synth_tracks_command(
     simulation: Optional[Path] = typer.Argument(None, help="Simulation netCDF (`woundflow simulate --out`)."),
-    out: Path = typer.Option(..., "--out", "-o", help="Track CSV to write (track_id, frame, t, x, y in um, h)."),
+    out: Path = typer.Option(..., "--out", "-o", help="Track file to write."),
+    format: str = typer.Option("csv", "--format", "-f", help="csv (track_id, frame, t, x, y in um, h), "
+                               "trackmate-csv, trackmate-xml (micron, s) or trackpy (pixels, frames)."),
+    pixel_size: float = typer.Option(1.0, "--pixel-size", help="um per pixel, for trackpy files."),
     preset_name: Optional[str] = typer.Option(None, "--preset", "-p", help="Simulate this preset instead of reading a file."),
     t_end: float = typer.Option(24.0, "--t-end", help="With --preset: final time (h)."),
     dt_output: float = typer.Option(0.5, "--dt-output", help="With --preset: frame interval (h)."),
@@ -188,15 +191,20 @@ def synth_tracks_command(
 ) -> None:
     """Synthetic cell tracks advected by a simulated flow (with noise)."""
     from woundflow.experiments.synthetic import synthetic_tracks
-    from woundflow.experiments.tracks import write_tracks_csv
+    from woundflow.experiments.track_writers import TRACK_WRITE_FORMATS, write_tracks
 
+    if format not in TRACK_WRITE_FORMATS:
+        raise ParameterError(f"--format: unknown track format {format!r}; choose one of {', '.join(TRACK_WRITE_FORMATS)}")
     ds = _load_simulation(simulation, preset_name, t_end, dt_output)
     tracks = synthetic_tracks(ds, n_cells=n_cells, noise=noise, rotation=rotation, center=_center(center),
                               n_layers=n_layers, layer_width=layer_width, seed=seed)
-    write_tracks_csv(tracks, out)
+    write_tracks(tracks, out, format, pixel_size=pixel_size)
     cx, cy = tracks.attrs["center"]
+    frame_interval = float(tracks.groupby("frame")["t"].first().diff().median())
+    units = f" --pixel-size {pixel_size:g} --frame-interval {frame_interval:g}" if format == "trackpy" else ""
     typer.echo(f"{n_cells} tracks x {tracks['frame'].nunique()} frames -> {out}; analyse with "
-               f"`woundflow tracks {out} --center {cx:g},{cy:g} --radius {tracks.attrs['gap_radius']:g} --out layers.csv`")
+               f"`woundflow tracks {out}{units} --center {cx:g},{cy:g} --radius {tracks.attrs['gap_radius']:g} "
+               "--out layers.csv`")
 
 
 @app.command("synth-piv")

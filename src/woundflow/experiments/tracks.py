@@ -523,7 +523,8 @@ def write_tracks_csv(tracks: pd.DataFrame, path: str | Path) -> Path:
     """Write spots as the plain CSV ``track_id, frame, t, x, y`` (um, h); returns the path."""
     path = Path(path)
     columns = [c for c in ("track_id", "frame", "t", "x", "y") if c in tracks.columns]
-    tracks[columns].to_csv(path, index=False, float_format="%.6g")
+    # 9 digits: positions of order 1000 um keep 1e-5 um, below any positional noise
+    tracks[columns].to_csv(path, index=False, float_format="%.9g")
     return path
 
 
