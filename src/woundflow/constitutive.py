@@ -21,6 +21,9 @@ __all__ = [
     "rearrangement_rates",
     "dissipation",
     "strain_energy_density",
+    "planar_stress_tensor",
+    "inelastic_rate_tensor",
+    "fiber_structure_tensor",
 ]
 
 
@@ -91,3 +94,69 @@ def strain_energy_density(f_er, f_eth, mu, eta, k_h):
     f_ez = 1.0 / (f_er * f_eth)
     fiber = (1.0 - k_h) * f_er * f_er + k_h * f_eth * f_eth - 1.0
     return 0.5 * mu * (f_er * f_er + f_eth * f_eth + f_ez * f_ez - 3.0) + 0.25 * eta * fiber * fiber
+
+
+# --- General 2x2 tensors (the 2D solver, `2Dsystem`). The radial functions above are these
+# evaluated at F_e = diag(f_er, f_eth), H = diag(1 - k_h, k_h) (tests check it). Written with
+# arithmetic on the components only, so they accept complex arrays (complex-step derivatives).
+
+
+def fiber_structure_tensor(normal, k_h):
+    """H = (1 - k_h) n n + k_h t t for unit vectors ``normal[..., 2]`` (t = n rotated by 90 degrees).
+
+    Returns:
+        Array ``[..., 2, 2]``; for n = e_r this is the radial model's diag(1 - k_h, k_h) in (r, theta).
+    """
+    import numpy as np
+
+    n = np.asarray(normal, dtype=float)
+    nn = n[..., :, None] * n[..., None, :]
+    eye = np.eye(2)
+    return (1.0 - k_h) * nn + k_h * (eye - nn)
+
+
+def planar_stress_tensor(fe, h, mu, eta, tension_only=False):
+    """Planar Cauchy stress sigma_|| of `eq:sigma3d_exp` under plane stress (`pressure`), 2x2.
+
+    sigma = mu F_e F_e^T + eta (I_k - 1) F_e H F_e^T - mu det(F_e)^-2 I, with I_k = F_e^T F_e : H;
+    with ``tension_only`` the fiber term is eta <I_k - 1>_+ (fibers carry no compression).
+
+    Args:
+        fe: Elastic deformation F_e, ``[..., 2, 2]`` (real or complex).
+        h: Fiber structure tensor H in the stress-free configuration, ``[..., 2, 2]``.
+        mu, eta: Ground shear modulus and fiber modulus.
+        tension_only: Use the tension-only fiber law.
+    """
+    import numpy as np
+
+    a, b, c, d = fe[..., 0, 0], fe[..., 0, 1], fe[..., 1, 0], fe[..., 1, 1]
+    h11, h12, h22 = h[..., 0, 0], h[..., 0, 1], h[..., 1, 1]
+    # F_e H F_e^T, component by component
+    fh11 = a * (a * h11 + b * h12) + b * (a * h12 + b * h22)
+    fh12 = a * (c * h11 + d * h12) + b * (c * h12 + d * h22)
+    fh22 = c * (c * h11 + d * h12) + d * (c * h12 + d * h22)
+    stretch = fh11 + fh22 - 1.0  # I_k - 1
+    if tension_only:
+        stretch = np.where(np.real(stretch) > 0.0, stretch, 0.0 * stretch)
+    fiber = eta * stretch
+    det = a * d - b * c
+    pressure = mu / (det * det)
+    s11 = mu * (a * a + b * b) + fiber * fh11 - pressure
+    s12 = mu * (a * c + b * d) + fiber * fh12
+    s22 = mu * (c * c + d * d) + fiber * fh22 - pressure
+    return np.stack([np.stack([s11, s12], axis=-1), np.stack([s12, s22], axis=-1)], axis=-2)
+
+
+def inelastic_rate_tensor(sigma, gamma, beta, zeta):
+    """Planar inelastic rate Gamma = (gamma + zeta/6 tr sigma) I + (beta + zeta) sigma_D of `2Dsystem`.
+
+    Its trace-free part is the in-plane rearrangement, its trace 2 gamma + zeta/3 tr sigma the areal
+    growth plus the thickness rearrangement; for diagonal sigma its diagonal is gamma + (gamma_Dr,
+    gamma_Dth) of :func:`rearrangement_rates`.
+    """
+    import numpy as np
+
+    trace = sigma[..., 0, 0] + sigma[..., 1, 1]
+    iso = gamma + zeta / 6.0 * trace - 0.5 * (beta + zeta) * trace
+    eye = np.eye(2)
+    return (beta + zeta) * sigma + iso[..., None, None] * eye

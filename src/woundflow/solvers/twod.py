@@ -1,0 +1,321 @@
+"""Driver of the 2D solver: mesh the domain, integrate in time, detect closure and breakdowns.
+
+The discretization is in :mod:`woundflow.solvers.fem2d`; :func:`run2d` returns the raw
+records (positions, velocities, cell stresses and inelastic state at the output times) and
+:mod:`woundflow.fields2d` turns them into the Dataset of CONVENTIONS.md ("2D results").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from woundflow import geometry
+from woundflow.errors import ParameterError, SolverError
+from woundflow.params import Params
+from woundflow.solvers import fem2d
+
+__all__ = ["DEFAULTS_2D", "Run2D", "run2d", "make_mesh", "FIBERS"]
+
+FIBERS = ("border", "radial")
+
+#: Numerical settings of the 2D solver (the convergence study is benchmarks/convergence2d.py).
+DEFAULTS_2D: dict[str, Any] = dict(
+    resolution=25.0,  # element size at the gap border, um
+    outer_factor=6.0,  # element size at grading_length from the border / resolution
+    tol=1e-5,  # local error tolerance on G per step
+    dt_max=0.5,
+    dt_initial=0.02,
+    newton_tol=1e-8,  # um, largest Newton correction
+    newton_iter=20,
+    max_steps=20_000,
+    ellipticity_check=True,
+    order=2,  # polynomial degree of the position field (1: P1 triangles, 2: P2)
+)
+
+
+@dataclass
+class Run2D:
+    """Raw result of :func:`run2d`."""
+
+    problem: fem2d.Problem
+    time: list[float] = field(default_factory=list)
+    x: list[np.ndarray] = field(default_factory=list)
+    v: list[np.ndarray] = field(default_factory=list)
+    g: list[np.ndarray] = field(default_factory=list)
+    sigma: list[np.ndarray] = field(default_factory=list)
+    closure_time: float = math.nan
+    onset_time: float = math.nan
+    n_steps: int = 0
+    n_rejected: int = 0
+    n_factor: int = 0
+    failure: str | None = None
+
+
+def check_options(options: dict[str, Any]) -> dict[str, Any]:
+    """Merge ``options`` with :data:`DEFAULTS_2D`, rejecting unknown or invalid ones."""
+    unknown = set(options) - set(DEFAULTS_2D)
+    if unknown:
+        raise ParameterError(f"unknown 2D solver option(s) {', '.join(sorted(unknown))}; known: {', '.join(DEFAULTS_2D)}")
+    merged = {**DEFAULTS_2D, **{k: v for k, v in options.items() if v is not None}}
+    for name in ("resolution", "outer_factor", "tol", "dt_max", "dt_initial", "newton_tol"):
+        value = merged[name]
+        if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+            raise ParameterError(f"{name} must be a finite number > 0, got {value!r}")
+    if merged["outer_factor"] < 1:
+        raise ParameterError(f"outer_factor must be >= 1, got {merged['outer_factor']!r}")
+    return merged
+
+
+def make_mesh(params: Params, gap, outer=None, resolution: float = 25.0, outer_factor: float = 6.0) -> geometry.Mesh:
+    """Graded mesh of the tissue between ``gap`` and ``outer`` (default: circle r_out about the gap centroid)."""
+    gap_points = gap.boundary(resolution)
+    outer = outer if outer is not None else geometry.default_outer(params.r_out)
+    h_outer = outer_factor * resolution
+    centroid = geometry.polygon_centroid(gap_points)
+    outer_points = outer.boundary(h_outer, centroid) if not isinstance(outer, geometry.Polygon) else outer.boundary(h_outer)
+    # dense copies of the exact curves: P2 edge midpoints are placed on them (curved elements)
+    gap_curve = gap.boundary(resolution / 32)
+    outer_curve = (outer.boundary(h_outer / 32, centroid) if not isinstance(outer, geometry.Polygon)
+                   else outer.boundary(h_outer / 32))
+    return geometry.mesh_domain(gap_points, outer_points, resolution, h_outer, gap_curve=gap_curve,
+                                outer_curve=outer_curve)
+
+
+def _equivalent_radius(problem: fem2d.Problem, x: np.ndarray) -> float:
+    return math.sqrt(max(problem.gap_area(x), 0.0) / math.pi)
+
+
+def _min_areal_rate(problem: fem2d.Problem, state: fem2d.State) -> float:
+    lgrad = problem.velocity_gradient(state.v, state.x)
+    return float(np.min(lgrad[:, 0, 0] + lgrad[:, 1, 1]))
+
+
+def _where(problem: fem2d.Problem, qp: int, x: np.ndarray) -> str:
+    cell = int(problem.qp_element[qp])
+    tri = problem.mesh.triangles[cell]
+    X = problem.mesh.points[tri].mean(axis=0)
+    xc = x[tri].mean(axis=0)
+    d = float(problem.mesh.border_distance[tri].mean())
+    return (f"triangle {cell} at X = ({X[0]:.0f}, {X[1]:.0f}) um, {d:.0f} um from the initial border "
+            f"(now at ({xc[0]:.0f}, {xc[1]:.0f}) um)")
+
+
+def border_speed_modes(problem: fem2d.Problem, state: fem2d.State, n_modes: int = 8) -> tuple[float, np.ndarray]:
+    """Mean inward normal speed of the border and the amplitudes of its Fourier modes 1..n_modes in the
+    angle about the gap centroid (um/h)."""
+    nodes = problem.border
+    x, v = state.x[nodes], state.v[nodes]
+    tangent = np.roll(x, -1, axis=0) - np.roll(x, 1, axis=0)
+    normal = np.column_stack([tangent[:, 1], -tangent[:, 0]])  # into the gap for a CCW border... outward of it
+    normal /= np.linalg.norm(normal, axis=1)[:, None]
+    speed = -np.sum(v * normal, axis=1)  # inward (toward the gap interior) positive
+    center = x.mean(axis=0)
+    theta = np.arctan2(x[:, 1] - center[1], x[:, 0] - center[0])
+    weights = np.linalg.norm(tangent, axis=1) / 2
+    total = weights.sum()
+    mean = float(np.sum(weights * speed) / total)
+    n = np.arange(1, n_modes + 1)[:, None]
+    coeff = 2 * np.sum(weights * (speed - mean) * np.exp(-1j * n * theta), axis=1) / total
+    return mean, np.abs(coeff)
+
+
+def _instability_text(problem: fem2d.Problem, state: fem2d.State) -> str:
+    mean, modes = border_speed_modes(problem, state, 12)
+    n = int(np.argmax(modes)) + 1
+    return (f"the border speed (mean {mean:.3g} um/h inward) carries a growing undulation, mode n = {n} about the gap "
+            f"centroid ({modes[n - 1]:.3g} um/h at t = {state.t:.4g} h): the border of the compressed tissue is unstable "
+            f"to border modes, so the quasi-static velocity problem becomes singular (a border_tension stabilizes it)")
+
+
+def _check_state(problem: fem2d.Problem, state: fem2d.State, check_ellipticity: bool, margin0: np.ndarray,
+                 speed0: np.ndarray) -> None:
+    """Raise SolverError on an inverted triangle, loss of ellipticity (det Q <= 0) or a runaway border mode."""
+    jac = fem2d.det2(problem.deformation(state.x))
+    if np.any(jac <= 0):
+        cell = int(np.argmin(jac))
+        raise SolverError(f"the mesh degenerated at t = {state.t:.4g} h: {_where(problem, cell, state.x)} is inverted "
+                          f"(det F = {jac[cell]:.3g}); the border may be folding onto itself")
+    if check_ellipticity:
+        margin = fem2d.acoustic_margin(state.dpdf) / margin0
+        if np.any(margin <= 0):
+            cell = int(np.argmin(margin))
+            raise SolverError(
+                f"the velocity problem lost ellipticity at t = {state.t:.4g} h: det of the acoustic tensor <= 0 "
+                f"({margin[cell]:.3g} of its stress-free value) at {_where(problem, cell, state.x)}; the compressed "
+                f"fibers soften the tissue (fiber law 'paper'), so the quasi-static equilibrium is not unique beyond "
+                f"this time (use fiber_law='tension-only')"
+            )
+    mean, modes = border_speed_modes(problem, state)
+    # the border speed's undulation relative to its own initial pattern (shapes have one at t = 0)
+    runaway = modes - speed0
+    if np.max(runaway) > 0.5 * abs(mean):
+        raise SolverError(f"the border lost stability at t = {state.t:.4g} h: " + _instability_text(problem, state))
+
+
+def _output_targets(t_end: float, output_times, dt_output: float) -> np.ndarray:
+    if output_times is None:
+        n_out = int(math.floor(t_end / dt_output + 1e-9))
+        targets = np.arange(n_out + 1) * dt_output
+        if targets[-1] < t_end - 1e-9:
+            targets = np.append(targets, t_end)
+    else:
+        targets = np.unique(np.asarray(output_times, dtype=float))
+        if targets.size and (targets[0] < 0 or not np.all(np.isfinite(targets))):
+            raise ParameterError("output_times must be finite and >= 0 h")
+        targets = targets[targets <= t_end]
+    return targets
+
+
+def run2d(
+    params: Params,
+    gap,
+    *,
+    outer=None,
+    t_end: float = 48.0,
+    fibers: str = "border",
+    output_times: Sequence[float] | None = None,
+    dt_output: float = 0.5,
+    progress: Callable[[float, float], None] | None = None,
+    raise_on_failure: bool = True,
+    mesh: geometry.Mesh | None = None,
+    **options: Any,
+) -> Run2D:
+    """Integrate the 2D model from F_e = I (`2DIC`) until closure or ``t_end``.
+
+    Args:
+        params: Model parameters (``border_tension`` and ``fiber_law`` honoured when present).
+        gap: A :mod:`woundflow.geometry` gap shape.
+        outer: Outer boundary (default: circle of ``params.r_out`` about the gap centroid).
+        t_end: Final time (h).
+        fibers: ``"border"`` or ``"radial"`` fiber normals.
+        output_times: Output times (h); default every ``dt_output``. The closure time is appended.
+        progress: Called as ``progress(t, equivalent_radius)`` after each step.
+        raise_on_failure: If False, a breakdown ends the run and is reported in ``Run2D.failure``
+            with the frames up to it; if True it raises.
+        mesh: A prepared mesh (else built from gap/outer and ``resolution``).
+        **options: See :data:`DEFAULTS_2D`.
+
+    Raises:
+        SolverError: Loss of ellipticity, mesh degeneration, Newton failure or a collapsing step;
+            the message says when, where and why.
+    """
+    opts = check_options(options)
+    if fibers not in FIBERS:
+        raise ParameterError(f"unknown fibers {fibers!r}; choose one of {', '.join(FIBERS)}")
+    if not (t_end > 0) or not math.isfinite(t_end):
+        raise ParameterError(f"t_end must be a finite time > 0 h, got {t_end!r}")
+    if mesh is None:
+        mesh = make_mesh(params, gap, outer, opts["resolution"], opts["outer_factor"])
+    problem = fem2d.build_problem(params, mesh, fibers, int(opts["order"]))
+    targets = _output_targets(t_end, output_times, dt_output)
+    result = Run2D(problem)
+    tol_x, n_iter = opts["newton_tol"], int(opts["newton_iter"])
+    g0 = np.broadcast_to(np.eye(2), (problem.n_qp, 2, 2)).copy()
+    factor = fem2d.Factorization()
+    state = fem2d.equilibrium_state(problem, 0.0, g0, problem.points, tol_x, n_iter, factor)
+    fem2d.add_velocity(problem, state, factor)
+    margin0 = fem2d.acoustic_margin(state.dpdf)
+    speed0 = border_speed_modes(problem, state)[1]
+    closure_r = params.closure_radius_um
+
+    def record(s: fem2d.State) -> None:
+        result.time.append(s.t)
+        result.x.append(s.x.copy())
+        result.v.append(s.v.copy())
+        result.g.append(s.g.copy())
+        result.sigma.append(s.sigma.copy())
+
+    areal_prev = _min_areal_rate(problem, state)
+    if areal_prev < 0:
+        result.onset_time = 0.0
+    pending = list(targets)
+    if pending and pending[0] == 0.0:
+        record(state)
+        pending.pop(0)
+    dt = opts["dt_initial"]
+    try:
+        _integrate(problem, state, pending, t_end, dt, opts, result, record, (margin0, speed0), closure_r, areal_prev,
+                   progress, factor)
+    except SolverError as exc:
+        if raise_on_failure:
+            raise
+        result.failure = str(exc)
+    return result
+
+
+def _integrate(problem, state, pending, t_end, dt, opts, result, record, margin0, closure_r, areal_prev,
+                   progress, factor):
+    tol_x, n_iter, tol = opts["newton_tol"], int(opts["newton_iter"]), opts["tol"]
+    radius = _equivalent_radius(problem, state.x)
+    while state.t < t_end - 1e-12:
+        if result.n_steps >= opts["max_steps"]:
+            raise SolverError(f"the maximum number of time steps ({opts['max_steps']}) was exceeded at t = {state.t:.4g} h")
+        t_next = min(pending[0] if pending else t_end, t_end)
+        step = min(dt, opts["dt_max"], t_next - state.t)
+        try:
+            new, err = fem2d.rk_step(problem, state, step, tol_x, n_iter, factor)
+            err /= tol
+        except fem2d._NewtonFailure as failure:
+            new, err = None, math.inf
+            last_newton = failure.step
+        if not err <= 1.0:
+            result.n_rejected += 1
+            dt = step * (0.25 if new is None else max(0.2, 0.9 * err ** (-1 / 3)))
+            if dt < 1e-4:
+                why = (f"Newton's method for the equilibrium did not converge (last correction {last_newton:.3g} um)"
+                       if new is None else "the error estimate did not fall below the tolerance")
+                raise SolverError(
+                    f"the time step fell below 1e-4 h at t = {state.t:.5g} h (equivalent radius {radius:.4g} um): {why}; "
+                    + _instability_text(problem, state)
+                )
+            continue
+        fem2d.add_velocity(problem, new, factor)
+        _check_state(problem, new, opts["ellipticity_check"], *margin0)
+        new_radius = _equivalent_radius(problem, new.x)
+        result.n_factor = factor.n_factor
+        if new_radius <= closure_r:
+            new = _closure_state(problem, state, new, step, closure_r, tol_x, n_iter, factor)
+            result.closure_time = new.t
+            result.n_steps += 1
+            _onset(problem, result, state, new, areal_prev)
+            record(new)
+            return
+        result.n_steps += 1
+        areal_prev = _onset(problem, result, state, new, areal_prev)
+        state, radius = new, new_radius
+        dt = step * min(5.0, max(0.2, 0.9 * max(err, 1e-12) ** (-1 / 3)))
+        if pending and state.t >= pending[0] - 1e-12:
+            record(state)
+            pending.pop(0)
+        if progress is not None:
+            progress(state.t, radius)
+
+
+def _onset(problem, result, old, new, areal_prev) -> float:
+    """Track the first time the areal rate turns negative somewhere (linear in time between steps)."""
+    areal = _min_areal_rate(problem, new)
+    if math.isnan(result.onset_time) and areal < 0 <= areal_prev:
+        result.onset_time = old.t + (new.t - old.t) * areal_prev / (areal_prev - areal)
+    return areal
+
+
+def _closure_state(problem, old, new, step, closure_r, tol_x, n_iter, factor) -> fem2d.State:
+    """Re-take the last step so that it ends at equivalent radius = closure radius (secant on the area)."""
+    target = math.pi * closure_r**2
+    lo, a_lo, hi, a_hi = 0.0, problem.gap_area(old.x), step, problem.gap_area(new.x)
+    for _ in range(8):
+        trial = lo + (hi - lo) * (a_lo - target) / (a_lo - a_hi)
+        cand, _ = fem2d.rk_step(problem, old, trial, tol_x, n_iter, factor)
+        fem2d.add_velocity(problem, cand, factor)
+        area = problem.gap_area(cand.x)
+        if abs(area - target) <= 1e-6 * target:
+            return cand
+        if area > target:
+            lo, a_lo = trial, area
+        else:
+            hi, a_hi, new = trial, area, cand
+    return new
