@@ -21,6 +21,7 @@ _LAZY = {
     "layer_model_points": "woundflow.analysis.material_points",
     "layers": "woundflow.analysis.layers",
     "decay_distances": "woundflow.analysis.layers",
+    "simulate2d": "woundflow.solvers.twod",
 }
 
 
@@ -42,6 +43,7 @@ __all__ = [
     "PRESETS",
     "PARAMETER_NAMES",
     "simulate",
+    "simulate2d",
     "WoundflowError",
     "ParameterError",
     "DataFileError",

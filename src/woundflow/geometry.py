@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple, Union
+from typing import NamedTuple
 
 import numpy as np
 
@@ -96,7 +96,9 @@ class Circle:
         """Counter-clockwise border points about ``spacing`` um apart (n, 2)."""
         n = _n_points(2 * math.pi * self.radius, spacing)
         theta = 2 * math.pi * np.arange(n) / n
-        return np.column_stack([self.center[0] + self.radius * np.cos(theta), self.center[1] + self.radius * np.sin(theta)])
+        return np.column_stack(
+            [self.center[0] + self.radius * np.cos(theta), self.center[1] + self.radius * np.sin(theta)]
+        )
 
     def describe(self) -> str:
         return f"circle:r={self.radius:g}"
@@ -212,7 +214,7 @@ class Polygon:
         """Counter-clockwise points: the vertices plus points on each edge about ``spacing`` apart."""
         pts = self.vertices()
         out = []
-        for p, q in zip(pts, np.roll(pts, -1, axis=0)):
+        for p, q in zip(pts, np.roll(pts, -1, axis=0), strict=True):
             k = max(1, int(math.ceil(np.hypot(*(q - p)) / spacing)))
             out.append(p + (q - p) * (np.arange(k) / k)[:, None])
         return np.concatenate(out)
@@ -264,8 +266,8 @@ class Rectangle:
         return f"rectangle:width={self.width:g},height={self.height:g}"
 
 
-Gap = Union[Circle, Ellipse, FourierCircle, Polygon]
-Outer = Union[OuterCircle, Rectangle, Polygon]
+Gap = Circle | Ellipse | FourierCircle | Polygon
+Outer = OuterCircle | Rectangle | Polygon
 
 
 def from_mask(image_or_path, frame: int = 0, pixel_size: float = 1.0, *, smoothing: float = 1.0) -> Polygon:
@@ -305,7 +307,8 @@ def from_mask(image_or_path, frame: int = 0, pixel_size: float = 1.0, *, smoothi
     if n_regions > 1:
         sizes = np.bincount(labels.ravel())[1:]
         raise DataFileError(
-            f"{source}: frame {frame} has {n_regions} separate gap regions (sizes {sorted(sizes.tolist(), reverse=True)[:5]} "
+            f"{source}: frame {frame} has {n_regions} separate gap regions "
+            f"(sizes {sorted(sizes.tolist(), reverse=True)[:5]} "
             f"pixels); the 2D solver takes one gap: clean the mask"
         )
     if mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any():
@@ -354,7 +357,7 @@ def _parse_fourier(body: str, r0: float) -> FourierCircle:
         raise ParameterError("fourier: give one eps (and phase) per mode, e.g. n=2+3,eps=0.02+0.01")
     phases = phases * len(ns) if len(phases) == 1 else phases
     modes = {}
-    for n_text, e_text, p_text in zip(ns, eps, phases):
+    for n_text, e_text, p_text in zip(ns, eps, phases, strict=True):
         n = _number("fourier", "n", n_text)
         if n != int(n) or n < 1:
             raise ParameterError(f"fourier: mode n must be an integer >= 1, got {n_text!r}")
@@ -414,7 +417,10 @@ def parse_gap(text: str, r0: float = 850.0) -> Gap:
 
 
 def parse_outer(text: str, r_out: float = 1700.0) -> Outer:
-    """An outer boundary from its command-line form: ``circle[:r=..]``, ``rectangle:width=..,height=..``, ``polygon:..``."""
+    """An outer boundary from its command-line form.
+
+    Forms: ``circle[:r=..]``, ``rectangle:width=..,height=..``, ``polygon:..``.
+    """
     form, _, body = str(text).strip().partition(":")
     form = form.lower()
     if form == "circle":
@@ -424,10 +430,14 @@ def parse_outer(text: str, r_out: float = 1700.0) -> Outer:
         fields = _parse_fields(body, ("width", "height"), "rectangle")
         if "width" not in fields or "height" not in fields:
             raise ParameterError("rectangle: give width and height, e.g. rectangle:width=3400,height=3400")
-        return Rectangle(_number("rectangle", "width", fields["width"]), _number("rectangle", "height", fields["height"]))
+        return Rectangle(
+            _number("rectangle", "width", fields["width"]), _number("rectangle", "height", fields["height"])
+        )
     if form == "polygon":
         return _parse_polygon(body)
-    raise ParameterError(f"unknown outer boundary form {text!r}; use circle[:r=..], rectangle:width=..,height=.. or polygon:..")
+    raise ParameterError(
+        f"unknown outer boundary form {text!r}; use circle[:r=..], rectangle:width=..,height=.. or polygon:.."
+    )
 
 
 def default_outer(r_out: float) -> OuterCircle:
@@ -501,9 +511,15 @@ def _ordered_loop(points_xy: np.ndarray, edges: np.ndarray) -> np.ndarray:
     return loop if polygon_area(points_xy[loop]) > 0 else loop[::-1]
 
 
-def mesh_domain(gap_points: np.ndarray, outer_points: np.ndarray, h_border: float, h_outer: float,
-                grading_length: float | None = None, gap_curve: np.ndarray | None = None,
-                outer_curve: np.ndarray | None = None) -> Mesh:
+def mesh_domain(
+    gap_points: np.ndarray,
+    outer_points: np.ndarray,
+    h_border: float,
+    h_outer: float,
+    grading_length: float | None = None,
+    gap_curve: np.ndarray | None = None,
+    outer_curve: np.ndarray | None = None,
+) -> Mesh:
     """Graded quality triangle mesh (``triangle``, minimum angle 30 degrees) of outer minus gap.
 
     The target element size grows linearly from ``h_border`` at the gap border to ``h_outer``
@@ -521,10 +537,16 @@ def mesh_domain(gap_points: np.ndarray, outer_points: np.ndarray, h_border: floa
     hole = np.asarray(gap_shape.representative_point().coords[0])
     outer_shape = shapely.Polygon(outer_points)
     if grading_length is None:
-        grading_length = max(outer_shape.exterior.distance(gap_shape.exterior),
-                             math.sqrt(outer_shape.area / math.pi) - math.sqrt(gap_shape.area / math.pi))
-    spec = dict(vertices=vertices, segments=np.concatenate([seg_gap, seg_out]), segment_markers=np.r_[
-        np.ones(n_gap, int), 2 * np.ones(n_out, int)][:, None], holes=hole[None])
+        grading_length = max(
+            outer_shape.exterior.distance(gap_shape.exterior),
+            math.sqrt(outer_shape.area / math.pi) - math.sqrt(gap_shape.area / math.pi),
+        )
+    spec = dict(
+        vertices=vertices,
+        segments=np.concatenate([seg_gap, seg_out]),
+        segment_markers=np.r_[np.ones(n_gap, int), 2 * np.ones(n_out, int)][:, None],
+        holes=hole[None],
+    )
     # 'Y' keeps the boundary points as given (border spacing = h_border exactly).
     mesh = triangle.triangulate(spec, f"pq30Ya{0.433 * h_outer**2:.6g}")
     border_curve = shapely.LinearRing(gap_points)
@@ -557,5 +579,12 @@ def mesh_domain(gap_points: np.ndarray, outer_points: np.ndarray, h_border: floa
     outer = np.flatnonzero(markers == 2)
     distance = shapely.distance(border_curve, shapely.points(pts))
     distance[border] = 0.0
-    return Mesh(points=pts, triangles=tri, border=border, outer=outer, border_distance=np.asarray(distance),
-                gap_curve=gap_curve, outer_curve=outer_curve)
+    return Mesh(
+        points=pts,
+        triangles=tri,
+        border=border,
+        outer=outer,
+        border_distance=np.asarray(distance),
+        gap_curve=gap_curve,
+        outer_curve=outer_curve,
+    )

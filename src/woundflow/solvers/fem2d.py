@@ -116,11 +116,12 @@ def _p2_nodes(mesh: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarra
     key = {tuple(e): n_vertex + k for k, e in enumerate(unique.tolist())}
     loop = mesh.border
     border = []
-    for a, b in zip(loop, np.roll(loop, -1)):
+    for a, b in zip(loop, np.roll(loop, -1), strict=True):
         border += [a, key[(min(a, b), max(a, b))]]
     outer_set = set(mesh.outer.tolist())
-    outer_mid = np.array([n_vertex + k for k, (a, b) in enumerate(unique.tolist()) if a in outer_set and b in outer_set],
-                         dtype=np.int64)
+    outer_mid = np.array(
+        [n_vertex + k for k, (a, b) in enumerate(unique.tolist()) if a in outer_set and b in outer_set], dtype=np.int64
+    )
     border = np.array(border)
     for nodes, curve in ((border[1::2], mesh.gap_curve), (outer_mid, mesh.outer_curve)):
         if curve is not None and nodes.size:
@@ -133,7 +134,9 @@ def _project(points: np.ndarray, curve: np.ndarray) -> np.ndarray:
     import shapely
 
     ring = shapely.LinearRing(curve)
-    return shapely.get_coordinates(shapely.line_interpolate_point(ring, shapely.line_locate_point(ring, shapely.points(points))))
+    return shapely.get_coordinates(
+        shapely.line_interpolate_point(ring, shapely.line_locate_point(ring, shapely.points(points)))
+    )
 
 
 #: Quadrature on the reference triangle: (points (nq, 2), weights summing to 1).
@@ -373,8 +376,28 @@ def build_problem(params: Params, mesh: Mesh, fibers: str = "border", order: int
     edges = np.column_stack([border, np.roll(border, -1)])
     tension = float(getattr(params, "border_tension", 0.0) or 0.0)
     tension_only = getattr(params, "fiber_law", "paper") == "tension-only"
-    return Problem(params, mesh, order, points, elements, border, qp_element, qp_nodes, grad, weight, fiber_h,
-                   tension_only, tension, free, dof_to_free, np.flatnonzero(mask), slot.ravel(), indices, indptr, edges)
+    return Problem(
+        params,
+        mesh,
+        order,
+        points,
+        elements,
+        border,
+        qp_element,
+        qp_nodes,
+        grad,
+        weight,
+        fiber_h,
+        tension_only,
+        tension,
+        free,
+        dof_to_free,
+        np.flatnonzero(mask),
+        slot.ravel(),
+        indices,
+        indptr,
+        edges,
+    )
 
 
 class Factorization:
@@ -384,7 +407,7 @@ class Factorization:
         self.lu = None
         self.n_factor = 0
 
-    def refresh(self, problem: "Problem", x: np.ndarray, g_inv: np.ndarray):
+    def refresh(self, problem: Problem, x: np.ndarray, g_inv: np.ndarray):
         r, k, dpdf = problem.tangent(x, g_inv)
         if not np.all(np.isfinite(k.data)):
             raise _NewtonFailure(math.inf)
@@ -396,8 +419,9 @@ class Factorization:
         return r, k, dpdf
 
 
-def newton(problem: Problem, x_free: np.ndarray, g_inv: np.ndarray, tol: float, max_iter: int,
-           factor: Factorization) -> np.ndarray:
+def newton(
+    problem: Problem, x_free: np.ndarray, g_inv: np.ndarray, tol: float, max_iter: int, factor: Factorization
+) -> np.ndarray:
     """Solve R(x; G) = 0 from ``x_free`` by Newton's method with a reused (chord) tangent.
 
     The factorization is refreshed when the corrections contract by less than a factor 4 per
@@ -460,8 +484,9 @@ class State:
     dpdf: np.ndarray | None = None
 
 
-def equilibrium_state(problem: Problem, t: float, g: np.ndarray, x_guess: np.ndarray, tol: float,
-                      max_iter: int, factor: Factorization) -> State:
+def equilibrium_state(
+    problem: Problem, t: float, g: np.ndarray, x_guess: np.ndarray, tol: float, max_iter: int, factor: Factorization
+) -> State:
     """Equilibrium positions for G and the rates dG/dt (no velocity)."""
     x_free = newton(problem, x_guess.ravel()[problem.free], inv2(g), tol, max_iter, factor)
     x = problem.x_full(x_free)
@@ -503,18 +528,19 @@ _BS3_C = (0.0, 0.5, 0.75, 1.0)
 _BS3_E = (2 / 9 - 7 / 24, 1 / 3 - 1 / 4, 4 / 9 - 1 / 3, -1 / 8)
 
 
-def rk_step(problem: Problem, state: State, dt: float, tol: float, max_iter: int,
-            factor: Factorization) -> tuple[State, float]:
+def rk_step(
+    problem: Problem, state: State, dt: float, tol: float, max_iter: int, factor: Factorization
+) -> tuple[State, float]:
     """One Bogacki-Shampine step of dG/dt with equilibrium stages; returns (new state, error norm).
 
     The new state has no velocity yet (:func:`add_velocity` once the step is accepted).
     """
     rates = [state.g_dot]
     stage = state
-    for a_row, c in zip(_BS3_A[1:], _BS3_C[1:]):
-        g = state.g + dt * sum(a * k for a, k in zip(a_row, rates))
+    for a_row, c in zip(_BS3_A[1:], _BS3_C[1:], strict=True):
+        g = state.g + dt * sum(a * k for a, k in zip(a_row, rates, strict=False))
         guess = state.x + c * dt * state.v
         stage = equilibrium_state(problem, state.t + c * dt, g, guess, tol, max_iter, factor)
         rates.append(stage.g_dot)
-    error = dt * sum(e * k for e, k in zip(_BS3_E, rates))
+    error = dt * sum(e * k for e, k in zip(_BS3_E, rates, strict=True))
     return stage, float(np.max(np.abs(error)))

@@ -8,8 +8,9 @@ records (positions, velocities, cell stresses and inelastic state at the output 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -18,7 +19,7 @@ from woundflow.errors import ParameterError, SolverError
 from woundflow.params import Params
 from woundflow.solvers import fem2d
 
-__all__ = ["DEFAULTS_2D", "Run2D", "run2d", "make_mesh", "FIBERS"]
+__all__ = ["DEFAULTS_2D", "Run2D", "run2d", "simulate2d", "make_mesh", "FIBERS", "resolve_shapes"]
 
 FIBERS = ("border", "radial")
 
@@ -59,7 +60,9 @@ def check_options(options: dict[str, Any]) -> dict[str, Any]:
     """Merge ``options`` with :data:`DEFAULTS_2D`, rejecting unknown or invalid ones."""
     unknown = set(options) - set(DEFAULTS_2D)
     if unknown:
-        raise ParameterError(f"unknown 2D solver option(s) {', '.join(sorted(unknown))}; known: {', '.join(DEFAULTS_2D)}")
+        raise ParameterError(
+            f"unknown 2D solver option(s) {', '.join(sorted(unknown))}; known: {', '.join(DEFAULTS_2D)}"
+        )
     merged = {**DEFAULTS_2D, **{k: v for k, v in options.items() if v is not None}}
     for name in ("resolution", "outer_factor", "tol", "dt_max", "dt_initial", "newton_tol"):
         value = merged[name]
@@ -76,13 +79,19 @@ def make_mesh(params: Params, gap, outer=None, resolution: float = 25.0, outer_f
     outer = outer if outer is not None else geometry.default_outer(params.r_out)
     h_outer = outer_factor * resolution
     centroid = geometry.polygon_centroid(gap_points)
-    outer_points = outer.boundary(h_outer, centroid) if not isinstance(outer, geometry.Polygon) else outer.boundary(h_outer)
+    outer_points = (
+        outer.boundary(h_outer, centroid) if not isinstance(outer, geometry.Polygon) else outer.boundary(h_outer)
+    )
     # dense copies of the exact curves: P2 edge midpoints are placed on them (curved elements)
     gap_curve = gap.boundary(resolution / 32)
-    outer_curve = (outer.boundary(h_outer / 32, centroid) if not isinstance(outer, geometry.Polygon)
-                   else outer.boundary(h_outer / 32))
-    return geometry.mesh_domain(gap_points, outer_points, resolution, h_outer, gap_curve=gap_curve,
-                                outer_curve=outer_curve)
+    outer_curve = (
+        outer.boundary(h_outer / 32, centroid)
+        if not isinstance(outer, geometry.Polygon)
+        else outer.boundary(h_outer / 32)
+    )
+    return geometry.mesh_domain(
+        gap_points, outer_points, resolution, h_outer, gap_curve=gap_curve, outer_curve=outer_curve
+    )
 
 
 def _equivalent_radius(problem: fem2d.Problem, x: np.ndarray) -> float:
@@ -100,8 +109,10 @@ def _where(problem: fem2d.Problem, qp: int, x: np.ndarray) -> str:
     X = problem.mesh.points[tri].mean(axis=0)
     xc = x[tri].mean(axis=0)
     d = float(problem.mesh.border_distance[tri].mean())
-    return (f"triangle {cell} at X = ({X[0]:.0f}, {X[1]:.0f}) um, {d:.0f} um from the initial border "
-            f"(now at ({xc[0]:.0f}, {xc[1]:.0f}) um)")
+    return (
+        f"triangle {cell} at X = ({X[0]:.0f}, {X[1]:.0f}) um, {d:.0f} um from the initial border "
+        f"(now at ({xc[0]:.0f}, {xc[1]:.0f}) um)"
+    )
 
 
 def border_speed_modes(problem: fem2d.Problem, state: fem2d.State, n_modes: int = 8) -> tuple[float, np.ndarray]:
@@ -126,19 +137,24 @@ def border_speed_modes(problem: fem2d.Problem, state: fem2d.State, n_modes: int 
 def _instability_text(problem: fem2d.Problem, state: fem2d.State) -> str:
     mean, modes = border_speed_modes(problem, state, 12)
     n = int(np.argmax(modes)) + 1
-    return (f"the border speed (mean {mean:.3g} um/h inward) carries a growing undulation, mode n = {n} about the gap "
-            f"centroid ({modes[n - 1]:.3g} um/h at t = {state.t:.4g} h): the border of the compressed tissue is unstable "
-            f"to border modes, so the quasi-static velocity problem becomes singular (a border_tension stabilizes it)")
+    return (
+        f"the border speed (mean {mean:.3g} um/h inward) carries a growing undulation, mode n = {n} about the gap "
+        f"centroid ({modes[n - 1]:.3g} um/h at t = {state.t:.4g} h): the border of the compressed tissue is unstable "
+        f"to border modes, so the quasi-static velocity problem becomes singular (a border_tension stabilizes it)"
+    )
 
 
-def _check_state(problem: fem2d.Problem, state: fem2d.State, check_ellipticity: bool, margin0: np.ndarray,
-                 speed0: np.ndarray) -> None:
+def _check_state(
+    problem: fem2d.Problem, state: fem2d.State, check_ellipticity: bool, margin0: np.ndarray, speed0: np.ndarray
+) -> None:
     """Raise SolverError on an inverted triangle, loss of ellipticity (det Q <= 0) or a runaway border mode."""
     jac = fem2d.det2(problem.deformation(state.x))
     if np.any(jac <= 0):
         cell = int(np.argmin(jac))
-        raise SolverError(f"the mesh degenerated at t = {state.t:.4g} h: {_where(problem, cell, state.x)} is inverted "
-                          f"(det F = {jac[cell]:.3g}); the border may be folding onto itself")
+        raise SolverError(
+            f"the mesh degenerated at t = {state.t:.4g} h: {_where(problem, cell, state.x)} is inverted "
+            f"(det F = {jac[cell]:.3g}); the border may be folding onto itself"
+        )
     if check_ellipticity:
         margin = fem2d.acoustic_margin(state.dpdf) / margin0
         if np.any(margin <= 0):
@@ -238,8 +254,21 @@ def run2d(
         pending.pop(0)
     dt = opts["dt_initial"]
     try:
-        _integrate(problem, state, pending, t_end, dt, opts, result, record, (margin0, speed0), closure_r, areal_prev,
-                   progress, factor)
+        _integrate(
+            problem,
+            state,
+            pending,
+            t_end,
+            dt,
+            opts,
+            result,
+            record,
+            (margin0, speed0),
+            closure_r,
+            areal_prev,
+            progress,
+            factor,
+        )
     except SolverError as exc:
         if raise_on_failure:
             raise
@@ -247,13 +276,16 @@ def run2d(
     return result
 
 
-def _integrate(problem, state, pending, t_end, dt, opts, result, record, margin0, closure_r, areal_prev,
-                   progress, factor):
+def _integrate(
+    problem, state, pending, t_end, dt, opts, result, record, margin0, closure_r, areal_prev, progress, factor
+):
     tol_x, n_iter, tol = opts["newton_tol"], int(opts["newton_iter"]), opts["tol"]
     radius = _equivalent_radius(problem, state.x)
     while state.t < t_end - 1e-12:
         if result.n_steps >= opts["max_steps"]:
-            raise SolverError(f"the maximum number of time steps ({opts['max_steps']}) was exceeded at t = {state.t:.4g} h")
+            raise SolverError(
+                f"the maximum number of time steps ({opts['max_steps']}) was exceeded at t = {state.t:.4g} h"
+            )
         t_next = min(pending[0] if pending else t_end, t_end)
         step = min(dt, opts["dt_max"], t_next - state.t)
         try:
@@ -266,10 +298,14 @@ def _integrate(problem, state, pending, t_end, dt, opts, result, record, margin0
             result.n_rejected += 1
             dt = step * (0.25 if new is None else max(0.2, 0.9 * err ** (-1 / 3)))
             if dt < 1e-4:
-                why = (f"Newton's method for the equilibrium did not converge (last correction {last_newton:.3g} um)"
-                       if new is None else "the error estimate did not fall below the tolerance")
+                why = (
+                    f"Newton's method for the equilibrium did not converge (last correction {last_newton:.3g} um)"
+                    if new is None
+                    else "the error estimate did not fall below the tolerance"
+                )
                 raise SolverError(
-                    f"the time step fell below 1e-4 h at t = {state.t:.5g} h (equivalent radius {radius:.4g} um): {why}; "
+                    f"the time step fell below 1e-4 h at t = {state.t:.5g} h "
+                    f"(equivalent radius {radius:.4g} um): {why}; "
                     + _instability_text(problem, state)
                 )
             continue
@@ -319,3 +355,130 @@ def _closure_state(problem, old, new, step, closure_r, tol_x, n_iter, factor) ->
         else:
             hi, a_hi, new = trial, area, cand
     return new
+
+
+def resolve_shapes(params: Params, gap, outer):
+    """Gap and outer boundary objects from shapes or their string forms (``circle``: radius r0)."""
+    if gap is None:
+        gap = geometry.Circle(params.r0)
+    if isinstance(gap, str):
+        gap = geometry.parse_gap(gap, params.r0)
+    if isinstance(outer, str):
+        outer = geometry.parse_outer(outer, params.r_out)
+    shapes = (geometry.Circle, geometry.Ellipse, geometry.FourierCircle, geometry.Polygon)
+    if not isinstance(gap, shapes):
+        raise ParameterError(f"gap must be a woundflow.geometry shape or its string form, got {type(gap).__name__}")
+    if outer is not None and not isinstance(outer, (geometry.OuterCircle, geometry.Rectangle, geometry.Polygon)):
+        raise ParameterError(
+            f"outer must be OuterCircle, Rectangle or Polygon (or a string), got {type(outer).__name__}"
+        )
+    return gap, outer
+
+
+def simulate2d(
+    params: Params,
+    gap=None,
+    *,
+    outer=None,
+    t_end: float = 48.0,
+    resolution: float | None = None,
+    fibers: str = "border",
+    output_times: Sequence[float] | None = None,
+    progress: bool | Callable[[float, float], None] = False,
+    dt_output: float = 0.5,
+    on_breakdown: str = "raise",
+    **options: Any,
+):
+    """Solve the 2D model (`2Dsystem`, `2DIC`, `2DBC`) for any gap shape; returns an ``xarray.Dataset``.
+
+    Args:
+        params: Model parameters (``border_tension`` and ``fiber_law`` are honoured when present).
+        gap: A :mod:`woundflow.geometry` shape or its string form (default: circle of radius r0).
+        outer: Outer boundary (v = 0); default a circle of radius r_out about the gap centroid.
+        t_end: Final time (h) if the gap has not closed before.
+        resolution: Element size at the gap border (um); default :data:`DEFAULTS_2D`.
+        fibers: ``"border"`` (normal of the distance to the initial border) or ``"radial"``.
+        output_times: Output times (h); default every ``dt_output``; the first frame is t = 0 with
+            the instantaneous elastic velocity, the last the closure (equivalent radius = closure_radius).
+        progress: True for a progress bar on stderr, or a callable ``f(t, equivalent_radius)``.
+        dt_output: Output interval (h) when ``output_times`` is None.
+        on_breakdown: ``"raise"`` (a :class:`SolverError` saying when, where and why) or ``"truncate"``
+            (return the frames before the breakdown, with its message in ``attrs["breakdown"]``).
+        **options: Numerical settings, see :data:`DEFAULTS_2D`.
+
+    Returns:
+        The Dataset of :mod:`woundflow.fields2d` with ``closure_time`` and ``onset_time`` attributes.
+    """
+    import time as _time
+
+    from woundflow.fields2d import build_dataset_2d
+
+    if not isinstance(params, Params):
+        raise ParameterError(f"params must be a woundflow.Params, got {type(params).__name__}")
+    if on_breakdown not in ("raise", "truncate"):
+        raise ParameterError(f"on_breakdown must be 'raise' or 'truncate', got {on_breakdown!r}")
+    gap, outer = resolve_shapes(params, gap, outer)
+    wall = _time.perf_counter()
+    bar, tracker = _progress_tracker(progress, t_end)
+    try:
+        run = run2d(
+            params,
+            gap,
+            outer=outer,
+            t_end=t_end,
+            fibers=fibers,
+            output_times=output_times,
+            dt_output=dt_output,
+            progress=tracker,
+            raise_on_failure=on_breakdown == "raise",
+            resolution=resolution,
+            **options,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
+    opts = check_options({**options, "resolution": resolution})
+    attrs = {
+        "solver": "fem2d",
+        "order": int(opts["order"]),
+        "resolution": float(opts["resolution"]),
+        "outer_factor": float(opts["outer_factor"]),
+        "tol": float(opts["tol"]),
+        "t_end": float(t_end),
+        "gap": gap.describe(),
+        "outer": (outer or geometry.default_outer(params.r_out)).describe(),
+        "fibers": fibers,
+        "n_cells": int(run.problem.mesh.triangles.shape[0]),
+        "n_nodes": int(run.problem.points.shape[0]),
+        "closure_time": run.closure_time,
+        "onset_time": run.onset_time,
+        "n_steps": run.n_steps,
+        "n_rejected": run.n_rejected,
+        "wall_time_s": _time.perf_counter() - wall,
+        "border_tension": float(run.problem.border_tension),
+        "fiber_law": "tension-only" if run.problem.tension_only else "paper",
+    }
+    if run.failure:
+        attrs["breakdown"] = run.failure
+    return build_dataset_2d(run, params, attrs)
+
+
+def _progress_tracker(progress, t_end):
+    if progress is True:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(
+            total=float(t_end),
+            unit="h",
+            desc="simulate2d",
+            disable=None,
+            mininterval=0.2,
+            bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} h [{elapsed}<{remaining}]",
+        )
+
+        def tracker(t: float, radius: float) -> None:
+            bar.update(min(t, float(t_end)) - bar.n)
+            bar.set_postfix_str(f"R_eq={radius:.0f} um", refresh=False)
+
+        return bar, tracker
+    return None, (progress or None)

@@ -1,0 +1,181 @@
+"""The 2D solver (`2Dsystem`) against the radial solver, an independent linear plate solve and symmetry.
+
+Tolerances come from measured convergence (isoparametric P2, border element size h): for the circle,
+the equivalent-radius error against the radial solver is 3e-5 at h = 60 um and 8e-6 at h = 30 um over
+3 h (second order); at t = 0 the border velocity agrees with an independent straight-edged P2
+solve (scikit-fem, h = 15 um) to 6e-4 at h = 60 um (the reference solve's own error is about that size).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import woundflow as wf
+from woundflow import constitutive, geometry
+from woundflow.errors import ParameterError, SolverError
+from woundflow.solvers import fem2d
+from woundflow.solvers.twod import run2d
+
+
+def _margin(fe, h, p):
+    """Acoustic-tensor margin min_N det Q(N) of the 2D law at one F_e (complex-step tangent)."""
+    fe = np.asarray(fe, float)[None]
+    fc = fe[None].astype(complex) + 1j * 1e-30 * fem2d._UNIT[:, None]
+    piola = fem2d.mul2(constitutive.planar_stress_tensor(fc, h[None], p.mu, p.eta), fem2d.cofactor2(fc))
+    dpdf = np.moveaxis(piola.imag / 1e-30, 0, -1).reshape(1, 2, 2, 2, 2)
+    return fem2d.acoustic_margin(dpdf, 180)[0]
+
+
+def test_tensor_law_reduces_to_the_radial_law():
+    p = wf.preset("control-fiber")
+    f_er, f_eth = 1.3, 0.7
+    h = constitutive.fiber_structure_tensor(np.array([1.0, 0.0]), p.k_h)
+    sigma = constitutive.planar_stress_tensor(np.diag([f_er, f_eth]), h, p.mu, p.eta)
+    s_rr, s_thth = constitutive.stresses(f_er, f_eth, p.mu, p.eta, p.k_h)
+    assert np.allclose(sigma, np.diag([s_rr, s_thth]))
+    gamma = constitutive.inelastic_rate_tensor(sigma, p.gamma, p.beta, p.zeta)
+    g_r, g_th = constitutive.rearrangement_rates(s_rr, s_thth, p.beta, p.zeta)
+    assert np.allclose(gamma, np.diag([p.gamma + g_r, p.gamma + g_th]))
+    # objectivity: rotating F_e and H rotates sigma
+    c, s = math.cos(0.7), math.sin(0.7)
+    rot = np.array([[c, -s], [s, c]])
+    fe = np.array([[1.2, 0.1], [-0.3, 0.8]])
+    rotated = constitutive.planar_stress_tensor(rot @ fe @ rot.T, rot @ h @ rot.T, p.mu, p.eta)
+    assert np.allclose(rotated, rot @ constitutive.planar_stress_tensor(fe, h, p.mu, p.eta) @ rot.T)
+
+
+def test_ellipticity_margin_changes_sign_where_the_fiber_shear_coefficient_does():
+    # Isotropic compression F_e = s I with k_H = 1/2: the shear-type coefficient mu + eta k_H (I_k - 1)
+    # (issue 18) vanishes at I_k = s^2 = 1 - 2 mu / eta = 0.92 for the reference preset.
+    p = wf.preset("reference")
+    h = constitutive.fiber_structure_tensor(np.array([1.0, 0.0]), p.k_h)
+    s_crit = math.sqrt(1 - 2 * p.mu / p.eta)
+    assert _margin(np.eye(2) * (s_crit + 1e-3), h, p) > 0
+    assert _margin(np.eye(2) * (s_crit - 1e-3), h, p) < 0
+
+
+@pytest.mark.parametrize("name", ["control-nofiber", "control-fiber"])
+def test_circle_reproduces_the_radial_solver(name):
+    p = wf.preset(name)
+    ds = wf.simulate2d(p, "circle", t_end=3.0, resolution=60, dt_output=1.0)
+    radial = wf.simulate(p, t_end=3.0, dt_output=1.0)
+    assert np.allclose(ds.time, radial.time)
+    error = np.abs(ds.equivalent_radius.values / radial.R.values - 1)
+    assert error.max() < 2e-4  # measured 3e-5 (second order in h)
+    border_speed = -np.hypot(ds.vx, ds.vy).isel(node=ds.border_node.values).mean("node")
+    assert np.allclose(border_speed, radial.v.isel(X=0), rtol=2e-3)  # measured 6e-4
+    assert ds.circularity.min() > 0.999
+    assert ds.border_mode_amplitude.max() < 1e-4
+
+
+def _plate_velocity_skfem(p, gap, h):
+    """Independent t = 0 solve: P2 linear elasticity (lambda = 2 mu + eta/2, shear mu, k_H = 1/2) with the
+    isotropic growth eigenstrain gamma I, v = 0 at r_out, traction-free border (scikit-fem)."""
+    from skfem import Basis, BilinearForm, ElementTriP2, ElementVector, LinearForm, MeshTri, condense, solve
+    from skfem.helpers import ddot, div, eye, sym_grad, trace
+
+    mesh = geometry.mesh_domain(gap.boundary(h), geometry.OuterCircle(p.r_out).boundary(6 * h), h, 6 * h)
+    m = MeshTri(mesh.points.T.copy(), mesh.triangles.T.copy())
+    basis = Basis(m, ElementVector(ElementTriP2()), intorder=4)
+    lam, mu = 2 * p.mu + p.eta / 2, p.mu
+
+    @BilinearForm
+    def stiffness(u, v, w):
+        e = sym_grad(u)
+        return ddot(2 * mu * e + lam * eye(trace(e), 2), sym_grad(v))
+
+    @LinearForm
+    def growth(v, w):
+        return p.gamma * (2 * mu + 2 * lam) * div(v)
+
+    outer = m.facets_satisfying(lambda x: np.hypot(x[0], x[1]) > p.r_out - 0.5 * h)
+    u = solve(*condense(stiffness.assemble(basis), growth.assemble(basis), D=basis.get_dofs(outer).all()))
+    b = mesh.border
+    return mesh.points[b], np.column_stack([u[basis.nodal_dofs[0]][b], u[basis.nodal_dofs[1]][b]])
+
+
+def test_initial_velocity_of_an_ellipse_is_the_linear_plate_solution():
+    p = wf.preset("reference")  # k_h = 1/2
+    gap = geometry.Ellipse(935, 765)
+    points, reference = _plate_velocity_skfem(p, gap, 20.0)
+    run = run2d(p, gap, t_end=0.01, output_times=[0.0], resolution=60)
+    nodes = run.problem.border
+    xy, v = run.problem.points[nodes], run.v[0][nodes]
+    # interpolate along the border in the ellipse parameter
+    t_mine = np.arctan2(xy[:, 1] / 765, xy[:, 0] / 935)
+    order = np.argsort(t_mine)
+    t_ref = np.arctan2(points[:, 1] / 765, points[:, 0] / 935)
+    mine = np.column_stack([np.interp(t_ref, t_mine[order], v[order, i], period=2 * np.pi) for i in range(2)])
+    error = np.linalg.norm(mine - reference, axis=1).max() / np.linalg.norm(reference, axis=1).max()
+    assert error < 5e-3  # the issue's 0.5 %; measured 6e-4 against the h = 15 um reference
+
+
+def test_rotated_and_mirrored_ellipse():
+    p = wf.preset("reference")
+    base = wf.simulate2d(p, "ellipse:a=935,b=765", t_end=2.0, resolution=80, dt_output=1.0)
+    turned = wf.simulate2d(p, "ellipse:a=935,b=765,angle=30", t_end=2.0, resolution=80, dt_output=1.0)
+    assert np.allclose(turned.gap_area, base.gap_area, rtol=2e-3)
+    assert np.allclose(turned.aspect_ratio, base.aspect_ratio, rtol=2e-3)
+    assert base.aspect_ratio[-1] > base.aspect_ratio[0]  # the ellipse elongates as it closes
+    # mirror symmetry about the x axis: the border point nearest (x, -y) moves like (vx, -vy)
+    bx, by = base.border_x.values[-1], base.border_y.values[-1]
+    d = (bx[:, None] - bx[None, :]) ** 2 + (by[:, None] + by[None, :]) ** 2
+    partner = np.argmin(d, axis=1)
+    assert np.sqrt(d[np.arange(bx.size), partner]).max() < 1.0  # um, after 2 h of motion
+
+
+def test_dataset_layout_and_ugrid():
+    ds = wf.simulate2d(wf.preset("treated-fiber"), "fourier:n=3,eps=0.02", t_end=1.0, resolution=90)
+    for dim in ("time", "node", "cell", "border_point", "mode"):
+        assert dim in ds.dims
+    for name in (
+        "x",
+        "y",
+        "vx",
+        "vy",
+        "sigma_iso",
+        "sigma_dev",
+        "areal_rate",
+        "areal_rate_growth",
+        "areal_rate_elastic",
+        "areal_rate_fluidic",
+        "gap_area",
+        "equivalent_radius",
+        "circularity",
+        "aspect_ratio",
+        "border_mode_amplitude",
+        "border_x",
+        "border_y",
+    ):
+        assert name in ds, name
+    assert ds.mesh2d.attrs["cf_role"] == "mesh_topology"
+    assert ds.face_nodes.max() < ds.sizes["node"]
+    assert ds.time[0] == 0 and np.all(np.isfinite(ds.vx.isel(time=0)))
+    parts = ds.areal_rate_growth + ds.areal_rate_elastic + ds.areal_rate_fluidic
+    assert np.allclose(parts, ds.areal_rate)
+    amp = ds.border_mode_amplitude.isel(time=0)
+    assert abs(float(amp.sel(mode=3)) - 0.02) < 1e-3 and float(amp.drop_sel(mode=3).max()) < 1e-3
+    assert ds.attrs["gap"].startswith("fourier") and math.isnan(ds.attrs["closure_time"])
+
+
+def test_bad_options():
+    p = wf.preset("reference")
+    with pytest.raises(ParameterError, match="unknown fibers"):
+        wf.simulate2d(p, "circle", fibers="diagonal", t_end=1)
+    with pytest.raises(ParameterError, match="unknown 2D solver option"):
+        wf.simulate2d(p, "circle", t_end=1, n_cells=3)
+    with pytest.raises(ParameterError, match="unknown gap form"):
+        wf.simulate2d(p, "hexagon", t_end=1)
+    with pytest.raises(ParameterError, match="resolution"):
+        wf.simulate2d(p, "circle", t_end=1, resolution=-1)
+
+
+@pytest.mark.slow
+def test_paper_model_breaks_down_at_the_border_of_control_fiber():
+    # Border modes (n = 6) run away at 6.62 h (h = 60 um) / 6.60 h (h = 40 um), before the interior
+    # loss of ellipticity of the radial solution at 7.6 h: the run must stop with a SolverError saying so.
+    with pytest.raises(SolverError, match=r"border lost stability at t = 6\.[56]"):
+        wf.simulate2d(wf.preset("control-fiber"), "circle", t_end=10.0, resolution=60)
