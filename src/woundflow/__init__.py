@@ -22,6 +22,7 @@ _LAZY = {
     "layers": "woundflow.analysis.layers",
     "decay_distances": "woundflow.analysis.layers",
     "simulate2d": "woundflow.solvers.twod",
+    "explore": "woundflow.explorer",
 }
 
 
@@ -38,6 +39,7 @@ __all__ = [
     "layer_model_points",
     "layers",
     "decay_distances",
+    "explore",
     "Params",
     "preset",
     "PRESETS",
