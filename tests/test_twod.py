@@ -179,3 +179,62 @@ def test_paper_model_breaks_down_at_the_border_of_control_fiber():
     # loss of ellipticity of the radial solution at 7.6 h: the run must stop with a SolverError saying so.
     with pytest.raises(SolverError, match=r"border lost stability at t = 6\.[56]"):
         wf.simulate2d(wf.preset("control-fiber"), "circle", t_end=10.0, resolution=60)
+
+
+def test_layers_of_a_circle_match_the_radial_layers():
+    p = wf.preset("control-nofiber")
+    ds = wf.simulate2d(p, "circle", t_end=2.0, resolution=60, dt_output=1.0)
+    table = wf.layers(ds)
+    radial = wf.layers(wf.simulate(p, t_end=2.0, dt_output=1.0))
+    both = table.merge(radial, on=["layer", "time"], suffixes=("_2d", "_1d"))
+    assert len(both) == 30
+    assert np.abs(both.velocity_2d - both.velocity_1d).max() < 0.1  # issue: 0.3 um/h; measured 0.02
+    assert both.deviation_angle.max() < 0.5  # degrees: the flow of a circle is radial
+
+
+def test_cli_simulate2d_writes_netcdf_vtk_and_figure(tmp_path):
+    from typer.testing import CliRunner
+
+    from woundflow.cli import app
+    from woundflow.io.datasets import load_dataset
+
+    out, vtk, png = tmp_path / "run.nc", tmp_path / "vtk", tmp_path / "run.png"
+    args = [
+        "simulate2d",
+        "-p",
+        "reference",
+        "--gap",
+        "ellipse:a=935,b=765,angle=30",
+        "--t-end",
+        "1",
+        "--resolution",
+        "100",
+        "--no-progress",
+        "--out",
+        str(out),
+        "--vtk",
+        str(vtk),
+        "--plot",
+        str(png),
+    ]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert "equivalent radius" in result.output
+    ds = load_dataset(out)
+    assert ds.sizes["time"] == 3 and ds.attrs["gap"] == "ellipse:a=935,b=765,angle=30"
+    import meshio
+
+    frames = sorted(vtk.glob("*.vtu"))
+    assert len(frames) == 3 and (vtk / "woundflow2d.pvd").exists()
+    last = meshio.read(frames[-1])
+    assert np.allclose(last.points[:, 0].max(), ds.x.isel(time=-1).values.max())
+    assert png.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("gap", ["hexagon", "polygon:0 0;1000 1000;1000 0;0 1000", "circle:r=2000"])
+def test_cli_bad_gap_is_one_line_exit_2(gap, capsys):
+    from woundflow.cli import main
+
+    assert main(["simulate2d", "-p", "reference", "--gap", gap, "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("woundflow: error:")

@@ -223,4 +223,9 @@ def _coords(problem: fem2d.Problem, time: np.ndarray) -> dict[str, tuple]:
             {"long_name": "P2 nodes of each triangle: corners, then midpoints of edges 01, 12, 20"},
         ),
         "border_node": ("border_point", corners.astype(np.int64), {"long_name": "node index of each border point"}),
+        "border_p2_node": (
+            "border_p2_point",
+            problem.border.astype(np.int64),
+            {"long_name": "border nodes in order, corners and edge midpoints"},
+        ),
     }

@@ -65,7 +65,9 @@ def layers(
     with cubic splines in the material coordinate X.
 
     Args:
-        ds: A simulation Dataset (:func:`woundflow.simulate`), dims (time, X).
+        ds: A simulation Dataset (:func:`woundflow.simulate`), dims (time, X); a 2D result of
+            :func:`woundflow.simulate2d` gives bands of initial distance from the border instead
+            (:func:`woundflow.analysis.layers2d.layers_2d`, with a ``deviation_angle`` column).
         n_layers: Number of layers (10 in the paper).
         thickness: Layer width w, um (50 in the paper).
         condition: If given, a ``condition`` column with this value is added.
@@ -82,6 +84,10 @@ def layers(
         ParameterError: The Dataset is not a simulation Dataset, or the layers reach
             beyond the outer boundary X[-1].
     """
+    from woundflow.analysis.layers2d import is_2d_result, layers_2d
+
+    if is_2d_result(ds):  # bands of initial distance from the border (woundflow.analysis.layers2d)
+        return layers_2d(ds, n_layers, thickness, condition=condition)
     _require_variables(ds, _SIMULATION_VARIABLES)
     X_nodes = np.asarray(ds["X"].values, dtype=float)
     r0 = float(X_nodes[0])

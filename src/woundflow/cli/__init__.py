@@ -18,6 +18,7 @@ from woundflow.cli import simulate as _simulate  # noqa: F401,E402
 from woundflow.cli import figures as _figures  # noqa: F401,E402
 from woundflow.cli import sweeps as _sweeps  # noqa: F401,E402
 from woundflow.cli import experiments as _experiments  # noqa: F401,E402
+from woundflow.cli import simulate2d as _simulate2d  # noqa: F401,E402
 from woundflow.cli import explore as _explore  # noqa: F401,E402
 
 __all__ = ["app", "main"]

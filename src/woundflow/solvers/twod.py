@@ -186,6 +186,104 @@ def _output_targets(t_end: float, output_times, dt_output: float) -> np.ndarray:
     return targets
 
 
+class Stepper2D:
+    """The 2D model advanced between output times (the shape of the solver contract's Stepper).
+
+    ``advance(t_target)`` integrates with adaptive steps to ``t_target`` or stops at closure
+    (returns True; ``t`` is then the closure time); ``state`` is the current solution.
+    """
+
+    def __init__(self, problem: fem2d.Problem, opts: dict[str, Any]) -> None:
+        self.problem = problem
+        self.opts = opts
+        self.factor = fem2d.Factorization()
+        g0 = np.broadcast_to(np.eye(2), (problem.n_qp, 2, 2)).copy()
+        self.state = fem2d.equilibrium_state(
+            problem, 0.0, g0, problem.points, opts["newton_tol"], int(opts["newton_iter"]), self.factor
+        )
+        fem2d.add_velocity(problem, self.state, self.factor)
+        self.margins = (fem2d.acoustic_margin(self.state.dpdf), border_speed_modes(problem, self.state)[1])
+        self.dt = opts["dt_initial"]
+        self.closure_radius = problem.params.closure_radius_um
+        self.areal_min = _min_areal_rate(problem, self.state)
+        self.onset_time = 0.0 if self.areal_min < 0 else math.nan
+        self.closure_time = math.nan
+        self.n_steps = 0
+        self.n_rejected = 0
+
+    @property
+    def t(self) -> float:
+        return self.state.t
+
+    @property
+    def radius(self) -> float:
+        """Equivalent radius sqrt(A / pi) of the gap now (um)."""
+        return _equivalent_radius(self.problem, self.state.x)
+
+    def advance(self, t_target: float, progress: Callable[[float, float], None] | None = None) -> bool:
+        """Integrate to ``t_target``; True if the gap closed first (then ``t`` is the closure time).
+
+        Raises:
+            SolverError: breakdown (ellipticity, border modes, inverted mesh) or a collapsing step.
+        """
+        opts, problem = self.opts, self.problem
+        tol_x, n_iter = opts["newton_tol"], int(opts["newton_iter"])
+        while self.state.t < t_target - 1e-12:
+            if self.n_steps >= opts["max_steps"]:
+                raise SolverError(
+                    f"the maximum number of time steps ({opts['max_steps']}) was exceeded at t = {self.t:.4g} h"
+                )
+            step = min(self.dt, opts["dt_max"], t_target - self.state.t)
+            new, err = self._try_step(step, tol_x, n_iter)
+            if new is None:
+                continue
+            fem2d.add_velocity(problem, new, self.factor)
+            _check_state(problem, new, opts["ellipticity_check"], *self.margins)
+            self.n_steps += 1
+            if _equivalent_radius(problem, new.x) <= self.closure_radius:
+                new = _closure_state(problem, self.state, new, step, self.closure_radius, tol_x, n_iter, self.factor)
+                self._track_onset(new)
+                self.state, self.closure_time = new, new.t
+                return True
+            self._track_onset(new)
+            self.state = new
+            self.dt = step * min(5.0, max(0.2, 0.9 * max(err, 1e-12) ** (-1 / 3)))
+            if progress is not None:
+                progress(self.t, self.radius)
+        return False
+
+    def _try_step(self, step: float, tol_x: float, n_iter: int):
+        """One attempted step: (new state, scaled error), or (None, inf) after a rejection."""
+        last_newton = math.nan
+        try:
+            new, err = fem2d.rk_step(self.problem, self.state, step, tol_x, n_iter, self.factor)
+            err /= self.opts["tol"]
+        except fem2d._NewtonFailure as failure:
+            new, err, last_newton = None, math.inf, failure.step
+        if err <= 1.0:
+            return new, err
+        self.n_rejected += 1
+        self.dt = step * (0.25 if new is None else max(0.2, 0.9 * err ** (-1 / 3)))
+        if self.dt < 1e-4:
+            why = (
+                f"Newton's method for the equilibrium did not converge (last correction {last_newton:.3g} um)"
+                if new is None
+                else "the error estimate did not fall below the tolerance"
+            )
+            raise SolverError(
+                f"the time step fell below 1e-4 h at t = {self.t:.5g} h (equivalent radius {self.radius:.4g} um): "
+                f"{why}; " + _instability_text(self.problem, self.state)
+            )
+        return None, math.inf
+
+    def _track_onset(self, new: fem2d.State) -> None:
+        """First time the areal rate turns negative somewhere (linear in time between steps)."""
+        areal = _min_areal_rate(self.problem, new)
+        if math.isnan(self.onset_time) and areal < 0 <= self.areal_min:
+            self.onset_time = self.state.t + (new.t - self.state.t) * self.areal_min / (self.areal_min - areal)
+        self.areal_min = areal
+
+
 def run2d(
     params: Params,
     gap,
@@ -227,16 +325,9 @@ def run2d(
     if mesh is None:
         mesh = make_mesh(params, gap, outer, opts["resolution"], opts["outer_factor"])
     problem = fem2d.build_problem(params, mesh, fibers, int(opts["order"]))
-    targets = _output_targets(t_end, output_times, dt_output)
+    targets = list(_output_targets(t_end, output_times, dt_output))
     result = Run2D(problem)
-    tol_x, n_iter = opts["newton_tol"], int(opts["newton_iter"])
-    g0 = np.broadcast_to(np.eye(2), (problem.n_qp, 2, 2)).copy()
-    factor = fem2d.Factorization()
-    state = fem2d.equilibrium_state(problem, 0.0, g0, problem.points, tol_x, n_iter, factor)
-    fem2d.add_velocity(problem, state, factor)
-    margin0 = fem2d.acoustic_margin(state.dpdf)
-    speed0 = border_speed_modes(problem, state)[1]
-    closure_r = params.closure_radius_um
+    stepper = Stepper2D(problem, opts)
 
     def record(s: fem2d.State) -> None:
         result.time.append(s.t)
@@ -245,98 +336,23 @@ def run2d(
         result.g.append(s.g.copy())
         result.sigma.append(s.sigma.copy())
 
-    areal_prev = _min_areal_rate(problem, state)
-    if areal_prev < 0:
-        result.onset_time = 0.0
-    pending = list(targets)
-    if pending and pending[0] == 0.0:
-        record(state)
-        pending.pop(0)
-    dt = opts["dt_initial"]
+    if targets and targets[0] == 0.0:
+        record(stepper.state)
+        targets.pop(0)
     try:
-        _integrate(
-            problem,
-            state,
-            pending,
-            t_end,
-            dt,
-            opts,
-            result,
-            record,
-            (margin0, speed0),
-            closure_r,
-            areal_prev,
-            progress,
-            factor,
-        )
+        for t_target in targets + ([t_end] if not targets or targets[-1] < t_end else []):
+            closed = stepper.advance(t_target, progress)
+            if closed or t_target in targets:
+                record(stepper.state)
+            if closed:
+                break
     except SolverError as exc:
         if raise_on_failure:
             raise
         result.failure = str(exc)
+    result.closure_time, result.onset_time = stepper.closure_time, stepper.onset_time
+    result.n_steps, result.n_rejected, result.n_factor = stepper.n_steps, stepper.n_rejected, stepper.factor.n_factor
     return result
-
-
-def _integrate(
-    problem, state, pending, t_end, dt, opts, result, record, margin0, closure_r, areal_prev, progress, factor
-):
-    tol_x, n_iter, tol = opts["newton_tol"], int(opts["newton_iter"]), opts["tol"]
-    radius = _equivalent_radius(problem, state.x)
-    while state.t < t_end - 1e-12:
-        if result.n_steps >= opts["max_steps"]:
-            raise SolverError(
-                f"the maximum number of time steps ({opts['max_steps']}) was exceeded at t = {state.t:.4g} h"
-            )
-        t_next = min(pending[0] if pending else t_end, t_end)
-        step = min(dt, opts["dt_max"], t_next - state.t)
-        try:
-            new, err = fem2d.rk_step(problem, state, step, tol_x, n_iter, factor)
-            err /= tol
-        except fem2d._NewtonFailure as failure:
-            new, err = None, math.inf
-            last_newton = failure.step
-        if not err <= 1.0:
-            result.n_rejected += 1
-            dt = step * (0.25 if new is None else max(0.2, 0.9 * err ** (-1 / 3)))
-            if dt < 1e-4:
-                why = (
-                    f"Newton's method for the equilibrium did not converge (last correction {last_newton:.3g} um)"
-                    if new is None
-                    else "the error estimate did not fall below the tolerance"
-                )
-                raise SolverError(
-                    f"the time step fell below 1e-4 h at t = {state.t:.5g} h "
-                    f"(equivalent radius {radius:.4g} um): {why}; "
-                    + _instability_text(problem, state)
-                )
-            continue
-        fem2d.add_velocity(problem, new, factor)
-        _check_state(problem, new, opts["ellipticity_check"], *margin0)
-        new_radius = _equivalent_radius(problem, new.x)
-        result.n_factor = factor.n_factor
-        if new_radius <= closure_r:
-            new = _closure_state(problem, state, new, step, closure_r, tol_x, n_iter, factor)
-            result.closure_time = new.t
-            result.n_steps += 1
-            _onset(problem, result, state, new, areal_prev)
-            record(new)
-            return
-        result.n_steps += 1
-        areal_prev = _onset(problem, result, state, new, areal_prev)
-        state, radius = new, new_radius
-        dt = step * min(5.0, max(0.2, 0.9 * max(err, 1e-12) ** (-1 / 3)))
-        if pending and state.t >= pending[0] - 1e-12:
-            record(state)
-            pending.pop(0)
-        if progress is not None:
-            progress(state.t, radius)
-
-
-def _onset(problem, result, old, new, areal_prev) -> float:
-    """Track the first time the areal rate turns negative somewhere (linear in time between steps)."""
-    areal = _min_areal_rate(problem, new)
-    if math.isnan(result.onset_time) and areal < 0 <= areal_prev:
-        result.onset_time = old.t + (new.t - old.t) * areal_prev / (areal_prev - areal)
-    return areal
 
 
 def _closure_state(problem, old, new, step, closure_r, tol_x, n_iter, factor) -> fem2d.State:
