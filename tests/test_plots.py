@@ -282,3 +282,52 @@ def test_every_paper_figure_draws_from_simulations():
         drawn += 1
         plt.close(fig)
     assert drawn == len(PAPER_FIGURES)
+
+
+# --- every overlay compares like with like: data made from a run, drawn on the same run, coincide
+
+
+@pytest.fixture(scope="module")
+def solved():
+    return wf.simulate(wf.preset("treated-fiber"), t_end=18.0, n_cells=48)
+
+
+def _markers(ax):
+    return [ln for ln in ax.lines if ln.get_linestyle() == "None"]
+
+
+def test_decay_distances_of_the_runs_own_layers_coincide_with_it(solved):
+    data = wf.layers(solved)
+    fig = plots.decay_distance_comparison(solved, data=data)
+    ax = data_axes(fig)[0]
+    sim = [ln for ln in ax.lines if ln.get_linestyle() != "None"]
+    exp = _markers(ax)
+    assert len(sim) == len(exp) == 3
+    for line, marks in zip(sim, exp):
+        np.testing.assert_allclose(marks.get_ydata(), np.interp(marks.get_xdata(), line.get_xdata(), line.get_ydata()),
+                                   rtol=1e-9)
+
+
+def test_layer_kinematics_of_the_runs_own_layers_coincide_with_it(solved):
+    data = wf.layers(solved).iloc[::4]
+    fig = plots.layer_kinematics(solved, data=data)
+    for ax in data_axes(fig):
+        sim = [ln for ln in ax.lines if ln.get_linestyle() != "None"]
+        for line, marks in zip(sim, _markers(ax)):
+            np.testing.assert_allclose(marks.get_ydata(),
+                                       np.interp(marks.get_xdata(), line.get_xdata(), line.get_ydata()), rtol=1e-9)
+
+
+def test_velocity_profile_markers_lie_on_the_profile_at_their_own_time(solved):
+    data = wf.layers(solved)
+    data = data[data["time"].isin([6.0, 12.0])]
+    fig = plots.velocity_profiles(solved, times=[6.0, 12.0, 18.0], data=data)
+    ax = data_axes(fig)[1]  # Eulerian r
+    sim = [ln for ln in ax.lines if ln.get_linestyle() != "None" and ln.get_gid() != "zero-line"]
+    marks = _markers(ax)
+    assert len(marks) == 2  # 18 h has no data within the tolerance: no markers drawn there
+    for line, mark in zip(sim, marks):
+        order = np.argsort(line.get_xdata())
+        np.testing.assert_allclose(mark.get_ydata(), np.interp(mark.get_xdata(), np.asarray(line.get_xdata())[order],
+                                                               np.asarray(line.get_ydata())[order]), rtol=2e-3)
+    assert any("no data within" in t.get_text() for t in ax.texts)

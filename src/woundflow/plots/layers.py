@@ -9,9 +9,9 @@ import pandas as pd
 import xarray as xr
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.ticker import ScalarFormatter
+from matplotlib.ticker import FuncFormatter
 
-from woundflow.analysis.layers import SUBFLOW_COLUMNS, decay_distances
+from woundflow.analysis.layers import SUBFLOW_COLUMNS, decay_distances, layers
 from woundflow.errors import ParameterError
 from woundflow.plots._common import (
     FULL_WIDTH,
@@ -155,14 +155,17 @@ def _matching(items, data) -> dict[str, RunData]:
 
 
 def velocity_profiles(runs: xr.Dataset | Mapping[str, xr.Dataset], times: Sequence[float] | None = None,
-                      data: RunData | Mapping[str, RunData] | None = None) -> Figure:
+                      data: RunData | Mapping[str, RunData] | None = None,
+                      time_tolerance: float = 0.25) -> Figure:
     """Inward velocity profiles in rescaled r/R(t) (left) and Eulerian r (right) (`Fig3S`).
 
     Args:
         runs: A simulation Dataset or a mapping label -> Dataset (one row each).
         times: Output times of the profiles, h (default: 5 spread over the run).
         data: Optional layer tables (measured, or ``woundflow.layers`` of a run) drawn as
-            markers at the profile times (nearest time of the table).
+            markers on a profile when the table has a time within ``time_tolerance`` of it;
+            a profile without such data gets none (and the panel says so).
+        time_tolerance: Largest difference (h) between a data time and a profile time.
 
     Returns:
         The Figure.
@@ -180,18 +183,27 @@ def velocity_profiles(runs: xr.Dataset | Mapping[str, xr.Dataset], times: Sequen
             colors = sequence_colors(len(indices))
             obs = measured.get(label)
             obs = as_layer_table(obs) if obs is not None else None
+            unmatched = []
             for color, i in zip(colors, indices):
                 for col, xs in enumerate((r[i] / r[i, 0], r[i])):
                     axes[row, col].plot(xs, u[i], color=color, label=f"t = {time[i]:.1f} h")
                 if obs is not None and "radius" in obs.columns:
                     t_obs = obs["time"].unique()
                     nearest = t_obs[np.abs(t_obs - time[i]).argmin()]
+                    if abs(nearest - time[i]) > time_tolerance:
+                        unmatched.append(f"{time[i]:g}")
+                        continue
                     rows = obs[obs["time"] == nearest]
                     for col, xs in enumerate((rows["radius"] / r[i, 0], rows["radius"])):
                         axes[row, col].plot(xs, rows["velocity"], linestyle="none", marker="o",
-                                            markerfacecolor="none", color=color)
+                                            markerfacecolor="none", color=color, gid="data")
+            if unmatched:
+                axes[row, 1].annotate(f"no data within {time_tolerance:g} h of t = {', '.join(unmatched)} h",
+                                      (0.02, 0.03), xycoords="axes fraction", fontsize="small", color="0.4")
             axes[row, 0].set_xscale("log")
-            axes[row, 0].xaxis.set_major_formatter(ScalarFormatter())
+            # plain numbers on the log axis: 1, 2, 10 (not 1.0, 10.0)
+            axes[row, 0].xaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+            axes[row, 0].xaxis.set_minor_formatter(FuncFormatter(lambda value, _: ""))
             axes[row, 0].set_xlabel(axis_label("rescaled_r") + " (log scale)")
             axes[row, 1].set_xlabel(axis_label("r"))
             axes[row, 0].set_ylabel(f"{label}\n{axis_label('velocity')}")
@@ -206,17 +218,22 @@ def velocity_profiles(runs: xr.Dataset | Mapping[str, xr.Dataset], times: Sequen
 def decay_distance_comparison(simulations: RunData | Mapping[str, RunData],
                               data: RunData | Mapping[str, RunData] | None = None,
                               fractions: Sequence[float] = (1 / 2, 1 / 3, 1 / 4),
-                              interpolation: str = "linear") -> Figure:
+                              interpolation: str = "linear", layer_width: float = 50.0) -> Figure:
     """Distances from the border to 1/2, 1/3, 1/4 of the border velocity over time (`Fig1` c).
 
-    Simulations (Datasets: continuous field; tables: between layers) are drawn as lines
-    ("Sim"), measured layer tables as markers ("Exp"); one panel per condition.
+    Simulations are drawn as lines ("Sim"), measured layer tables as markers ("Exp"); one
+    panel per condition. Like is compared with like: where a panel has data, the simulated
+    distances come from the simulation's own layer table (the data's number of layers of
+    ``layer_width``, interpolated between layers as the data are), not from its continuous
+    velocity field, which would differ from the layers even for noise-free data of the same
+    run. Without data a Dataset gives the continuous distances.
 
     Args:
         simulations: A run or a mapping condition -> run.
         data: Optional measured layer tables, one or a mapping with the same labels.
         fractions: Fractions of the border velocity.
         interpolation: Between layers of a table (see :func:`woundflow.decay_distances`).
+        layer_width: Width (um) of the data's layers, for the simulated layers beside them.
 
     Returns:
         The Figure.
@@ -229,13 +246,15 @@ def decay_distance_comparison(simulations: RunData | Mapping[str, RunData],
         axes = np.atleast_1d(fig.subplots(1, len(items), sharey=True, squeeze=False)[0])
         handles: dict[str, Line2D] = {}
         for ax, (label, run) in zip(axes, items):
+            obs = measured.get(label)
+            if obs is not None and isinstance(run, xr.Dataset):
+                run = layers(run, n_layers=int(as_layer_table(obs)["layer"].max()), thickness=layer_width)
             sim = decay_distances(run, fractions, interpolation=interpolation)
             for i, (frac, rows) in enumerate(sim.groupby("fraction_label", sort=False)):
                 style = FRACTION_MARKERS.get(frac, {"linestyle": "-"})
                 (line,) = ax.plot(rows["time"], rows["distance"], color=colors[i],
                                   linestyle=style["linestyle"])
                 handles.setdefault(f"Sim {frac}", line)
-            obs = measured.get(label)
             if obs is not None:
                 exp = decay_distances(obs, fractions, interpolation=interpolation)
                 for i, (frac, rows) in enumerate(exp.groupby("fraction_label", sort=False)):
