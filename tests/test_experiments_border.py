@@ -37,14 +37,15 @@ def test_shrinking_disk_radius_area_center_and_closure():
     radii = 100.0 - 10.0 * np.arange(11)  # the last frame is empty
     stack = np.stack([_disk(r) if r > 0 else np.zeros_like(ROWS, dtype=bool) for r in radii])
     stack[:, 5:9, 5:9] = True  # debris away from the gap: not the largest region
-    table = border_metrics(stack, pixel_size=2.0, frame_interval=0.5, t0=1.0)
+    with pytest.warns(UserWarning, match="gap is lost in frame 10"):
+        table = border_metrics(stack, pixel_size=2.0, frame_interval=0.5, t0=1.0)
     np.testing.assert_allclose(table["time"], 1.0 + 0.5 * np.arange(11))
     np.testing.assert_allclose(table["equivalent_radius"][:-2], 2.0 * radii[:-2], rtol=0.01)
-    np.testing.assert_allclose(table["area"], [4.0 * _disk(r).sum() if r > 0 else 16 * 4.0 for r in radii])
+    # the debris is never taken for the gap: once the gap is gone its area is 0
+    np.testing.assert_allclose(table["area"], [4.0 * _disk(r).sum() if r > 0 else 0.0 for r in radii])
     np.testing.assert_allclose(table["circularity"][:-2], 1.0, atol=0.02)
     np.testing.assert_allclose(table["center_x"][:-2], 2 * 160.3, atol=1.0)
     np.testing.assert_allclose(table["center_y"][:-2], 2 * 149.6, atol=1.0)
-    # closure at R <= 5 % of R(0) = 10 um: the 4 x 4 debris (R = 4.5 um) of the last frame counts as the gap
     assert table.attrs["closure_time"] == pytest.approx(6.0)
     assert table["closed"].tolist() == [False] * 10 + [True]
 
@@ -86,3 +87,29 @@ def test_bad_masks_are_clear_errors(tmp_path):
         border_metrics(_disk(30), 0.0, 1.0)
     with pytest.warns(UserWarning, match="touches the image edge"):
         border_metrics(_disk(200), 1.0, 1.0)
+
+
+def test_a_gap_smaller_than_a_speck_of_debris_is_still_followed():
+    radii = [40.0, 20.0, 8.0, 3.0, 1.5]
+    stack = np.stack([_disk(r) for r in radii])
+    stack[:, 20:32, 20:32] = True  # a 12 x 12 px speck: larger than the gap in the last frames
+    table = border_metrics(stack, pixel_size=1.0, frame_interval=1.0)
+    np.testing.assert_allclose(table["center_x"], 160.3, atol=1.0)  # the centre does not jump to the speck
+    np.testing.assert_allclose(table["center_y"], 149.6, atol=1.0)
+    np.testing.assert_allclose(table["area"], [_disk(r).sum() for r in radii])
+    assert (table["circularity"] <= 1.0).all() and (table["circularity"] > 0.8).all()
+
+
+@pytest.mark.parametrize("radius", [0.8, 1.2, 1.6, 2.5, 4.0, 7.0])
+def test_circularity_never_exceeds_one_even_for_a_few_pixels(radius):
+    from woundflow.experiments.border import mask_circularity
+
+    value = mask_circularity(_disk(radius))
+    assert 0.5 < value <= 1.0
+
+
+def test_messages_number_frames_as_the_table_does():
+    stack = np.stack([_disk(200), _disk(200), _disk(50)])
+    with pytest.warns(UserWarning, match=r"frame\(s\) \[0, 1\]"):
+        table = border_metrics(stack, 1.0, 1.0)
+    assert table["frame"].tolist() == [0, 1, 2]
