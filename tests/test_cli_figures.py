@@ -30,7 +30,7 @@ def test_figures_for_one_preset(tmp_path, capsys):
     code = main(["figures", "--preset", "treated-fiber", "--out", str(out), "--format", "png", "--no-progress"])
     assert code == 0
     index = assert_index_matches_files(out)
-    figures = index[index["figure"] != "table"]
+    figures = index[~index["figure"].isin(["table", "dataset"])]
     assert len(figures) == len(paper.SINGLE_RUN_FIGURES)
     assert set(figures["paper_figure"]) >= {"Fig1 c", "Fig3", "Fig3S", "Fig4 / Fig5", "Fig4S / FigS5"}
     for name in figures["file"]:
@@ -39,7 +39,10 @@ def test_figures_for_one_preset(tmp_path, capsys):
     assert set(layers["layer"]) == set(range(1, 11))
     decay = pd.read_csv(out / "decay-distances-treated-fiber.csv")
     assert set(decay["fraction_label"]) == {"1/2", "1/3", "1/4"}
-    assert "wrote 9 figure files and 2 tables" in capsys.readouterr().out
+    assert "wrote 9 figure files, 2 tables and the 1 run Dataset(s)" in capsys.readouterr().out
+    # the data behind every figure load without re-simulating
+    run = wf.io.load_dataset(out / "run-treated-fiber.nc")
+    assert run.attrs["eta"] == 20.0 and run.attrs["Conventions"].startswith("CF-")
 
 
 def test_figures_with_overrides_and_measured_data(tmp_path, monkeypatch):
@@ -56,8 +59,8 @@ def test_figures_with_overrides_and_measured_data(tmp_path, monkeypatch):
     index = assert_index_matches_files(out)
     stems = {name.rsplit(".", 1)[0] for name in index["file"]}
     assert "reference_beta-0.02-decay-distances" in stems  # dots in the label kept
-    assert all(name.endswith((".pdf", ".csv")) for name in index["file"])
-    assert len(index[index["figure"] != "table"]) == 3
+    assert all(name.endswith((".pdf", ".csv", ".nc")) for name in index["file"])
+    assert len(index[~index["figure"].isin(["table", "dataset"])]) == 3
 
 
 def test_paper_set_with_a_subset_of_figures(tmp_path, monkeypatch, capsys):
@@ -70,8 +73,10 @@ def test_paper_set_with_a_subset_of_figures(tmp_path, monkeypatch, capsys):
     code = main(["figures", "--paper", "--out", str(out), "--format", "png", "--data", f"control={data_path}"])
     assert code == 0
     index = assert_index_matches_files(out)
-    assert set(index.loc[index["figure"] != "table", "file"]) == {"Fig1c-decay-distances.png", "Fig7-kH.png"}
+    assert set(index.loc[~index["figure"].isin(["table", "dataset"]), "file"]) == {"Fig1c-decay-distances.png",
+                                                                                   "Fig7-kH.png"}
     assert len(index[index["figure"] == "table"]) == 2 * len(paper.PAPER_RUNS)
+    assert len(index[index["figure"] == "dataset"]) == len(paper.PAPER_RUNS)
     err = capsys.readouterr().err
     assert "figures" in err and "100%" in err  # the progress bar ran to the end
 
@@ -112,6 +117,6 @@ def test_full_paper_set(tmp_path):
     out = tmp_path / "paper"
     assert main(["figures", "--paper", "--out", str(out), "--no-progress"]) == 0
     index = assert_index_matches_files(out)
-    figures = index[index["figure"] != "table"]
+    figures = index[~index["figure"].isin(["table", "dataset"])]
     assert set(figures["paper_figure"]) == {spec.paper for spec in paper.PAPER_FIGURES}
     assert len(figures) == 2 * len(paper.PAPER_FIGURES)  # pdf and png

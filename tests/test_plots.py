@@ -72,7 +72,7 @@ def test_layer_velocities_panels_and_subflow_columns(runs):
     axes = data_axes(fig)
     assert len(axes) == 2 * 4
     titles = [ax.get_title() for ax in axes[:4]]
-    assert titles == ["inward velocity $v$", "growth $v_g$", "elastic $v_e$", "fluidic $v_D$"]
+    assert titles == ["inward velocity $-v$", "growth $-v_g$", "elastic $-v_e$", "fluidic $-v_D$"]
     for ax in axes:
         assert len(lines_with_data(ax)) == 10  # one curve per layer
     assert axes[0].get_ylabel().startswith("control")
@@ -331,3 +331,25 @@ def test_velocity_profile_markers_lie_on_the_profile_at_their_own_time(solved):
         np.testing.assert_allclose(mark.get_ydata(), np.interp(mark.get_xdata(), np.asarray(line.get_xdata())[order],
                                                                np.asarray(line.get_ydata())[order]), rtol=2e-3)
     assert any("no data within" in t.get_text() for t in ax.texts)
+
+
+@pytest.mark.parametrize("draw", [plots.mechanical_state_maps, plots.strain_rate_maps])
+def test_two_runs_share_one_colour_scale_per_variable(runs, draw):
+    fig = draw(runs)
+    meshes = [c for ax in fig.get_axes() for c in ax.collections if isinstance(c, QuadMesh)]
+    assert len(meshes) % 2 == 0
+    half = len(meshes) // 2  # the first run's panels, then the second's, in the same order
+    for first, second in zip(meshes[:half], meshes[half:]):
+        assert first.get_clim() == second.get_clim()
+
+
+def test_comparison_marks_a_run_that_does_not_close(solved):
+    fig = plots.compare_runs({"short": solved.isel(time=slice(0, 10)), "full": solved})
+    marks = [t.get_text() for ax in fig.get_axes() for t in ax.texts if t.get_gid() == "not-closed"]
+    assert marks and all(m.startswith("not closed by") for m in marks)
+
+
+def test_layer_kinematics_has_panel_letters(runs):
+    fig = plots.layer_kinematics(runs)
+    letters = [t.get_text() for ax in fig.get_axes() for t in ax.texts if t.get_gid() == "panel-letter"]
+    assert letters == ["(a)", "(b)", "(c)", "(d)"]

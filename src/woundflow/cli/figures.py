@@ -93,5 +93,8 @@ def figures_command(
                 f"_{a.replace('=', '-')}" for a in assignments)
             index = write_run_figures(params, out, label=label, t_end=t_end, formats=formats,
                                       data=tables.get("run"), progress=step)
-    n_figures = int((index["figure"] != "table").sum())
-    typer.echo(f"wrote {n_figures} figure files and {len(index) - n_figures} tables to {out} (see index.csv)")
+    n_tables = int((index["figure"] == "table").sum())
+    n_runs = int((index["figure"] == "dataset").sum())
+    n_figures = len(index) - n_tables - n_runs
+    typer.echo(f"wrote {n_figures} figure files, {n_tables} tables and the {n_runs} run Dataset(s) behind them "
+               f"(run-*.nc) to {out} (see index.csv)")

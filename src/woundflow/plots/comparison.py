@@ -93,6 +93,11 @@ def compare_runs(runs: xr.Dataset | Mapping[str, xr.Dataset],
             for row, (label, ds) in enumerate(items):
                 prefix = f"({chr(ord('a') + row)}) " if len(items) > 1 else ""
                 axes[row, 0].set_ylabel(f"{prefix}{label}\n{axis_label('time')}")
+                if not np.isfinite(float(ds.attrs.get("closure_time", np.nan))):
+                    # the map ends at t_end, not at closure: say so where the eye meets the top edge
+                    axes[row, 0].text(0.97, 0.96, f"not closed by {float(ds['time'][-1]):g} h", transform=axes[row, 0].transAxes,
+                                      ha="right", va="top", fontsize=6.5, color="white",
+                                      bbox={"facecolor": "0.25", "edgecolor": "none", "pad": 1.5}, gid="not-closed")
         first = items[0][1]
         if len(items) == 1:
             fig.suptitle(parameter_summary(first), fontsize=8)

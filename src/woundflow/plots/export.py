@@ -90,13 +90,16 @@ def _noop(_: str) -> None:
 
 
 def _write_tables(out: Path, name: str, ds: xr.Dataset) -> list[Path]:
+    """The data behind a run's figures: its Dataset (``run-NAME.nc``), layers and decay distances."""
     from woundflow.analysis.layers import decay_distances, layers
+    from woundflow.io.datasets import save_dataset
 
+    run_path = save_dataset(ds, out / f"run-{name}.nc")
     layer_path = out / f"layers-{name}.csv"
     layers(ds).to_csv(layer_path, index=False)
     decay_path = out / f"decay-distances-{name}.csv"
     decay_distances(ds).to_csv(decay_path, index=False)
-    return [layer_path, decay_path]
+    return [run_path, layer_path, decay_path]
 
 
 def write_run_figures(
@@ -132,7 +135,7 @@ def write_run_figures(
     out = _ensure_dir(out)
     ds = wf.simulate(params, t_end=t_end, **dict(simulate_options or {}))
     progress(f"simulated {label}")
-    rows = [{"file": p.name, "figure": "table", "paper_figure": "", "runs": label}
+    rows = [{"file": p.name, "figure": "dataset" if p.suffix == ".nc" else "table", "paper_figure": "", "runs": label}
             for p in _write_tables(out, label, ds)]
     paper_names = {name: paper for name, _, _, paper in SINGLE_RUN_FIGURES}
     for name, fig in run_figures(ds, label, data=data):
@@ -181,7 +184,8 @@ def write_paper_figures(
     for name, spec in PAPER_RUNS.items():
         runs[name] = wf.simulate(spec.params(), t_end=t_end, **dict(simulate_options or {}))
         for path in _write_tables(out, name, runs[name]):
-            rows.append({"file": path.name, "figure": "table", "paper_figure": "", "runs": name})
+            kind = "dataset" if path.suffix == ".nc" else "table"
+            rows.append({"file": path.name, "figure": kind, "paper_figure": "", "runs": name})
         progress(f"simulated {name}")
     for spec, fig in paper_figures(runs, data=data):
         for path in save_figure(fig, out / spec.name, formats):

@@ -76,7 +76,8 @@ def strain_rate_maps(runs: xr.Dataset | Mapping[str, xr.Dataset]) -> Figure:
     (gamma_D), elastic (gamma_e), total (from the velocity). Horizontal axis the current
     radius r (the coloured region starts at the gap border R(t)), vertical axis time.
     Panels of a row share one colour scale (2-98 % of the values, symmetric about 0
-    so that mid-grey is 0, darker contraction, lighter extension); a black line marks 0.
+    so that mid-grey is 0, darker contraction, lighter extension), the same for every run,
+    so that runs compare directly; a black line marks 0.
 
     Args:
         runs: A simulation Dataset or a mapping label -> Dataset (stacked, (a), (b), ...).
@@ -85,6 +86,8 @@ def strain_rate_maps(runs: xr.Dataset | Mapping[str, xr.Dataset]) -> Figure:
         The Figure.
     """
     items = [(label, as_dataset(ds, "strain_rate_maps")) for label, ds in as_runs(runs)]
+    row_limits = [centred_limits([field_values(ds, n) for _, ds in items for n in names])
+                  for names in STRAIN_RATE_GRID]
     with publication_style():
         fig = new_figure(FULL_WIDTH, 0.3 + 4.6 * len(items))
         for index, (sub, (label, ds)) in enumerate(zip(run_subfigures(fig, len(items)), items)):
@@ -92,7 +95,7 @@ def strain_rate_maps(runs: xr.Dataset | Mapping[str, xr.Dataset]) -> Figure:
             axes = sub.subplots(3, 3, sharex=True, sharey=True)
             for row, names in enumerate(STRAIN_RATE_GRID):
                 values = [field_values(ds, n) for n in names]
-                vmin, vmax = centred_limits(values)
+                vmin, vmax = row_limits[row]
                 for col, (name, z) in enumerate(zip(names, values)):
                     mesh = space_time_map(axes[row, col], ds, z, vmin, vmax)
                     axes[row, col].set_title(axis_label(name), fontsize=7.5)
@@ -130,7 +133,9 @@ def mechanical_state_maps(runs: xr.Dataset | Mapping[str, xr.Dataset]) -> Figure
     Per run a 2 x 4 grid: elastic stretches f_er, f_eth; areal stretch f_er f_eth and
     thickness stretch f_ez = 1/(f_er f_eth); stresses sigma_rr, sigma_thth; isotropic
     (sigma_rr + sigma_thth)/2 and deviatoric (sigma_rr - sigma_thth)/2 stress. Each panel has
-    its own colour bar; a black line marks 1 for stretches and 0 for stresses.
+    its own colour bar, with one scale per variable for all runs, so that runs compare
+    directly (the paper's control/treated pairs); a black line marks 1 for stretches and 0
+    for stresses.
 
     Args:
         runs: A simulation Dataset or a mapping label -> Dataset.
@@ -140,6 +145,8 @@ def mechanical_state_maps(runs: xr.Dataset | Mapping[str, xr.Dataset]) -> Figure
     """
     items = [(label, as_dataset(ds, "mechanical_state_maps")) for label, ds in as_runs(runs)]
     n_rows, n_cols = len(MECHANICAL_STATE_GRID), len(MECHANICAL_STATE_GRID[0])
+    limits = {name: robust_limits([field_values(ds, name) for _, ds in items])
+              for names in MECHANICAL_STATE_GRID for name in names}
     with publication_style():
         fig = new_figure(FULL_WIDTH, 0.3 + 3.3 * len(items))
         for index, (sub, (label, ds)) in enumerate(zip(run_subfigures(fig, len(items)), items)):
@@ -148,9 +155,9 @@ def mechanical_state_maps(runs: xr.Dataset | Mapping[str, xr.Dataset]) -> Figure
             for row, names in enumerate(MECHANICAL_STATE_GRID):
                 for col, name in enumerate(names):
                     ax = axes[row, col]
-                    z = field_values(ds, name)
-                    vmin, vmax = robust_limits([z])
-                    mesh = space_time_map(ax, ds, z, vmin, vmax, level=1.0 if name.startswith("f_") else 0.0)
+                    vmin, vmax = limits[name]
+                    mesh = space_time_map(ax, ds, field_values(ds, name), vmin, vmax,
+                                          level=1.0 if name.startswith("f_") else 0.0)
                     cbar = sub.colorbar(mesh, ax=ax, extend="both", pad=0.01, aspect=15)
                     cbar.ax.tick_params(labelsize=6)
                     cbar.locator = MaxNLocator(5)

@@ -77,7 +77,8 @@ def layer_velocities(runs: RunData | Mapping[str, RunData], n_layers: int = 10,
             raise ParameterError(f"run {label!r}: the layer table lacks the sub-flow column(s) {', '.join(missing)}")
         tables.append((label, table))
     columns = ("velocity",) + SUBFLOW_COLUMNS
-    titles = ("inward velocity $v$", "growth $v_g$", "elastic $v_e$", "fluidic $v_D$")
+    # v is outward (CONVENTIONS.md): the inward velocity and its parts are -v, -v_g, ...
+    titles = ("inward velocity $-v$", "growth $-v_g$", "elastic $-v_e$", "fluidic $-v_D$")
     with publication_style():
         fig = new_figure(FULL_WIDTH, 0.6 + 1.75 * len(tables))
         axes = fig.subplots(len(tables), len(columns), sharex=True, sharey="row", squeeze=False)
@@ -138,6 +139,9 @@ def layer_kinematics(runs: RunData | Mapping[str, RunData], data: RunData | Mapp
             ax.set_xlabel(axis_label("time"))
         axes[0, 0].set_title("mean layer radius")
         axes[0, 1].set_title("inward layer velocity")
+        for index, ax in enumerate(axes.ravel()):  # (a), (b), ... as in the paper's Fig1
+            ax.text(-0.02, 1.02, f"({chr(ord('a') + index)})", transform=ax.transAxes, ha="right", va="bottom",
+                    fontweight="bold", gid="panel-letter")
     return fig
 
 
