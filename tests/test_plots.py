@@ -353,3 +353,17 @@ def test_layer_kinematics_has_panel_letters(runs):
     fig = plots.layer_kinematics(runs)
     letters = [t.get_text() for ax in fig.get_axes() for t in ax.texts if t.get_gid() == "panel-letter"]
     assert letters == ["(a)", "(b)", "(c)", "(d)"]
+
+
+def test_overview_figure_has_a_legend_and_no_overlapping_labels(solved):
+    fig = plots.overview_figure(solved)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    axes = fig.get_axes()
+    legend_texts = {t.get_text() for ax in axes if ax.get_legend() for t in ax.get_legend().get_texts()}
+    assert {"gap radius R", "front velocity"} <= legend_texts
+    assert any(t.startswith("not closed by 18 h") for t in legend_texts)  # 18 h is before closure
+    boxes = [ax.yaxis.label.get_window_extent(renderer) for ax in axes if ax.get_ylabel()]
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1:]:
+            assert not a.overlaps(b)

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
-__all__ = ["summary_table", "summary_text", "overview_figure"]
+__all__ = ["summary_table", "summary_text"]
 
 
 def summary_table(ds: xr.Dataset, times: list[float] | None = None) -> pd.DataFrame:
@@ -51,57 +51,3 @@ def summary_text(ds: xr.Dataset) -> str:
     for row in table.itertuples():
         lines.append(f"  {row.time:8.2f}  {row.R:8.1f}   {row.front_velocity:8.2f}")
     return "\n".join(lines)
-
-
-def overview_figure(ds: xr.Dataset):
-    """Overview of a run: R(t) and front velocity, velocity profiles, areal-rate map.
-
-    Returns:
-        A matplotlib Figure with three panels.
-    """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 3, figsize=(12, 3.6), constrained_layout=True)
-    t = ds["time"].values
-    ax = axes[0]
-    ax.plot(t, ds["R"].values, color="k", label="R")
-    ax.set_xlabel("time (h)")
-    ax.set_ylabel("gap radius R (um)")
-    twin = ax.twinx()
-    twin.plot(t, -ds["v"].isel(X=0).values, color="0.5", ls="--", label="front velocity")
-    twin.set_ylabel("inward front velocity (um/h)")
-    for label, value, style in (("closure", ds.attrs["closure_time"], "-"), ("onset", ds.attrs["onset_time"], ":")):
-        if math.isfinite(value):
-            ax.axvline(value, color="k", lw=0.8, ls=style)
-            ax.annotate(label, (value, ax.get_ylim()[1]), xytext=(2, -10), textcoords="offset points", fontsize=8)
-    ax.set_title("gap radius and front velocity", fontsize=10)
-    ax = axes[1]
-    picks = np.unique(np.linspace(0, len(t) - 1, 5).round().astype(int))
-    cmap = plt.get_cmap("viridis")
-    for j, i in enumerate(picks):
-        ax.plot(ds["r"].values[i], -ds["v"].values[i], color=cmap(j / max(1, len(picks) - 1)), label=f"{t[i]:.1f} h")
-    ax.set_xlabel("radius r (um)")
-    ax.set_ylabel("inward velocity -v (um/h)")
-    ax.legend(fontsize=8, frameon=False)
-    ax.set_title("velocity profiles", fontsize=10)
-    ax = axes[2]
-    areal = ds["areal_rate"].values
-    limit = np.nanmax(np.abs(areal))
-    mesh = ax.pcolormesh(
-        np.broadcast_to(t[:, None], areal.shape), ds["r"].values, areal, cmap="RdBu_r",
-        vmin=-limit, vmax=limit, shading="gouraud",
-    )
-    ax.plot(t, ds["R"].values, color="k", lw=1)
-    ax.set_xlabel("time (h)")
-    ax.set_ylabel("radius r (um)")
-    fig.colorbar(mesh, ax=ax, label="areal rate dv/dr + v/r (1/h)")
-    ax.set_title("areal strain rate", fontsize=10)
-    a = ds.attrs
-    fig.suptitle(
-        f"beta={a['beta']:g}, zeta={a['zeta']:g}, eta={a['eta']:g}, k_h={a['k_h']:g}, gamma={a['gamma']:g}",
-        fontsize=10,
-    )
-    return fig

@@ -127,7 +127,8 @@ def simulate_command(
 ) -> None:
     """Simulate gap closure for a preset (and overrides); print a summary."""
     from woundflow.io.datasets import save_dataset
-    from woundflow.report import overview_figure, summary_text
+    from woundflow.plots.overview import overview_figure
+    from woundflow.report import summary_text
     from woundflow.solvers import simulate
 
     cfg = load_config(config) if config else {}

@@ -13,6 +13,7 @@ units, greyscale-readable colour maps, vector output (save as PDF or SVG).
 :func:`mechanical_state_maps`      strains, stresses, iso/deviatoric parts (`Fig4S`, `FigS5`)
 :func:`mechanical_state_profiles`  the same as profiles at chosen times
 :func:`compare_runs`               parameter sets side by side (`Fig7-ref`, `-beta`, `-eta`, `-kH`)
+:func:`overview_figure`            one run at a glance (``woundflow simulate --plot``)
 =================================  ==========================================================
 
 :mod:`woundflow.plots.paper` lists the runs and figures of the paper (``woundflow figures``).
@@ -33,6 +34,7 @@ from woundflow.plots.layers import (
     layer_velocities,
     velocity_profiles,
 )
+from woundflow.plots.overview import overview_figure
 from woundflow.plots.style import publication_style
 
 __all__ = [
@@ -42,6 +44,7 @@ __all__ = [
     "layer_velocities",
     "mechanical_state_maps",
     "mechanical_state_profiles",
+    "overview_figure",
     "publication_style",
     "strain_rate_maps",
     "strain_rate_profiles",
