@@ -9,7 +9,8 @@ import xarray as xr
 
 import woundflow as wf
 from woundflow.cli import main
-from woundflow.maps import PAPER_MAPS, parameter_map, plot_map
+from woundflow.maps import PAPER_MAPS, parameter_map
+from woundflow.plots.maps import plot_map
 from woundflow.sweeps import ClosureOutcomes, params_dict
 
 
@@ -67,3 +68,16 @@ def test_cli_paper_maps(tmp_path):
         assert math.isfinite(float(ds["closure_time"].min()))
     zeta = xr.open_dataset(tmp_path / "zeta" / "map.nc", engine="h5netcdf")
     assert np.all(np.diff(zeta["closure_time"].to_numpy()) > 0)  # "increasing zeta substantially slowed closure"
+
+
+def test_map_figure_hatches_missing_outcomes_and_frames_the_base(tmp_path):
+    ds = parameter_map(wf.preset("reference"), ("beta", [0.0, 0.01, 0.02]), ("eta", [0.0, 30.0]), tmp_path,
+                       t_end=40.0, workers=1, progress=False)
+    fig = plot_map(ds)
+    heatmaps = [ax for ax in fig.axes if ax.get_title()]
+    assert [ax.get_xlabel() for ax in heatmaps] == [r"planar fluidity $\beta$ (1/($\mu$ h))"] * 3
+    for ax, name in zip(heatmaps, ("closure_time", "onset_time", "onset_ratio")):
+        hatched = [p for p in ax.patches if p.get_gid() == "missing"]
+        assert len(hatched) == int((~np.isfinite(ds[name].to_numpy())).sum())
+        assert [p for p in ax.patches if p.get_gid() == "base-frame"]  # beta = 0.01 of the base is on the axis
+    assert ds.attrs["base_beta"] == 0.01 and "beta" not in ds.attrs

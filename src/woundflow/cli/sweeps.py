@@ -173,7 +173,8 @@ def map_command(
     progress: bool = _PROGRESS,
 ) -> None:
     """Closure time, onset time and their ratio over a 2D slice, drawn as the paper's Fig6."""
-    from woundflow.maps import paper_maps, parameter_map, save_map_figure
+    from woundflow.maps import paper_maps, parameter_map
+    from woundflow.plots.maps import save_map_figure
     from woundflow.sweeps import parse_axis
 
     options = dict(t_end=t_end, workers=workers, scheduler=scheduler, n_cells=n_cells, tol=tol, progress=progress)
