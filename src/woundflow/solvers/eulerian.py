@@ -45,8 +45,7 @@ round-off (tests/test_eulerian.py).
 from __future__ import annotations
 
 import math
-import time as _time
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import xarray as xr
@@ -55,13 +54,16 @@ from scipy.linalg import solve_banded
 
 from woundflow import constitutive
 from woundflow.errors import ParameterError, SolverError
-from woundflow.fields import build_dataset, derivative_along
+from woundflow.fields import derivative_along
 from woundflow.params import Params
-from woundflow.solvers import RawRun, register_method
+from woundflow.solvers import base
+from woundflow.solvers.base import RawRun, SolverMethod, Stepper, crossing_fraction, register_method
 
 __all__ = [
     "simulate_eulerian",
     "run_eulerian",
+    "Eulerian",
+    "EulerianStepper",
     "EulerianRun",
     "EulerianState",
     "equilibrium_residual",
@@ -582,306 +584,249 @@ def _sample(p: Params, grid: _Grid, state: EulerianState, v: np.ndarray, X: np.n
     return r, v_at, f_er, f_eth
 
 
-def _output_times(t_end: float, output_times, dt_output: float) -> np.ndarray:
-    if output_times is None:
-        if not (dt_output > 0):
-            raise ParameterError(f"dt_output must be > 0 h, got {dt_output!r}")
-        n = int(math.floor(t_end / dt_output + 1e-9))
-        times = dt_output * np.arange(n + 1)
-        if t_end - times[-1] > 1e-9 * max(1.0, t_end):
-            times = np.append(times, t_end)
-        return times
-    times = np.asarray(output_times, dtype=float).ravel()
-    if times.size and (np.any(~np.isfinite(times)) or np.any(np.diff(times) <= 0) or times[0] < 0):
-        raise ParameterError("output_times must be finite, >= 0 and strictly increasing")
-    if times.size and times[-1] > t_end + 1e-12:
-        raise ParameterError(f"output_times must not exceed t_end = {t_end:g} h, got {times[-1]:g}")
-    return times
+class EulerianStepper(Stepper):
+    """State of an Eulerian run on the fixed r~ grid and its RK4 step.
+
+    Holds the state (:class:`EulerianState`), the derivatives at it (``k1``: dR/dt, the
+    stretch and reference-map rates, the nodal velocity and the equilibrium residual), the
+    time, the step count, the onset tracking and the largest equilibrium residual seen.
+    """
+
+    def __init__(self, params: Params, options: dict[str, Any]):
+        p = self.params = params
+        self.dt = float(options["dt"])
+        self.cfl = float(options["cfl"])
+        self.lam = float(options["drift_rate"])
+        self.grid = grid = _make_grid(int(options["n_points"]), float(options["grading"]))
+        self.X = p.r0 + grid.s * (p.r_out - p.r0)
+        self.backend = options["backend"]
+        self._args = (grid.sc, grid.hs, grid.w0, grid.w1, p.r_out, p.mu, p.eta, p.k_h, p.beta, p.zeta, p.gamma, self.lam)
+        self._no_forcing = np.zeros(grid.sc.size)
+        self.state = initial_state(p, int(options["n_points"]), float(options["grading"]))
+        self._t = 0.0
+        self.k1 = self._rhs(self.state)
+        self.n_steps = 0
+        self.closure_time = math.nan
+        self.onset = (math.nan, math.nan, math.nan)
+        self._last_areal: float | None = None
+        self._last_R = self.state.R
+        self.max_residual = 0.0
+        self._track_onset(0.0, 0.0)
+
+    @property
+    def t(self) -> float:
+        return self._t
+
+    @property
+    def R(self) -> float:
+        return float(self.state.R)
+
+    # -- backend ------------------------------------------------------------------
+    def _rhs(self, st: EulerianState):
+        if self.backend == "numpy":
+            return _rhs(self.params, self.grid, st.R, st.f_er, st.f_eth, st.y, self.lam)
+        return _rhs_compiled(float(st.R), st.f_er, st.f_eth, st.y, *self._args, self._no_forcing, False)
+
+    def _rk4(self, h: float) -> EulerianState:
+        st = self.state
+        try:
+            if self.backend == "numpy":
+                return _rk4_step(self.params, self.grid, st, h, self.lam, self.k1)
+            return _checked(EulerianState(*_rk4_compiled(float(st.R), st.f_er, st.f_eth, st.y, float(h), *self._args, self.k1)))
+        except SolverError as exc:
+            raise SolverError(
+                f"simulation failed at t = {self._t:.4g} h (R = {st.R:.4g} um): {exc}; parameters: {self.params.as_attrs()}"
+            ) from None
+
+    def _areal_minimum(self) -> tuple[float, int]:
+        st, v, grid, p = self.state, self.k1[4], self.grid, self.params
+        if self.backend == "numpy":
+            r_nodes = st.R + grid.s * (p.r_out - st.R)
+            areal = derivative_along(v, r_nodes) + v / r_nodes
+            i = int(np.argmin(areal))
+            return float(areal[i]), i
+        m, i = _areal_min_compiled(v, float(st.R), grid.s, p.r_out)
+        return float(m), int(i)
+
+    # -- step ---------------------------------------------------------------------
+    def _step_size(self, t_target: float) -> float:
+        """``dt``, shortened to land on ``t_target`` and by the advective CFL guard |v~| dt / h <= cfl
+        (centred differences + RK4 are stable up to about 2.8; it binds only on fine grids)."""
+        p, grid, st, k1 = self.params, self.grid, self.state, self.k1
+        v = k1[4]
+        v_rel = np.abs(0.5 * (v[:-1] + v[1:]) - (1.0 - grid.sc) * k1[0]) / ((p.r_out - st.R) * grid.hs)
+        rate = float(np.max(v_rel))
+        return min(self.dt, t_target - self._t, self.cfl / rate if rate > 0 else math.inf)
+
+    def _accept(self, new: EulerianState, t_new: float) -> None:
+        t_old = self._t
+        self.state = new
+        self.n_steps += 1
+        self.k1 = self._rhs(new)
+        self._check_constraint(t_new)
+        self._track_onset(t_new, t_old)
+        self._t = t_new
+
+    def advance(self, t_target: float) -> bool:
+        rc = self.params.closure_radius_um
+        while self._t < t_target - 1e-12:
+            step = self._step_size(t_target)
+            new = self._rk4(step)
+            if new.R <= rc:
+                new, step = self._closure_step(step, new)
+                self._accept(new, self._t + step)
+                self.closure_time = self._t
+                return True
+            self._accept(new, self._t + step)
+            if abs(self._t - t_target) <= 1e-9 * max(1.0, self._t):
+                self._t = float(t_target)
+        return False
+
+    # -- closure search and onset tracking ----------------------------------------
+    def _closure_step(self, step: float, new: EulerianState) -> tuple[EulerianState, float]:
+        """The step length (and its state) at which R reaches the closure radius.
+
+        Regula falsi on the step length, each trial kept off the bracket ends (so that it
+        cannot stall), until |R - closure radius| <= 1e-10 r0 or 30 trials.
+        """
+        rc, r0 = self.params.closure_radius_um, self.params.r0
+        lo, hi = 0.0, step
+        R_lo, R_hi = self.state.R, new.R
+        cand, trial = new, step
+        for _iteration in range(30):
+            trial = lo + (hi - lo) * (R_lo - rc) / (R_lo - R_hi)
+            trial = min(max(trial, lo + 1e-3 * (hi - lo)), hi - 1e-3 * (hi - lo))
+            cand = self._rk4(trial)
+            if abs(cand.R - rc) <= 1e-10 * r0:
+                break
+            if cand.R > rc:
+                lo, R_lo = trial, cand.R
+            else:
+                hi, R_hi = trial, cand.R
+        return cand, trial
+
+    def _check_constraint(self, t_now: float) -> None:
+        # With the drift control the residual stays ~1e-8; a jump means the
+        # time-differentiated equilibrium became singular and its solution is lost.
+        p = self.params
+        res = float(np.max(np.abs(self.k1[5]))) / (p.mu + p.eta)
+        if not res <= MAX_EQUILIBRIUM_RESIDUAL:
+            raise SolverError(
+                f"simulation failed at t = {t_now:.4g} h (R = {self.state.R:.4g} um): the equilibrium was lost "
+                f"(residual {res:.2g} of mu + eta) - the velocity problem became singular; the tissue "
+                f"may be too compressed near the front; parameters: {p.as_attrs()}"
+            )
+        self.max_residual = max(self.max_residual, res)
+
+    def _track_onset(self, t_now: float, t_prev: float) -> None:
+        """First time the minimum areal rate turns negative, interpolated linearly in time
+        between steps (:func:`~woundflow.solvers.base.crossing_fraction`); the radius likewise,
+        X from the reference map."""
+        if not math.isnan(self.onset[0]):
+            return
+        p, grid, st = self.params, self.grid, self.state
+        m, i = self._areal_minimum()
+        if m < 0:
+            frac = crossing_fraction(self._last_areal if self._last_areal is not None else 0.0, m)
+            t_on = t_prev + (t_now - t_prev) * frac
+            R_on = self._last_R + (st.R - self._last_R) * frac
+            s_ext, y_ext = _extend(st.y, grid, p.r0, p.r_out)
+            X_on = float(np.interp(grid.s[i], s_ext, y_ext))
+            self.onset = (float(t_on), X_on, float(R_on + grid.s[i] * (p.r_out - R_on)))
+        self._last_areal = m
+        self._last_R = st.R
+
+    # -- fields and outcomes ------------------------------------------------------
+    def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        return _sample(self.params, self.grid, self.state, self.k1[4], self.X)
+
+    def outcomes(self) -> dict[str, float]:
+        return {
+            "closure_time": self.closure_time,
+            "onset_time": self.onset[0],
+            "onset_X": self.onset[1],
+            "onset_radius": self.onset[2],
+            "n_steps": self.n_steps,
+            "max_equilibrium_residual": self.max_residual,
+        }
 
 
-def run_eulerian(
-    params: Params,
-    t_end: float = 48.0,
-    *,
-    n_points: int = DEFAULT_N_POINTS,
-    dt: float = DEFAULT_DT,
-    grading: float = DEFAULT_GRADING,
-    output_times=None,
-    dt_output: float = 0.5,
-    drift_rate: float | None = None,
-    backend: str = "numba",
-    cfl: float = 1.0,
-    progress=False,
-) -> EulerianRun:
+@register_method
+class Eulerian(SolverMethod):
+    """The paper's fixed-domain scheme (appendix `append:numerical`).
+
+    Options: ``n_points`` (r~ nodes, >= 5; or ``n_cells`` = n_points - 1, the resolution
+    name of the default solver), ``dt`` (RK4 step, h), ``grading`` (largest / smallest cell,
+    >= 1), ``drift_rate`` (Baumgarte rate lambda, 1/h; default 0.5 / dt, 0 switches it off),
+    ``backend`` (``numba`` or the vectorized ``numpy`` reference, same results to round-off),
+    ``cfl`` (largest advective Courant number; steps are shortened below ``dt`` to keep it).
+    """
+
+    name = "eulerian"
+    options = {
+        "n_points": DEFAULT_N_POINTS, "dt": DEFAULT_DT, "grading": DEFAULT_GRADING, "drift_rate": None,
+        "backend": "numba", "cfl": 1.0, "n_cells": None,
+    }
+
+    def check(self, options: dict[str, Any]) -> dict[str, Any]:
+        opts = dict(options)
+        n_cells, n_points, dt = opts.pop("n_cells"), opts["n_points"], opts["dt"]
+        if n_cells is not None:
+            if n_points != DEFAULT_N_POINTS:
+                raise ParameterError("give either n_points or n_cells, not both")
+            if int(n_cells) != n_cells or n_cells < 4:
+                raise ParameterError(f"n_cells must be an integer >= 4, got {n_cells!r}")
+            n_points = int(n_cells) + 1
+        if int(n_points) != n_points or n_points < 5:
+            raise ParameterError(f"n_points must be an integer >= 5, got {n_points!r}")
+        opts["n_points"] = int(n_points)
+        if not (dt > 0 and math.isfinite(dt)):
+            raise ParameterError(f"dt must be a finite number > 0 h, got {dt!r}")
+        if not (opts["grading"] >= 1.0 and math.isfinite(opts["grading"])):
+            raise ParameterError(f"grading must be a finite number >= 1, got {opts['grading']!r}")
+        lam = 0.5 / dt if opts["drift_rate"] is None else float(opts["drift_rate"])
+        if not (lam >= 0 and lam * dt <= 2.0):
+            raise ParameterError(f"drift_rate must be in [0, 2/dt] = [0, {2.0 / dt:g}] 1/h, got {lam:g}")
+        opts["drift_rate"] = lam
+        if not (0 < opts["cfl"] <= 2.5):
+            raise ParameterError(f"cfl must be in (0, 2.5], got {opts['cfl']!r}")
+        if opts["backend"] not in ("numba", "numpy"):
+            raise ParameterError(f"backend must be 'numba' or 'numpy', got {opts['backend']!r}")
+        return opts
+
+    def start(self, params: Params, t_end: float, options: dict[str, Any]) -> EulerianStepper:
+        return EulerianStepper(params, options)
+
+    def settings(self, options: dict[str, Any]) -> dict[str, Any]:
+        return {
+            "n_points": options["n_points"], "n_cells": options["n_points"] - 1, "dt": float(options["dt"]),
+            "grading": float(options["grading"]), "backend": options["backend"],
+            "drift_rate": float(options["drift_rate"]), "cfl": float(options["cfl"]),
+        }
+
+
+def run_eulerian(params: Params, t_end: float = 48.0, **options: Any) -> EulerianRun:
     """Integrate the Eulerian scheme and sample it at the material points (fast path).
 
-    Args:
-        params: Model parameters.
-        t_end: Final time (h); the run stops earlier at closure (R <= closure radius).
-        n_points: Number of r~ nodes (>= 5); the stretches live on the n_points - 1 cells.
-        dt: Runge-Kutta step (h).
-        grading: Ratio of the largest to the smallest cell (>= 1; 1 = uniform r~ grid).
-        output_times: Times (h) of the frames; default every ``dt_output`` from 0.
-            Frames after closure are dropped and the closure time is appended.
-        dt_output: Output spacing when ``output_times`` is None (h).
-        drift_rate: Baumgarte rate lambda (1/h) of the equilibrium drift control;
-            default 0.5 / dt; 0 switches it off.
-        backend: ``"numba"`` (compiled loops, default) or ``"numpy"`` (vectorized
-            reference implementation; same results to round-off).
-        cfl: Largest advective Courant number |v~| dt / h; steps are shortened below
-            ``dt`` when it would be exceeded (fine grids).
-        progress: True for a progress bar, or a callable ``f(t, R)`` called at each
-            output time.
+    :func:`woundflow.solvers.base.run` with ``method="eulerian"``: the options of
+    :class:`Eulerian` plus ``output_times``, ``dt_output`` and ``progress``.
 
     Returns:
         :class:`EulerianRun` with fields on the material points X (initial node radii).
 
     Raises:
-        ParameterError: Bad resolution, step or output times.
+        ParameterError: Bad resolution, step, option or output times.
         SolverError: The integration failed (message says when).
     """
-    p = params
-    if not isinstance(p, Params):
-        raise ParameterError(f"params must be a woundflow.Params, got {type(p).__name__}")
-    if int(n_points) != n_points or n_points < 5:
-        raise ParameterError(f"n_points must be an integer >= 5, got {n_points!r}")
-    n_points = int(n_points)
-    if not (dt > 0 and math.isfinite(dt)):
-        raise ParameterError(f"dt must be a finite number > 0 h, got {dt!r}")
-    if not (t_end > 0):
-        raise ParameterError(f"t_end must be > 0 h, got {t_end!r}")
-    if not (grading >= 1.0 and math.isfinite(grading)):
-        raise ParameterError(f"grading must be a finite number >= 1, got {grading!r}")
-    lam = 0.5 / dt if drift_rate is None else float(drift_rate)
-    if not (lam >= 0 and lam * dt <= 2.0):
-        raise ParameterError(f"drift_rate must be in [0, 2/dt] = [0, {2.0 / dt:g}] 1/h, got {lam:g}")
-    if not (0 < cfl <= 2.5):
-        raise ParameterError(f"cfl must be in (0, 2.5], got {cfl!r}")
-    if backend not in ("numba", "numpy"):
-        raise ParameterError(f"backend must be 'numba' or 'numpy', got {backend!r}")
-    times = _output_times(t_end, output_times, dt_output)
-    grid = _make_grid(n_points, grading)
-    X = p.r0 + grid.s * (p.r_out - p.r0)
-    if backend == "numpy":
-
-        def rhs(st: EulerianState):
-            return _rhs(p, grid, st.R, st.f_er, st.f_eth, st.y, lam)
-
-        def step_fn(st: EulerianState, h: float, k):
-            return _rk4_step(p, grid, st, h, lam, k)
-
-        def areal_min_at(st: EulerianState, v: np.ndarray):
-            r_nodes = st.R + grid.s * (p.r_out - st.R)
-            areal = derivative_along(v, r_nodes) + v / r_nodes
-            i = int(np.argmin(areal))
-            return float(areal[i]), i
-
-    else:
-        args = (grid.sc, grid.hs, grid.w0, grid.w1, p.r_out, p.mu, p.eta, p.k_h, p.beta, p.zeta, p.gamma, lam)
-        no_forcing = np.zeros(grid.sc.size)
-
-        def rhs(st: EulerianState):
-            return _rhs_compiled(float(st.R), st.f_er, st.f_eth, st.y, *args, no_forcing, False)
-
-        def step_fn(st: EulerianState, h: float, k):
-            return _checked(EulerianState(*_rk4_compiled(float(st.R), st.f_er, st.f_eth, st.y, float(h), *args, k)))
-
-        def areal_min_at(st: EulerianState, v: np.ndarray):
-            m, i = _areal_min_compiled(v, float(st.R), grid.s, p.r_out)
-            return float(m), int(i)
-
-    rc = p.closure_radius_um
-    stress_scale = p.mu + p.eta
-
-    bar = None
-    tracker = progress if callable(progress) else None
-    if progress is True:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=float(t_end), unit="h", desc="eulerian")
-
-    state = initial_state(p, n_points, grading)
-    t = 0.0
-    k1 = rhs(state)
-    frames: list[tuple[float, tuple]] = []
-    out_idx = 0
-    n_steps = 0
-    closure_time = math.nan
-    onset = (math.nan, math.nan, math.nan)
-    prev_min_areal = None
-    max_res = 0.0
-
-    prev_R = state.R
-
-    def check_constraint(t_now: float, st: EulerianState, k, worst: float) -> float:
-        # With the drift control the residual stays ~1e-8; a jump means the
-        # time-differentiated equilibrium became singular and its solution is lost.
-        res = float(np.max(np.abs(k[5]))) / stress_scale
-        if not res <= MAX_EQUILIBRIUM_RESIDUAL:
-            raise SolverError(
-                f"simulation failed at t = {t_now:.4g} h (R = {st.R:.4g} um): the equilibrium was lost "
-                f"(residual {res:.2g} of mu + eta) - the velocity problem became singular; the tissue "
-                f"may be too compressed near the front; parameters: {p.as_attrs()}"
-            )
-        return max(worst, res)
-
-    def record_onset(t_now, st, v, t_prev):
-        # First time the minimum areal rate crosses zero, interpolated linearly in time
-        # between steps; the radius is interpolated likewise, X from the reference map.
-        nonlocal onset, prev_min_areal, prev_R
-        if not math.isnan(onset[0]):
-            return
-        m, i = areal_min_at(st, v)
-        if m < 0:
-            frac = 1.0
-            if prev_min_areal is not None and prev_min_areal > 0:
-                frac = prev_min_areal / (prev_min_areal - m)
-            t_on = t_prev + (t_now - t_prev) * frac
-            R_on = prev_R + (st.R - prev_R) * frac
-            s_ext, y_ext = _extend(st.y, grid, p.r0, p.r_out)
-            X_on = float(np.interp(grid.s[i], s_ext, y_ext))
-            onset = (float(t_on), X_on, float(R_on + grid.s[i] * (p.r_out - R_on)))
-        prev_min_areal = m
-        prev_R = st.R
-
-    record_onset(0.0, state, k1[4], 0.0)
-    while out_idx < times.size and times[out_idx] <= 1e-12:
-        frames.append((0.0, _sample(p, grid, state, k1[4], X)))
-        out_idx += 1
-
-    t_stop = float(t_end)
-    one_minus_sc = 1.0 - grid.sc
-    while t < t_stop - 1e-12:
-        # Advective CFL guard: |v~| dt / h <= cfl (centred differences + RK4 are stable
-        # up to about 2.8); it only binds on fine grids with a large dt.
-        v_nodes = k1[4]
-        v_rel = np.abs(0.5 * (v_nodes[:-1] + v_nodes[1:]) - one_minus_sc * k1[0]) / ((p.r_out - state.R) * grid.hs)
-        rate = float(np.max(v_rel))
-        step = min(dt, t_stop - t, cfl / rate if rate > 0 else math.inf)
-        if out_idx < times.size:
-            step = min(step, times[out_idx] - t)
-        try:
-            new = step_fn(state, step, k1)
-        except SolverError as exc:
-            raise SolverError(
-                f"simulation failed at t = {t:.4g} h (R = {state.R:.4g} um): {exc}; parameters: {p.as_attrs()}"
-            ) from None
-        if new.R <= rc:
-            # Secant iteration on the step length so that the last frame is at closure.
-            lo, hi = 0.0, step
-            R_lo, R_hi = state.R, new.R
-            for _iteration in range(30):
-                # regula falsi, kept off the bracket ends so that it cannot stall
-                trial = lo + (hi - lo) * (R_lo - rc) / (R_lo - R_hi)
-                trial = min(max(trial, lo + 1e-3 * (hi - lo)), hi - 1e-3 * (hi - lo))
-                cand = step_fn(state, trial, k1)
-                if abs(cand.R - rc) <= 1e-10 * p.r0:
-                    break
-                if cand.R > rc:
-                    lo, R_lo = trial, cand.R
-                else:
-                    hi, R_hi = trial, cand.R
-            new, step = cand, trial
-            t_new = t + step
-            k1 = rhs(new)
-            state, n_steps = new, n_steps + 1
-            record_onset(t_new, state, k1[4], t)
-            max_res = check_constraint(t_new, new, k1, max_res)
-            closure_time = t_new
-            frames.append((t_new, _sample(p, grid, state, k1[4], X)))
-            t = t_new
-            if tracker is not None:
-                tracker(t, float(state.R))
-            break
-        t_new = t + step
-        state = new
-        n_steps += 1
-        k1 = rhs(state)
-        max_res = check_constraint(t_new, state, k1, max_res)
-        record_onset(t_new, state, k1[4], t)
-        t = t_new
-        if bar is not None:
-            bar.update(step)
-        if out_idx < times.size and abs(t - times[out_idx]) <= 1e-9 * max(1.0, t):
-            t = float(times[out_idx])
-            frames.append((t, _sample(p, grid, state, k1[4], X)))
-            out_idx += 1
-            if tracker is not None:
-                tracker(t, float(state.R))
-    if bar is not None:
-        bar.close()
-
-    nt = len(frames)
-    nx = X.size
-    arr = {k: np.empty((nt, nx)) for k in ("r", "v", "f_er", "f_eth")}
-    tt = np.empty(nt)
-    for k, (tk, (r, v, fr, ft)) in enumerate(frames):
-        tt[k] = tk
-        arr["r"][k], arr["v"][k], arr["f_er"][k], arr["f_eth"][k] = r, v, fr, ft
-    return RawRun(
-        tt, X, arr["r"], arr["v"], arr["f_er"], arr["f_eth"], closure_time, *onset, n_steps,
-        max_equilibrium_residual=max_res,
-    )
+    return base.run("eulerian", params, t_end, **options)
 
 
-@register_method("eulerian")
-def simulate_eulerian(
-    params: Params,
-    t_end: float = 48.0,
-    *,
-    n_points: int = DEFAULT_N_POINTS,
-    dt: float = DEFAULT_DT,
-    grading: float = DEFAULT_GRADING,
-    output_times=None,
-    dt_output: float = 0.5,
-    drift_rate: float | None = None,
-    backend: str = "numba",
-    progress=False,
-    n_cells: int | None = None,
-) -> xr.Dataset:
+def simulate_eulerian(params: Params, t_end: float = 48.0, **options: Any) -> xr.Dataset:
     """Simulate gap closure with the paper's fixed-domain Eulerian scheme.
 
-    Same arguments as :func:`run_eulerian` (``n_cells``, if given, sets
-    ``n_points = n_cells + 1``, the resolution name of the default solver); returns the Dataset of
-    :func:`woundflow.fields.build_dataset` (dims time, X; X = initial radii of the
-    tracked material points) with ``solver = "eulerian"``, the resolution, the
-    closure and onset times and ``max_equilibrium_residual`` in its attributes.
+    :func:`woundflow.solvers.base.simulate` with ``method="eulerian"`` (options as
+    :func:`run_eulerian`); the Dataset of :func:`woundflow.fields.build_dataset` (dims time, X;
+    X = initial radii of the tracked material points) with ``solver = "eulerian"``, the
+    resolution, the closure and onset times and ``max_equilibrium_residual`` in its attributes.
     """
-    if n_cells is not None:
-        if n_points != DEFAULT_N_POINTS:
-            raise ParameterError("give either n_points or n_cells, not both")
-        if int(n_cells) != n_cells or n_cells < 4:
-            raise ParameterError(f"n_cells must be an integer >= 4, got {n_cells!r}")
-        n_points = int(n_cells) + 1
-    started = _time.perf_counter()
-    raw = run_eulerian(
-        params,
-        t_end,
-        n_points=n_points,
-        dt=dt,
-        grading=grading,
-        output_times=output_times,
-        dt_output=dt_output,
-        drift_rate=drift_rate,
-        backend=backend,
-        progress=progress,
-    )
-    if raw.time.size == 0:
-        raise ParameterError("no output times: give output_times with at least one time")
-    attrs = {
-        "solver": "eulerian",
-        "n_points": int(n_points),
-        "n_cells": int(n_points) - 1,
-        "dt": float(dt),
-        "grading": float(grading),
-        "backend": backend,
-        "drift_rate": float(0.5 / dt if drift_rate is None else drift_rate),
-        "n_steps": int(raw.n_steps),
-        "closure_time": float(raw.closure_time),
-        "onset_time": float(raw.onset_time),
-        "onset_X": float(raw.onset_X),
-        "onset_radius": float(raw.onset_radius),
-        "max_equilibrium_residual": float(raw.max_equilibrium_residual),
-        "wall_time_s": float(_time.perf_counter() - started),
-    }
-    return build_dataset(raw.time, raw.X, raw.r, raw.v, raw.f_er, raw.f_eth, params, attrs)
+    return base.simulate(params, t_end, method="eulerian", **options)

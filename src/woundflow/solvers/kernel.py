@@ -39,8 +39,12 @@ from typing import Callable, NamedTuple
 import numpy as np
 
 from woundflow import constitutive
+from woundflow.solvers import base
 
-__all__ = ["Tableau", "TABLEAUS", "STATUS_MESSAGES", "SCALAR_SLOTS", "load_backend"]
+__all__ = [
+    "Tableau", "TABLEAUS", "STATUS_MESSAGES", "N_SCALARS", "T", "DT", "AREAL_MIN", "ONSET_TIME", "ONSET_X",
+    "ONSET_RADIUS", "CLOSURE_TIME", "N_STEPS", "N_REJECTED", "FAIL_TIME", "FAIL_VALUE", "load_backend",
+]
 
 
 class Tableau(NamedTuple):
@@ -80,12 +84,20 @@ def _dormand_prince() -> Tableau:
 
 TABLEAUS: dict[str, Tableau] = {"bs3": _bogacki_shampine(), "dopri5": _dormand_prince()}
 
-#: Layout of the float64 scalar-state vector shared between the kernel and its driver.
-SCALAR_SLOTS = {
-    "t": 0, "dt": 1, "areal_min": 2, "onset_time": 3, "onset_X": 4, "onset_radius": 5,
-    "closure_time": 6, "n_steps": 7, "n_rejected": 8, "fail_time": 9, "fail_value": 10,
-}
-N_SCALARS = len(SCALAR_SLOTS)
+# Named slots of the float64 scalar-state vector shared between the kernel and its driver.
+# Module-level integers, so that numba compiles them in as constants.
+T = 0  #: current time (h)
+DT = 1  #: next step size (h)
+AREAL_MIN = 2  #: minimum areal rate dv/dr + v/r at the current time (1/h)
+ONSET_TIME = 3  #: constriction onset time (h), NaN until it happens
+ONSET_X = 4  #: material coordinate of the onset (um)
+ONSET_RADIUS = 5  #: current radius of that material point at onset (um)
+CLOSURE_TIME = 6  #: closure time (h), NaN until it happens
+N_STEPS = 7  #: accepted steps
+N_REJECTED = 8  #: rejected adaptive steps
+FAIL_TIME = 9  #: time of a failure (h)
+FAIL_VALUE = 10  #: the value a failure message reports (Newton correction, step, X...)
+N_SCALARS = 11
 
 STATUS_OK, STATUS_CLOSED, STATUS_NEWTON, STATUS_STEP, STATUS_MAX_STEPS, STATUS_NONFINITE, STATUS_ELLIPTICITY = range(7)
 STEP_OK, STEP_NEWTON, STEP_ELLIPTICITY = range(3)
@@ -144,6 +156,7 @@ else:
 stresses = _jit(constitutive.stresses)
 stress_tangent = _jit(constitutive.stress_tangent)
 rearrangement_rates = _jit(constitutive.rearrangement_rates)
+crossing_fraction = _jit(base.crossing_fraction)
 
 
 @_jit
@@ -409,21 +422,21 @@ def advance(
     gamma, beta, zeta, mu, eta, k_h, closure_radius,
     tol, dt_fixed, dt_max, newton_tol, newton_iter, max_steps,
 ):
-    """Integrate from scalars[t] to t_target, or to closure; updates the state in place.
+    """Integrate from scalars[T] to t_target, or to closure; updates the state in place.
 
     ``tol > 0``: adaptive steps with the mixed error norm |err| / (tol (1 + |y|));
     otherwise fixed steps ``dt_fixed`` (the last one shortened to land on t_target).
     Returns a status code (STATUS_OK, STATUS_CLOSED or a failure).
     """
     n_el = X.shape[0] - 1
-    t = scalars[0]
-    dt = scalars[1]
+    t = scalars[T]
+    dt = scalars[DT]
     adaptive = tol > 0.0
     factor = 1.0
     while t < t_target - 1e-12 * max(1.0, abs(t_target)):
-        if scalars[7] >= max_steps:
-            scalars[10] = max_steps
-            scalars[9] = t
+        if scalars[N_STEPS] >= max_steps:
+            scalars[FAIL_VALUE] = max_steps
+            scalars[FAIL_TIME] = t
             return STATUS_MAX_STEPS
         if not adaptive:
             dt = dt_fixed
@@ -440,12 +453,12 @@ def advance(
             else:
                 norm = np.inf
             if not np.isfinite(norm) or norm > 1.0:
-                scalars[8] += 1
+                scalars[N_REJECTED] += 1
                 dt = h * (0.25 if not np.isfinite(norm) else max(0.2, 0.9 * norm ** (-1.0 / (error_order + 1))))
                 if dt < 1e-9:
                     # Steps shrank to nothing: report why the last one failed.
-                    scalars[9] = t
-                    scalars[10] = detail if not ok else dt
+                    scalars[FAIL_TIME] = t
+                    scalars[FAIL_VALUE] = detail if not ok else dt
                     if code == STEP_NEWTON:
                         return STATUS_NEWTON
                     if code == STEP_ELLIPTICITY:
@@ -454,31 +467,31 @@ def advance(
                 continue
             factor = 5.0 if norm == 0.0 else min(5.0, max(0.2, 0.9 * norm ** (-1.0 / (error_order + 1))))
         elif not ok:
-            scalars[9] = t
-            scalars[10] = detail
+            scalars[FAIL_TIME] = t
+            scalars[FAIL_VALUE] = detail
             return STATUS_NEWTON if code == STEP_NEWTON else STATUS_ELLIPTICITY
         if not np.all(np.isfinite(y_new)):
-            scalars[9] = t
+            scalars[FAIL_TIME] = t
             return STATUS_NONFINITE
         crossed = ellipticity_crossing(r, y, r_new, y_new, X, mu, eta, k_h)
         if crossed >= 0.0:
-            scalars[9] = t + h
-            scalars[10] = crossed
+            scalars[FAIL_TIME] = t + h
+            scalars[FAIL_VALUE] = crossed
             return STATUS_ELLIPTICITY
         v_new = velocity(r_new, X, y_new[:n_el], y_new[n_el:], k_new[:n_el], k_new[n_el:], mu, eta, k_h)
         t_new = t + h
-        scalars[7] += 1
+        scalars[N_STEPS] += 1
         # Constriction onset: first time the areal rate turns negative somewhere
         # (linear interpolation of its minimum between the two step ends).
         areal_new, where_X, where_r = areal_minimum(r_new, v_new, X)
-        if np.isnan(scalars[3]) and areal_new < 0.0:
-            areal_old = scalars[2]
-            fraction = areal_old / (areal_old - areal_new) if areal_old > 0 else 0.0
-            scalars[3] = t + h * fraction
-            scalars[4] = where_X
+        if np.isnan(scalars[ONSET_TIME]) and areal_new < 0.0:
+            areal_old = scalars[AREAL_MIN]
+            fraction = crossing_fraction(areal_old, areal_new)
+            scalars[ONSET_TIME] = t + h * fraction
+            scalars[ONSET_X] = where_X
             # The material point at where_X, moved back to the (interpolated) onset time.
-            scalars[5] = where_r + (1.0 - fraction) * (np.interp(where_X, X, r) - where_r)
-        scalars[2] = areal_new
+            scalars[ONSET_RADIUS] = where_r + (1.0 - fraction) * (np.interp(where_X, X, r) - where_r)
+        scalars[AREAL_MIN] = areal_new
         if r_new[0] <= closure_radius:
             t_close = hermite_root(t, t_new, r[0], r_new[0], v[0], v_new[0], closure_radius)
             h_close = t_close - t
@@ -496,19 +509,19 @@ def advance(
             r[:] = r_new
             k_first[:] = k_new
             v[:] = v_new
-            scalars[0] = t_new
-            scalars[6] = t_close
+            scalars[T] = t_new
+            scalars[CLOSURE_TIME] = t_close
             return STATUS_CLOSED
         y[:] = y_new
         r[:] = r_new
         k_first[:] = k_new
         v[:] = v_new
         t = t_new
-        scalars[0] = t
+        scalars[T] = t
         if adaptive and not (last and h < dt):
             # A step shortened to land on t_target says nothing about the next one.
             dt = h * factor
-        scalars[1] = dt
+        scalars[DT] = dt
     return STATUS_OK
 
 

@@ -1,27 +1,27 @@
 """The default solver: material coordinate, Newton equilibrium, adaptive Runge-Kutta.
 
 See :mod:`woundflow.solvers.kernel` for the formulation and discretization. This module
-builds the mesh, drives the kernel between output times (calling progress trackers),
-recovers nodal fields and returns the Dataset of :mod:`woundflow.fields`.
+supplies the method to the solver contract (:mod:`woundflow.solvers.base`): its options
+(:data:`DEFAULTS`), its state and step (:class:`LagrangianStepper`: the mesh, the kernel's
+state, :func:`woundflow.solvers.kernel.advance` between output times) and its nodal fields.
 """
 
 from __future__ import annotations
 
 import functools
 import math
-import time as _time
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 import xarray as xr
 
 from woundflow.errors import ParameterError, SolverError
-from woundflow.fields import build_dataset
 from woundflow.params import Params
-from woundflow.solvers import RawRun, register_method
+from woundflow.solvers import base
 from woundflow.solvers import kernel as _kernel
+from woundflow.solvers.base import RawRun, SolverMethod, Stepper, register_method
 
-__all__ = ["RawRun", "run", "simulate_lagrangian", "material_mesh", "get_kernel", "DEFAULTS"]
+__all__ = ["RawRun", "run", "simulate_lagrangian", "material_mesh", "get_kernel", "DEFAULTS", "Lagrangian", "LagrangianStepper"]
 
 #: Default numerical settings (chosen by the convergence study in benchmarks/).
 DEFAULTS: dict[str, Any] = dict(
@@ -65,21 +65,6 @@ def get_kernel(backend: str = "numba"):
     return _kernel.load_backend(backend)
 
 
-def _check_options(options: dict[str, Any]) -> dict[str, Any]:
-    unknown = set(options) - set(DEFAULTS)
-    if unknown:
-        raise ParameterError(
-            f"unknown solver option(s) {', '.join(sorted(unknown))}; known: {', '.join(DEFAULTS)}"
-        )
-    merged = {**DEFAULTS, **options}
-    if merged["scheme"] not in _kernel.TABLEAUS:
-        raise ParameterError(f"unknown scheme {merged['scheme']!r}; choose one of {', '.join(_kernel.TABLEAUS)}")
-    for name in ("dt_max", "dt_initial", "newton_tol"):
-        if not (merged[name] > 0):
-            raise ParameterError(f"{name} must be > 0, got {merged[name]!r}")
-    return merged
-
-
 def _nodal_from_elements(values: np.ndarray, X: np.ndarray) -> np.ndarray:
     """Second-order recovery of element-midpoint values at the nodes (linear in X)."""
     X_mid = 0.5 * (X[1:] + X[:-1])
@@ -121,166 +106,122 @@ def _nodal_stretches(
     return f_er, f_eth
 
 
-def run(
-    params: Params,
-    t_end: float = 48.0,
-    *,
-    output_times: Sequence[float] | np.ndarray | None = None,
-    dt_output: float = 0.5,
-    progress: Callable[[float, float], None] | None = None,
-    **options: Any,
-) -> RawRun:
-    """Integrate the model and return nodal arrays at the output times (no Dataset).
+class LagrangianStepper(Stepper):
+    """State of a Lagrangian run: nodal radii r, inelastic log-stretches y = (a, b), the
+    first stage k_first, the nodal velocity v and the kernel's named scalars
+    (:data:`woundflow.solvers.kernel.T` ...), advanced by the compiled kernel."""
 
-    Args:
-        params: Model parameters.
-        t_end: Final time (h) if the gap has not closed before.
-        output_times: Times (h) at which to record the fields; default every
-            ``dt_output`` from 0 to ``t_end``. Times after closure are dropped and the
-            closure time is appended. ``[]`` records nothing (only the scalar outcomes).
-        dt_output: Output interval when ``output_times`` is None (h).
-        progress: Called as ``progress(t, R)`` after each output interval.
-        **options: Numerical settings, see :data:`DEFAULTS` (``n_cells``, ``grading``, ``tol``
-            (<= 0 for fixed steps of ``dt_max``), ``scheme`` (``bs3``/``dopri5``), ``backend``...).
+    def __init__(self, params: Params, options: dict[str, Any]):
+        p = self.params = params
+        self.opts = options
+        self.fns = get_kernel(options["backend"])
+        self.tableau = _kernel.TABLEAUS[options["scheme"]]
+        self.X = material_mesh(p, options["n_cells"], options["grading"])
+        self.n_el = n_el = self.X.shape[0] - 1
+        self.y = np.zeros(2 * n_el)
+        self.r = self.X.copy()
+        a0, b0 = self.fns.rates(self.r, self.X, self.y[:n_el], self.y[n_el:], p.gamma, p.beta, p.zeta, p.mu, p.eta, p.k_h)
+        self.k_first = np.concatenate((a0, b0))
+        self.v = self.fns.velocity(self.r, self.X, self.y[:n_el], self.y[n_el:], a0, b0, p.mu, p.eta, p.k_h)
+        self.scalars = scalars = np.full(_kernel.N_SCALARS, np.nan)
+        scalars[[_kernel.T, _kernel.DT, _kernel.N_STEPS, _kernel.N_REJECTED]] = 0.0, options["dt_initial"], 0.0, 0.0
+        areal0, where_X, where_r = self.fns.areal_minimum(self.r, self.v, self.X)
+        scalars[_kernel.AREAL_MIN] = areal0
+        if areal0 < 0:
+            scalars[[_kernel.ONSET_TIME, _kernel.ONSET_X, _kernel.ONSET_RADIUS]] = 0.0, where_X, where_r
+        self.dt_fixed = options["dt_max"] if options["tol"] <= 0 else 0.0
+        self.closed = False
 
-    Raises:
-        SolverError: The equilibrium or the time stepping failed; says when and why.
-    """
-    opts = _check_options(options)
-    p = params
-    if not (t_end > 0) or not math.isfinite(t_end):
-        raise ParameterError(f"t_end must be a finite time > 0 h, got {t_end!r}")
-    if output_times is None:
-        if not (dt_output > 0):
-            raise ParameterError(f"dt_output must be > 0 h, got {dt_output!r}")
-        n_out = int(math.floor(t_end / dt_output + 1e-9))
-        output_times = np.append(np.arange(n_out + 1) * dt_output, t_end if n_out * dt_output < t_end - 1e-9 else [])
-    targets = np.unique(np.asarray(output_times, dtype=float))
-    if targets.size and (targets[0] < 0 or not np.all(np.isfinite(targets))):
-        raise ParameterError("output_times must be finite and >= 0 h")
-    targets = targets[targets <= t_end]
-    fns = get_kernel(opts["backend"])
-    tableau = _kernel.TABLEAUS[opts["scheme"]]
-    X = material_mesh(p, opts["n_cells"], opts["grading"])
-    n_el = X.shape[0] - 1
-    y = np.zeros(2 * n_el)
-    r = X.copy()
-    a0, b0 = fns.rates(r, X, y[:n_el], y[n_el:], p.gamma, p.beta, p.zeta, p.mu, p.eta, p.k_h)
-    k_first = np.concatenate((a0, b0))
-    v = fns.velocity(r, X, y[:n_el], y[n_el:], a0, b0, p.mu, p.eta, p.k_h)
-    scalars = np.full(_kernel.N_SCALARS, np.nan)
-    scalars[[0, 1, 7, 8]] = 0.0, opts["dt_initial"], 0.0, 0.0
-    areal0, where_X, where_r = fns.areal_minimum(r, v, X)
-    scalars[2] = areal0
-    if areal0 < 0:
-        scalars[3:6] = 0.0, where_X, where_r
-    dt_fixed = opts["dt_max"] if opts["tol"] <= 0 else 0.0
-    closure_radius = p.closure_radius_um
-    records: list[tuple[float, np.ndarray, np.ndarray, np.ndarray]] = []
+    @property
+    def t(self) -> float:
+        return float(self.scalars[_kernel.T])
 
-    def record() -> None:
-        records.append((scalars[0], r.copy(), v.copy(), y.copy()))
+    @property
+    def R(self) -> float:
+        return float(self.r[0])
 
-    if targets.size and targets[0] == 0.0:
-        record()
-        targets = targets[1:]
-    closed = False
-    for t_target in list(targets) + ([t_end] if not targets.size or targets[-1] < t_end else []):
-        status = fns.advance(
-            y, r, k_first, v, scalars, float(t_target), X, tableau.a, tableau.b, tableau.e, tableau.c,
-            tableau.error_order, p.gamma, p.beta, p.zeta, p.mu, p.eta, p.k_h, closure_radius,
-            float(opts["tol"]), float(dt_fixed), float(opts["dt_max"]), float(opts["newton_tol"]),
+    def advance(self, t_target: float) -> bool:
+        p, opts, tab = self.params, self.opts, self.tableau
+        status = self.fns.advance(
+            self.y, self.r, self.k_first, self.v, self.scalars, float(t_target), self.X, tab.a, tab.b, tab.e, tab.c,
+            tab.error_order, p.gamma, p.beta, p.zeta, p.mu, p.eta, p.k_h, p.closure_radius_um,
+            float(opts["tol"]), float(self.dt_fixed), float(opts["dt_max"]), float(opts["newton_tol"]),
             int(opts["newton_iter"]), float(opts["max_steps"]),
         )
         if status not in (_kernel.STATUS_OK, _kernel.STATUS_CLOSED):
-            message = _kernel.STATUS_MESSAGES[status].format(value=scalars[10])
+            message = _kernel.STATUS_MESSAGES[status].format(value=self.scalars[_kernel.FAIL_VALUE])
             raise SolverError(
-                f"simulation failed at t = {scalars[9]:.4g} h (R = {r[0]:.4g} um): {message}; "
-                f"parameters: {p.as_attrs()}"
+                f"simulation failed at t = {self.scalars[_kernel.FAIL_TIME]:.4g} h (R = {self.r[0]:.4g} um): "
+                f"{message}; parameters: {p.as_attrs()}"
             )
-        closed = status == _kernel.STATUS_CLOSED
-        if closed or t_target in targets:
-            if targets.size or closed:
-                record()
-        if progress is not None:
-            progress(float(scalars[0]), float(r[0]))
-        if closed:
-            break
-    if records:
-        t_out = np.array([rec[0] for rec in records])
-        r_out = np.array([rec[1] for rec in records])
-        v_out = np.array([rec[2] for rec in records])
-        y_out = np.array([rec[3] for rec in records])
-        f_er, f_eth = _nodal_stretches(r_out, X, y_out[:, :n_el], y_out[:, n_el:], p)
-    else:
-        t_out = np.zeros(0)
-        r_out = v_out = f_er = f_eth = np.zeros((0, X.shape[0]))
-    return RawRun(
-        time=t_out, X=X, r=r_out, v=v_out, f_er=f_er, f_eth=f_eth,
-        closure_time=float(scalars[6]) if closed else math.nan,
-        onset_time=float(scalars[3]), onset_X=float(scalars[4]), onset_radius=float(scalars[5]),
-        n_steps=int(scalars[7]), n_rejected=int(scalars[8]),
-    )
+        self.closed = status == _kernel.STATUS_CLOSED
+        return self.closed
+
+    def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        n_el = self.n_el
+        f_er, f_eth = _nodal_stretches(self.r, self.X, self.y[:n_el], self.y[n_el:], self.params)
+        return self.r.copy(), self.v.copy(), f_er, f_eth
+
+    def outcomes(self) -> dict[str, float]:
+        s = self.scalars
+        return {
+            "closure_time": float(s[_kernel.CLOSURE_TIME]) if self.closed else math.nan,
+            "onset_time": float(s[_kernel.ONSET_TIME]),
+            "onset_X": float(s[_kernel.ONSET_X]),
+            "onset_radius": float(s[_kernel.ONSET_RADIUS]),
+            "n_steps": int(s[_kernel.N_STEPS]),
+            "n_rejected": int(s[_kernel.N_REJECTED]),
+        }
 
 
-@register_method("lagrangian")
-def simulate_lagrangian(
-    params: Params,
-    t_end: float = 48.0,
-    *,
-    output_times: Sequence[float] | np.ndarray | None = None,
-    dt_output: float = 0.5,
-    progress: bool | Callable[[float, float], None] = False,
-    **options: Any,
-) -> xr.Dataset:
+@register_method
+class Lagrangian(SolverMethod):
+    """The default method: material coordinate, Newton equilibrium, adaptive Runge-Kutta."""
+
+    name = "lagrangian"
+    options = DEFAULTS
+
+    def check(self, options: dict[str, Any]) -> dict[str, Any]:
+        if options["scheme"] not in _kernel.TABLEAUS:
+            raise ParameterError(
+                f"unknown scheme {options['scheme']!r}; choose one of {', '.join(_kernel.TABLEAUS)}"
+            )
+        if options["backend"] not in ("numba", "numpy"):
+            raise ParameterError(f"unknown backend {options['backend']!r}; choose 'numba' or 'numpy'")
+        for name in ("dt_max", "dt_initial", "newton_tol"):
+            if not (options[name] > 0):
+                raise ParameterError(f"{name} must be > 0, got {options[name]!r}")
+        return options
+
+    def start(self, params: Params, t_end: float, options: dict[str, Any]) -> LagrangianStepper:
+        return LagrangianStepper(params, options)
+
+    def settings(self, options: dict[str, Any]) -> dict[str, Any]:
+        return {
+            "scheme": options["scheme"], "backend": options["backend"], "n_cells": int(options["n_cells"]),
+            "grading": float(options["grading"]), "tol": float(options["tol"]),
+        }
+
+
+def run(params: Params, t_end: float = 48.0, **options: Any) -> RawRun:
+    """Integrate the model and return nodal arrays at the output times (no Dataset).
+
+    :func:`woundflow.solvers.base.run` with ``method="lagrangian"``: ``output_times``
+    (default every ``dt_output``; ``[]`` records only the closure frame), ``dt_output``,
+    ``progress`` and the numerical settings of :data:`DEFAULTS` (``n_cells``, ``grading``,
+    ``tol`` (<= 0 for fixed steps of ``dt_max``), ``scheme`` (``bs3``/``dopri5``), ``backend``...).
+
+    Raises:
+        ParameterError: Bad option or output times.
+        SolverError: The equilibrium or the time stepping failed; says when and why.
+    """
+    return base.run("lagrangian", params, t_end, **options)
+
+
+def simulate_lagrangian(params: Params, t_end: float = 48.0, **options: Any) -> xr.Dataset:
     """Simulate with the Lagrangian solver and return the Dataset of :mod:`woundflow.fields`.
 
-    Args:
-        params: Model parameters.
-        t_end: Final time (h) if the gap has not closed before.
-        output_times: Output times (h); default every ``dt_output`` (the first is t = 0,
-            with the instantaneous elastic velocity). The last frame is at closure.
-        dt_output: Output interval (h) when ``output_times`` is None.
-        progress: True for a progress bar on stderr, or a callable ``f(t, R)``.
-        **options: Numerical settings, see :data:`DEFAULTS`.
+    :func:`woundflow.solvers.base.simulate` with ``method="lagrangian"`` (same options as :func:`run`;
+    the first frame is t = 0, with the instantaneous elastic velocity, the last one at closure).
     """
-    opts = _check_options(options)
-    wall = _time.perf_counter()
-    tracker: Callable[[float, float], None] | None
-    bar = None
-    if progress is True:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(
-            total=float(t_end), unit="h", desc="simulate", disable=None, mininterval=0.2,
-            bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} h [{elapsed}<{remaining}]",
-        )
-
-        def tracker(t: float, R: float) -> None:
-            bar.update(min(t, float(t_end)) - bar.n)
-            bar.set_postfix_str(f"R={R:.0f} um", refresh=False)
-
-    else:
-        tracker = progress or None
-    try:
-        raw = run(params, t_end, output_times=output_times, dt_output=dt_output, progress=tracker, **opts)
-    finally:
-        if bar is not None:
-            bar.close()
-    attrs = {
-        "solver": "lagrangian",
-        "scheme": opts["scheme"],
-        "backend": opts["backend"],
-        "n_cells": int(opts["n_cells"]),
-        "grading": float(opts["grading"]),
-        "tol": float(opts["tol"]),
-        "t_end": float(t_end),
-        "closure_time": raw.closure_time,
-        "onset_time": raw.onset_time,
-        "onset_X": raw.onset_X,
-        "onset_radius": raw.onset_radius,
-        "n_steps": raw.n_steps,
-        "n_rejected": raw.n_rejected,
-        "wall_time_s": _time.perf_counter() - wall,
-    }
-    return build_dataset(raw.time, raw.X, raw.r, raw.v, raw.f_er, raw.f_eth, params, attrs)
+    return base.simulate(params, t_end, method="lagrangian", **options)
