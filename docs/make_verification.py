@@ -26,7 +26,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import woundflow as wf  # noqa: E402
-from woundflow import linear  # noqa: E402
+from woundflow.solvers import linear  # noqa: E402
 from woundflow.analysis.material_points import layer_model_points, sample_at_material_points  # noqa: E402
 from woundflow.solvers import eulerian as eu  # noqa: E402
 from woundflow.solvers.lagrangian import run as run_lagrangian  # noqa: E402

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 import woundflow as wf
-from woundflow import constitutive, linear
+from woundflow import constitutive
+from woundflow.solvers import linear
 from woundflow.errors import ParameterError, SolverError
 from woundflow.fields import VARIABLE_UNITS
 from woundflow.solvers import eulerian as eu

@@ -1,4 +1,4 @@
-"""Tests of the linearized model and its Maxwell limit (woundflow.linear, `subsec:Maxwell`)."""
+"""Tests of the linearized model and its Maxwell limit (woundflow.solvers.linear, `subsec:Maxwell`)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import woundflow as wf
-from woundflow import constitutive, linear
+from woundflow import constitutive
+from woundflow.solvers import linear
 from woundflow.analysis.material_points import sample_at_material_points
 from woundflow.errors import ParameterError
 from woundflow.solvers import eulerian as eu

@@ -600,7 +600,9 @@ class EulerianStepper(Stepper):
         self.grid = grid = _make_grid(int(options["n_points"]), float(options["grading"]))
         self.X = p.r0 + grid.s * (p.r_out - p.r0)
         self.backend = options["backend"]
-        self._args = (grid.sc, grid.hs, grid.w0, grid.w1, p.r_out, p.mu, p.eta, p.k_h, p.beta, p.zeta, p.gamma, self.lam)
+        self._args = (
+            grid.sc, grid.hs, grid.w0, grid.w1, p.r_out, p.mu, p.eta, p.k_h, p.beta, p.zeta, p.gamma, self.lam,
+        )
         self._no_forcing = np.zeros(grid.sc.size)
         self.state = initial_state(p, int(options["n_points"]), float(options["grading"]))
         self._t = 0.0
@@ -632,10 +634,12 @@ class EulerianStepper(Stepper):
         try:
             if self.backend == "numpy":
                 return _rk4_step(self.params, self.grid, st, h, self.lam, self.k1)
-            return _checked(EulerianState(*_rk4_compiled(float(st.R), st.f_er, st.f_eth, st.y, float(h), *self._args, self.k1)))
+            new = _rk4_compiled(float(st.R), st.f_er, st.f_eth, st.y, float(h), *self._args, self.k1)
+            return _checked(EulerianState(*new))
         except SolverError as exc:
             raise SolverError(
-                f"simulation failed at t = {self._t:.4g} h (R = {st.R:.4g} um): {exc}; parameters: {self.params.as_attrs()}"
+                f"simulation failed at t = {self._t:.4g} h (R = {st.R:.4g} um): {exc}; "
+                f"parameters: {self.params.as_attrs()}"
             ) from None
 
     def _areal_minimum(self) -> tuple[float, int]:

@@ -21,7 +21,10 @@ from woundflow.solvers import base
 from woundflow.solvers import kernel as _kernel
 from woundflow.solvers.base import RawRun, SolverMethod, Stepper, register_method
 
-__all__ = ["RawRun", "run", "simulate_lagrangian", "material_mesh", "get_kernel", "DEFAULTS", "Lagrangian", "LagrangianStepper"]
+__all__ = [
+    "RawRun", "run", "simulate_lagrangian", "material_mesh", "get_kernel", "DEFAULTS", "Lagrangian",
+    "LagrangianStepper",
+]
 
 #: Default numerical settings (chosen by the convergence study in benchmarks/).
 DEFAULTS: dict[str, Any] = dict(
@@ -120,9 +123,10 @@ class LagrangianStepper(Stepper):
         self.n_el = n_el = self.X.shape[0] - 1
         self.y = np.zeros(2 * n_el)
         self.r = self.X.copy()
-        a0, b0 = self.fns.rates(self.r, self.X, self.y[:n_el], self.y[n_el:], p.gamma, p.beta, p.zeta, p.mu, p.eta, p.k_h)
+        a, b = self.y[:n_el], self.y[n_el:]
+        a0, b0 = self.fns.rates(self.r, self.X, a, b, p.gamma, p.beta, p.zeta, p.mu, p.eta, p.k_h)
         self.k_first = np.concatenate((a0, b0))
-        self.v = self.fns.velocity(self.r, self.X, self.y[:n_el], self.y[n_el:], a0, b0, p.mu, p.eta, p.k_h)
+        self.v = self.fns.velocity(self.r, self.X, a, b, a0, b0, p.mu, p.eta, p.k_h)
         self.scalars = scalars = np.full(_kernel.N_SCALARS, np.nan)
         scalars[[_kernel.T, _kernel.DT, _kernel.N_STEPS, _kernel.N_REJECTED]] = 0.0, options["dt_initial"], 0.0, 0.0
         areal0, where_X, where_r = self.fns.areal_minimum(self.r, self.v, self.X)

@@ -37,7 +37,7 @@ matrix-exponential time integration of the resulting linear ODE).
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import xarray as xr
@@ -46,6 +46,8 @@ from scipy.linalg import expm, lu_factor, lu_solve
 from woundflow.errors import ParameterError
 from woundflow.fields import VARIABLE_UNITS
 from woundflow.params import Params
+from woundflow.solvers import base
+from woundflow.solvers.base import SolverMethod, Stepper, register_method
 
 __all__ = [
     "elastic_moduli",
@@ -57,6 +59,10 @@ __all__ = [
     "local_relaxation_rates",
     "structural_relaxation_time",
     "simulate_linear",
+    "Linear",
+    "ClosedFormStepper",
+    "FEStepper",
+    "linear_dataset",
     "relaxation",
     "maxwell_residual",
 ]
@@ -168,23 +174,6 @@ def structural_relaxation_time(params: Params) -> float:
     return math.inf if kappa == 0 else m / kappa
 
 
-def _default_times(t_end: float, output_times, dt_output: float) -> np.ndarray:
-    if not (t_end > 0) or not math.isfinite(t_end):
-        raise ParameterError(f"t_end must be a finite time > 0 h, got {t_end!r}")
-    if output_times is None:
-        if not (dt_output > 0):
-            raise ParameterError(f"dt_output must be > 0 h, got {dt_output!r}")
-        n = int(math.floor(t_end / dt_output + 1e-9))
-        times = dt_output * np.arange(n + 1)
-        return times if t_end - times[-1] <= 1e-9 else np.append(times, t_end)
-    times = np.asarray(output_times, dtype=float).ravel()
-    if times.size == 0 or np.any(~np.isfinite(times)) or times[0] < 0 or np.any(np.diff(times) <= 0):
-        raise ParameterError("output_times must be non-empty, finite, >= 0 and strictly increasing")
-    if times[-1] > t_end + 1e-12:
-        raise ParameterError(f"output_times must not exceed t_end = {t_end:g} h")
-    return times
-
-
 def _dataset(
     time: np.ndarray,
     X: np.ndarray,
@@ -227,6 +216,53 @@ def _dataset(
     return ds
 
 
+def _closed_form_frame(p: Params, X: np.ndarray, t: float) -> tuple[np.ndarray, ...]:
+    """(r, v, f_er, f_eth) of the isotropic closed form at time t on the radii X."""
+    amp = isotropic_amplitudes(p, np.array([t]))
+    k2, _, _ = _iso_constants(p)
+    S, T = amp.S[0], amp.S[0] * p.r0**2
+    u = amp.A[0] * X + amp.B[0] / X
+    v = amp.A_dot[0] * X + amp.B_dot[0] / X
+    e_r = 0.5 * (S / k2 - T / (p.mu * X**2))
+    e_th = 0.5 * (S / k2 + T / (p.mu * X**2))
+    return X + u, v, 1.0 + e_r, 1.0 + e_th
+
+
+class ClosedFormStepper(Stepper):
+    """The isotropic closed form (eta = 0 or k_H = 1/2) as a stepper: no state but the time."""
+
+    def __init__(self, params: Params, X: np.ndarray | None = None):
+        if not is_isotropic(params):
+            raise ParameterError(
+                f"the closed form needs eta = 0 or k_h = 0.5, got eta = {params.eta:g}, k_h = {params.k_h:g}"
+            )
+        self.params = params
+        self.X = np.linspace(params.r0, params.r_out, 201) if X is None else np.asarray(X, dtype=float)
+        self._t = 0.0
+
+    @property
+    def t(self) -> float:
+        return self._t
+
+    @property
+    def R(self) -> float:
+        return float(_closed_form_frame(self.params, self.X[:1], self._t)[0][0])
+
+    def advance(self, t_target: float) -> bool:
+        self._t = float(t_target)
+        return False  # linear theory has no closure
+
+    def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        return _closed_form_frame(self.params, self.X, self._t)
+
+    def outcomes(self) -> dict[str, float]:
+        return _NO_OUTCOMES
+
+
+_NO_OUTCOMES = {"closure_time": math.nan, "onset_time": math.nan, "onset_X": math.nan, "onset_radius": math.nan,
+                "n_steps": 0}
+
+
 def isotropic_solution(
     params: Params, t_end: float = 48.0, *, X=None, output_times=None, dt_output: float = 0.5
 ) -> xr.Dataset:
@@ -242,22 +278,8 @@ def isotropic_solution(
     Returns:
         Dataset (time, X) with R, r, v, f_er = 1 + e_r, f_eth = 1 + e_th, stresses, u.
     """
-    p = params
-    times = _default_times(t_end, output_times, dt_output)
-    X = np.linspace(p.r0, p.r_out, 201) if X is None else np.asarray(X, dtype=float)
-    amp = isotropic_amplitudes(p, times)
-    k2, _, _ = _iso_constants(p)
-    x = X[None, :]
-    S = amp.S[:, None]
-    T = S * p.r0**2
-    u = amp.A[:, None] * x + amp.B[:, None] / x
-    v = amp.A_dot[:, None] * x + amp.B_dot[:, None] / x
-    s_rr = S - T / x**2
-    s_tt = S + T / x**2
-    e_r = 0.5 * (S / k2 - T / (p.mu * x**2))
-    e_th = 0.5 * (S / k2 + T / (p.mu * x**2))
-    R = p.r0 * (1.0 + amp.A) + amp.B / p.r0
-    return _dataset(times, X, u, v, e_r, e_th, s_rr, s_tt, p, {"solver": "linear-closed-form"}, R)
+    raw = base.run_stepper(ClosedFormStepper(params, X), base.output_times(t_end, output_times, dt_output), t_end)
+    return linear_dataset(params, raw, {"solver": "linear", "scheme": "closed-form"})
 
 
 class _FEModel:
@@ -318,73 +340,117 @@ def _to_nodes(values: np.ndarray, X: np.ndarray) -> np.ndarray:
     return out
 
 
-def _integrate_fe(
-    params: Params,
-    phases: list[tuple[float, float, bool]],
-    times: np.ndarray,
-    n_cells: int,
-    grading: float,
-    solver: str,
-) -> xr.Dataset:
-    """Run phases (t_start, gamma, held_front) of the FE linear model; exact in time."""
-    p = params
-    fe = _FEModel(p, n_cells, grading)
-    ne2 = 2 * fe.ne
-    g = np.zeros(ne2)
-    u_front = 0.0
-    t = 0.0
-    out = {k: [] for k in ("u", "v", "s", "e")}
-    rec_times = []
-    ends = [ph[0] for ph in phases[1:]] + [times[-1]]
-    for (t_start, gamma, held), t_stop in zip(phases, ends):
-        U, lift = fe.operators(held)
+class FEStepper(Stepper):
+    """The FE linear model (:class:`_FEModel`) as a stepper, exact in time.
+
+    The state is the inelastic strain g at the element midpoints (and the front
+    displacement held in a phase with a fixed front); in each phase (t_start, gamma,
+    held_front) g obeys the linear ODE g' = A g + c, advanced by the matrix exponential.
+    """
+
+    def __init__(self, params: Params, n_cells: int, grading: float, phases: list[tuple[float, float, bool]]):
+        self.params = params
+        self.fe = _FEModel(params, n_cells, grading)
+        self.X = self.fe.X
+        self.phases = phases
+        self.g = np.zeros(2 * self.fe.ne)
+        self.u_front = 0.0
+        self._t = 0.0
+        self._enter_phase(0)
+
+    def _enter_phase(self, index: int) -> None:
+        fe, ne2 = self.fe, 2 * self.fe.ne
+        _, gamma, held = self.phases[index]
+        self.phase = index
+        self.U, self.lift = fe.operators(held)
         # g_dot = A g + c, with u = U g + lift u_front
-        S_op = fe.C @ (fe.B @ U - np.eye(ne2))
-        s_lift = fe.C @ (fe.B @ lift) * u_front
-        A = fe.M @ S_op
-        c = fe.M @ s_lift + gamma * np.ones(ne2)
-        aug = np.zeros((ne2 + 1, ne2 + 1))
-        aug[:ne2, :ne2] = A
-        aug[:ne2, -1] = c
-        cache: dict[float, np.ndarray] = {}
+        S_op = fe.C @ (fe.B @ self.U - np.eye(ne2))
+        s_lift = fe.C @ (fe.B @ self.lift) * self.u_front
+        self.A = fe.M @ S_op
+        self.c = fe.M @ s_lift + gamma * np.ones(ne2)
+        self.aug = np.zeros((ne2 + 1, ne2 + 1))
+        self.aug[:ne2, :ne2] = self.A
+        self.aug[:ne2, -1] = self.c
+        self.cache: dict[float, np.ndarray] = {}
 
-        def advance(state: np.ndarray, dt: float) -> np.ndarray:
-            key = round(dt, 12)
-            if key not in cache:
-                cache[key] = expm(aug * dt)
-            return (cache[key] @ np.append(state, 1.0))[:ne2]
+    def _evolve(self, t_new: float) -> None:
+        if t_new > self._t:
+            key = round(t_new - self._t, 12)
+            if key not in self.cache:
+                self.cache[key] = expm(self.aug * (t_new - self._t))
+            self.g = (self.cache[key] @ np.append(self.g, 1.0))[:-1]
+            self._t = float(t_new)
 
-        def record(state: np.ndarray) -> None:
-            u = U @ state + lift * u_front
-            g_dot = A @ state + c
-            v = U @ g_dot
-            sig = fe.stress(u, state)
-            rec_times.append(t)
-            out["u"].append(u)
-            out["v"].append(v)
-            out["s"].append(sig)
-            out["e"].append(np.linalg.solve(elastic_moduli(p), sig.reshape(2, -1)).ravel())
+    @property
+    def t(self) -> float:
+        return self._t
 
-        targets = times[(times >= t_start - 1e-12) & (times <= t_stop + 1e-12)]
-        for tk in targets:
-            if rec_times and abs(tk - rec_times[-1]) < 1e-12:
-                continue
-            if tk > t:
-                g = advance(g, tk - t)
-                t = float(tk)
-            record(g)
-        if t_stop > t:
-            g = advance(g, t_stop - t)
-            t = float(t_stop)
-        u_front = float((U @ g + lift * u_front)[0])
-    X = fe.X
-    ne = fe.ne
-    s = np.array(out["s"])
-    e = np.array(out["e"])
-    s_rr, s_tt = _to_nodes(s[:, :ne], X), _to_nodes(s[:, ne:], X)
-    e_r, e_th = _to_nodes(e[:, :ne], X), _to_nodes(e[:, ne:], X)
-    attrs = {"solver": solver, "n_cells": int(n_cells), "grading": float(grading)}
-    return _dataset(np.array(rec_times), X, np.array(out["u"]), np.array(out["v"]), e_r, e_th, s_rr, s_tt, p, attrs)
+    @property
+    def R(self) -> float:
+        return float(self.X[0] + (self.U @ self.g + self.lift * self.u_front)[0])
+
+    def advance(self, t_target: float) -> bool:
+        # A frame at a phase start still belongs to the phase before (its velocity included).
+        while self.phase + 1 < len(self.phases) and self.phases[self.phase + 1][0] < t_target - 1e-12:
+            self._evolve(self.phases[self.phase + 1][0])
+            self.u_front = float((self.U @ self.g + self.lift * self.u_front)[0])
+            self._enter_phase(self.phase + 1)
+        self._evolve(t_target)
+        return False  # linear theory has no closure
+
+    def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        fe, X = self.fe, self.X
+        u = self.U @ self.g + self.lift * self.u_front
+        v = self.U @ (self.A @ self.g + self.c)
+        e = np.linalg.solve(elastic_moduli(self.params), fe.stress(u, self.g).reshape(2, -1))
+        return X + u, v, 1.0 + _to_nodes(e[0], X), 1.0 + _to_nodes(e[1], X)
+
+    def outcomes(self) -> dict[str, float]:
+        return _NO_OUTCOMES
+
+
+def linear_dataset(params: Params, raw: base.RawRun, attrs: dict) -> xr.Dataset:
+    """Dataset of a linear run: the fields of the linear theory (stress C e, displacement u)."""
+    e_r, e_th = raw.f_er - 1.0, raw.f_eth - 1.0
+    C = elastic_moduli(params)
+    s_rr = C[0, 0] * e_r + C[0, 1] * e_th
+    s_tt = C[1, 0] * e_r + C[1, 1] * e_th
+    u = raw.r - raw.X[None, :]
+    return _dataset(raw.time, raw.X, u, raw.v, e_r, e_th, s_rr, s_tt, params, attrs, raw.r[:, 0])
+
+
+@register_method
+class Linear(SolverMethod):
+    """The linearized model on the reference annulus (no closure: R(t) = r0 + u(r0, t)).
+
+    Options: ``scheme`` (``"closed-form"``: eta = 0 or k_H = 1/2 only; ``"fe"``: finite
+    elements, any parameters; ``"auto"``: the closed form when it applies), ``n_cells`` and
+    ``grading`` of the FE mesh (elements, largest/smallest element ratio).
+    """
+
+    name = "linear"
+    options = {"scheme": "auto", "n_cells": 200, "grading": 4.0}
+
+    def check(self, options: dict[str, Any]) -> dict[str, Any]:
+        if options["scheme"] not in ("auto", "closed-form", "fe"):
+            raise ParameterError(
+                f"unknown linear scheme {options['scheme']!r} (option scheme; the method of simulate_linear); "
+                "choose 'auto', 'closed-form' or 'fe'"
+            )
+        if int(options["n_cells"]) != options["n_cells"] or options["n_cells"] < 4:
+            raise ParameterError(f"n_cells must be an integer >= 4, got {options['n_cells']!r}")
+        if not (options["grading"] >= 1.0):
+            raise ParameterError(f"grading must be >= 1, got {options['grading']!r}")
+        return {**options, "n_cells": int(options["n_cells"]), "grading": float(options["grading"])}
+
+    def start(self, params: Params, t_end: float, options: dict[str, Any]) -> Stepper:
+        if options["scheme"] == "closed-form" or (options["scheme"] == "auto" and is_isotropic(params)):
+            return ClosedFormStepper(params)
+        return FEStepper(params, options["n_cells"], options["grading"], [(0.0, params.gamma, False)])
+
+    def fields(self, params: Params, raw: base.RawRun, attrs: dict[str, Any]) -> xr.Dataset:
+        closed_form = attrs["scheme"] == "closed-form" or (attrs["scheme"] == "auto" and is_isotropic(params))
+        return linear_dataset(params, raw, {**attrs, "scheme": "closed-form" if closed_form else "fe"})
 
 
 def simulate_linear(
@@ -399,6 +465,8 @@ def simulate_linear(
 ) -> xr.Dataset:
     """Solve the linearized model (growth from rest, free front) on the reference annulus.
 
+    ``woundflow.simulate(params, t_end, method="linear", scheme=method, ...)``.
+
     Args:
         params: Model parameters.
         t_end: Final time (h). Linear theory has no closure: R(t) = r0 + u(r0, t).
@@ -411,16 +479,10 @@ def simulate_linear(
         Dataset (time, X) with R, r, v, f_er = 1 + e_r, f_eth = 1 + e_th, sigma_rr,
         sigma_thth, sigma_iso, sigma_dev and the displacement u; attrs carry tau.
     """
-    if method not in ("auto", "closed-form", "fe"):
-        raise ParameterError(f"method must be 'auto', 'closed-form' or 'fe', got {method!r}")
-    times = _default_times(t_end, output_times, dt_output)
-    if method == "closed-form" or (method == "auto" and is_isotropic(params)):
-        return isotropic_solution(params, t_end, output_times=times)
-    if int(n_cells) != n_cells or n_cells < 4:
-        raise ParameterError(f"n_cells must be an integer >= 4, got {n_cells!r}")
-    if not (grading >= 1.0):
-        raise ParameterError(f"grading must be >= 1, got {grading!r}")
-    return _integrate_fe(params, [(0.0, params.gamma, False)], times, int(n_cells), float(grading), "linear-fe")
+    return base.simulate(
+        params, t_end, method="linear", scheme=method, n_cells=n_cells, grading=grading,
+        output_times=output_times, dt_output=dt_output,
+    )
 
 
 def relaxation(
@@ -452,7 +514,9 @@ def relaxation(
     n = int(round(t_end / dt_output))
     times = np.unique(np.concatenate((np.linspace(0.0, t_end, n + 1), [t_grow])))
     phases = [(0.0, params.gamma, False), (t_grow, 0.0, bool(hold_front))]
-    ds = _integrate_fe(params, phases, times, int(n_cells), float(grading), "linear-fe")
+    raw = base.run_stepper(FEStepper(params, int(n_cells), float(grading), phases), times, t_end)
+    attrs = {"solver": "linear", "scheme": "fe", "n_cells": int(n_cells), "grading": float(grading)}
+    ds = linear_dataset(params, raw, attrs)
     ds.attrs.update(t_grow=float(t_grow), hold_front=int(bool(hold_front)))
     after = ds.sel(time=slice(t_grow, None))
     dev = np.abs(after["sigma_dev"].isel(X=0).values)

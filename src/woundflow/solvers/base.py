@@ -1,0 +1,416 @@
+"""The solver contract: what every method of the radial problem supplies, and what they share.
+
+A method (Lagrangian, Eulerian, linear, ...) supplies only
+
+* its **options** (:attr:`SolverMethod.options`: name -> default) and their value checks
+  (:meth:`SolverMethod.check`),
+* its **state and step**: :meth:`SolverMethod.start` returns a :class:`Stepper`, an object
+  holding the state of one run that can :meth:`~Stepper.advance` to a time (stopping early at
+  closure), report the current :meth:`~Stepper.frame` on its material points ``X`` and its
+  :meth:`~Stepper.outcomes` (onset, closure, step counts),
+* its **fields**: :meth:`SolverMethod.fields` turns the recorded frames into the Dataset
+  (default: :func:`woundflow.fields.build_dataset`, the nonlinear fields of `eq:radial_system`).
+
+This module does the rest, once for every method (the model is py-pde's ``SolverBase`` and
+``Controller``): the registry (:data:`METHODS`, :func:`register_method`), the option check
+(:func:`check_options`: a :class:`~woundflow.errors.ParameterError` naming the bad option and
+listing the method's options), the output times (:func:`output_times`: one behaviour, a time
+beyond ``t_end`` is an error), progress reporting (:func:`progress_tracker`), the time loop
+over the output times (:func:`integrate`), the onset interpolation (:func:`crossing_fraction`)
+and the Dataset attributes (:func:`dataset_attrs`).
+
+Adding a method::
+
+    @register_method
+    class MyMethod(SolverMethod):
+        name = "mine"
+        options = {"n_cells": 64, "dt": 0.1}
+
+        def check(self, options):          # optional: raise ParameterError on bad values
+            ...
+            return options
+
+        def start(self, params, t_end, options) -> Stepper:
+            return MyStepper(params, **options)
+
+after which ``woundflow.simulate(params, method="mine", dt=0.05)`` and the fast path
+``woundflow.solvers.base.run("mine", params, ...)`` work, with the shared options
+``output_times``, ``dt_output`` and ``progress``. The module defining the method must be
+imported by :func:`load_methods`.
+"""
+
+from __future__ import annotations
+
+import abc
+import contextlib
+import math
+import time as _time
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any, ClassVar, NamedTuple
+
+import numpy as np
+import xarray as xr
+
+from woundflow.errors import ParameterError
+from woundflow.params import Params
+
+__all__ = [
+    "RawRun",
+    "Stepper",
+    "SolverMethod",
+    "METHODS",
+    "register_method",
+    "load_methods",
+    "get_method",
+    "check_options",
+    "output_times",
+    "progress_tracker",
+    "crossing_fraction",
+    "integrate",
+    "run_stepper",
+    "dataset_attrs",
+    "run",
+    "simulate",
+    "COMMON_OPTIONS",
+]
+
+#: Options every method takes (handled here, not by the method).
+COMMON_OPTIONS = ("output_times", "dt_output", "progress")
+
+ProgressCallback = Callable[[float, float], None]
+
+
+class RawRun(NamedTuple):
+    """Nodal arrays of a run on its material points, without the Dataset.
+
+    What every solver's fast path returns (sweeps and fits use it): ``time`` (nt,),
+    ``X`` (nx,), ``r``, ``v``, ``f_er``, ``f_eth`` (nt, nx), the scalar outcomes, and
+    diagnostics a method may leave at their defaults.
+    """
+
+    time: np.ndarray
+    X: np.ndarray
+    r: np.ndarray
+    v: np.ndarray
+    f_er: np.ndarray
+    f_eth: np.ndarray
+    closure_time: float
+    onset_time: float
+    onset_X: float
+    onset_radius: float
+    n_steps: int
+    n_rejected: int = 0  # rejected adaptive steps (Lagrangian)
+    max_equilibrium_residual: float = math.nan  # drift of the differentiated equilibrium (Eulerian)
+
+
+class Stepper(abc.ABC):
+    """The state of one run of a method, and its step.
+
+    Attributes:
+        X: Material points (initial radii, um) on which :meth:`frame` gives the fields.
+    """
+
+    X: np.ndarray
+
+    @property
+    @abc.abstractmethod
+    def t(self) -> float:
+        """Current time (h)."""
+
+    @property
+    @abc.abstractmethod
+    def R(self) -> float:
+        """Current front radius (um)."""
+
+    @abc.abstractmethod
+    def advance(self, t_target: float) -> bool:
+        """Integrate to ``t_target`` (h), or to closure if that comes first; True at closure.
+
+        Raises:
+            SolverError: The integration failed (the message says when and why).
+        """
+
+    @abc.abstractmethod
+    def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Fields ``(r, v, f_er, f_eth)`` at the material points :attr:`X` now."""
+
+    @abc.abstractmethod
+    def outcomes(self) -> dict[str, float]:
+        """``closure_time``, ``onset_time``, ``onset_X``, ``onset_radius``, ``n_steps``, and any
+        other field of :class:`RawRun` the method reports (``n_rejected``, ``max_equilibrium_residual``)."""
+
+
+class SolverMethod(abc.ABC):
+    """A registered method: its options, its stepper and its fields (see the module docstring)."""
+
+    #: Name under which :func:`simulate` finds the method.
+    name: ClassVar[str]
+    #: Its numerical options and their defaults (the only options it accepts besides COMMON_OPTIONS).
+    options: ClassVar[dict[str, Any]]
+
+    def check(self, options: dict[str, Any]) -> dict[str, Any]:
+        """Validate the values of the merged options; return them (possibly normalized).
+
+        Raises:
+            ParameterError: A value is out of range (the message names the option).
+        """
+        return options
+
+    @abc.abstractmethod
+    def start(self, params: Params, t_end: float, options: dict[str, Any]) -> Stepper:
+        """The initial state (t = 0) of a run with checked ``options``."""
+
+    def settings(self, options: dict[str, Any]) -> dict[str, Any]:
+        """Numerical settings recorded in the Dataset attributes (default: the scalar options)."""
+        out: dict[str, Any] = {}
+        for key, value in options.items():
+            if isinstance(value, bool):
+                out[key] = int(value)
+            elif isinstance(value, (int, float, str)):
+                out[key] = value
+        return out
+
+    def fields(self, params: Params, raw: RawRun, attrs: dict[str, Any]) -> xr.Dataset:
+        """The Dataset of a run (default: :func:`woundflow.fields.build_dataset`)."""
+        from woundflow.fields import build_dataset
+
+        return build_dataset(raw.time, raw.X, raw.r, raw.v, raw.f_er, raw.f_eth, params, attrs)
+
+
+#: name -> registered method
+METHODS: dict[str, SolverMethod] = {}
+
+
+def register_method(cls: type[SolverMethod]) -> type[SolverMethod]:
+    """Class decorator registering a :class:`SolverMethod` under its ``name``."""
+    METHODS[cls.name] = cls()
+    return cls
+
+
+def load_methods() -> None:
+    """Import the modules that register the methods (not at import time: keeps ``import woundflow`` cheap)."""
+    from woundflow.solvers import eulerian, lagrangian, linear  # noqa: F401
+
+
+def get_method(name: str) -> SolverMethod:
+    """The registered method ``name``.
+
+    Raises:
+        ParameterError: No method has that name (the message lists them).
+    """
+    load_methods()
+    if name not in METHODS:
+        raise ParameterError(f"unknown method {name!r}; choose one of {', '.join(sorted(METHODS))}")
+    return METHODS[name]
+
+
+def check_options(method: SolverMethod, options: dict[str, Any]) -> dict[str, Any]:
+    """Merge ``options`` into the method's defaults and check them.
+
+    Raises:
+        ParameterError: An option the method does not have (named, with the list of its
+            options), or a bad value.
+    """
+    unknown = sorted(set(options) - set(method.options))
+    if unknown:
+        known = ", ".join([*method.options, *COMMON_OPTIONS])
+        raise ParameterError(
+            f"unknown solver option(s) {', '.join(unknown)} for method {method.name!r}; its options: {known}"
+        )
+    return method.check({**method.options, **options})
+
+
+def output_times(
+    t_end: float, times: Sequence[float] | np.ndarray | None = None, dt_output: float = 0.5
+) -> np.ndarray:
+    """The output times of a run: ``times`` checked, or every ``dt_output`` from 0 (and ``t_end``).
+
+    Raises:
+        ParameterError: ``t_end`` not finite and > 0, ``dt_output`` not > 0, or ``times`` not
+            finite, >= 0, strictly increasing and <= ``t_end``.
+    """
+    if not (t_end > 0) or not math.isfinite(t_end):
+        raise ParameterError(f"t_end must be a finite time > 0 h, got {t_end!r}")
+    if times is None:
+        if not (dt_output > 0):
+            raise ParameterError(f"dt_output must be > 0 h, got {dt_output!r}")
+        n_out = int(math.floor(t_end / dt_output + 1e-9))
+        grid = np.arange(n_out + 1) * dt_output
+        return np.append(grid, t_end) if n_out * dt_output < t_end - 1e-9 else grid
+    out = np.asarray(times, dtype=float).ravel()
+    if out.size and (np.any(~np.isfinite(out)) or out[0] < 0 or np.any(np.diff(out) <= 0)):
+        raise ParameterError("output_times must be finite, >= 0 h and strictly increasing")
+    if out.size and out[-1] > t_end + 1e-12:
+        raise ParameterError(f"output_times must not exceed t_end = {t_end:g} h, got {out[-1]:g} h")
+    return out
+
+
+@contextlib.contextmanager
+def progress_tracker(
+    progress: bool | ProgressCallback | None, t_end: float, desc: str = "simulate"
+) -> Iterator[ProgressCallback | None]:
+    """A callback ``f(t, R)`` for ``progress``: True draws a progress bar on stderr, a callable is
+    used as it is, False/None gives None. The bar is closed on exit."""
+    if progress is not True:
+        yield progress or None
+        return
+    from tqdm.auto import tqdm
+
+    bar = tqdm(
+        total=float(t_end), unit="h", desc=desc, disable=None, mininterval=0.2,
+        bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} h [{elapsed}<{remaining}]",
+    )
+
+    def tracker(t: float, R: float) -> None:
+        bar.update(min(t, float(t_end)) - bar.n)
+        bar.set_postfix_str(f"R={R:.0f} um", refresh=False)
+
+    try:
+        yield tracker
+    finally:
+        bar.close()
+
+
+def crossing_fraction(before: float, after: float) -> float:
+    """Where in a step a quantity going from ``before`` > 0 to ``after`` <= 0 crosses zero.
+
+    Linear interpolation, the fraction of the step in [0, 1]; 0 when it was not positive
+    before. Plain arithmetic, so that the compiled kernels use it too (onset detection:
+    the first time the areal rate dv/dr + v/r turns negative).
+    """
+    return before / (before - after) if before > 0 else 0.0
+
+
+def integrate(
+    stepper: Stepper, times: np.ndarray, t_end: float, progress: ProgressCallback | None = None
+) -> tuple[np.ndarray, list[tuple[np.ndarray, ...]], bool]:
+    """Drive a stepper through the output times (the controller shared by all methods).
+
+    Records a frame at every output time and at closure (the last frame), calls
+    ``progress(t, R)`` after each output interval and stops at closure or ``t_end``.
+
+    Returns:
+        (frame times, frames ``(r, v, f_er, f_eth)``, whether the gap closed).
+    """
+    stamps: list[float] = []
+    frames: list[tuple[np.ndarray, ...]] = []
+    targets = np.asarray(times, dtype=float)
+    if targets.size and targets[0] == 0.0:
+        stamps.append(stepper.t)
+        frames.append(stepper.frame())
+        targets = targets[1:]
+    stops = list(targets)
+    if not stops or stops[-1] < t_end:
+        stops.append(float(t_end))
+    recorded = set(targets.tolist())
+    closed = False
+    for t_target in stops:
+        closed = stepper.advance(float(t_target))
+        if closed or t_target in recorded:
+            stamps.append(stepper.t)
+            frames.append(stepper.frame())
+        if progress is not None:
+            progress(float(stepper.t), float(stepper.R))
+        if closed:
+            break
+    return np.asarray(stamps, dtype=float), frames, closed
+
+
+def run_stepper(
+    stepper: Stepper, times: np.ndarray, t_end: float, progress: ProgressCallback | None = None
+) -> RawRun:
+    """:func:`integrate` a stepper and collect its frames and outcomes into a :class:`RawRun`."""
+    stamps, frames, _ = integrate(stepper, times, t_end, progress)
+    if frames:
+        r, v, f_er, f_eth = (np.array(column) for column in zip(*frames, strict=True))
+    else:
+        r = v = f_er = f_eth = np.zeros((0, stepper.X.shape[0]))
+    return RawRun(time=stamps, X=stepper.X, r=r, v=v, f_er=f_er, f_eth=f_eth, **stepper.outcomes())
+
+
+def run(
+    method: str,
+    params: Params,
+    t_end: float = 48.0,
+    *,
+    output_times: Sequence[float] | np.ndarray | None = None,
+    dt_output: float = 0.5,
+    progress: bool | ProgressCallback | None = None,
+    **options: Any,
+) -> RawRun:
+    """Run a method and return the nodal arrays at the output times (fast path, no Dataset).
+
+    Args:
+        method: A registered method name (``lagrangian``, ``eulerian``, ``linear``, ...).
+        params: Model parameters.
+        t_end: Final time (h) if the gap has not closed before.
+        output_times: Times (h) of the frames (<= ``t_end``, increasing); default every
+            ``dt_output`` from 0. A frame is added at closure, and the run stops there.
+            ``[]`` records only the closure frame (if any) and the scalar outcomes.
+        dt_output: Output interval when ``output_times`` is None (h).
+        progress: True for a progress bar, or a callable ``f(t, R)`` after each output interval.
+        **options: The method's numerical options (see its ``options``).
+
+    Raises:
+        ParameterError: Bad parameters, option or output times.
+        SolverError: The integration failed.
+    """
+    return _run(get_method(method), params, t_end, output_times, dt_output, progress, options)[0]
+
+
+def _run(
+    solver: SolverMethod,
+    params: Params,
+    t_end: float,
+    times: Sequence[float] | np.ndarray | None,
+    dt_output: float,
+    progress: bool | ProgressCallback | None,
+    options: dict[str, Any],
+) -> tuple[RawRun, dict[str, Any]]:
+    if not isinstance(params, Params):
+        raise ParameterError(f"params must be a woundflow.Params, got {type(params).__name__}")
+    opts = check_options(solver, options)
+    targets = output_times(t_end, times, dt_output)
+    stepper = solver.start(params, float(t_end), opts)
+    with progress_tracker(progress, t_end, desc=solver.name) as tracker:
+        return run_stepper(stepper, targets, float(t_end), tracker), opts
+
+
+def dataset_attrs(
+    solver: SolverMethod, options: dict[str, Any], t_end: float, raw: RawRun, wall_time_s: float
+) -> dict[str, Any]:
+    """Attributes of a run's Dataset: method and settings, t_end, outcomes, diagnostics, wall time."""
+    attrs: dict[str, Any] = {"solver": solver.name, **solver.settings(options), "t_end": float(t_end)}
+    for key in ("closure_time", "onset_time", "onset_X", "onset_radius"):
+        attrs[key] = float(getattr(raw, key))
+    attrs["n_steps"] = int(raw.n_steps)
+    attrs["n_rejected"] = int(raw.n_rejected)
+    if not math.isnan(raw.max_equilibrium_residual):
+        attrs["max_equilibrium_residual"] = float(raw.max_equilibrium_residual)
+    attrs["wall_time_s"] = float(wall_time_s)
+    return attrs
+
+
+def simulate(
+    params: Params,
+    t_end: float = 48.0,
+    *,
+    method: str = "lagrangian",
+    output_times: Sequence[float] | np.ndarray | None = None,
+    dt_output: float = 0.5,
+    progress: bool | ProgressCallback | None = None,
+    **options: Any,
+) -> xr.Dataset:
+    """Simulate with a registered method and return its Dataset (see :func:`run` for the arguments).
+
+    Raises:
+        ParameterError: Bad parameters, method, option or output times, or no frame to return.
+        SolverError: The integration failed.
+    """
+    solver = get_method(method)
+    started = _time.perf_counter()
+    raw, opts = _run(solver, params, t_end, output_times, dt_output, progress, options)
+    if raw.time.size == 0:
+        raise ParameterError("no output times: give output_times with at least one time")
+    attrs = dataset_attrs(solver, opts, t_end, raw, _time.perf_counter() - started)
+    return solver.fields(params, raw, attrs)
