@@ -10,6 +10,7 @@ import warnings
 from pathlib import Path
 from typing import Optional
 
+import numpy as np
 import typer
 
 from woundflow.cli.app import app
@@ -89,7 +90,7 @@ def tracks_command(
     if plot is not None:
         import matplotlib.pyplot as plt
 
-        from woundflow.experiments.plots import plot_layers
+        from woundflow.plots.experiments import plot_layers
 
         plt.close(plot_layers(table, plot))
         typer.echo(f"figure -> {plot}")
@@ -107,11 +108,14 @@ def piv_command(
     center: Optional[str] = typer.Option(None, "--center", help="Gap center X,Y in um, for the azimuthal averages."),
     dr: Optional[float] = typer.Option(None, "--dr", help="Ring width in um (default 2 grid spacings)."),
     plot: bool = typer.Option(False, "--plot", help="Also write the Fig2 maps and the azimuthal profiles."),
+    times: Optional[str] = typer.Option(None, "--times", help="With --plot: map times in h, e.g. 4,12,24 "
+                                        "(default: every frame)."),
 ) -> None:
     """PIV velocity fields -> strain rates D = sym(grad v), invariants and azimuthal averages."""
     from woundflow.experiments import piv as pv
     from woundflow.io.datasets import save_dataset
 
+    map_times = _map_times(times)
     fields = pv.read_piv(files, format, pixel_size=pixel_size, frame_interval=frame_interval, t0=t0, units=units)
     rates = pv.strain_rates(fields)
     # Everything that can fail on the user's options runs before anything is written.
@@ -128,15 +132,37 @@ def piv_command(
         profiles.to_dataframe().reset_index().to_csv(out / "azimuthal.csv", index=False, float_format="%.6g")
         typer.echo(f"azimuthal averages -> {out / 'azimuthal.csv'}")
     if plot:
-        import matplotlib.pyplot as plt
+        _piv_figures(rates, profiles, out, map_times)
 
-        from woundflow.experiments.plots import plot_azimuthal, plot_strain_maps
 
-        for t in rates["time"].to_numpy():
-            plt.close(plot_strain_maps(rates, float(t), out / f"fig2_t{float(t):g}h.png"))
-        if profiles is not None:
-            plt.close(plot_azimuthal(profiles, out / "azimuthal.png"))
-        typer.echo(f"figures -> {out}")
+def _map_times(text: Optional[str]) -> Optional[list[float]]:
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ParameterError(f"--times: expected times in h separated by commas, e.g. 4,12,24; got {text!r}") from None
+    if not values or not all(np.isfinite(values)):
+        raise ParameterError(f"--times: expected finite times in h, e.g. 4,12,24; got {text!r}")
+    return values
+
+
+def _piv_figures(rates, profiles, out: Path, times: Optional[list[float]]) -> None:
+    """The Fig2 maps (one file per time, names that sort by time) and the azimuthal profiles."""
+    import matplotlib.pyplot as plt
+    from tqdm import tqdm
+
+    from woundflow.plots.experiments import plot_azimuthal, plot_strain_maps
+
+    frame_times = rates["time"].to_numpy()
+    chosen = frame_times if times is None else sorted({float(frame_times[np.abs(frame_times - t).argmin()])
+                                                       for t in times})
+    width = len(f"{max(abs(float(t)) for t in chosen):.2f}")
+    for t in tqdm(chosen, desc="Fig2 maps", unit="map", leave=True):
+        plt.close(plot_strain_maps(rates, float(t), out / f"fig2_t{float(t):0{width}.2f}h.png"))
+    if profiles is not None:
+        plt.close(plot_azimuthal(profiles, out / "azimuthal.png"))
+    typer.echo(f"figures -> {out}")
 
 
 @app.command("border")
@@ -165,7 +191,7 @@ def border_command(
     if plot is not None:
         import matplotlib.pyplot as plt
 
-        from woundflow.experiments.plots import plot_border
+        from woundflow.plots.experiments import plot_border
 
         plt.close(plot_border(table, plot))
         typer.echo(f"figure -> {plot}")

@@ -8,7 +8,7 @@
   closure time (`Fig1S` b);
 * :mod:`~woundflow.experiments.synthetic`: tracks and PIV made from a simulation, to test
   the pipeline end to end;
-* :mod:`~woundflow.experiments.plots`: the figures (matplotlib, Agg).
+* the figures are in :mod:`woundflow.plots.experiments`.
 """
 
 from __future__ import annotations
