@@ -11,7 +11,7 @@ import pytest
 
 from woundflow import preset
 from woundflow.sweeps import full_points, grid_table, parse_values, run_points
-from woundflow.sweeps.standins import StandInOutcomes
+from woundflow.testing import StandInOutcomes
 
 distributed = pytest.importorskip("distributed")
 

@@ -56,7 +56,7 @@ def test_mask_stacks_on_disk_and_the_border_command(tmp_path):
     tifffile.imwrite(path, np.stack([_disk(r) for r in radii]).astype(np.uint8) * 255, photometric="minisblack")
     masks = read_mask_stack(path)
     assert masks.shape == (3, 300, 320) and masks.dtype == bool
-    cli = pytest.importorskip("woundflow.cli")
+    from woundflow import cli
     out = tmp_path / "border.csv"
     assert cli.main(["border", str(path), "--pixel-size", "0.5", "--frame-interval", "0.25", "--out", str(out),
                      "--plot", str(tmp_path / "border.png")]) == 0

@@ -165,7 +165,7 @@ def test_bad_piv_data_is_a_clear_error(tmp_path):
 
 
 def test_piv_command_writes_rates_profiles_and_figures(tmp_path):
-    cli = pytest.importorskip("woundflow.cli")
+    from woundflow import cli
     out = tmp_path / "out"
     code = cli.main(["piv", str(DATA / "pivlab_px_0001.txt"), str(DATA / "pivlab_px_0001.txt"), "--pixel-size", "2",
                      "--frame-interval", "0.25", "--center", "80,64", "--dr", "40", "--out", str(out), "--plot"])

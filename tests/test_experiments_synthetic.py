@@ -149,7 +149,7 @@ def test_noisy_synthetic_piv_stays_within_the_noise(flow):
 
 
 def test_synthetic_commands_feed_the_analysis_commands(flow, tmp_path):
-    cli = pytest.importorskip("woundflow.cli")
+    from woundflow import cli
     sim = save_dataset(flow.isel(time=slice(0, 13)), tmp_path / "flow.nc")
     tracks = tmp_path / "tracks.csv"
     assert cli.main(["synth-tracks", str(sim), "--out", str(tracks), "--n-cells", "600", "--noise", "0"]) == 0

@@ -199,8 +199,9 @@ def test_gap_geometry_from_a_mask():
 
 
 def test_tracks_command_writes_a_table_that_fit_reads(tmp_path):
-    cli = pytest.importorskip("woundflow.cli")
     import tifffile
+
+    from woundflow import cli
 
     out = tmp_path / "layers.csv"
     code = cli.main(["tracks", str(DATA / "trackmate_spots_v7.csv"), "--center", "100,100", "--radius", "50",

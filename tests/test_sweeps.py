@@ -19,7 +19,7 @@ from woundflow.cli import main
 from woundflow.errors import ParameterError
 from woundflow.sweeps import (LocalExecutor, full_points, grid_table, parse_axes, parse_values, point_key,
                               run_points, sweep)
-from woundflow.sweeps.standins import StandInOutcomes
+from woundflow.testing import StandInOutcomes
 
 
 # ---------------------------------------------------------------------------------- parsing

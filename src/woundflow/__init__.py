@@ -10,7 +10,7 @@ Wei, Jiang et al. (`eq:radial_system`, `eq:bc`). Typical use::
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+__version__ = "0.1.0"  # the only place the version is written (pyproject.toml reads it)
 
 from woundflow.errors import DataFileError, ParameterError, SolverError, WoundflowError
 from woundflow.params import PARAMETER_NAMES, PRESETS, Params, preset

@@ -72,12 +72,15 @@ __all__ = [
     "run",
     "simulate",
     "COMMON_OPTIONS",
+    "Frame",
 ]
 
 #: Options every method takes (handled here, not by the method).
 COMMON_OPTIONS = ("output_times", "dt_output", "progress")
 
 ProgressCallback = Callable[[float, float], None]
+#: One recorded state: (r, v, f_er, f_eth) at the material points X.
+Frame = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
 class RawRun(NamedTuple):
@@ -131,11 +134,11 @@ class Stepper(abc.ABC):
         """
 
     @abc.abstractmethod
-    def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def frame(self) -> Frame:
         """Fields ``(r, v, f_er, f_eth)`` at the material points :attr:`X` now."""
 
     @abc.abstractmethod
-    def outcomes(self) -> dict[str, float]:
+    def outcomes(self) -> dict[str, Any]:
         """``closure_time``, ``onset_time``, ``onset_X``, ``onset_radius``, ``n_steps``, and any
         other field of :class:`RawRun` the method reports (``n_rejected``, ``max_equilibrium_residual``)."""
 

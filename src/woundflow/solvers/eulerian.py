@@ -399,7 +399,6 @@ def _rhs_compiled(R, f_er, f_eth, y, sc, hs, w0, w1, r_out, mu, eta, k_h, beta, 
     for i in range(1, n):
         j, m = i, i - 1
         drho = rho[j] - rho[m]
-        dsc = sc[j] - sc[m]
         dflux = rho[j] * a[j] - rho[m] * a[m]
         res[i] = dflux / drho - 0.5 * (b[j] + b[m])
     for i in range(1, n):
@@ -554,7 +553,7 @@ def _valid_compiled(R, f_er, f_eth):
     return True
 
 
-def _extend(values_cells: np.ndarray, grid: _Grid, left: float | None = None, right: float | None = None):
+def _extend(values_cells: np.ndarray, grid: _Grid, left: Any = None, right: Any = None):
     """Cell values plus values at r~ = 0 and 1 (given, or cubic extrapolation)."""
     sc = grid.sc
     if left is None:
@@ -744,7 +743,7 @@ class EulerianStepper(Stepper):
     def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         return _sample(self.params, self.grid, self.state, self.k1[4], self.X)
 
-    def outcomes(self) -> dict[str, float]:
+    def outcomes(self) -> dict[str, Any]:
         return {
             "closure_time": self.closure_time,
             "onset_time": self.onset[0],

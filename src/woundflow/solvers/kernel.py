@@ -171,33 +171,8 @@ def element_fields(r, X, a, b, mu, eta, k_h):
     s_rr, s_tt = stresses(f_er, f_eth, mu, eta, k_h)
     return h, r_mid, dr, inv_g_r, inv_g_th, f_er, f_eth, s_rr, s_tt
 
-def _residual_jacobian_vectorized(r, X, a, b, mu, eta, k_h):
-    """Nodal residual (free nodes 0..n-1) and its tridiagonal Jacobian."""
-    h, r_mid, dr, inv_g_r, inv_g_th, f_er, f_eth, s_rr, s_tt = element_fields(r, X, a, b, mu, eta, k_h)
-    n = r.shape[0] - 1
-    res = np.zeros(n + 1)
-    res[:-1] += -r_mid * s_rr + 0.5 * s_tt * dr
-    res[1:] += r_mid * s_rr + 0.5 * s_tt * dr
-    drr_der, drr_deth, dtt_der, dtt_deth = stress_tangent(f_er, f_eth, mu, eta, k_h)
-    X_mid = 0.5 * (X[1:] + X[:-1])
-    # d(f_er)/d r_left = -inv_g_r / h, d(f_er)/d r_right = +inv_g_r / h; d(f_eth)/d r = inv_g_th / (2 X_mid)
-    dfer = inv_g_r / h
-    dfeth = 0.5 * inv_g_th / X_mid
-    dsrr_l = -drr_der * dfer + drr_deth * dfeth
-    dsrr_r = drr_der * dfer + drr_deth * dfeth
-    dstt_l = -dtt_der * dfer + dtt_deth * dfeth
-    dstt_r = dtt_der * dfer + dtt_deth * dfeth
-    left_l = -0.5 * s_rr - r_mid * dsrr_l + 0.5 * dr * dstt_l - 0.5 * s_tt
-    left_r = -0.5 * s_rr - r_mid * dsrr_r + 0.5 * dr * dstt_r + 0.5 * s_tt
-    right_l = 0.5 * s_rr + r_mid * dsrr_l + 0.5 * dr * dstt_l - 0.5 * s_tt
-    right_r = 0.5 * s_rr + r_mid * dsrr_r + 0.5 * dr * dstt_r + 0.5 * s_tt
-    diag = np.zeros(n + 1)
-    diag[:-1] += left_l
-    diag[1:] += right_r
-    return res[:n], right_l[: n - 1], diag[:n], left_r[: n - 1]
-
 def _residual_jacobian_loops(r, X, a, b, mu, eta, k_h):
-    """Same as the vectorized residual_jacobian, fused into one loop (compiled backend)."""
+    """Nodal residual (free nodes 0..n-1) of the weak equilibrium and its tridiagonal Jacobian."""
     n = r.shape[0] - 1
     res = np.zeros(n + 1)
     diag = np.zeros(n + 1)
@@ -230,11 +205,8 @@ def _residual_jacobian_loops(r, X, a, b, mu, eta, k_h):
     return res[:n], lower, diag[:n], upper
 
 
-if "_JIT_DECORATOR" in globals():
-    # Array temporaries dominate the vectorized form once compiled; loops avoid them.
-    residual_jacobian = _jit(_residual_jacobian_loops)
-else:
-    residual_jacobian = _residual_jacobian_vectorized
+# One loop for both backends (array temporaries would dominate a vectorized form once compiled).
+residual_jacobian = _jit(_residual_jacobian_loops)
 
 
 @_jit
@@ -539,8 +511,9 @@ def load_backend(name: str):
         import numba
 
         spec = importlib.util.spec_from_file_location(module_name, __file__)
+        assert spec is not None and spec.loader is not None  # this very file
         module = importlib.util.module_from_spec(spec)
-        module._JIT_DECORATOR = numba.njit(cache=True)
+        module.__dict__["_JIT_DECORATOR"] = numba.njit(cache=True)
         sys.modules[module_name] = module
         spec.loader.exec_module(module)
     return sys.modules[module_name]

@@ -166,7 +166,7 @@ class LagrangianStepper(Stepper):
         f_er, f_eth = _nodal_stretches(self.r, self.X, self.y[:n_el], self.y[n_el:], self.params)
         return self.r.copy(), self.v.copy(), f_er, f_eth
 
-    def outcomes(self) -> dict[str, float]:
+    def outcomes(self) -> dict[str, Any]:
         s = self.scalars
         return {
             "closure_time": float(s[_kernel.CLOSURE_TIME]) if self.closed else math.nan,

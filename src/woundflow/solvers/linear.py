@@ -47,7 +47,7 @@ from woundflow.errors import ParameterError
 from woundflow.fields import VARIABLE_UNITS
 from woundflow.params import Params
 from woundflow.solvers import base
-from woundflow.solvers.base import SolverMethod, Stepper, register_method
+from woundflow.solvers.base import Frame, SolverMethod, Stepper, register_method
 
 __all__ = [
     "elastic_moduli",
@@ -216,7 +216,7 @@ def _dataset(
     return ds
 
 
-def _closed_form_frame(p: Params, X: np.ndarray, t: float) -> tuple[np.ndarray, ...]:
+def _closed_form_frame(p: Params, X: np.ndarray, t: float) -> Frame:
     """(r, v, f_er, f_eth) of the isotropic closed form at time t on the radii X."""
     amp = isotropic_amplitudes(p, np.array([t]))
     k2, _, _ = _iso_constants(p)
@@ -255,11 +255,11 @@ class ClosedFormStepper(Stepper):
     def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         return _closed_form_frame(self.params, self.X, self._t)
 
-    def outcomes(self) -> dict[str, float]:
+    def outcomes(self) -> dict[str, Any]:
         return _NO_OUTCOMES
 
 
-_NO_OUTCOMES = {"closure_time": math.nan, "onset_time": math.nan, "onset_X": math.nan, "onset_radius": math.nan,
+_NO_OUTCOMES: dict[str, Any] = {"closure_time": math.nan, "onset_time": math.nan, "onset_X": math.nan, "onset_radius": math.nan,
                 "n_steps": 0}
 
 
@@ -405,7 +405,7 @@ class FEStepper(Stepper):
         e = np.linalg.solve(elastic_moduli(self.params), fe.stress(u, self.g).reshape(2, -1))
         return X + u, v, 1.0 + _to_nodes(e[0], X), 1.0 + _to_nodes(e[1], X)
 
-    def outcomes(self) -> dict[str, float]:
+    def outcomes(self) -> dict[str, Any]:
         return _NO_OUTCOMES
 
 

@@ -1,7 +1,10 @@
-"""Cheap, deterministic stand-in point functions for testing and benchmarking the engine.
+"""Test doubles: cheap, deterministic stand-ins for the solver, for tests and benchmarks.
 
-They have the signature of a real point function (dict of parameters in, dict of
-outcomes out) and are importable by worker processes and Dask workers.
+:class:`StandInOutcomes` has the signature of a real sweep point function
+(like :class:`woundflow.sweeps.outcomes.ClosureOutcomes`: a dict of parameters in, a dict of outcomes out) and is
+importable by worker processes and Dask workers, so the sweep engine, its store and its
+executors can be tested (resumption, killed workers, failures) without running the model.
+It is not a model of anything: never use it for results.
 """
 
 from __future__ import annotations
@@ -20,8 +23,9 @@ __all__ = ["StandInOutcomes"]
 class StandInOutcomes:
     """An analytic fake of the closure sweep, with optional delay, failures and crashes.
 
-    closure_time = 20 / (gamma (1 + 10 beta)) * (1 + eta / 200) (h) and
-    onset_time = closure_time * (0.5 + k_h / 4): smooth, exactly reproducible.
+    closure_time = 20 / (gamma (1 + 10 beta)) * (1 + eta / 200) / 100 (h) and
+    onset_time = closure_time * (0.5 + k_h / 4) + sin(zeta) (h), onset_ratio =
+    onset_time / closure_time: smooth in every parameter, exactly reproducible.
 
     Attributes:
         delay: Seconds slept per point (to make a sweep last long enough to kill it).
