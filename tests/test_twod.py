@@ -238,3 +238,21 @@ def test_cli_bad_gap_is_one_line_exit_2(gap, capsys):
     assert main(["simulate2d", "-p", "reference", "--gap", gap, "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("woundflow: error:")
+
+
+def test_energy_balance_in_2d_converges_at_second_order():
+    # E(t) - E(0) against the trapezoidal time integral of the power terms of eq:Ewdynamic: the
+    # discrete identity is exact at every instant, so the gap is the quadrature error, O(dt_output^2)
+    # (measured 7.6e-4, 1.9e-4, 4.8e-5 of E for dt_output = 0.5, 0.25, 0.125 h).
+    from scipy.integrate import cumulative_trapezoid
+
+    gaps = []
+    for dt in (0.5, 0.25):
+        ds = wf.simulate2d(wf.preset("reference"), "ellipse:a=935,b=765", t_end=2.0, resolution=150, dt_output=dt)
+        energy = ds.elastic_energy.values
+        balance = energy - energy[0] - cumulative_trapezoid(ds.energy_rate.values, ds.time.values, initial=0)
+        gaps.append(np.abs(balance).max() / energy[-1])
+        # no thickness weight: the discrete equilibrium makes int sigma : grad v dA vanish
+        assert np.abs(ds.planar_stress_power).max() < 1e-6 * np.abs(ds.deformation_power).max()
+        assert ds.dissipation_power.min() >= 0
+    assert 3.0 < gaps[0] / gaps[1] < 5.0

@@ -24,6 +24,7 @@ __all__ = [
     "planar_stress_tensor",
     "inelastic_rate_tensor",
     "fiber_structure_tensor",
+    "strain_energy_density_tensor",
 ]
 
 
@@ -160,3 +161,21 @@ def inelastic_rate_tensor(sigma, gamma, beta, zeta):
     iso = gamma + zeta / 6.0 * trace - 0.5 * (beta + zeta) * trace
     eye = np.eye(2)
     return (beta + zeta) * sigma + iso[..., None, None] * eye
+
+
+def strain_energy_density_tensor(fe, h, mu, eta, tension_only=False):
+    """W(F_e) of `eq:W` under plane stress for 2x2 F_e: mu/2 (F_e:F_e + det(F_e)^-2 - 3) + eta/4 (I_k - 1)^2.
+
+    With ``tension_only`` the fiber term is eta/4 <I_k - 1>_+^2; for diagonal F_e this is
+    :func:`strain_energy_density`.
+    """
+    import numpy as np
+
+    a, b, c, d = fe[..., 0, 0], fe[..., 0, 1], fe[..., 1, 0], fe[..., 1, 1]
+    h11, h12, h22 = h[..., 0, 0], h[..., 0, 1], h[..., 1, 1]
+    stretch = (a * (a * h11 + b * h12) + b * (a * h12 + b * h22) + c * (c * h11 + d * h12) + d * (c * h12 + d * h22)
+               - 1.0)
+    if tension_only:
+        stretch = np.maximum(stretch, 0.0)
+    det = a * d - b * c
+    return 0.5 * mu * (a * a + b * b + c * c + d * d + 1.0 / (det * det) - 3.0) + 0.25 * eta * stretch * stretch

@@ -47,6 +47,14 @@ VARIABLES_2D: dict[str, tuple[str, str]] = {
     "circularity": ("1", "4 pi A / P^2 of the border"),
     "aspect_ratio": ("1", "sqrt of the ratio of the principal second moments of the gap"),
     "border_mode_amplitude": ("1", "Fourier amplitude of the border radius about the centroid / mean radius"),
+    "elastic_energy": ("mu um^2", "elastic energy int h W dA per unit initial thickness"),
+    "deformation_power": ("mu um^2/h", "int h sigma : grad v dA (eq:Ewdynamic, first term)"),
+    "growth_stress_power": ("mu um^2/h", "int h gamma tr(sigma) dA"),
+    "dissipation_power": ("mu um^2/h", "int h sigma : Gamma_D dA >= 0"),
+    "growth_energy_power": ("mu um^2/h", "int h 2 gamma W dA"),
+    "energy_rate": ("mu um^2/h", "deformation - growth stress - dissipation + growth energy power"),
+    "planar_stress_power": ("mu um^2/h", "int sigma : grad v dA (no thickness weight; = -tau dP/dt)"),
+    "border_length": ("um", "perimeter of the gap border"),
     "border_x": ("um", "current x of the border points"),
     "border_y": ("um", "current y of the border points"),
 }
@@ -127,6 +135,37 @@ def _cell_fields(
     return out
 
 
+def energy_terms(problem: fem2d.Problem, t: float, x: np.ndarray, v: np.ndarray, g: np.ndarray,
+                 sigma: np.ndarray) -> dict[str, float]:
+    """Elastic energy and the power terms of `eq:Ewdynamic` in 2D, per unit initial thickness.
+
+    The 3D volume of a material element grows only by growth (J_e = 1): h dA = h0 dA0 exp(2 gamma t),
+    so every thickness-weighted integral is exp(2 gamma t) times the reference-area integral.
+    """
+    p = problem.params
+    f = problem.deformation(x)
+    fe = fem2d.mul2(f, fem2d.inv2(g))
+    density = constitutive.strain_energy_density_tensor(fe, problem.fiber_h, p.mu, p.eta, problem.tension_only)
+    lgrad = problem.velocity_gradient(v, x)
+    power = np.sum(sigma * lgrad, axis=(1, 2))
+    trace = sigma[:, 0, 0] + sigma[:, 1, 1]
+    gamma_d = constitutive.inelastic_rate_tensor(sigma, p.gamma, p.beta, p.zeta) - p.gamma * np.eye(2)
+    dissipation = np.sum(sigma * gamma_d, axis=(1, 2))
+    w = problem.weight
+    scale = math.exp(2 * p.gamma * t)
+    out = {
+        "elastic_energy": scale * np.sum(w * density),
+        "deformation_power": scale * np.sum(w * power),
+        "growth_stress_power": scale * p.gamma * np.sum(w * trace),
+        "dissipation_power": scale * np.sum(w * dissipation),
+        "growth_energy_power": scale * 2 * p.gamma * np.sum(w * density),
+        "planar_stress_power": float(np.sum(w * power * fem2d.det2(f))),
+    }
+    out["energy_rate"] = (out["deformation_power"] - out["growth_stress_power"] - out["dissipation_power"]
+                          + out["growth_energy_power"])
+    return {k: float(val) for k, val in out.items()}
+
+
 def build_dataset_2d(run, params, attrs: dict[str, Any] | None = None) -> xr.Dataset:
     """Assemble the Dataset of a :class:`~woundflow.solvers.twod.Run2D` (module docstring)."""
     problem = run.problem
@@ -134,7 +173,8 @@ def build_dataset_2d(run, params, attrs: dict[str, Any] | None = None) -> xr.Dat
     nt = time.size
     corners = problem.border[0::2] if problem.order == 2 else problem.border
     data: dict[str, tuple] = {}
-    per_time: dict[str, list] = {k: [] for k in ("gap_area", "circularity", "aspect_ratio", "modes")}
+    per_time: dict[str, list] = {k: [] for k in ("gap_area", "circularity", "aspect_ratio", "modes", "border_length")}
+    energies: dict[str, list] = {}
     cells: dict[str, list] = {}
     for k in range(nt):
         x = run.x[k]
@@ -143,6 +183,10 @@ def build_dataset_2d(run, params, attrs: dict[str, Any] | None = None) -> xr.Dat
         per_time["circularity"].append(measures["circularity"])
         per_time["aspect_ratio"].append(measures["aspect_ratio"])
         per_time["modes"].append(measures["modes"])
+        loop = x[problem.border]  # the polyline the line tension acts on (all P2 border nodes)
+        per_time["border_length"].append(float(np.sum(np.linalg.norm(np.roll(loop, -1, axis=0) - loop, axis=1))))
+        for name, value in energy_terms(problem, time[k], x, run.v[k], run.g[k], run.sigma[k]).items():
+            energies.setdefault(name, []).append(value)
         for name, values in _cell_fields(problem, x, run.v[k], run.g[k], run.sigma[k], measures["center"]).items():
             cells.setdefault(name, []).append(values)
     xs = np.array(run.x).reshape(nt, -1, 2)
@@ -156,6 +200,9 @@ def build_dataset_2d(run, params, attrs: dict[str, Any] | None = None) -> xr.Dat
     data["equivalent_radius"] = (("time",), np.sqrt(np.maximum(area, 0) / math.pi))
     data["circularity"] = (("time",), np.array(per_time["circularity"]))
     data["aspect_ratio"] = (("time",), np.array(per_time["aspect_ratio"]))
+    data["border_length"] = (("time",), np.array(per_time["border_length"]))
+    for name, values in energies.items():
+        data[name] = (("time",), np.array(values))
     data["border_mode_amplitude"] = (("time", "mode"), np.array(per_time["modes"]).reshape(nt, N_MODES))
     data["border_x"] = (("time", "border_point"), xs[:, corners, 0])
     data["border_y"] = (("time", "border_point"), xs[:, corners, 1])

@@ -412,7 +412,7 @@ class Factorization:
         if not np.all(np.isfinite(k.data)):
             raise _NewtonFailure(math.inf)
         try:
-            self.lu = spla.splu(k)
+            self.lu = spla.splu(k, permc_spec="MMD_AT_PLUS_A")  # fill-reducing order of K + K^T (FEM pattern)
         except RuntimeError:  # exactly singular tangent
             raise _NewtonFailure(math.inf) from None
         self.n_factor += 1
@@ -505,14 +505,9 @@ def add_velocity(problem: Problem, state: State, factor: Factorization, rtol: fl
     rhs = -problem.rate_vector(state.x, g_inv, state.g_dot)
     if factor.lu is None:
         factor.refresh(problem, state.x, g_inv)
-    v_free = factor.lu.solve(rhs)
-    scale = np.linalg.norm(rhs)
-    for _ in range(30):
-        residual = rhs - k @ v_free
-        if np.linalg.norm(residual) <= rtol * scale:
-            break
-        v_free = v_free + factor.lu.solve(residual)
-    else:
+    precondition = spla.LinearOperator(k.shape, matvec=factor.lu.solve)
+    v_free, info = spla.gmres(k, rhs, x0=factor.lu.solve(rhs), M=precondition, rtol=rtol, restart=20, maxiter=2)
+    if info != 0:  # the reused factorization is too far from K: factorize K itself
         factor.refresh(problem, state.x, g_inv)
         v_free = factor.lu.solve(rhs)
     v = np.zeros(state.x.size)

@@ -27,10 +27,10 @@ FIBERS = ("border", "radial")
 DEFAULTS_2D: dict[str, Any] = dict(
     resolution=25.0,  # element size at the gap border, um
     outer_factor=6.0,  # element size at grading_length from the border / resolution
-    tol=1e-5,  # local error tolerance on G per step
+    tol=1e-5,  # local error tolerance on G per step; <= 0: fixed steps of dt_max
     dt_max=0.5,
     dt_initial=0.02,
-    newton_tol=1e-8,  # um, largest Newton correction
+    newton_tol=1e-6,  # um, largest Newton correction (positions ~1e3 um: 1e-9 relative)
     newton_iter=20,
     max_steps=20_000,
     ellipticity_check=True,
@@ -64,7 +64,9 @@ def check_options(options: dict[str, Any]) -> dict[str, Any]:
             f"unknown 2D solver option(s) {', '.join(sorted(unknown))}; known: {', '.join(DEFAULTS_2D)}"
         )
     merged = {**DEFAULTS_2D, **{k: v for k, v in options.items() if v is not None}}
-    for name in ("resolution", "outer_factor", "tol", "dt_max", "dt_initial", "newton_tol"):
+    if not isinstance(merged["tol"], (int, float)) or not math.isfinite(merged["tol"]):
+        raise ParameterError(f"tol must be a finite number, got {merged['tol']!r}")
+    for name in ("resolution", "outer_factor", "dt_max", "dt_initial", "newton_tol"):
         value = merged[name]
         if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
             raise ParameterError(f"{name} must be a finite number > 0, got {value!r}")
@@ -203,7 +205,8 @@ class Stepper2D:
         )
         fem2d.add_velocity(problem, self.state, self.factor)
         self.margins = (fem2d.acoustic_margin(self.state.dpdf), border_speed_modes(problem, self.state)[1])
-        self.dt = opts["dt_initial"]
+        self.fixed = opts["tol"] <= 0
+        self.dt = opts["dt_max"] if self.fixed else opts["dt_initial"]
         self.closure_radius = problem.params.closure_radius_um
         self.areal_min = _min_areal_rate(problem, self.state)
         self.onset_time = 0.0 if self.areal_min < 0 else math.nan
@@ -247,7 +250,8 @@ class Stepper2D:
                 return True
             self._track_onset(new)
             self.state = new
-            self.dt = step * min(5.0, max(0.2, 0.9 * max(err, 1e-12) ** (-1 / 3)))
+            if not self.fixed:
+                self.dt = step * min(5.0, max(0.2, 0.9 * max(err, 1e-12) ** (-1 / 3)))
             if progress is not None:
                 progress(self.t, self.radius)
         return False
@@ -257,7 +261,7 @@ class Stepper2D:
         last_newton = math.nan
         try:
             new, err = fem2d.rk_step(self.problem, self.state, step, tol_x, n_iter, self.factor)
-            err /= self.opts["tol"]
+            err = 0.0 if self.fixed else err / self.opts["tol"]
         except fem2d._NewtonFailure as failure:
             new, err, last_newton = None, math.inf, failure.step
         if err <= 1.0:
