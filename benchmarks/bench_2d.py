@@ -1,0 +1,94 @@
+"""2D solver against the radial solver for a circular gap, per preset; timing of a regularized run.
+
+Part 1 (paper's model): each preset run until closure or its first loss of 2D well-posedness; the
+largest relative difference of the equivalent radius from the radial solver's R(t) up to then, and
+the breakdown the 2D run reports.
+Part 2 (regularized model: fiber_law="tension-only", border_tension=TAU): each preset to closure, the
+closure time and the 10 layer velocities against the radial solver with the same regularization.
+Part 3: wall time of the regularized control-fiber run to closure, and its ratio to the radial solver.
+
+    python benchmarks/bench_2d.py [--resolution 60] [--tau 300] [--parts 1,2,3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+import woundflow as wf
+from woundflow.params import Params
+
+
+def _radial(params, t_end, times):
+    ds = wf.simulate(params, t_end=t_end, output_times=times)
+    return ds
+
+
+def paper_model(resolution: float) -> None:
+    print("part 1: paper's model, circle, equivalent radius vs radial R(t) up to the first loss")
+    print(f"{'preset':<17}{'stops at (h)':>13}{'max |dR|/R':>12}  breakdown")
+    for name in wf.PRESETS:
+        p = wf.preset(name)
+        start = time.perf_counter()
+        ds = wf.simulate2d(p, "circle", t_end=48.0, resolution=resolution, dt_output=0.25, on_breakdown="truncate")
+        wall = time.perf_counter() - start
+        times = ds.time.values
+        radial = _radial(p, float(times[-1]), times)
+        n = min(radial.sizes["time"], times.size)
+        error = np.max(np.abs(ds.equivalent_radius.values[:n] / radial.R.values[:n] - 1))
+        stop = ds.attrs.get("breakdown", f"closed at {ds.attrs['closure_time']:.3f} h")
+        print(f"{name:<17}{times[-1]:>13.2f}{error:>12.2e}  ({wall:.0f} s) {stop}")
+
+
+def regularized(resolution: float, tau: float) -> None:
+    print(f"part 2: tension-only fibers, border_tension = {tau:g} mu um; closure and layers vs radial")
+    print(f"{'preset':<17}{'closure 2D':>11}{'radial':>9}{'diff %':>8}{'layers max |dv|':>17}{'wall s':>8}")
+    for name in wf.PRESETS:
+        p = wf.preset(name, fiber_law="tension-only", border_tension=tau)
+        start = time.perf_counter()
+        ds = wf.simulate2d(p, "circle", t_end=60.0, resolution=resolution, dt_output=1.0, on_breakdown="truncate")
+        wall = time.perf_counter() - start
+        radial = wf.simulate(p, t_end=60.0, dt_output=1.0)
+        t2, t1 = ds.attrs["closure_time"], radial.attrs["closure_time"]
+        both = wf.layers(ds).merge(wf.layers(radial), on=["layer", "time"], suffixes=("_2d", "_1d"))
+        dv = float(np.abs(both.velocity_2d - both.velocity_1d).max())
+        print(f"{name:<17}{t2:>11.3f}{t1:>9.3f}{100 * (t2 / t1 - 1):>8.3f}{dv:>17.3f}{wall:>8.1f}"
+              + (f"  {ds.attrs['breakdown']}" if "breakdown" in ds.attrs else ""))
+
+
+def timing(resolution: float, tau: float) -> None:
+    p = wf.preset("control-fiber", fiber_law="tension-only", border_tension=tau)
+    start = time.perf_counter()
+    radial = wf.simulate(p, t_end=60.0)
+    radial_wall = time.perf_counter() - start
+    start = time.perf_counter()
+    ds = wf.simulate2d(p, "circle", t_end=60.0, resolution=resolution)
+    wall = time.perf_counter() - start
+    print(f"part 3: regularized control-fiber to closure ({ds.attrs['closure_time']:.3f} h, radial "
+          f"{radial.attrs['closure_time']:.3f} h): 2D {wall:.1f} s ({ds.attrs['n_cells']} P2 triangles, "
+          f"{ds.attrs['n_steps']} steps), radial {radial_wall:.2f} s, ratio {wall / radial_wall:.0f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--resolution", type=float, default=60.0)
+    parser.add_argument("--tau", type=float, default=300.0)
+    parser.add_argument("--parts", default="1,2,3")
+    args = parser.parse_args()
+    parts = {int(x) for x in args.parts.split(",")}
+    has_regularization = "border_tension" in Params.model_fields
+    if 1 in parts:
+        paper_model(args.resolution)
+    if not has_regularization and parts & {2, 3}:
+        print("parts 2-3 need Params.fiber_law and Params.border_tension (issue 18)")
+        return
+    if 2 in parts:
+        regularized(args.resolution, args.tau)
+    if 3 in parts:
+        timing(args.resolution, args.tau)
+
+
+if __name__ == "__main__":
+    main()
