@@ -430,6 +430,11 @@ def newton(
     Raises:
         _NewtonFailure: no convergence within ``max_iter`` iterations.
     """
+    with np.errstate(all="ignore"):  # a diverging iterate shows as non-finite values, handled below
+        return _newton_iterations(problem, x_free, g_inv, tol, max_iter, factor)
+
+
+def _newton_iterations(problem, x_free, g_inv, tol, max_iter, factor):
     previous = math.inf
     step = math.inf
     for _ in range(max_iter):

@@ -137,7 +137,7 @@ def border_speed_modes(problem: fem2d.Problem, state: fem2d.State, n_modes: int 
 
 
 def _instability_text(problem: fem2d.Problem, state: fem2d.State) -> str:
-    mean, modes = border_speed_modes(problem, state, 12)
+    mean, modes = border_speed_modes(problem, state, 32)
     n = int(np.argmax(modes)) + 1
     return (
         f"the border speed (mean {mean:.3g} um/h inward) carries a growing undulation, mode n = {n} about the gap "
@@ -167,7 +167,7 @@ def _check_state(
                 f"fibers soften the tissue (fiber law 'paper'), so the quasi-static equilibrium is not unique beyond "
                 f"this time (use fiber_law='tension-only')"
             )
-    mean, modes = border_speed_modes(problem, state)
+    mean, modes = border_speed_modes(problem, state, speed0.size)
     # the border speed's undulation relative to its own initial pattern (shapes have one at t = 0)
     runaway = modes - speed0
     if np.max(runaway) > 0.5 * abs(mean):
@@ -204,7 +204,9 @@ class Stepper2D:
             problem, 0.0, g0, problem.points, opts["newton_tol"], int(opts["newton_iter"]), self.factor
         )
         fem2d.add_velocity(problem, self.state, self.factor)
-        self.margins = (fem2d.acoustic_margin(self.state.dpdf), border_speed_modes(problem, self.state)[1])
+        # border modes tracked: up to a quarter of the border points (the shortest resolved waves), at most 32
+        n_modes = int(min(32, max(8, problem.border.size // 8)))
+        self.margins = (fem2d.acoustic_margin(self.state.dpdf), border_speed_modes(problem, self.state, n_modes)[1])
         self.fixed = opts["tol"] <= 0
         self.dt = opts["dt_max"] if self.fixed else opts["dt_initial"]
         self.closure_radius = problem.params.closure_radius_um
