@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Optional
 
@@ -103,6 +102,7 @@ def fit_command(
 ) -> None:
     """Fit layer velocities: grid search on the sweep engine, then bounded refinement."""
     from woundflow.fitting import LayerObservations, compare_fits, fit, paper_grid
+    from woundflow.fitting.report import fit_table, written_files
     from woundflow.sweeps import parse_axes
 
     if not grids and not params:
@@ -120,10 +120,8 @@ def fit_command(
     if len(models) == 1:
         (name, (base_p, axes)), = models.items()
         result = fit(observations, base_p, axes, out, name=name, **options)
-        shown = {k: result.summary[k] for k in ("grid_best", "refined_best", "information_criteria", "likelihood",
-                                                "intervals") if result.summary[k] is not None}
-        typer.echo(json.dumps(shown, indent=2))
-        typer.echo(f"written: {out / 'fit.json'}, {out / 'grid.csv'}")
+        typer.echo(fit_table(result.summary))
+        typer.echo(written_files(out))
         return
     table = compare_fits(observations, models, out, **options)
     typer.echo(table[["model", "error", "grid_error", "n_free", "aic", "bic", "delta_aic", "delta_bic"]]
