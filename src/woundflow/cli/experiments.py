@@ -13,7 +13,7 @@ from typing import Optional
 import numpy as np
 import typer
 
-from woundflow.cli.app import app
+from woundflow.cli.app import RECORDING_T_END, app
 from woundflow.errors import ParameterError
 
 __all__: list[str] = []
@@ -205,7 +205,7 @@ def synth_tracks_command(
                                "trackmate-csv, trackmate-xml (micron, s) or trackpy (pixels, frames)."),
     pixel_size: float = typer.Option(1.0, "--pixel-size", help="um per pixel, for trackpy files."),
     preset_name: Optional[str] = typer.Option(None, "--preset", "-p", help="Simulate this preset instead of reading a file."),
-    t_end: float = typer.Option(24.0, "--t-end", help="With --preset: final time (h)."),
+    t_end: float = typer.Option(RECORDING_T_END, "--t-end", help="With --preset: length of the recording (h)."),
     dt_output: float = typer.Option(0.5, "--dt-output", help="With --preset: frame interval (h)."),
     n_cells: int = typer.Option(2000, "--n-cells", help="Number of tracked cells."),
     noise: float = typer.Option(1.0, "--noise", help="Positional noise (um, standard deviation in x and y)."),
@@ -239,7 +239,7 @@ def synth_piv_command(
     out: Path = typer.Option(..., "--out", "-o", help="CSV file (format csv) or folder (pivlab, openpiv)."),
     format: str = typer.Option("csv", "--format", "-f", help="csv, pivlab (calibrated txt) or openpiv (px txt)."),
     preset_name: Optional[str] = typer.Option(None, "--preset", "-p", help="Simulate this preset instead of reading a file."),
-    t_end: float = typer.Option(24.0, "--t-end", help="With --preset: final time (h)."),
+    t_end: float = typer.Option(RECORDING_T_END, "--t-end", help="With --preset: length of the recording (h)."),
     dt_output: float = typer.Option(4.0, "--dt-output", help="With --preset: frame interval (h)."),
     spacing: float = typer.Option(25.0, "--spacing", help="PIV grid spacing (um)."),
     noise: float = typer.Option(0.5, "--noise", help="Velocity noise (um/h, standard deviation of u and v)."),

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from woundflow.cli.app import app
+from woundflow.cli.app import RUN_T_END, app
 from woundflow.params import PRESETS
 
 
@@ -18,7 +18,7 @@ def explore_command(
     condition: str | None = typer.Option(None, "--condition", help="Rows of this condition only."),
     port: int = typer.Option(5006, "--port", help="Port of the local server."),
     address: str = typer.Option("127.0.0.1", "--address", help="Address to listen on."),
-    t_end: float = typer.Option(48.0, "--t-end", help="Final time in h if not closed before."),
+    t_end: float = typer.Option(RUN_T_END, "--t-end", help="Final time in h if not closed before."),
     browser: bool = typer.Option(True, "--browser/--no-browser", help="Open the page in a web browser."),
 ) -> None:
     """Interactive explorer: sliders for the parameters, live R(t), layers, areal-rate map, sub-flows."""

@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from woundflow.cli.app import app
+from woundflow.cli.app import RUN_T_END, app
 from woundflow.errors import ParameterError
 from woundflow.params import PRESETS, parse_assignment, preset
 
@@ -54,7 +54,7 @@ def figures_command(
     assignments: list[str] = typer.Option([], "--set", "-s",
                                           help="With --preset: override a parameter, e.g. --set beta=0.02."),
     formats: list[str] = typer.Option(["pdf", "png"], "--format", "-f", help="pdf, svg or png (repeatable)."),
-    t_end: float = typer.Option(48.0, "--t-end", help="Final time (h) of runs that do not close."),
+    t_end: float = typer.Option(RUN_T_END, "--t-end", help="Final time (h) of runs that do not close."),
     data: list[str] = typer.Option([], "--data", help="Measured layer CSV drawn over the simulations: FILE "
                                                       "(--preset) or control=FILE / treated=FILE (--paper)."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),

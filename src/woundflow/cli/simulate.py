@@ -8,7 +8,7 @@ from typing import Any, Optional
 
 import typer
 
-from woundflow.cli.app import app
+from woundflow.cli.app import RUN_T_END, app
 from woundflow.errors import ParameterError
 from woundflow.params import PARAMETER_NAMES, PRESETS, Params, parse_assignment, preset
 
@@ -134,7 +134,7 @@ def simulate_command(
     cfg = load_config(config) if config else {}
     params = resolve_params(preset_name, cfg, assignments, from_fit)
     options = run_options(cfg, {"t_end": t_end, "method": method, "dt_output": dt_output}, source=config)
-    final_time = float(options.pop("t_end", 48.0))
+    final_time = float(options.pop("t_end", RUN_T_END))
     ds = simulate(
         params, final_time, method=options.pop("method", "lagrangian"), dt_output=options.pop("dt_output", 0.5),
         progress=progress, **options,

@@ -7,7 +7,7 @@ from typing import Optional
 
 import typer
 
-from woundflow.cli.app import app
+from woundflow.cli.app import STUDY_T_END, app
 from woundflow.errors import ParameterError
 from woundflow.io.files import read_csv_file
 from woundflow.params import PRESETS, Params, parse_assignment, preset
@@ -43,7 +43,7 @@ def sweep_command(
     points: Optional[Path] = typer.Option(None, "--points", help="CSV of parameter sets (one row each, columns "
                                                                  "named after parameters) instead of --param."),
     assignments: list[str] = _SET,
-    t_end: float = typer.Option(96.0, "--t-end", help="Simulated time per point (h)."),
+    t_end: float = typer.Option(STUDY_T_END, "--t-end", help="Simulated time per point (h) if not closed before."),
     workers: Optional[int] = _WORKERS,
     scheduler: Optional[str] = _SCHEDULER,
     chunk_size: Optional[int] = typer.Option(None, "--chunk-size", help="Points per task (default: automatic)."),
@@ -85,7 +85,8 @@ def fit_command(
     starts: int = typer.Option(3, "--starts", help="Refinement starts (best distinct grid points)."),
     after_closure: str = typer.Option("zero", "--after-closure", help="Data after a simulated closure: 'zero' "
                                                                       "(simulated velocity 0) or 'reject' (infinite error)."),
-    thickness: float = typer.Option(50.0, "--layer-thickness", help="Layer width (um)."),
+    thickness: float = typer.Option(50.0, "--layer-width", "--layer-thickness",
+                                    help="Layer width (um), as in tracks (--layer-thickness: old name)."),
     workers: Optional[int] = _WORKERS,
     scheduler: Optional[str] = _SCHEDULER,
     n_cells: Optional[int] = _N_CELLS,
@@ -137,8 +138,9 @@ def synth_command(
     noise: float = typer.Option(0.0, "--noise", help="Standard deviation of Gaussian noise on each velocity (um/h)."),
     seed: int = typer.Option(0, "--seed", help="Seed of the noise (numpy default_rng)."),
     times: str = typer.Option("0:24:1", "--times", help="Data times (h): START:STOP:STEP or A,B,C."),
-    n_layers: int = typer.Option(10, "--layers", help="Number of 50 um layers."),
-    thickness: float = typer.Option(50.0, "--layer-thickness", help="Layer width (um)."),
+    n_layers: int = typer.Option(10, "--n-layers", "--layers", help="Number of layers (--layers: old name)."),
+    thickness: float = typer.Option(50.0, "--layer-width", "--layer-thickness",
+                                    help="Layer width (um), as in tracks (--layer-thickness: old name)."),
     condition: Optional[str] = typer.Option(None, "--condition", help="Value of a condition column (default: none)."),
     n_cells: Optional[int] = _N_CELLS,
     tol: Optional[float] = _TOL,
@@ -163,7 +165,7 @@ def map_command(
     y: Optional[str] = typer.Option(None, "--y", help="y axis (omit for a 1D sweep)."),
     paper: bool = typer.Option(False, "--paper", help="The slices of the paper (Fig6, section 3.5) into OUT/NAME."),
     assignments: list[str] = _SET,
-    t_end: float = typer.Option(120.0, "--t-end", help="Simulated time per point (h)."),
+    t_end: float = typer.Option(STUDY_T_END, "--t-end", help="Simulated time per point (h) if not closed before."),
     workers: Optional[int] = _WORKERS,
     scheduler: Optional[str] = _SCHEDULER,
     n_cells: Optional[int] = _N_CELLS,

@@ -180,7 +180,7 @@ def sweep(
     axes: Mapping[str, Sequence[float]] | None = None,
     points: pd.DataFrame | None = None,
     *,
-    t_end: float = 96.0,
+    t_end: float = 120.0,
     n_cells: int | None = None,
     tol: float | None = None,
     max_steps: int | None = None,
