@@ -172,13 +172,10 @@ def fit(
             (:func:`~woundflow.fitting.uncertainty.profile_likelihood`): ``intervals`` in
             ``fit.json``, ``profiles.csv`` and ``profiles.png``.
         level: Confidence level of the profile intervals.
-        exhaustive: Evaluate every grid point fully (``OUT/results.sqlite``; ``landscape.png``
-            needs it). Default: the pruned search of :mod:`woundflow.fitting.pruning`, which
-            returns the same best ``top_k`` points with the same errors and lists the others
-            in ``grid.csv`` with ``status`` ``pruned``, their ``error_lower_bound`` and the data
-            time ``pruned_at`` at which their simulation stopped.
-        top_k: How many best grid points a pruned search must get exactly (at least
-            ``n_starts``).
+        exhaustive: Evaluate every grid point fully (``landscape.png`` needs it). Default: the
+            pruned search of :mod:`woundflow.fitting.pruning`: the same best ``top_k`` points and
+            errors; the others in ``grid.csv`` as ``pruned``, with ``error_lower_bound``, ``pruned_at``.
+        top_k: How many best grid points a pruned search gets exactly (at least ``n_starts``).
         **sweep_options: For :func:`~woundflow.sweeps.run_points` (workers, scheduler, ...).
 
     Raises:
@@ -193,10 +190,6 @@ def fit(
     grid, search = _grid_search(points, tuple(len(v) for v in axes.values()), out_dir, objective, exhaustive,
                                 max(int(top_k), int(n_starts)), sweep_options)
     best = _best_rows(grid, max(1, n_starts))
-    if best.empty:
-        reasons = grid["message"].replace("", np.nan).dropna().unique()[:3]
-        raise SolverError(f"no grid point gave a finite error ({search['n_failed']} failed; "
-                          f"e.g. {'; '.join(map(str, reasons))})")
     row0 = best.iloc[0]
     grid_best = _entry(row0, row0["error"])
     free = [n for n, values in axes.items() if len(values) > 1]
@@ -268,6 +261,10 @@ def _grid_search(points: list[dict[str, float]], shape: tuple[int, ...], out_dir
                   "elapsed_s": found.elapsed_s}
     hours = grid["simulated_time"].astype(float) if "simulated_time" in grid.columns else pd.Series(dtype=float)
     search.update(n_failed=int((grid["status"] == "failed").sum()), simulated_hours=math.fsum(hours.dropna()))
+    if _best_rows(grid, 1).empty:
+        reasons = grid["message"].replace("", np.nan).dropna().unique()[:3]
+        raise SolverError(f"no grid point gave a finite error ({search['n_failed']} failed; "
+                          f"e.g. {'; '.join(map(str, reasons))})")
     return grid, search
 
 
