@@ -9,7 +9,8 @@ def test_fit_prints_a_table_with_standard_errors_and_lists_every_file(tmp_path, 
                  "--out", str(data)]) == 0
     out = tmp_path / "fit"
     assert main(["fit", str(data), "--base", "treated-fiber", "--param", "beta=0.005:0.015:0.005",
-                 "--param", "gamma=0.022:0.026:0.002", "--workers", "1", "--no-progress", "--out", str(out)]) == 0
+                 "--param", "gamma=0.022:0.026:0.002", "--workers", "1", "--no-progress", "--exhaustive",
+                 "--out", str(out)]) == 0  # --exhaustive: landscape.png needs every error
     text = capsys.readouterr().out
     lines = text.splitlines()
     header = next(i for i, line in enumerate(lines) if line.startswith("parameter"))
