@@ -207,3 +207,14 @@ def test_weighted_grid_error_is_chi_and_its_pruned_search_is_exact(objective, tm
     pruned = pruned_search(points, shape, tmp_path / "pruned", weighted, top_k=4, workers=1, progress=False)
     pd.testing.assert_frame_equal(_top(pruned.table, 4), _top(exhaustive, 4))
     assert (pruned.table["status"] == "pruned").sum() > len(points) // 3
+
+
+def test_bounded_error_of_a_run_closing_before_the_last_data_time():
+    """The closure frame is not a data time: the data after it count against velocity 0, as in
+    the residuals of :meth:`LayerObjective.residuals`."""
+    data = synthesize(wf.preset("treated-fiber"), np.arange(0.0, 40.0 + 1e-9, 4.0), n_layers=4, n_cells=N_CELLS)
+    objective = LayerObjective(LayerObservations.from_table(data), n_cells=N_CELLS)
+    fast = params_dict(wf.preset("treated-fiber", gamma=0.04))  # closes well before 40 h
+    out = objective.bounded_error(fast)
+    assert out["closure_time"] < 36.0 and out["n_after_closure"] > 0
+    assert out["error"] == pytest.approx(math.sqrt(np.sum(objective.residuals(fast) ** 2)), rel=1e-12)

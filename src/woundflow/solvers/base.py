@@ -314,14 +314,15 @@ def integrate(
     stamps: list[float] = []
     frames: list[tuple[np.ndarray, ...]] = []
 
-    def record() -> bool:
+    def record(ask: bool = True) -> bool:
+        """Record a frame; ``ask``: an output-time frame, which ``stop`` may end the run after."""
         stamps.append(stepper.t)
         if stretches:
             frames.append(stepper.frame())
         else:
             r, v = stepper.kinematics()
             frames.append((r, v, np.full_like(r, np.nan), np.full_like(r, np.nan)))
-        return stop is not None and bool(stop(stepper.t, stepper.X, frames[-1][0], frames[-1][1]))
+        return ask and stop is not None and bool(stop(stepper.t, stepper.X, frames[-1][0], frames[-1][1]))
 
     targets = np.asarray(times, dtype=float)
     stopped = False
@@ -336,7 +337,7 @@ def integrate(
     for t_target in stops:
         closed = stepper.advance(float(t_target))
         if closed:
-            record()
+            record(ask=False)  # the closure frame: not an output time
         elif t_target in recorded:
             stopped = record()
         if progress is not None:
