@@ -70,6 +70,8 @@ class Params(BaseModel):
     def _finite_number(cls, value: Any, info) -> Any:
         if value is None and info.field_name == "closure_radius":
             return value
+        if isinstance(value, bool):  # float(True) is 1.0: a flag given for a number is a mistake
+            raise ParameterError(f"{info.field_name} must be a number, got {value!r}")
         try:
             number = float(value)
         except (TypeError, ValueError):

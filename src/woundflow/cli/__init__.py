@@ -6,7 +6,10 @@ Each concept registers its commands on the shared :data:`app` from its own modul
 
 from __future__ import annotations
 
+import os
 import sys
+import warnings
+from pathlib import Path
 
 import typer
 
@@ -45,10 +48,38 @@ def _click_errors() -> tuple[tuple[type, ...], tuple[type, ...]]:
 _USAGE_ERRORS, _ABORTS = _click_errors()
 
 
+def _one_line(exc: BaseException) -> str:
+    """The exception's message on one line (whitespace runs, newlines included, become one space)."""
+    text = " ".join(str(exc).split())
+    return text or type(exc).__name__
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
+    """Print a warning as one line (``woundflow: warning: ...``), without the source line."""
+    label = "" if issubclass(category, UserWarning) else f" ({category.__name__})"
+    print(f"woundflow: warning{label}: {_one_line(message)}", file=sys.stderr)
+
+
+def _bug_report(exc: BaseException) -> str:
+    """One line for an exception the package did not raise on purpose: a bug to report."""
+    import platform
+    import traceback
+
+    from woundflow import __version__
+
+    frames = traceback.extract_tb(exc.__traceback__)
+    where = f" at {Path(frames[-1].filename).name}:{frames[-1].lineno}" if frames else ""
+    return (f"woundflow: internal error (a bug; please report it with the command line): "
+            f"{type(exc).__name__}{where}: {_one_line(exc)} "
+            f"[woundflow {__version__}, python {platform.python_version()}; WOUNDFLOW_TRACEBACK=1 shows the traceback]")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns (and exits with) the exit status."""
     try:
-        result = app(args=argv, standalone_mode=False, prog_name="woundflow")
+        with warnings.catch_warnings():
+            warnings.showwarning = _show_warning
+            result = app(args=argv, standalone_mode=False, prog_name="woundflow")
     except typer.Exit as exc:
         code = exc.exit_code
     except _USAGE_ERRORS as exc:
@@ -58,12 +89,24 @@ def main(argv: list[str] | None = None) -> int:
             command = getattr(getattr(exc, "ctx", None), "command_path", "woundflow")
             print(f"woundflow: error: {exc.format_message()} (see '{command} --help')", file=sys.stderr)
         code = exc.exit_code
-    except _ABORTS:
+    except (*_ABORTS, KeyboardInterrupt):
         print("woundflow: aborted", file=sys.stderr)
         code = 130
-    except (WoundflowError, ValueError, OSError) as exc:
-        print(f"woundflow: error: {exc}", file=sys.stderr)
+    except WoundflowError as exc:
+        print(f"woundflow: error: {_one_line(exc)}", file=sys.stderr)
         code = 2
+    except OSError as exc:  # the user's file system: a missing folder, no permission, a full disk
+        print(f"woundflow: error: {_one_line(exc)}", file=sys.stderr)
+        code = 2
+    except MemoryError:
+        print("woundflow: error: out of memory (reduce the resolution, the number of output frames or of points)",
+              file=sys.stderr)
+        code = 2
+    except Exception as exc:  # noqa: BLE001 - anything else is a bug: one line to report, not a traceback
+        if os.environ.get("WOUNDFLOW_TRACEBACK"):
+            raise
+        print(_bug_report(exc), file=sys.stderr)
+        code = 1
     else:
         code = result if isinstance(result, int) else 0
     if argv is None:

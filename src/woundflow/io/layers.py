@@ -6,6 +6,7 @@ Long format (CONVENTIONS.md): columns ``layer`` (1 = front), ``time`` (h), ``vel
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,7 @@ OPTIONAL_LAYER_COLUMNS: tuple[str, ...] = ("radius", "condition")
 
 
 from woundflow.errors import DataFileError
-from woundflow.io.files import read_csv_file
+from woundflow.io.files import check_duplicates, numeric_column, read_csv_file, require_columns
 
 
 def _where(source: str | None) -> str:
@@ -38,47 +39,30 @@ def validate_layer_table(table: pd.DataFrame, source: str | None = None) -> pd.D
             a negative time, a layer number < 1 or a negative radius. The message names
             the file, the (1-based data) row and the column.
     """
-    where = _where(source)
-    missing = [c for c in LAYER_COLUMNS if c not in table.columns]
-    if missing:
-        raise DataFileError(
-            f"{where}missing column(s) {', '.join(missing)}; a layer table needs "
-            f"{', '.join(LAYER_COLUMNS)} (optional: {', '.join(OPTIONAL_LAYER_COLUMNS)})"
-        )
+    if isinstance(table, Mapping):
+        table = pd.DataFrame(dict(table))
+    if not isinstance(table, pd.DataFrame):
+        raise DataFileError(f"{_where(source)}expected a table (pandas DataFrame or a mapping of columns), "
+                            f"got {type(table).__name__}")
+    name = source or "layer table"
+    require_columns(table, LAYER_COLUMNS, name, f"a layer table needs {', '.join(LAYER_COLUMNS)} "
+                                                f"(optional: {', '.join(OPTIONAL_LAYER_COLUMNS)})")
     if len(table) == 0:
-        raise DataFileError(f"{where}the layer table has no rows")
+        raise DataFileError(f"{name}: the layer table has no rows")
     out = table.copy()
-    numeric = [c for c in ("layer", "time", "velocity", "radius") if c in out.columns]
-    for column in numeric:
-        values = pd.to_numeric(out[column], errors="coerce")
-        bad = np.flatnonzero(~np.isfinite(values.to_numpy(dtype=float)))
-        if bad.size:
-            row = int(bad[0])
-            raise DataFileError(
-                f"{where}row {row + 1}, column {column!r}: value {table[column].iloc[row]!r} "
-                f"is not a finite number ({bad.size} such row(s))"
-            )
-        out[column] = values.astype(float)
-    checks = [
-        ("time", out["time"] < 0, "time must be >= 0 h"),
-        ("layer", (out["layer"] < 1) | (out["layer"] != np.round(out["layer"])),
-         "layer must be an integer >= 1 (1 = front)"),
-    ]
-    if "radius" in out.columns:
-        checks.append(("radius", out["radius"] < 0, "radius must be >= 0 um"))
-    for column, mask, rule in checks:
-        bad = np.flatnonzero(mask.to_numpy())
-        if bad.size:
-            row = int(bad[0])
-            raise DataFileError(
-                f"{where}row {row + 1}, column {column!r}: {rule}, got {table[column].iloc[row]!r}"
-            )
+    limits = {"layer": dict(minimum=1.0), "time": dict(minimum=0.0, unit="h"), "velocity": dict(unit="um/h"),
+              "radius": dict(minimum=0.0, unit="um")}
+    for column, rule in limits.items():
+        if column in out.columns:
+            out[column] = numeric_column(table, column, name, **rule)
+    fractional = np.flatnonzero(out["layer"].to_numpy() != np.round(out["layer"].to_numpy()))
+    if fractional.size:
+        row = int(fractional[0])
+        raise DataFileError(f"{name}: row {row + 1}, column 'layer': layer must be an integer >= 1 (1 = front), "
+                            f"got {table['layer'].iloc[row]!r}")
     out["layer"] = out["layer"].astype(int)
     keys = ["layer", "time"] + (["condition"] if "condition" in out.columns else [])
-    duplicated = out.duplicated(keys)
-    if duplicated.any():
-        row = int(np.flatnonzero(duplicated.to_numpy())[0])
-        raise DataFileError(f"{where}row {row + 1}: duplicate entry for {', '.join(keys)}")
+    check_duplicates(out, keys, name)
     order = (["condition"] if "condition" in out.columns else []) + ["layer", "time"]
     return out.sort_values(order).reset_index(drop=True)
 

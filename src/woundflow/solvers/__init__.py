@@ -14,8 +14,9 @@ import xarray as xr
 
 from woundflow.errors import ParameterError
 from woundflow.params import Params
+from woundflow.validation import MAX_ELEMENTS, MAX_OUTPUT_FRAMES, check_integer, check_number, check_size
 
-__all__ = ["simulate", "register_method", "METHODS", "RawRun"]
+__all__ = ["simulate", "register_method", "METHODS", "RawRun", "check_output_size"]
 
 
 class RawRun(NamedTuple):
@@ -64,6 +65,34 @@ def _load_methods() -> None:
         pass
 
 
+def check_output_size(t_end: Any, options: dict[str, Any]) -> None:
+    """Check ``t_end``, ``dt_output``/``output_times`` and ``n_cells`` and bound the output they size.
+
+    Args:
+        t_end: Final time (h): a finite number > 0.
+        options: The solver options given to :func:`simulate` (only the ones above are read).
+
+    Raises:
+        ParameterError: A value is not a number in its range, or the output would hold more than
+            :data:`~woundflow.validation.MAX_OUTPUT_FRAMES` frames or
+            :data:`~woundflow.validation.MAX_ELEMENTS` values per field.
+    """
+    t_end = check_number(t_end, "t_end", minimum=0.0, lo_open=True, unit="h")
+    if options.get("output_times") is not None:
+        n_frames = float(np.size(options["output_times"]))
+        check_size(n_frames, "output frames", MAX_OUTPUT_FRAMES, f"output_times ({n_frames:g} values)")
+    else:
+        dt_output = check_number(options.get("dt_output", 0.5), "dt_output", minimum=0.0, lo_open=True, unit="h")
+        n_frames = t_end / dt_output + 1.0
+        check_size(n_frames, "output frames", MAX_OUTPUT_FRAMES, f"t_end / dt_output = {t_end:g} h / {dt_output:g} h")
+    n_nodes = 97.0
+    for name in ("n_cells", "n_points"):
+        if options.get(name) is not None:
+            n_nodes = check_integer(options[name], name, minimum=4) + 1.0
+            check_size(n_frames * n_nodes, "values per field", MAX_ELEMENTS,
+                       f"{n_frames:g} output frames x {n_nodes:g} nodes ({name})")
+
+
 def simulate(params: Params, t_end: float = 48.0, *, method: str = "lagrangian", **options: Any) -> xr.Dataset:
     """Simulate gap closure from f_e = 1 until R(t) <= closure_radius or ``t_end``.
 
@@ -80,8 +109,7 @@ def simulate(params: Params, t_end: float = 48.0, *, method: str = "lagrangian",
     """
     if not isinstance(params, Params):
         raise ParameterError(f"params must be a woundflow.Params, got {type(params).__name__}")
-    if not (t_end > 0):
-        raise ParameterError(f"t_end must be > 0 h, got {t_end!r}")
+    check_output_size(t_end, options)
     _load_methods()
     if method not in METHODS:
         raise ParameterError(f"unknown method {method!r}; choose one of {', '.join(sorted(METHODS))}")

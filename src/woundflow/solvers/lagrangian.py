@@ -20,6 +20,7 @@ from woundflow.fields import build_dataset
 from woundflow.params import Params
 from woundflow.solvers import RawRun, register_method
 from woundflow.solvers import kernel as _kernel
+from woundflow.solvers.state import check_state, kernel_failure
 
 __all__ = ["RawRun", "run", "simulate_lagrangian", "material_mesh", "get_kernel", "DEFAULTS"]
 
@@ -121,6 +122,15 @@ def _nodal_stretches(
     return f_er, f_eth
 
 
+def _element_stretches(r: np.ndarray, X: np.ndarray, y: np.ndarray) -> dict[str, np.ndarray]:
+    """Elastic stretches at the element midpoints: f_er = (dr/dX) e^{-a}, f_eth = (r/X) e^{-b}."""
+    n_el = X.shape[0] - 1
+    return {
+        "f_er": np.diff(r) / np.diff(X) * np.exp(-y[:n_el]),
+        "f_eth": (r[1:] + r[:-1]) / (X[1:] + X[:-1]) * np.exp(-y[n_el:]),
+    }
+
+
 def run(
     params: Params,
     t_end: float = 48.0,
@@ -185,19 +195,25 @@ def run(
         record()
         targets = targets[1:]
     closed = False
+    previous = (0.0, float(r[0]), float(v[0]))
     for t_target in list(targets) + ([t_end] if not targets.size or targets[-1] < t_end else []):
-        status = fns.advance(
-            y, r, k_first, v, scalars, float(t_target), X, tableau.a, tableau.b, tableau.e, tableau.c,
-            tableau.error_order, p.gamma, p.beta, p.zeta, p.mu, p.eta, p.k_h, closure_radius,
-            float(opts["tol"]), float(dt_fixed), float(opts["dt_max"]), float(opts["newton_tol"]),
-            int(opts["newton_iter"]), float(opts["max_steps"]),
-        )
+        try:
+            status = fns.advance(
+                y, r, k_first, v, scalars, float(t_target), X, tableau.a, tableau.b, tableau.e, tableau.c,
+                tableau.error_order, p.gamma, p.beta, p.zeta, p.mu, p.eta, p.k_h, closure_radius,
+                float(opts["tol"]), float(dt_fixed), float(opts["dt_max"]), float(opts["newton_tol"]),
+                int(opts["newton_iter"]), float(opts["max_steps"]),
+            )
+        except ArithmeticError as exc:  # numba raises ZeroDivisionError where numpy would give inf
+            raise kernel_failure(exc, float(scalars[0]), float(r[0]), p) from None
         if status not in (_kernel.STATUS_OK, _kernel.STATUS_CLOSED):
             message = _kernel.STATUS_MESSAGES[status].format(value=scalars[10])
             raise SolverError(
                 f"simulation failed at t = {scalars[9]:.4g} h (R = {r[0]:.4g} um): {message}; "
                 f"parameters: {p.as_attrs()}"
             )
+        check_state(p, float(scalars[0]), r, _element_stretches(r, X, y), previous, float(v[0]))
+        previous = (float(scalars[0]), float(r[0]), float(v[0]))
         closed = status == _kernel.STATUS_CLOSED
         if closed or t_target in targets:
             if targets.size or closed:
