@@ -40,6 +40,9 @@ _SIMULATION_VARIABLES = ("r", "v")
 
 
 def _require_variables(ds: xr.Dataset, names: Sequence[str]) -> None:
+    if not isinstance(ds, xr.Dataset):
+        raise ParameterError(f"expected a simulation Dataset (woundflow.simulate(params)), got {type(ds).__name__}"
+                             + ("; simulate the parameters first" if type(ds).__name__ == "Params" else ""))
     missing = [name for name in names if name not in ds.variables]
     if missing:
         raise ParameterError(

@@ -13,14 +13,14 @@ from pathlib import Path
 
 import typer
 
-from woundflow.cli.app import app
-from woundflow.errors import WoundflowError
+from woundflow.cli import experiments as _experiments  # noqa: F401,E402
+from woundflow.cli import figures as _figures  # noqa: F401,E402
 
 # Importing a command module registers its commands on ``app``.
 from woundflow.cli import simulate as _simulate  # noqa: F401,E402
-from woundflow.cli import figures as _figures  # noqa: F401,E402
 from woundflow.cli import sweeps as _sweeps  # noqa: F401,E402
-from woundflow.cli import experiments as _experiments  # noqa: F401,E402
+from woundflow.cli.app import app
+from woundflow.errors import WoundflowError
 
 __all__ = ["app", "main"]
 

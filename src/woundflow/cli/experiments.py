@@ -112,6 +112,8 @@ def piv_command(
     from woundflow.experiments import piv as pv
     from woundflow.io.datasets import save_dataset
 
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"--out {out} is a file; piv writes a folder (strain_rates.nc, azimuthal.csv, figures)")
     fields = pv.read_piv(files, format, pixel_size=pixel_size, frame_interval=frame_interval, t0=t0, units=units)
     rates = pv.strain_rates(fields)
     out.mkdir(parents=True, exist_ok=True)

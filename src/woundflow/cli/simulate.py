@@ -11,6 +11,7 @@ import typer
 from woundflow.cli.app import app
 from woundflow.errors import ParameterError
 from woundflow.params import PARAMETER_NAMES, PRESETS, Params, parse_assignment, preset
+from woundflow.validation import check_number
 
 __all__ = ["load_config", "resolve_params"]
 
@@ -85,7 +86,8 @@ def simulate_command(
 
     cfg = load_config(config) if config else {}
     params = resolve_params(preset_name, cfg, assignments)
-    final_time = t_end if t_end is not None else float(cfg.get("t_end", 48.0))
+    final_time = t_end if t_end is not None else check_number(cfg.get("t_end", 48.0), f"{config}: t_end",
+                                                              minimum=0.0, lo_open=True, unit="h")
     options = dict(cfg.get("solver", {}))
     ds = simulate(
         params, final_time, method=method or cfg.get("method", "lagrangian"), dt_output=dt_output,

@@ -46,7 +46,8 @@ import xarray as xr
 
 from woundflow.errors import DataFileError, ParameterError
 from woundflow.experiments._units import length_factor, time_factor
-from woundflow.io.files import read_csv_file
+from woundflow.io.files import MAX_MAGNITUDE, numeric_column, read_csv_file, require_columns, sniff_delimiter
+from woundflow.validation import MAX_ELEMENTS, check_number, check_size
 
 __all__ = [
     "PIV_FORMATS",
@@ -64,6 +65,9 @@ __all__ = [
 ]
 
 PIV_FORMATS: tuple[str, ...] = ("pivlab", "pivlab-mat", "openpiv", "csv")
+
+#: Most rings of an azimuthal average (r_max / dr): finer rings than a PIV grid resolves are a typo.
+MAX_RINGS = 100_000
 
 Frame = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # x (nx,), y (ny,), u, v (ny, nx)
 
@@ -93,8 +97,21 @@ def _grid(x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray, source: st
         if not np.all(np.isfinite(values)):
             row = int(np.flatnonzero(~np.isfinite(values))[0])
             raise DataFileError(f"{source}: row {row + 1}, column {name!r}: not a finite coordinate")
+    for name, values in (("x", x), ("y", y), ("u", u), ("v", v)):
+        huge = np.flatnonzero(np.abs(np.nan_to_num(values, nan=0.0)) > MAX_MAGNITUDE)
+        if huge.size:
+            raise DataFileError(f"{source}: row {int(huge[0]) + 1}, column {name!r}: {values[huge[0]]:g} has an absurd "
+                                f"magnitude (|value| > {MAX_MAGNITUDE:g} after conversion to um and um/h; check the "
+                                f"units) ({huge.size} such row(s))")
     xs, ix = _axis(x, "x", source)
     ys, iy = _axis(y, "y", source)
+    cell = iy.astype(np.int64) * max(int(xs.size), 1) + ix
+    if np.unique(cell).size != cell.size:
+        order = np.argsort(cell, kind="stable")
+        first_dup = order[1:][np.diff(cell[order]) == 0][0]
+        raise DataFileError(f"{source}: row {int(first_dup) + 1}: grid point (x = {x[first_dup]:g}, y = "
+                            f"{y[first_dup]:g}) appears more than once; a PIV field has one vector per grid point")
+    check_size(float(xs.size) * float(ys.size), "grid points", MAX_ELEMENTS, f"{source}: the PIV grid")
     U = np.full((ys.size, xs.size), np.nan)
     V = np.full_like(U, np.nan)
     U[iy, ix] = u
@@ -293,7 +310,8 @@ def read_openpiv_txt(path: str | Path, *, units: str = "px", pixel_size: float |
         raise DataFileError(f"{source}: not an OpenPIV text file of numbers ({exc})") from None
     if data.shape[1] not in (4, 5, 6):
         raise DataFileError(f"{source}: expected 4 to 6 columns (x y u v [flags] mask), got {data.shape[1]}")
-    first = path.open(encoding="utf-8", errors="replace").readline()
+    with path.open(encoding="utf-8", errors="replace") as handle:
+        first = handle.readline()
     names = first.lstrip("#").split() if first.startswith("#") else \
         ["x", "y", "u", "v", "mask"][: data.shape[1]] if data.shape[1] == 5 else ["x", "y", "u", "v", "flags", "mask"]
     col = {n: data[:, i] for i, n in enumerate(names[: data.shape[1]])}
@@ -328,12 +346,8 @@ def read_piv_csv(path: str | Path, *, pixel_size: float | None = None,
     source = str(path)
     data = read_csv_file(path)
     data.columns = [str(c).strip().lower() for c in data.columns]
-    missing = [c for c in ("x", "y", "u", "v") if c not in data.columns]
-    if missing:
-        raise DataFileError(
-            f"{source}: missing column(s) {', '.join(missing)}; a PIV CSV has x, y, u, v "
-            f"(um, um/h) and optionally time (h) or frame"
-        )
+    require_columns(data, ("x", "y", "u", "v"), source, "a PIV CSV has x, y, u, v (um, um/h) and optionally "
+                                                        "time (h) or frame")
     if pixel_size is not None:
         if frame_interval is None:
             raise DataFileError(f"{source}: px/frame velocities need --frame-interval (h) as well as --pixel-size")
@@ -352,10 +366,11 @@ def read_piv_csv(path: str | Path, *, pixel_size: float | None = None,
         row = int(np.flatnonzero(~np.isfinite(times))[0])
         raise DataFileError(f"{source}: row {row + 1}: the time/frame value is not a number")
     out_times = np.unique(np.round(times, 9))
+    columns = {c: numeric_column(data, c, source, allow_nan=c in ("u", "v")) for c in ("x", "y", "u", "v")}
     frames = []
     for t in out_times:
-        rows = data[np.abs(times - t) < 1e-9]
-        x, y, u, v = (pd.to_numeric(rows[c], errors="coerce").to_numpy(dtype=float) for c in ("x", "y", "u", "v"))
+        rows = np.abs(times - t) < 1e-9
+        x, y, u, v = (columns[c][rows] for c in ("x", "y", "u", "v"))
         frames.append(_grid(x * to_um, y * to_um, u * vel, v * vel, f"{source} (t = {t:g} h)"))
     return out_times, frames
 
@@ -365,14 +380,17 @@ def _detect_format(path: Path) -> str:
     if suffix == ".mat":
         return "pivlab-mat"
     try:
-        first = path.open(encoding="utf-8", errors="replace").readline()
+        with path.open(encoding="utf-8-sig", errors="replace") as handle:
+            first = handle.readline()
     except OSError as exc:
         raise DataFileError(f"{path}: cannot read ({exc})") from None
+    if not first.strip():
+        raise DataFileError(f"{path}: empty file (no header or data line)")
     if first.startswith("PIVlab") or re.match(r"\s*x \[", first):
         return "pivlab"
     if first.startswith("#") or _is_numeric_row(first):
         return "openpiv"
-    if {"x", "y", "u", "v"} <= {c.strip().lower() for c in first.split(",")}:
+    if {"x", "y", "u", "v"} <= {c.strip().lower() for c in first.split(sniff_delimiter(first))}:
         return "csv"
     raise DataFileError(f"{path}: cannot tell the PIV format from {first.strip()[:80]!r}; pass --format "
                         f"({', '.join(PIV_FORMATS)})")
@@ -397,6 +415,21 @@ def piv_dataset(times: Sequence[float], frames: Sequence[Frame], source: str = "
     )
 
 
+def _check_frame_order(paths: Sequence[Path]) -> None:
+    """Refuse PIVlab files given out of the order that their ``FRAME: n`` headers say."""
+    numbers = []
+    for path in paths:
+        with path.open(encoding="utf-8", errors="replace") as handle:
+            head = [handle.readline() for _ in range(3)]
+        found = next((re.match(r"\s*FRAME:\s*(\d+)", line) for line in head if re.match(r"\s*FRAME:", line)), None)
+        numbers.append(int(found.group(1)) if found else None)
+    known = [(n, p) for n, p in zip(numbers, paths, strict=True) if n is not None]
+    for (n0, p0), (n1, p1) in zip(known, known[1:], strict=False):
+        if n1 <= n0:
+            raise DataFileError(f"{p1}: its header says FRAME: {n1}, but it is given after {p0} (FRAME: {n0}); "
+                                "give the files in time order")
+
+
 def read_piv(paths: str | Path | Sequence[str | Path], format: str | None = None, *,
              pixel_size: float | None = None, frame_interval: float | None = None, t0: float = 0.0,
              units: str = "px") -> xr.Dataset:
@@ -414,6 +447,10 @@ def read_piv(paths: str | Path | Sequence[str | Path], format: str | None = None
     if isinstance(paths, (str, Path)):
         paths = [paths]
     paths = [Path(p) for p in paths]
+    for option, value in (("--pixel-size", pixel_size), ("--frame-interval", frame_interval)):
+        if value is not None:
+            check_number(value, option, minimum=0.0, lo_open=True)
+    check_number(t0, "--t0", unit="h")
     if not paths:
         raise DataFileError("no PIV files given")
     for p in paths:
@@ -430,6 +467,8 @@ def read_piv(paths: str | Path | Sequence[str | Path], format: str | None = None
             times.extend(t)
             frames.extend(fr)
     else:
+        if fmt == "pivlab":
+            _check_frame_order(paths)
         for p in paths:
             if fmt == "pivlab":
                 frames.append(read_pivlab_txt(p, pixel_size=pixel_size, frame_interval=frame_interval))
@@ -525,12 +564,11 @@ def azimuthal_average(rates: xr.Dataset, center: tuple[float, float], *, dr: flo
     spacing = float(min(abs(x[1] - x[0]), abs(y[1] - y[0])))
     check_center(center, (x.min() - spacing / 2, x.max() + spacing / 2, y.min() - spacing / 2,
                           y.max() + spacing / 2), str(rates.attrs.get("source", "PIV")))
-    dr = 2.0 * spacing if dr is None else float(dr)
-    if not dr > 0:
-        raise ParameterError(f"ring width dr must be > 0 um, got {dr!r}")
+    dr = 2.0 * spacing if dr is None else check_number(dr, "ring width --dr", minimum=0.0, lo_open=True, unit="um")
     X, Y = np.meshgrid(x - center[0], y - center[1])
     rho = np.hypot(X, Y)
-    r_max = float(rho.max()) if r_max is None else float(r_max)
+    r_max = float(rho.max()) if r_max is None else check_number(r_max, "r_max", minimum=0.0, lo_open=True, unit="um")
+    check_size(r_max / dr, "rings", MAX_RINGS, f"r_max / --dr = {r_max:g} um / {dr:g} um")
     edges = np.arange(0.0, r_max + dr, dr)
     ring = np.digitize(rho, edges) - 1
     n_rings = edges.size - 1

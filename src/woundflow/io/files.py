@@ -157,9 +157,19 @@ def numeric_column(
         bad = np.flatnonzero(mask)
         if bad.size:
             row = int(bad[0])
-            raise DataFileError(f"{source}: row {row + 1}, column {column!r}: {raw.iloc[row]!r} {rule} "
+            shown = raw.iloc[row]
+            shown = repr(shown) if isinstance(shown, str) else f"{float(shown):g}" if _is_real(shown) else repr(shown)
+            raise DataFileError(f"{source}: row {row + 1}, column {column!r}: {shown} {rule} "
                                 f"({bad.size} such row(s))")
     return values
+
+
+def _is_real(value: Any) -> bool:
+    try:
+        float(value)
+    except (TypeError, ValueError):
+        return False
+    return True
 
 
 def check_duplicates(table: pd.DataFrame, keys: Sequence[str], source: str) -> None:

@@ -21,6 +21,7 @@ from woundflow.params import Params
 from woundflow.solvers import RawRun, register_method
 from woundflow.solvers import kernel as _kernel
 from woundflow.solvers.state import check_state, kernel_failure
+from woundflow.validation import check_integer, check_number
 
 __all__ = ["RawRun", "run", "simulate_lagrangian", "material_mesh", "get_kernel", "DEFAULTS"]
 
@@ -76,8 +77,11 @@ def _check_options(options: dict[str, Any]) -> dict[str, Any]:
     if merged["scheme"] not in _kernel.TABLEAUS:
         raise ParameterError(f"unknown scheme {merged['scheme']!r}; choose one of {', '.join(_kernel.TABLEAUS)}")
     for name in ("dt_max", "dt_initial", "newton_tol"):
-        if not (merged[name] > 0):
-            raise ParameterError(f"{name} must be > 0, got {merged[name]!r}")
+        check_number(merged[name], name, minimum=0.0, lo_open=True)
+    check_number(merged["tol"], "tol", maximum=1.0)
+    check_number(merged["grading"], "grading", minimum=1.0)
+    for name, least in (("n_cells", 4), ("newton_iter", 1), ("max_steps", 1)):
+        merged[name] = check_integer(merged[name], name, minimum=least)
     return merged
 
 

@@ -58,8 +58,9 @@ def check_state(
         raise _fail(t, R, "a radius became non-finite (numerical blow-up)", params)
     width = params.r_out - R
     if width < COLLAPSE_FRACTION * (params.r_out - params.r0):
+        initial = params.r_out - params.r0
         raise _fail(t, R, f"the tissue collapsed onto r_out = {params.r_out:g} um (ring width r_out - R = "
-                          f"{width:.3g} um, below {COLLAPSE_FRACTION:.0%} of its initial {params.r_out - params.r0:g} um; "
+                          f"{width:.3g} um, below {COLLAPSE_FRACTION:.0%} of its initial {initial:g} um; "
                           "e.g. a negative growth rate gamma shrinks it away)", params)
     lengths = np.diff(r)
     if np.any(lengths <= 0):
@@ -79,7 +80,8 @@ def check_state(
         predicted = JUMP_FACTOR * max(abs(v0), abs(v_front)) * dt + 1e-3 * params.r0
         if dt > 0 and math.isfinite(predicted) and abs(R - R0) > predicted:
             raise _fail(t, R, f"R jumped from {R0:.6g} um at t = {t0:.4g} h by {R - R0:+.4g} um, more than "
-                              f"{JUMP_FACTOR:g} x what the front velocity ({v0:.3g}, {v_front:.3g} um/h) allows", params)
+                              f"{JUMP_FACTOR:g} x what the front velocity ({v0:.3g}, {v_front:.3g} um/h) allows",
+                        params)
 
 
 def kernel_failure(exc: ArithmeticError, t: float, R: float, params: Params) -> SolverError:

@@ -18,15 +18,23 @@ from typing import Any, Callable, Mapping, NamedTuple, Sequence
 
 import pandas as pd
 
-from woundflow.errors import ParameterError
+from woundflow.errors import ParameterError, SolverError
 from woundflow.params import Params
 from woundflow.sweeps.executors import Chunk, make_executor
-from woundflow.sweeps.grid import MODEL_PARAMETERS, full_points, grid_table, point_key
+from woundflow.sweeps.grid import (
+    MODEL_PARAMETERS,
+    check_points_table,
+    full_points,
+    grid_table,
+    params_dict,
+    point_key,
+)
 from woundflow.sweeps.outcomes import ClosureOutcomes, function_spec
 from woundflow.sweeps.progress import SweepProgress
-from woundflow.sweeps.store import STORE_NAME, ResultStore
+from woundflow.sweeps.store import STORE_NAME, ResultStore, StoreError, SweepLock
+from woundflow.validation import check_number
 
-__all__ = ["SweepResult", "run_points", "sweep", "RESULTS_NAME", "auto_chunk_size"]
+__all__ = ["SweepResult", "run_points", "sweep", "RESULTS_NAME", "auto_chunk_size", "store_spec"]
 
 #: File name of the final table inside the output folder.
 RESULTS_NAME = "results.csv"
@@ -90,6 +98,20 @@ def results_table(points: Sequence[Mapping[str, float]], records: Mapping[str, M
     return pd.DataFrame(rows, columns=["point", *param_columns, *outcome_columns, "status", "message"])
 
 
+def store_spec(function: Callable[[dict[str, float]], dict[str, Any]],
+               identity: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Everything a store's points depend on: the point function and its options (solver options,
+    data digest), what defines the run (``identity``: base parameters, ``--set``), and the package
+    version. A resume must present the same, or the store refuses it."""
+    from woundflow import __version__
+
+    spec = dict(function_spec(function))
+    if identity:
+        spec["run"] = dict(identity)
+    spec["woundflow_version"] = __version__
+    return spec
+
+
 def run_points(
     points: Sequence[Mapping[str, float]],
     out_dir: str | Path,
@@ -105,6 +127,7 @@ def run_points(
     description: str = "sweep",
     on_records: Callable[[list[dict[str, Any]]], None] | None = None,
     results_name: str = RESULTS_NAME,
+    identity: Mapping[str, Any] | None = None,
 ) -> SweepResult:
     """Evaluate ``function`` at every point, resuming from the store in ``out_dir``.
 
@@ -123,6 +146,8 @@ def run_points(
         description: Label of the progress bar.
         on_records: Called with each chunk's records after they are stored.
         results_name: File name of the final table (None: do not write it).
+        identity: What else defines this run (e.g. ``{"base": {...}}``), recorded in the store;
+            a resume with another identity, point function, options or package version is refused.
 
     Returns:
         A :class:`SweepResult`; ``table`` is also written to ``out_dir/results_name``.
@@ -136,7 +161,18 @@ def run_points(
     unique: dict[str, dict[str, float]] = {}
     for key, point in zip(keys, points):
         unique.setdefault(key, point)
-    store = ResultStore(out_dir / STORE_NAME, spec=function_spec(function))
+    if out_dir.exists() and not out_dir.is_dir():
+        raise StoreError(f"{out_dir}: is a file, not a folder; give --out a folder")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise StoreError(f"{out_dir}: cannot create the output folder ({exc.strerror or exc})") from None
+    lock = SweepLock(out_dir / STORE_NAME).acquire()  # a second process on this folder stops here
+    try:
+        store = ResultStore(out_dir / STORE_NAME, spec=store_spec(function, identity))
+    except BaseException:
+        lock.release()
+        raise
     try:
         finished = store.finished_keys(include_failed=not retry_failed)
         pending = [(k, p) for k, p in unique.items() if k not in finished]
@@ -166,6 +202,7 @@ def run_points(
         records = store.records(list(unique))
     finally:
         store.close()
+        lock.release()
     table = results_table(points, records, keys)
     if results_name:
         table.to_csv(out_dir / results_name, index=False)
@@ -199,8 +236,14 @@ def sweep(
     """
     if (axes is None) == (points is None):
         raise ParameterError("give either axes (a grid) or points (a table), not both or neither")
-    if not (t_end > 0):
-        raise ParameterError(f"t_end must be > 0 h, got {t_end!r}")
-    table = grid_table(axes) if axes is not None else points
-    full = full_points(base, table, source="grid" if axes is not None else "points")
-    return run_points(full, out_dir, ClosureOutcomes(float(t_end), n_cells, tol, max_steps), **options)
+    check_number(t_end, "t_end", minimum=0.0, lo_open=True, unit="h")
+    table = grid_table(axes) if axes is not None else check_points_table(points)
+    full = full_points(base, table, source="grid" if axes is not None else table.attrs.get("source", "points"))
+    function = ClosureOutcomes(float(t_end), n_cells, tol, max_steps)
+    function.check()
+    result = run_points(full, out_dir, function, identity={"base": params_dict(base)}, **options)
+    if result.n_points and result.n_failed == result.n_points:
+        first = result.table.loc[result.table["status"] == "failed", "message"].iloc[0]
+        raise SolverError(f"every one of the {result.n_points} point(s) failed (table: {out_dir}/{RESULTS_NAME}); "
+                          f"point 1: {first}")
+    return result

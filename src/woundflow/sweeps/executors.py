@@ -13,6 +13,7 @@ import concurrent.futures as cf
 import multiprocessing
 import os
 import sys
+import threading
 import time
 import traceback
 from typing import Any, Callable, Iterator, Sequence
@@ -220,6 +221,36 @@ class LocalExecutor:
             self._pool = None
 
 
+def _connect(client_class: Any, address: str, timeout: float) -> Any:
+    """A Client connected to ``address``, the whole handshake bounded by ``timeout`` seconds.
+
+    ``Client(timeout=...)`` bounds the TCP connect only: a listener that accepts and never
+    answers, or a server that is not a Dask scheduler (HTTP, garbage that distributed tries to
+    unpack into a huge buffer), would hang for minutes or raise a MemoryError. The handshake runs
+    in a daemon thread instead; past the deadline it is abandoned and the sweep stops with one line.
+    """
+    outcome: dict[str, Any] = {}
+
+    def handshake() -> None:
+        try:
+            outcome["client"] = client_class(address, timeout=f"{timeout}s")
+        except BaseException as exc:  # noqa: BLE001 - reported below, whatever distributed raised
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=handshake, name="woundflow-dask-connect", daemon=True)
+    thread.start()
+    thread.join(timeout + 2.0)
+    if "client" in outcome:
+        return outcome["client"]
+    if "error" in outcome:
+        exc = outcome["error"]
+        reason = f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}"
+    else:
+        reason = "no answer (is it a Dask scheduler? a Dask scheduler listens on tcp://HOST:8786 by default)"
+    raise SweepExecutionError(f"cannot connect to the Dask scheduler at {address} within {timeout:g} s "
+                              f"(the whole handshake): {reason}")
+
+
 class DaskExecutor:
     """A ``dask.distributed`` cluster, given by its scheduler address or a Client.
 
@@ -244,11 +275,7 @@ class DaskExecutor:
         if client is None and address is None:
             raise WoundflowError("DaskExecutor needs a scheduler address or a Client")
         self._own_client = client is None
-        try:
-            self.client = Client(address, timeout=f"{timeout}s") if client is None else client
-        except (OSError, TimeoutError) as exc:
-            raise SweepExecutionError(f"cannot connect to the Dask scheduler at {address} "
-                                      f"within {timeout:g} s: {exc}") from None
+        self.client = _connect(Client, address, timeout) if client is None else client
         info = self.client.scheduler_info()
         threads = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
         self.n_workers = max(1, threads)

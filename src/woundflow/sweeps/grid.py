@@ -12,12 +12,15 @@ import hashlib
 import itertools
 import json
 import math
+import warnings
 from decimal import Decimal, InvalidOperation
 from typing import Any, Mapping, Sequence
 
+import numpy as np
 import pandas as pd
 
-from woundflow.errors import ParameterError
+from woundflow.errors import DataFileError, ParameterError
+from woundflow.io.files import numeric_column
 from woundflow.params import PARAMETER_NAMES, Params
 
 __all__ = [
@@ -26,6 +29,7 @@ __all__ = [
     "parse_axes",
     "grid_table",
     "full_points",
+    "check_points_table",
     "point_key",
     "params_dict",
     "MODEL_PARAMETERS",
@@ -115,6 +119,29 @@ def grid_table(axes: Mapping[str, Sequence[float]]) -> pd.DataFrame:
     names = list(axes)
     rows = list(itertools.product(*(tuple(float(v) for v in axes[n]) for n in names)))
     return pd.DataFrame(rows, columns=names)
+
+
+def check_points_table(table: pd.DataFrame, source: str | None = None) -> pd.DataFrame:
+    """Check a table of parameter sets (``sweep --points``) and return it as floats.
+
+    Refuses an empty table and a cell that is not a finite number (naming file, row and column),
+    and warns about duplicate rows, which are computed once.
+
+    Raises:
+        DataFileError: No rows, or a bad cell.
+    """
+    source = source or table.attrs.get("source", "points")
+    if len(table) == 0 or len(table.columns) == 0:
+        raise DataFileError(f"{source}: no points (the table has no rows); give one parameter set per row")
+    out = pd.DataFrame({c: numeric_column(table, c, source) for c in table.columns})
+    out.attrs = dict(table.attrs)
+    duplicated = out.duplicated().to_numpy()
+    if duplicated.any():
+        rows = ", ".join(str(int(r) + 1) for r in np.flatnonzero(duplicated)[:5])
+        more = ", ..." if duplicated.sum() > 5 else ""
+        warnings.warn(f"{source}: {int(duplicated.sum())} duplicate row(s) (row {rows}{more}) repeat an earlier "
+                      "parameter set; each set is computed once", UserWarning, stacklevel=2)
+    return out
 
 
 def full_points(base: Params, table: pd.DataFrame, source: str = "points") -> list[dict[str, float]]:

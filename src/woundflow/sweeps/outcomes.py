@@ -15,8 +15,12 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from woundflow.params import Params
+from woundflow.validation import check_integer, check_number
 
-__all__ = ["ClosureOutcomes", "function_spec", "onset_ratio", "solver_options"]
+#: Most cells of one sweep or fit simulation (a typo of 1e6 would take hours per point).
+MAX_CELLS = 20_000
+
+__all__ = ["ClosureOutcomes", "check_solver_options", "function_spec", "onset_ratio", "solver_options"]
 
 
 def onset_ratio(onset_time: float, closure_time: float) -> float:
@@ -74,6 +78,30 @@ class ClosureOutcomes:
     def spec(self) -> dict[str, Any]:
         """What the outcomes depend on besides the parameters."""
         return asdict(self)
+
+    def check(self) -> None:
+        """Check the options before any point runs (a bad option would fail every point).
+
+        Raises:
+            ParameterError: naming the option (``t_end``, ``n_cells``, ``tol``, ``max_steps``).
+        """
+        check_solver_options(self.t_end, self.n_cells, self.tol, self.max_steps)
+
+
+def check_solver_options(t_end: float, n_cells: int | None, tol: float | None,
+                         max_steps: int | None) -> None:
+    """The sweep/fit solver options as the user gave them: ranges and types, with one-line errors.
+
+    Raises:
+        ParameterError: naming the option and its range.
+    """
+    check_number(t_end, "t_end", minimum=0.0, lo_open=True, unit="h")
+    if n_cells is not None:
+        check_integer(n_cells, "n_cells", minimum=4, maximum=MAX_CELLS)
+    if tol is not None:
+        check_number(tol, "tol", maximum=1.0)
+    if max_steps is not None:
+        check_integer(max_steps, "max_steps", minimum=1)
 
 
 def function_spec(function: Any) -> dict[str, Any]:

@@ -22,6 +22,8 @@ outcomes (JSON), elapsed seconds, finish time and attempts.
 from __future__ import annotations
 
 import json
+import os
+import socket
 import sqlite3
 import time
 from pathlib import Path
@@ -31,7 +33,7 @@ import pandas as pd
 
 from woundflow.errors import WoundflowError
 
-__all__ = ["ResultStore", "STORE_NAME", "SweepSpecError"]
+__all__ = ["ResultStore", "STORE_NAME", "SweepSpecError", "StoreError", "SweepLock"]
 
 #: File name of the store inside a sweep's output folder.
 STORE_NAME = "results.sqlite"
@@ -55,6 +57,70 @@ class SweepSpecError(WoundflowError, ValueError):
     """The output folder holds a sweep with another specification."""
 
 
+class StoreError(WoundflowError, OSError):
+    """The results store cannot be opened or written (damaged, read-only, locked)."""
+
+
+def _store_error(path: Path, exc: BaseException) -> StoreError:
+    text = " ".join(str(exc).split())
+    if isinstance(exc, sqlite3.DatabaseError) and not isinstance(exc, sqlite3.OperationalError) or \
+            "malformed" in text or "not a database" in text:
+        return StoreError(f"{path}: the results store is damaged ({text}); move it away (or use another --out "
+                          "folder) to start afresh")
+    return StoreError(f"{path}: cannot use the results store ({text}); is the folder writable?")
+
+
+class SweepLock:
+    """An exclusive lock on a sweep's output folder, held while one process computes its points.
+
+    A second process that tries to run the same folder at once gets a :class:`StoreError` saying
+    which process holds it (rerun after it finishes: the store resumes). The lock is an
+    ``fcntl.flock`` on ``results.sqlite.lock``, released by the kernel when the holder dies, so
+    a ``kill -9`` leaves no stale lock.
+    """
+
+    def __init__(self, store_path: str | Path) -> None:
+        self.path = Path(f"{store_path}.lock")
+        self._handle = None
+
+    def acquire(self) -> SweepLock:
+        """Take the lock or raise StoreError at once (never waits)."""
+        try:
+            import fcntl
+        except ImportError:  # not POSIX: no lock (the store stays consistent, points may run twice)
+            return self
+        try:
+            handle = open(self.path, "a+")
+        except OSError as exc:
+            raise _store_error(self.path, exc) from None
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.seek(0)
+            holder = handle.read().strip() or "another process"
+            handle.close()
+            raise StoreError(f"{self.path.parent}: another woundflow run ({holder}) is computing this folder "
+                             "now; wait for it to finish and rerun to resume, or use another --out") from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"pid {os.getpid()} on {socket.gethostname()}")
+        handle.flush()
+        self._handle = handle
+        return self
+
+    def release(self) -> None:
+        """Release the lock (closing the file releases the flock)."""
+        if self._handle is not None:
+            self._handle.close()
+            self._handle = None
+
+    def __enter__(self) -> SweepLock:
+        return self.acquire()
+
+    def __exit__(self, *exc: object) -> None:
+        self.release()
+
+
 def _dumps(value: Any, sort_keys: bool = True) -> str:
     # json writes floats with repr (exact round trip) and NaN as NaN.
     return json.dumps(value, sort_keys=sort_keys, separators=(",", ":"))
@@ -73,13 +139,23 @@ class ResultStore:
 
     def __init__(self, path: str | Path, spec: Mapping[str, Any] | None = None) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._db = sqlite3.connect(self.path, timeout=60.0, isolation_level=None)
-        self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=FULL")
-        self._db.executescript(_SCHEMA)
-        if spec is not None:
-            self._check_spec(dict(spec))
+        if self.path.parent.exists() and not self.path.parent.is_dir():
+            raise StoreError(f"{self.path.parent}: is a file, not a folder; give --out a folder")
+        existed = self.path.exists()
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._db = sqlite3.connect(self.path, timeout=60.0, isolation_level=None)
+            if existed:
+                problem = self._db.execute("PRAGMA quick_check").fetchone()[0]
+                if problem != "ok":
+                    raise sqlite3.DatabaseError(f"integrity check: {problem}")
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._db.execute("PRAGMA synchronous=FULL")
+            self._db.executescript(_SCHEMA)
+            if spec is not None:
+                self._check_spec(dict(spec))
+        except (sqlite3.Error, OSError) as exc:
+            raise _store_error(self.path, exc) from None
 
     # -- specification -------------------------------------------------------------
     def _check_spec(self, spec: dict[str, Any]) -> None:
@@ -129,7 +205,10 @@ class ResultStore:
         ]
         if not rows:
             return 0
-        self._db.execute("BEGIN IMMEDIATE")
+        try:
+            self._db.execute("BEGIN IMMEDIATE")
+        except sqlite3.Error as exc:
+            raise _store_error(self.path, exc) from None
         try:
             self._db.executemany(
                 "INSERT INTO results (key, params, status, message, outcomes, elapsed, finished_at) "
@@ -140,8 +219,10 @@ class ResultStore:
                 rows,
             )
             self._db.execute("COMMIT")
-        except BaseException:
+        except BaseException as exc:
             self._db.execute("ROLLBACK")
+            if isinstance(exc, sqlite3.Error):
+                raise _store_error(self.path, exc) from None
             raise
         return len(rows)
 
