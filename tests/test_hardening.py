@@ -377,3 +377,103 @@ def test_scheduler_that_never_answers_is_bounded(tmp_path):
             conn.close()
     assert time.perf_counter() - start < 10
 
+
+
+# --------------------------------------------------------------------------- tracks
+_TRACKS = ["--center", "1700,1700", "--radius", "850"]
+
+
+@pytest.mark.parametrize(
+    "edit, extra, pattern",
+    [
+        (("x", "1e300"), [], "column 'x': 1e+300 has an absurd magnitude"),
+        (None, ["--window", "999"], "--window 999 frames is longer than the longest track (25 spots)"),
+        (None, ["--max-start-delay", "-3"], "--max-start-delay (frames) must be an integer in [0, inf)"),
+    ],
+    ids=["x=1e300", "window 999", "max-start-delay -3"],
+)
+def test_bad_tracks_input_names_the_option_or_cell(edit, extra, pattern, data, tmp_path, capsys):
+    path = data / "tracks.csv" if edit is None else _edit_csv(data / "tracks.csv", tmp_path / "t.csv", edit[0], 0,
+                                                             edit[1])
+    code = main(["tracks", str(path), *_TRACKS, *extra, "--out", str(tmp_path / "l.csv")])
+    assert pattern in _one_line(capsys, code)
+
+
+def test_tracks_center_must_be_finite(data, tmp_path, capsys):
+    code = main(["tracks", str(data / "tracks.csv"), "--center", "nan,1700", "--radius", "850",
+                 "--out", str(tmp_path / "l.csv")])
+    assert "the gap center --center" in _one_line(capsys, code)
+
+
+def test_tracks_with_a_byte_order_mark_read_like_without(data, tmp_path):
+    bom = tmp_path / "bom.csv"
+    bom.write_text((data / "tracks.csv").read_text(), encoding="utf-8-sig")
+    assert main(["tracks", str(bom), *_TRACKS, "--out", str(tmp_path / "a.csv")]) == 0
+    assert main(["tracks", str(data / "tracks.csv"), *_TRACKS, "--out", str(tmp_path / "b.csv")]) == 0
+    assert (tmp_path / "a.csv").read_text() == (tmp_path / "b.csv").read_text()
+
+
+# --------------------------------------------------------------------------- fit
+_FIT = ["--param", "gamma=0.018,0.02", "--no-refine", "--no-figures", "--n-cells", "16", "-j", "1", "--no-progress"]
+
+
+def _transformed(data: Path, tmp_path: Path, column: str | None, factor: float = 1.0, layer: int | None = None) -> Path:
+    table = pd.read_csv(data / "layers.csv")
+    if column:
+        table[column] *= factor
+    if layer is not None:
+        table.loc[table["layer"] == 1, "layer"] = layer
+    path = tmp_path / "d.csv"
+    table.to_csv(path, index=False)
+    return path
+
+
+@pytest.mark.parametrize(
+    "column, factor, pattern",
+    [("velocity", -1.0, "100% of the velocities are negative"),
+     ("time", 60.0, "are they in minutes?"),
+     ("velocity", 1000.0, "are the velocities in nm/h or um/min?")],
+    ids=["outward sign", "minutes", "nm/h"],
+)
+def test_implausible_fit_data_are_refused_unless_overridden(column, factor, pattern, data, tmp_path, capsys):
+    path = _transformed(data, tmp_path, column, factor)
+    line = _one_line(capsys, main(["fit", str(path), "--out", str(tmp_path / "f"), *_FIT]))
+    assert pattern in line and "--skip-data-checks" in line
+    assert not (tmp_path / "f").exists()  # refused before any point ran
+    assert main(["fit", str(path), "--out", str(tmp_path / "g"), *_FIT, "--skip-data-checks"]) == 0
+
+
+@pytest.mark.parametrize(
+    "layer, thickness, pattern",
+    [(25, "50", "25 layers of 50 um from r0 = 850 um reach 2100 um, beyond r_out = 1700 um"),
+     (None, "0", "layer thickness (--layer-thickness) must be a finite number in (0, inf) um"),
+     (None, "-50", "layer thickness (--layer-thickness) must be a finite number in (0, inf) um")],
+    ids=["layers beyond r_out", "thickness 0", "thickness -50"],
+)
+def test_fit_layer_options_are_checked_before_any_point(layer, thickness, pattern, data, tmp_path, capsys):
+    path = _transformed(data, tmp_path, None, layer=layer)
+    code = main(["fit", str(path), "--out", str(tmp_path / "f"), *_FIT, "--layer-thickness", thickness])
+    assert pattern in _one_line(capsys, code)
+    assert not (tmp_path / "f").exists()
+
+
+def test_fit_with_every_point_failing_says_why(data, tmp_path, capsys):
+    code = main(["fit", str(data / "layers.csv"), "--out", str(tmp_path / "f"), "--param", "gamma=1e6",
+                 "--no-refine", "--no-figures", "--n-cells", "16", "-j", "1", "--no-progress"])
+    line = _one_line(capsys, code)
+    assert "no grid point gave a finite error (1 of 1 failed" in line and "ZeroDivisionError" in line
+
+
+def test_fit_resume_with_another_base_is_refused(data, tmp_path, capsys):
+    args = ["fit", str(data / "layers.csv"), "--out", str(tmp_path / "f"), *_FIT]
+    assert main(args) == 0
+    before = (tmp_path / "f" / "fit.json").read_text()
+    capsys.readouterr()
+    line = _one_line(capsys, main([*args, "--set", "zeta=0.02"]))
+    assert "this folder holds a sweep with other options" in line
+    assert (tmp_path / "f" / "fit.json").read_text() == before
+
+
+def test_synth_seed_must_be_non_negative(tmp_path, capsys):
+    code = main(["synth", "--preset", "reference", "--seed", "-1", "--n-cells", "16", "--out", str(tmp_path / "x.csv")])
+    assert "seed (--seed) must be an integer in [0, inf)" in _one_line(capsys, code)

@@ -100,6 +100,8 @@ def fit_command(
     profile: bool = typer.Option(False, "--profile", help="Profile likelihood of every free parameter: "
                                                           "intervals in fit.json, profiles.csv, profiles.png."),
     level: float = typer.Option(0.95, "--level", help="Confidence level of the profile intervals."),
+    skip_data_checks: bool = typer.Option(False, "--skip-data-checks", help="Fit data that look like a sign or "
+                                                                            "unit mistake (refused by default)."),
 ) -> None:
     """Fit layer velocities: grid search on the sweep engine, then bounded refinement."""
     from woundflow.fitting import LayerObservations, compare_fits, fit, paper_grid
@@ -116,7 +118,8 @@ def fit_command(
         models[name or "fit"] = (base_params(base, assignments).replace(**fixed), axes)
     options = dict(refine=refine, n_starts=starts, after_closure=after_closure, thickness=thickness,
                    n_cells=n_cells, tol=tol, figures=figures, workers=workers, scheduler=scheduler,
-                   progress=progress, weights=weights, sigma=sigma, profile=profile, level=level)
+                   progress=progress, weights=weights, sigma=sigma, profile=profile, level=level,
+                   check_data=not skip_data_checks)
     if len(models) == 1:
         (name, (base_p, axes)), = models.items()
         result = fit(observations, base_p, axes, out, name=name, **options)

@@ -67,9 +67,7 @@ def time_factor(unit: str, frame_interval: float | None, source: str) -> float:
 
 def parse_center(text: str) -> tuple[float, float]:
     """Parse ``"X,Y"`` (um) into a pair of floats (for the command line)."""
+    from woundflow.validation import check_pair
+
     parts = [p for p in text.replace(";", ",").split(",") if p.strip()]
-    try:
-        x, y = (float(p) for p in parts)
-    except ValueError:
-        raise ValueError(f"center must be given as X,Y in um (e.g. 1700,1700), got {text!r}") from None
-    return x, y
+    return check_pair(",".join(parts), "the gap center --center (X,Y in um, e.g. 1700,1700)")

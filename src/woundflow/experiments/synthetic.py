@@ -24,6 +24,7 @@ from scipy.interpolate import CubicSpline
 
 from woundflow.analysis.material_points import sample_at_material_points
 from woundflow.errors import ParameterError
+from woundflow.validation import check_integer
 
 __all__ = ["synthetic_tracks", "synthetic_piv", "model_profile", "model_layer_velocities", "default_center",
            "kinematic_dataset"]
@@ -79,7 +80,7 @@ def synthetic_tracks(
         raise ParameterError(f"n_cells must be an integer >= 1, got {n_cells!r}")
     if not noise >= 0:
         raise ParameterError(f"noise must be >= 0 um, got {noise!r}")
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(check_integer(seed, "seed (--seed)", minimum=0))
     X = ds["X"].to_numpy()
     t = ds["time"].to_numpy()
     a, b = X[0], min(X[0] + n_layers * layer_width, X[-1])
@@ -181,7 +182,7 @@ def synthetic_piv(
         raise ParameterError(f"noise must be >= 0 um/h, got {noise!r}")
     from woundflow.experiments.piv import piv_dataset
 
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(check_integer(seed, "seed (--seed)", minimum=0))
     r_out = float(ds["X"].to_numpy()[-1])
     cx, cy = default_center(ds) if center is None else center
     half = r_out if half_width is None else float(half_width)

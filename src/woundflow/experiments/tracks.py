@@ -54,7 +54,8 @@ import pandas as pd
 
 from woundflow.errors import DataFileError, ParameterError
 from woundflow.experiments._units import length_factor, time_factor
-from woundflow.io.files import read_csv_file
+from woundflow.io.files import numeric_column, read_csv_file
+from woundflow.validation import check_integer, check_number
 from woundflow.io.layers import validate_layer_table
 
 __all__ = [
@@ -124,15 +125,7 @@ def validate_tracks(tracks: pd.DataFrame, source: str = "tracks", *, max_gap: in
     out = tracks.copy()
     out.attrs = {}
     for column in ("t", "x", "y"):
-        values = pd.to_numeric(out[column], errors="coerce").to_numpy(dtype=float)
-        bad = np.flatnonzero(~np.isfinite(values))
-        if bad.size:
-            row = int(bad[0])
-            raise DataFileError(
-                f"{source}: row {row + 1}, column {column!r}: {tracks[column].iloc[row]!r} is not a finite "
-                f"number ({bad.size} such row(s)); drop or fill these spots before the analysis"
-            )
-        out[column] = values
+        out[column] = numeric_column(tracks.reset_index(drop=True), column, source, unit="h" if column == "t" else "um")
     if out["track_id"].isna().any():
         row = int(np.flatnonzero(out["track_id"].isna().to_numpy())[0])
         raise DataFileError(f"{source}: row {row + 1}, column 'track_id': missing track id")
@@ -531,7 +524,8 @@ def _detect_format(path: Path) -> str:
     if path.suffix.lower() == ".xml":
         return "trackmate"
     try:
-        header = path.open("r", encoding="utf-8", errors="replace").readline()
+        with path.open("r", encoding="utf-8-sig", errors="replace") as handle:  # -sig: drop a byte-order mark
+            header = handle.readline()
     except OSError as exc:
         raise DataFileError(f"{path}: cannot read ({exc})") from None
     columns = {c.strip().strip('"') for c in header.split(",")}
@@ -597,6 +591,10 @@ def track_velocities(tracks: pd.DataFrame, window: int = 3) -> pd.DataFrame:
     window = int(window)
     half = window // 2
     seg = pd.factorize(tracks["segment"])[0]
+    longest = int(np.bincount(seg).max()) if len(seg) else 0
+    if window > max(longest, 3):
+        raise ParameterError(f"--window {window} frames is longer than the longest track ({longest} spots); "
+                             f"use an odd window of at most {longest if longest % 2 else longest - 1} frames")
     t = tracks["t"].to_numpy(dtype=float)
     n = len(t)
     index = np.arange(n)
@@ -751,6 +749,9 @@ def tracks_to_layers(
         DataFileError: No track can be assigned to a layer, or nothing is left.
     """
     source = str(tracks.attrs.get("source", "tracks"))
+    for coordinate in center:
+        check_number(coordinate, "the gap center --center", unit="um")
+    check_integer(max_start_delay, "--max-start-delay (frames)", minimum=0)
     _check_layer_args(radius, n_layers, layer_width)
     if int(min_cells) != min_cells or min_cells < 1:
         raise ParameterError(f"min_cells must be an integer >= 1, got {min_cells!r}")

@@ -31,6 +31,7 @@ from woundflow.errors import DataFileError, ParameterError
 from woundflow.io.layers import read_layer_table, validate_layer_table
 from woundflow.params import Params
 from woundflow.sweeps.outcomes import onset_ratio, solver_options
+from woundflow.validation import check_integer
 
 __all__ = [
     "LayerObservations",
@@ -336,7 +337,7 @@ def synthesize(
         raise ParameterError(f"noise must be a finite standard deviation >= 0 um/h, got {noise!r}")
     times = np.unique(np.asarray(times, dtype=float))
     sim = simulated_layer_velocities(params, times, n_layers, thickness, n_cells=n_cells, tol=tol)
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(check_integer(seed, "seed (--seed)", minimum=0))
     rows = []
     for layer in range(n_layers):
         for k, t in enumerate(times):

@@ -12,19 +12,23 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from pathlib import Path
 from typing import Any, Mapping, NamedTuple, Sequence
 
 import numpy as np
 import pandas as pd
 
-from woundflow.errors import ParameterError, SolverError, WoundflowError
+from woundflow.errors import DataFileError, ParameterError, SolverError, WoundflowError
 from woundflow.fitting.objective import LayerObjective, LayerObservations, information_criteria
 from woundflow.fitting.likelihood import GaussianLikelihood, maximize_likelihood
 from woundflow.fitting.uncertainty import ProfileResult, parameter_uncertainty, profile_likelihood
+from woundflow.io.layers import implausible_layer_data
 from woundflow.params import Params
 from woundflow.sweeps.engine import run_points
+from woundflow.sweeps.outcomes import check_solver_options
 from woundflow.sweeps.grid import MODEL_PARAMETERS, full_points, grid_table, params_dict, parse_values
+from woundflow.validation import check_number
 
 __all__ = [
     "FitResult",
@@ -87,7 +91,33 @@ class FitResult(NamedTuple):
         return None if self.profiles is None else self.profiles.intervals
 
 
+def check_fit_inputs(observations: LayerObservations, points: Sequence[Mapping[str, float]], thickness: float,
+                     n_cells: int | None, tol: float | None, check_data: bool = True) -> None:
+    """Check what a fit needs before any grid point runs (a bad option would fail every point).
+
+    Raises:
+        ParameterError: ``thickness`` not > 0, the data's layers reaching beyond r_out for some
+            grid point, or a solver option out of range.
+        DataFileError: With ``check_data``, data that look like a sign or unit mistake.
+    """
+    thickness = check_number(thickness, "layer thickness (--layer-thickness)", minimum=0.0, lo_open=True, unit="um")
+    check_solver_options(1.0, n_cells, tol, None)
+    reach = max(p["r0"] + observations.n_layers * thickness - p["r_out"] for p in points)
+    if reach > 1e-9:
+        worst = max(points, key=lambda p: p["r0"] + observations.n_layers * thickness - p["r_out"])
+        raise ParameterError(
+            f"{observations.source}: {observations.n_layers} layers of {thickness:g} um from r0 = {worst['r0']:g} um "
+            f"reach {worst['r0'] + observations.n_layers * thickness:g} um, beyond r_out = {worst['r_out']:g} um; "
+            "use fewer layers, a smaller --layer-thickness or a larger r_out (--set r_out=...)")
+    reasons = implausible_layer_data(observations.table()) if check_data else []
+    if reasons:
+        raise DataFileError(f"{observations.source}: the data look like a sign or unit mistake: {'; '.join(reasons)} "
+                            "(--skip-data-checks, or fit(..., check_data=False), fits them anyway)")
+
+
 def _best_rows(grid: pd.DataFrame, n: int) -> pd.DataFrame:
+    if "error" not in grid.columns:  # every point failed: no outcome columns at all
+        return grid.iloc[:0]
     ok = grid[(grid["status"] == "done") & np.isfinite(grid["error"].astype(float))]
     return ok.sort_values(["error", "point"]).head(n)
 
@@ -143,6 +173,7 @@ def fit(
     sigma: float | None = None,
     profile: bool = False,
     level: float = 0.95,
+    check_data: bool = True,
     **sweep_options: Any,
 ) -> FitResult:
     """Grid search over ``axes`` (on the sweep engine), then bounded multi-start refinement.
@@ -169,9 +200,14 @@ def fit(
             (:func:`~woundflow.fitting.uncertainty.profile_likelihood`): ``intervals`` in
             ``fit.json``, ``profiles.csv`` and ``profiles.png``.
         level: Confidence level of the profile intervals.
+        check_data: Refuse data that look like a sign or unit mistake
+            (:func:`~woundflow.io.layers.implausible_layer_data`) and warn when most data fall after
+            the simulated closure; False fits them anyway (``fit --skip-data-checks``).
         **sweep_options: For :func:`~woundflow.sweeps.run_points` (workers, scheduler, ...).
 
     Raises:
+        ParameterError: A layer or solver option is out of range (checked before any point runs).
+        DataFileError: The data look like a sign or unit mistake (unless ``check_data=False``).
         SolverError: No grid point could be simulated.
     """
     if int(n_starts) < 1 or int(max_nfev) < 1:
@@ -179,13 +215,22 @@ def fit(
     out_dir = Path(out_dir)
     objective = LayerObjective(observations, thickness, after_closure, n_cells, tol)
     points = full_points(base, grid_table(axes), source="grid")
+    check_fit_inputs(observations, points, thickness, n_cells, tol, check_data)
     sweep_options.setdefault("description", f"fit {name}" if name else "fit")
-    result = run_points(points, out_dir, objective, results_name="grid.csv", **sweep_options)
+    result = run_points(points, out_dir, objective, results_name="grid.csv", identity={"base": params_dict(base)},
+                        **sweep_options)
     grid = result.table
     best = _best_rows(grid, max(1, n_starts))
     if best.empty:
-        reasons = grid["message"].replace("", np.nan).dropna().unique()[:3]
-        raise SolverError(f"no grid point gave a finite error ({result.n_failed} failed; e.g. {'; '.join(reasons)})")
+        failed = grid[grid["status"] == "failed"]
+        reason = failed["message"].iloc[0] if len(failed) else "every error is infinite (after_closure='reject'?)"
+        raise SolverError(f"no grid point gave a finite error ({result.n_failed} of {result.n_points} failed; "
+                          f"table: {out_dir / 'grid.csv'}); first: {reason}")
+    after = float(best.iloc[0].get("n_after_closure", 0.0))
+    if check_data and after > 0.5 * len(observations):
+        warnings.warn(f"{observations.source}: {after:.0f} of {len(observations)} data points fall after the best "
+                      "grid point's simulated closure: check the time unit (h) and origin, or the grid", UserWarning,
+                      stacklevel=2)
     row0 = best.iloc[0]
     grid_best = _entry(row0, row0["error"])
     free = [n for n, values in axes.items() if len(values) > 1]

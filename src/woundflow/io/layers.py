@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["LAYER_COLUMNS", "OPTIONAL_LAYER_COLUMNS", "DataFileError", "read_layer_table",
+__all__ = ["LAYER_COLUMNS", "OPTIONAL_LAYER_COLUMNS", "DataFileError", "implausible_layer_data", "read_layer_table",
            "validate_layer_table", "write_layer_table"]
 
 LAYER_COLUMNS: tuple[str, ...] = ("layer", "time", "velocity")
@@ -77,3 +77,40 @@ def write_layer_table(table: pd.DataFrame, path: str | Path) -> Path:
     path = Path(path)
     validate_layer_table(table, source=str(path)).to_csv(path, index=False)
     return path
+
+
+#: Inward layer velocities of wound closure are tens of um/h (paper Fig3: below 60 um/h); a
+#: median above this is a unit mistake (nm/h, um/min), not a measurement.
+PLAUSIBLE_SPEED = 500.0
+
+#: Gap closure in the paper takes hours to a few days; data beyond this span are likely in minutes.
+PLAUSIBLE_SPAN = 500.0
+
+
+def implausible_layer_data(table: pd.DataFrame) -> list[str]:
+    """Reasons a layer table looks like a sign or unit mistake (empty if it looks plausible).
+
+    Checks (CONVENTIONS.md: time in h, velocity inward in um/h):
+
+    * most velocities negative: the outward sign (the model's ``v``) instead of inward ``-v``;
+    * median speed above :data:`PLAUSIBLE_SPEED` um/h: nm/h or um/min;
+    * a time span above :data:`PLAUSIBLE_SPAN` h: times in minutes (or seconds).
+
+    Args:
+        table: A validated layer table (:func:`validate_layer_table`).
+    """
+    velocity = table["velocity"].to_numpy(dtype=float)
+    time = table["time"].to_numpy(dtype=float)
+    reasons = []
+    negative = float(np.mean(velocity < 0))
+    if negative > 0.5 and np.median(velocity) < 0:
+        reasons.append(f"{negative:.0%} of the velocities are negative: fit reads inward velocities (positive "
+                       "while the gap closes); flip the sign of an outward (model v) column")
+    speed = float(np.median(np.abs(velocity)))
+    if speed > PLAUSIBLE_SPEED:
+        reasons.append(f"the median speed is {speed:.3g} um/h (closure is tens of um/h): are the velocities in "
+                       "nm/h or um/min?")
+    span = float(time.max() - time.min())
+    if span > PLAUSIBLE_SPAN:
+        reasons.append(f"the times span {span:.4g} h (closure takes hours to days): are they in minutes?")
+    return reasons

@@ -221,34 +221,47 @@ class LocalExecutor:
             self._pool = None
 
 
-def _connect(client_class: Any, address: str, timeout: float) -> Any:
-    """A Client connected to ``address``, the whole handshake bounded by ``timeout`` seconds.
+def _probe_scheduler(address: str, timeout: float) -> str | None:
+    """Ask ``address`` who it is within ``timeout`` seconds; None if a Dask scheduler answered, else why not.
 
     ``Client(timeout=...)`` bounds the TCP connect only: a listener that accepts and never
-    answers, or a server that is not a Dask scheduler (HTTP, garbage that distributed tries to
-    unpack into a huge buffer), would hang for minutes or raise a MemoryError. The handshake runs
-    in a daemon thread instead; past the deadline it is abandoned and the sweep stops with one line.
+    answers, or a server that is not a Dask scheduler (HTTP, or bytes that distributed unpacks
+    into a huge buffer), would hang for minutes or raise a MemoryError. This probe sends
+    distributed's ``identity`` request on a throwaway event loop in a daemon thread, the whole
+    exchange bounded by ``timeout``; the Client is then made as usual in the calling thread.
     """
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def ask() -> Any:
+        comm = await connect(address, timeout=f"{timeout}s")
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
     outcome: dict[str, Any] = {}
 
-    def handshake() -> None:
+    def probe() -> None:
         try:
-            outcome["client"] = client_class(address, timeout=f"{timeout}s")
+            outcome["reply"] = asyncio.run(asyncio.wait_for(ask(), timeout))
         except BaseException as exc:  # noqa: BLE001 - reported below, whatever distributed raised
             outcome["error"] = exc
 
-    thread = threading.Thread(target=handshake, name="woundflow-dask-connect", daemon=True)
+    thread = threading.Thread(target=probe, name="woundflow-dask-probe", daemon=True)
     thread.start()
     thread.join(timeout + 2.0)
-    if "client" in outcome:
-        return outcome["client"]
-    if "error" in outcome:
-        exc = outcome["error"]
-        reason = f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}"
-    else:
-        reason = "no answer (is it a Dask scheduler? a Dask scheduler listens on tcp://HOST:8786 by default)"
-    raise SweepExecutionError(f"cannot connect to the Dask scheduler at {address} within {timeout:g} s "
-                              f"(the whole handshake): {reason}")
+    if "reply" in outcome:
+        reply = outcome["reply"]
+        if isinstance(reply, dict) and reply.get("type") == "Scheduler":
+            return None
+        return f"it answered, but not as a Dask scheduler ({str(reply)[:80]!r})"
+    exc = outcome.get("error")
+    if exc is None or isinstance(exc, (asyncio.TimeoutError, TimeoutError)):
+        return "no answer (is it a Dask scheduler? one listens on tcp://HOST:8786 by default)"
+    return f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}"
 
 
 class DaskExecutor:
@@ -275,7 +288,17 @@ class DaskExecutor:
         if client is None and address is None:
             raise WoundflowError("DaskExecutor needs a scheduler address or a Client")
         self._own_client = client is None
-        self.client = _connect(Client, address, timeout) if client is None else client
+        if client is None:
+            problem = _probe_scheduler(address, timeout)
+            if problem is not None:
+                raise SweepExecutionError(f"cannot connect to the Dask scheduler at {address} within {timeout:g} s "
+                                          f"(the whole handshake): {problem}")
+            try:
+                client = Client(address, timeout=f"{timeout}s")
+            except (OSError, TimeoutError) as exc:
+                raise SweepExecutionError(f"cannot connect to the Dask scheduler at {address} "
+                                          f"within {timeout:g} s: {exc}") from None
+        self.client = client
         info = self.client.scheduler_info()
         threads = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
         self.n_workers = max(1, threads)
