@@ -199,12 +199,6 @@ def _damaged_store(kind: str) -> Callable[[Path], None]:
     return setup
 
 
-def _read_only(work: Path) -> None:
-    folder = work / "ro"
-    folder.mkdir(exist_ok=True)
-    folder.chmod(0o555)
-
-
 _LISTENERS: list[socket.socket] = []
 
 
@@ -267,7 +261,7 @@ def _cases(work: Path) -> list[Case]:
         Case("piv: --frame-interval -1", ["piv", "pivlab/PIVlab_0001.txt", "--frame-interval", "-1", "--out", "p5"],
              "error", "frame.interval"),
         Case("piv: files out of order", ["piv", "pivlab/PIVlab_0002.txt", "pivlab/PIVlab_0001.txt",
-             "pivlab/PIVlab_0003.txt", "--out", "p6"], "error", "order|FRAME"),
+             "pivlab/PIVlab_0003.txt", "--frame-interval", "1", "--out", "p6"], "error", "order|FRAME: 1"),
         Case("sweep --points header only", ["sweep", "--out", "s_empty", "--points", "empty_points.csv", "--t-end", "4",
              "-j", "1", "--no-progress"], "error", "no rows|empty|no points",
              setup=_write("empty_points.csv", "gamma\n")),
@@ -286,7 +280,7 @@ def _cases(work: Path) -> list[Case]:
         Case("simulate gamma=1e6", ["simulate", "-p", "reference", "--set", "gamma=1e6", "--no-progress"], "error",
              "gamma|step|failed"),
         Case("sweep gamma=1e6 reason", ["sweep", "--out", "s_g", "--param", "gamma=1e6", "--t-end", "4", "-j", "1",
-             "--no-progress"], "error", "fail|gamma"),
+             "--no-progress"], "error", "failed.*ZeroDivisionError in the solver kernel"),
         Case("simulate --dt-output 1e-9", ["simulate", "-p", "reference", "--dt-output", "1e-9", "--no-progress"],
              "error", "dt.output|output"),
         Case("simulate --t-end 1e9", ["simulate", "-p", "reference", "--t-end", "1e9", "--no-progress"], "error",
@@ -300,8 +294,9 @@ def _cases(work: Path) -> list[Case]:
              "error", "thickness"),
         Case("fit --layer-thickness -50", ["fit", "layers.csv", "--out", "f_t1", *_FIT, "--layer-thickness", "-50"],
              "error", "thickness"),
-        Case("sweep read-only --out", ["sweep", "--out", "ro/s", *_SWEEP], "error", "ro|permission|read-only",
-             setup=_read_only),
+        # as root, chmod does not make a folder read-only: /proc refuses new folders to everyone
+        Case("sweep read-only --out", ["sweep", "--out", "/proc/woundflow-sweep", *_SWEEP], "error",
+             "woundflow-sweep"),
         Case("sweep garbage results.sqlite", ["sweep", "--out", "store_garbage", *_SWEEP], "error", "results.sqlite",
              setup=_damaged_store("garbage")),
         Case("sweep truncated results.sqlite", ["sweep", "--out", "store_trunc", *_SWEEP], "error", "results.sqlite",
@@ -328,13 +323,14 @@ def _cases(work: Path) -> list[Case]:
              "--out", "tl.csv"], "error", "center"),
         Case("tracks --max-start-delay -3", ["tracks", "tracks.csv", *_TRACKS, "--max-start-delay", "-3"], "error",
              "max.start.delay"),
-        Case("piv empty CSV", ["piv", "empty.csv", "--out", "p8"], "error", "empty.csv", setup=_write("empty.csv", "")),
+        Case("piv empty CSV", ["piv", "empty.csv", "--out", "p8"], "error", "empty.csv: empty",
+             setup=_write("empty.csv", "")),
         Case("piv truncated PIVlab", ["piv", "trunc.txt", "--out", "p9"], "error", "trunc.txt",
              setup=_edit("pivlab/PIVlab_0001.txt", "trunc.txt", lambda t: "\n".join(t.splitlines()[:3]) + "\n")),
-        Case("piv tabs under comma header", ["piv", "tabs.csv", "--out", "p10"], "error", "tabs.csv",
+        Case("piv tabs under comma header", ["piv", "tabs.csv", "--out", "p10"], "error", "tabs.csv.*delimiter",
              setup=_edit("piv.csv", "tabs.csv", lambda t: "\n".join(
                  [t.splitlines()[0]] + [ln.replace(",", "\t") for ln in t.splitlines()[1:]]) + "\n")),
-        Case("piv --out is a file", ["piv", "piv.csv", "--out", "piv.csv"], "error", "piv.csv"),
+        Case("piv --out is a file", ["piv", "piv.csv", "--out", "piv.csv"], "error", "piv.csv.*folder"),
         Case("sweep --max-steps 0", ["sweep", "--out", "s_ms", *_SWEEP, "--max-steps", "0"], "error", "max.steps"),
         Case("sweep --n-cells 2", ["sweep", "--out", "s_nc", *_SWEEP[:-5], "--n-cells", "2", "-j", "1",
              "--no-progress"], "error", "n.cells"),
@@ -408,7 +404,6 @@ def main() -> None:
             print(f"{kind:<10} {time.perf_counter() - tic:6.1f} s  {'two sweeps at once (lock)':<34} {line}")
         for server in _LISTENERS:
             server.close()
-        (work / "ro").exists() and (work / "ro").chmod(0o755)
     print("counts: " + ", ".join(f"{k} {counts[k]}" for k in
                                  ("clear", "fine", "unclear", "traceback", "silent", "hang")))
 
