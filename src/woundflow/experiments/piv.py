@@ -427,7 +427,7 @@ def _check_frame_order(paths: Sequence[Path]) -> None:
         numbers.append(int(found.group(1)) if found else None)
     known = [(n, p) for n, p in zip(numbers, paths, strict=True) if n is not None]
     for (n0, p0), (n1, p1) in zip(known, known[1:], strict=False):
-        if n1 <= n0:
+        if n1 < n0:
             raise DataFileError(f"{p1}: its header says FRAME: {n1}, but it is given after {p0} (FRAME: {n0}); "
                                 "give the files in time order")
 
