@@ -315,7 +315,7 @@ def _cases(work: Path) -> list[Case]:
              "dt_output"),
         Case("fit velocity 1e300", ["fit", "huge.csv", "--out", "f_huge", *_FIT], "error", r"velocity|1e\+?300",
              setup=_layers_edit(lambda ls: ls[:1] + ["1,0.0,1e300,875.0"] + ls[2:], "huge.csv")),
-        Case("fit semicolon file", ["fit", "semi.csv", "--out", "f_semi", *_FIT], "error", "header|;|delimit",
+        Case("fit semicolon file", ["fit", "semi.csv", "--out", "f_semi", *_FIT], "ok",
              setup=_layers_edit(lambda ls: [ln.replace(",", ";") for ln in ls], "semi.csv")),
         Case("tracks UTF-8 BOM", ["tracks", "bom.csv", *_TRACKS], "ok", setup=lambda w: (w / "bom.csv").write_text(
              (w / "tracks.csv").read_text(), encoding="utf-8-sig"), check=_rows("tl.csv", 10)),

@@ -2,12 +2,14 @@
 
 The property of issue 16: whatever a user gives, the answer is exit 0 with finite results, or
 exit 2 with one line (a WoundflowError from the API), never a traceback, never a hang. The
-default suite runs a few dozen examples with a deadline; ``-m slow`` runs many more.
+default suite runs a few dozen examples per test with a deadline (derandomized, so it is
+reproducible); ``WOUNDFLOW_FUZZ_EXAMPLES=500`` runs that many random table examples instead.
 """
 
 from __future__ import annotations
 
 import math
+import os
 import time
 import warnings
 
@@ -23,6 +25,10 @@ from woundflow.errors import WoundflowError
 _NUMBERS = ["0", "-1", "-0.5", "1e-9", "1e-300", "0.5", "2", "6", "1e6", "1e9", "1e300", "nan", "inf", "-inf",
             "abc", "", "1,5", "0x10", "True"]
 _PARAMETERS = ["beta", "zeta", "eta", "k_h", "gamma", "mu", "r0", "r_out", "closure_radius"]
+
+#: Examples per table-reader test; the environment variable asks for a longer, random run.
+_TABLE_EXAMPLES = int(os.environ.get("WOUNDFLOW_FUZZ_EXAMPLES", "40"))
+_RANDOM = "WOUNDFLOW_FUZZ_EXAMPLES" in os.environ
 
 _FAST = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture],
                  derandomize=True)
@@ -114,8 +120,8 @@ def _read_or_refuse(reader, path):
     return result
 
 
-@settings(max_examples=40, deadline=2000, suppress_health_check=[HealthCheck.function_scoped_fixture],
-          derandomize=True)
+@settings(max_examples=_TABLE_EXAMPLES, deadline=2000, suppress_health_check=[HealthCheck.function_scoped_fixture],
+          derandomize=not _RANDOM)
 @given(text=_tables(["layer", "time", "velocity", "radius"]))
 def test_layer_table_reader(text, tmp_path):
     from woundflow.io.layers import read_layer_table
@@ -128,8 +134,8 @@ def test_layer_table_reader(text, tmp_path):
         assert np.all(np.isfinite(values)) and np.all(np.abs(values) <= 1e9)
 
 
-@settings(max_examples=40, deadline=2000, suppress_health_check=[HealthCheck.function_scoped_fixture],
-          derandomize=True)
+@settings(max_examples=_TABLE_EXAMPLES, deadline=2000, suppress_health_check=[HealthCheck.function_scoped_fixture],
+          derandomize=not _RANDOM)
 @given(text=_tables(["track_id", "t", "x", "y"]))
 def test_track_reader(text, tmp_path):
     from woundflow.experiments.tracks import read_tracks, validate_tracks
@@ -141,8 +147,8 @@ def test_track_reader(text, tmp_path):
         assert np.all(np.isfinite(table[["t", "x", "y"]].to_numpy(float)))
 
 
-@settings(max_examples=40, deadline=2000, suppress_health_check=[HealthCheck.function_scoped_fixture],
-          derandomize=True)
+@settings(max_examples=_TABLE_EXAMPLES, deadline=2000, suppress_health_check=[HealthCheck.function_scoped_fixture],
+          derandomize=not _RANDOM)
 @given(text=_tables(["time", "x", "y", "u", "v"]))
 def test_piv_reader(text, tmp_path):
     from woundflow.experiments.piv import read_piv
@@ -151,14 +157,14 @@ def test_piv_reader(text, tmp_path):
     path.write_text(text, encoding="utf-8")
     ds = _read_or_refuse(lambda p: read_piv(p, "csv"), path)
     if ds is not None:
-        for name in ("u", "v"):
+        for name in ds.data_vars:
             values = ds[name].values
             assert np.all(np.abs(values[np.isfinite(values)]) <= 1e9)
         assert np.all(np.isfinite(ds["x"].values)) and np.all(np.isfinite(ds["y"].values))
 
 
-@settings(max_examples=40, deadline=2000, suppress_health_check=[HealthCheck.function_scoped_fixture],
-          derandomize=True)
+@settings(max_examples=_TABLE_EXAMPLES, deadline=2000, suppress_health_check=[HealthCheck.function_scoped_fixture],
+          derandomize=not _RANDOM)
 @given(text=_tables(["gamma", "beta", "eta"]))
 def test_points_reader(text, tmp_path):
     import woundflow as wf

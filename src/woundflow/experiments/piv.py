@@ -78,6 +78,8 @@ Frame = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # x (nx,), y (ny,
 def _axis(values: np.ndarray, name: str, source: str) -> tuple[np.ndarray, np.ndarray]:
     """Regular axis through the scattered coordinates; returns (axis, index of each value)."""
     unique = np.unique(values)
+    if unique.size == 0:
+        raise DataFileError(f"{source}: no vectors (no data rows)")
     if unique.size == 1:
         return unique, np.zeros(values.size, dtype=int)
     step = np.min(np.diff(unique))
@@ -355,11 +357,11 @@ def read_piv_csv(path: str | Path, *, pixel_size: float | None = None,
     else:
         to_um, vel = 1.0, 1.0
     if "time" in data.columns:
-        times = pd.to_numeric(data["time"], errors="coerce").to_numpy()
+        times = numeric_column(data, "time", source, unit="h")
     elif "frame" in data.columns:
         if frame_interval is None:
             raise DataFileError(f"{source}: column 'frame' needs --frame-interval (h) to give times")
-        times = t0 + pd.to_numeric(data["frame"], errors="coerce").to_numpy() * frame_interval
+        times = t0 + numeric_column(data, "frame", source) * frame_interval
     else:
         times = np.full(len(data), float(t0))
     if not np.all(np.isfinite(times)):
