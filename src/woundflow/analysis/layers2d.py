@@ -25,7 +25,7 @@ _SUBDIVISION = 4  # each triangle sampled at the centroids of 4^2 sub-triangles
 
 def is_2d_result(ds: xr.Dataset) -> bool:
     """Whether ``ds`` is a 2D result of :func:`woundflow.simulate2d`."""
-    return "node" in ds.dims and "cell_nodes_p2" in ds
+    return isinstance(ds, xr.Dataset) and "node" in ds.dims and "cell_nodes_p2" in ds
 
 
 def _sample_points() -> np.ndarray:
