@@ -114,6 +114,11 @@ class Stepper(abc.ABC):
 
     X: np.ndarray
 
+    #: Whether :func:`integrate` checks the state after each interval
+    #: (:func:`woundflow.solvers.state.check_state`); off for linearized models, whose
+    #: small-deformation fields may leave the nonlinear model's range by design.
+    state_checks: ClassVar[bool] = True
+
     @property
     @abc.abstractmethod
     def t(self) -> float:
@@ -315,7 +320,7 @@ def integrate(
         except ArithmeticError as exc:  # numba raises ZeroDivisionError where numpy would give inf
             raise kernel_failure(exc, stepper.t, stepper.R, params) from None
         frame = stepper.frame()
-        if params is not None:  # a collapsed, degenerate or jumping state is an error, not a result
+        if params is not None and stepper.state_checks:  # a collapsed or degenerate state is an error
             check_state(params, stepper.t, frame[0], {"f_er": frame[2], "f_eth": frame[3]}, previous,
                         float(frame[1][0]))
             previous = (stepper.t, stepper.R, float(frame[1][0]))

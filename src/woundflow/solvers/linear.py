@@ -231,6 +231,8 @@ def _closed_form_frame(p: Params, X: np.ndarray, t: float) -> tuple[np.ndarray, 
 class ClosedFormStepper(Stepper):
     """The isotropic closed form (eta = 0 or k_H = 1/2) as a stepper: no state but the time."""
 
+    state_checks = False  # linearized fields (R may pass 0): not the nonlinear model's states
+
     def __init__(self, params: Params, X: np.ndarray | None = None):
         if not is_isotropic(params):
             raise ParameterError(
@@ -347,6 +349,8 @@ class FEStepper(Stepper):
     displacement held in a phase with a fixed front); in each phase (t_start, gamma,
     held_front) g obeys the linear ODE g' = A g + c, advanced by the matrix exponential.
     """
+
+    state_checks = False  # linearized fields (R may pass 0): not the nonlinear model's states
 
     def __init__(self, params: Params, n_cells: int, grading: float, phases: list[tuple[float, float, bool]]):
         self.params = params
