@@ -115,6 +115,24 @@ def check_fit_inputs(observations: LayerObservations, points: Sequence[Mapping[s
                             "(--skip-data-checks, or fit(..., check_data=False), fits them anyway)")
 
 
+def _grid_best(result: Any, observations: LayerObservations, out_dir: Path, n_starts: int,
+               check_data: bool) -> pd.DataFrame:
+    """The best grid rows; a SolverError saying why when none has a finite error, and a warning
+    when most data fall after the best point's simulated closure (a time unit or origin mistake)."""
+    best = _best_rows(result.table, max(1, n_starts))
+    if best.empty:
+        failed = result.table[result.table["status"] == "failed"]
+        reason = failed["message"].iloc[0] if len(failed) else "every error is infinite (after_closure='reject'?)"
+        raise SolverError(f"no grid point gave a finite error ({result.n_failed} of {result.n_points} failed; "
+                          f"table: {out_dir / 'grid.csv'}); first: {reason}")
+    after = float(best.iloc[0].get("n_after_closure", 0.0))
+    if check_data and after > 0.5 * len(observations):
+        warnings.warn(f"{observations.source}: {after:.0f} of {len(observations)} data points fall after the best "
+                      "grid point's simulated closure: check the time unit (h) and origin, or the grid", UserWarning,
+                      stacklevel=3)
+    return best
+
+
 def _best_rows(grid: pd.DataFrame, n: int) -> pd.DataFrame:
     if "error" not in grid.columns:  # every point failed: no outcome columns at all
         return grid.iloc[:0]
@@ -220,17 +238,7 @@ def fit(
     result = run_points(points, out_dir, objective, results_name="grid.csv", identity={"base": params_dict(base)},
                         **sweep_options)
     grid = result.table
-    best = _best_rows(grid, max(1, n_starts))
-    if best.empty:
-        failed = grid[grid["status"] == "failed"]
-        reason = failed["message"].iloc[0] if len(failed) else "every error is infinite (after_closure='reject'?)"
-        raise SolverError(f"no grid point gave a finite error ({result.n_failed} of {result.n_points} failed; "
-                          f"table: {out_dir / 'grid.csv'}); first: {reason}")
-    after = float(best.iloc[0].get("n_after_closure", 0.0))
-    if check_data and after > 0.5 * len(observations):
-        warnings.warn(f"{observations.source}: {after:.0f} of {len(observations)} data points fall after the best "
-                      "grid point's simulated closure: check the time unit (h) and origin, or the grid", UserWarning,
-                      stacklevel=2)
+    best = _grid_best(result, observations, out_dir, n_starts, check_data)
     row0 = best.iloc[0]
     grid_best = _entry(row0, row0["error"])
     free = [n for n, values in axes.items() if len(values) > 1]
