@@ -259,10 +259,7 @@ def _likelihood_summary(likelihood: GaussianLikelihood, params: Mapping[str, flo
 
 def _draw_figures(objective: LayerObjective, params: Params, grid: pd.DataFrame, free: list[str],
                   out_dir: Path, name: str | None, profiles: ProfileResult | None = None) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # the backend is the caller's choice (the CLI and tests pick Agg)
 
     from woundflow.fitting.plots import plot_fit, plot_landscape
 
