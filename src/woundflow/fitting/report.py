@@ -38,7 +38,8 @@ def fit_table(summary: Mapping[str, Any]) -> str:
         interval = intervals.get(name) or {}
         span = (f"[{_number(interval.get('lower'))}, {_number(interval.get('upper'))}] "
                 f"({_number(100 * float(interval.get('level', 0.95)), 3)} %)") if interval else "-"
-        identifiable = {True: "yes", False: "no"}.get(interval.get("identifiable"), "-") if interval else "-"
+        flag = interval.get("identifiable")
+        identifiable = "-" if flag is None else ("yes" if flag else "no")
         rows.append((name, _number(grid.get(name)), _number(refined.get(name)), _number(errors.get(name), 2), span,
                      identifiable))
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]

@@ -141,7 +141,7 @@ def plot_azimuthal(profiles: xr.Dataset, path: str | Path | None = None,
         fig = new_figure(FULL_WIDTH, 2.6)
         axes = fig.subplots(1, 2, sharex=True)
         for k, color in zip(shown, sequence_colors(shown.size)):
-            keep = counts[k] >= min_points if counts is not None else slice(None)
+            keep = counts[k] >= min_points if counts is not None else np.ones(profiles.sizes["radius"], dtype=bool)
             radius = profiles["radius"].to_numpy()
             t = float(profiles["time"][k])
             for ax, name in zip(axes, ("areal_rate", "radial_extension")):

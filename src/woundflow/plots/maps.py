@@ -88,8 +88,8 @@ def plot_map(ds: xr.Dataset, mark: dict[str, float] | None = None, title: str | 
     """
     x, y = ds.attrs["x"], ds.attrs.get("y") or None
     if mark is None:  # the base values of the swept parameters (map.nc keeps them as base_NAME)
-        mark = {n: ds.attrs.get(f"base_{n}", ds.attrs.get(n)) for n in (x, y) if n}
-        mark = {n: float(v) for n, v in mark.items() if v is not None}
+        found = {n: ds.attrs.get(f"base_{n}", ds.attrs.get(n)) for n in (x, y) if n}
+        mark = {n: float(v) for n, v in found.items() if v is not None}
     cmap = mpl.colormaps[FIELD_CMAP]
     xs = ds[x].to_numpy()
     with publication_style():

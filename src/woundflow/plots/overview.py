@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numpy as np
 import xarray as xr
@@ -38,7 +39,8 @@ def _radius_and_front_velocity(ax, ds: xr.Dataset) -> None:
     twin.tick_params(axis="y", colors="0.3")
     twin.spines["right"].set_visible(True)  # the publication style hides right spines; this axis needs one
     handles, names = [radius, front], ["gap radius R", "front velocity"]
-    for name, key, style in (("closure", "closure_time", "-"), ("onset", "onset_time", ":")):
+    marks: tuple[tuple[str, str, Literal["-", ":"]], ...] = (("closure", "closure_time", "-"), ("onset", "onset_time", ":"))
+    for name, key, style in marks:
         value = float(ds.attrs.get(key, math.nan))
         if math.isfinite(value):
             ax.axvline(value, color="0.2", linewidth=0.8, linestyle=style)
