@@ -254,7 +254,7 @@ def _cases(work: Path) -> list[Case]:
              setup=_piv_cell(1, 3, "1e300")),
         Case("piv: u = fast", ["piv", "bad_piv.csv", "--out", "p2"], "error", "fast|number",
              setup=_piv_cell(1, 3, "fast")),
-        Case("piv: duplicated grid point", ["piv", "dup_piv.csv", "--out", "p3"], "error", "duplicate",
+        Case("piv: duplicated grid point", ["piv", "dup_piv.csv", "--out", "p3"], "error", "duplicate|more than once",
              setup=_edit("piv.csv", "dup_piv.csv", _piv_duplicate)),
         Case("piv: --frame-interval 0", ["piv", "pivlab/PIVlab_0001.txt", "--frame-interval", "0", "--out", "p4"],
              "error", "frame.interval"),
