@@ -18,6 +18,7 @@ from woundflow.cli import simulate as _simulate  # noqa: F401,E402
 from woundflow.cli import figures as _figures  # noqa: F401,E402
 from woundflow.cli import sweeps as _sweeps  # noqa: F401,E402
 from woundflow.cli import experiments as _experiments  # noqa: F401,E402
+from woundflow.cli import inference as _inference  # noqa: F401,E402
 
 __all__ = ["app", "main"]
 

@@ -1,9 +1,9 @@
-"""Figures of a fit: data against the model (`Fig3S`) and the grid's error landscape."""
+"""Figures of a fit: data against the model (`Fig3S`), error landscape, profiles, corner plot, posterior bands."""
 
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -11,7 +11,7 @@ import pandas as pd
 from woundflow.fitting.objective import LayerObjective
 from woundflow.params import Params
 
-__all__ = ["plot_fit", "plot_landscape", "plot_profiles"]
+__all__ = ["plot_fit", "plot_landscape", "plot_profiles", "plot_corner", "plot_predictive"]
 
 
 def plot_fit(objective: LayerObjective, params: Params, title: str | None = None):
@@ -103,4 +103,67 @@ def plot_profiles(profiles):
     axes.flat[0].legend(fontsize=7)
     for ax in list(axes.flat)[len(names):]:
         ax.set_visible(False)
+    return fig
+
+
+def plot_corner(samples: np.ndarray, names: Sequence[str], truths: Mapping[str, float] | None = None):
+    """Corner plot of posterior draws: histograms on the diagonal, pair scatter below, with
+    the 2.5/50/97.5 % quantiles (dashed) and optional reference values (red).
+
+    Args:
+        samples: Draws, shape (n, len(names)).
+        names: Parameter names.
+        truths: Values to mark (e.g. the truth of synthetic data, or the best fit).
+    """
+    import matplotlib.pyplot as plt
+
+    k = len(names)
+    fig, axes = plt.subplots(k, k, figsize=(2.4 * k + 0.6, 2.4 * k + 0.6), constrained_layout=True, squeeze=False)
+    for i in range(k):
+        for j in range(k):
+            ax = axes[i, j]
+            if j > i:
+                ax.set_visible(False)
+                continue
+            if i == j:
+                ax.hist(samples[:, i], bins=40, color="C0", histtype="stepfilled", alpha=0.6)
+                for q in np.quantile(samples[:, i], [0.025, 0.5, 0.975]):
+                    ax.axvline(q, color="k", ls="--", lw=0.8)
+                ax.set_yticks([])
+            else:
+                ax.plot(samples[:, j], samples[:, i], ".", ms=1, alpha=0.25, color="C0", rasterized=True)
+                if truths and names[i] in truths:
+                    ax.axhline(truths[names[i]], color="C3", lw=0.8)
+            if truths and names[j] in truths:
+                ax.axvline(truths[names[j]], color="C3", lw=0.8)
+            if i == k - 1:
+                ax.set_xlabel(names[j])
+            if j == 0 and i > 0:
+                ax.set_ylabel(names[i])
+    return fig
+
+
+def plot_predictive(bands: pd.DataFrame, observations, title: str | None = None):
+    """Posterior bands of the layer velocities (95 % of the model, lighter: with the
+    observation noise) and the median, against the data.
+
+    Args:
+        bands: :func:`~woundflow.fitting.sampling.posterior_predictive` table.
+        observations: The :class:`~woundflow.fitting.objective.LayerObservations`.
+    """
+    import matplotlib.pyplot as plt
+
+    layers = sorted(bands["layer"].unique())
+    fig, ax = plt.subplots(figsize=(7, 4.8), constrained_layout=True)
+    colors = plt.cm.viridis(np.linspace(0, 0.9, len(layers)))
+    for color, layer in zip(colors, layers, strict=True):
+        part = bands[bands["layer"] == layer].sort_values("time")
+        ax.fill_between(part["time"], part["pred_q2.5"], part["pred_q97.5"], color=color, alpha=0.12, lw=0)
+        ax.fill_between(part["time"], part["q2.5"], part["q97.5"], color=color, alpha=0.35, lw=0)
+        ax.plot(part["time"], part["q50"], color=color, lw=1.2)
+        mask = observations.layer == layer
+        ax.plot(observations.time[mask], observations.velocity[mask], "o", ms=3, color=color, label=f"L{layer}")
+    ax.set(xlabel="time (h)", ylabel="inward velocity (um/h)",
+           title=title or "posterior: 95 % band of the model (dark), with noise (light)")
+    ax.legend(fontsize=7, ncol=2)
     return fig

@@ -11,15 +11,19 @@ non-identifiable within those bounds.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
 import pandas as pd
 
 from woundflow.errors import ParameterError, SolverError, WoundflowError
-from woundflow.fitting.likelihood import GaussianLikelihood, check_bounds, maximize_likelihood
+from woundflow.fitting.likelihood import (
+    GaussianLikelihood,
+    check_bounds,
+    maximize_likelihood,
+)
 from woundflow.fitting.objective import LayerObjective
 
 __all__ = ["parameter_uncertainty", "lr_threshold", "local_standard_errors", "profile_parameter",

@@ -170,7 +170,9 @@ class LocalExecutor:
         """Yield each chunk's records as it completes."""
         queue: list[Chunk] = [list(c) for c in reversed(chunks)]  # pop() from the end
         suspects: list[Chunk] = []
-        pool = self._new_pool()
+        # The pool lives across calls (an MCMC evaluates a small batch per step); a broken
+        # one is replaced below, so the pool kept here is always usable.
+        pool = self._pool if self._pool is not None else self._new_pool()
         in_flight: dict[cf.Future, Chunk] = {}
         limit = 2 * self.n_workers
         while queue or suspects or in_flight:
