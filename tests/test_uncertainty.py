@@ -113,3 +113,47 @@ def test_cli_fit_profile_writes_intervals_profiles_and_a_figure(tmp_path):
     assert list(profiles.columns[:4]) == ["parameter", "value", "nll", "delta"]
     assert (out / "profiles.png").stat().st_size > 0
     assert main(["fit", str(data), "--param", "beta=0.01,0.02", "--weights", "bogus", "--out", str(out)]) == 2
+
+
+def test_python_api_fits_r_out_and_writes_nothing_unless_asked(tmp_path, monkeypatch):
+    """wf.fit frees any Params field: r_out (closure depends strongly on it) is recovered
+    together with gamma, its 95 % interval contains the truth, and no file is written."""
+    truth = wf.preset("treated-fiber", r_out=2550.0)
+    table = synthesize(truth, TIMES, noise=0.5, seed=3, n_layers=5)
+    monkeypatch.chdir(tmp_path)
+    result = wf.fit(table, {"r_out": (1500.0, 5000.0), "gamma": (0.015, 0.035)}, base="treated-fiber",
+                    start={"r_out": 2000.0}, profile=True)
+    assert list(tmp_path.iterdir()) == []
+    for name in ("r_out", "gamma"):
+        interval = result.intervals[name]
+        assert interval["identifiable"] and interval["lower"] < getattr(truth, name) < interval["upper"], name
+    table = result.table().set_index("parameter")
+    assert table.loc["r_out", "se"] > 0 and abs(result.correlation.loc["r_out", "gamma"]) <= 1
+    assert result.statistics["weights"] == "none" and result.simulate().inward.shape == (result.observations.times.size, 5)
+    paths = result.save(tmp_path / "saved", figures=False)
+    assert json.loads(paths["fit"].read_text())["intervals"]["r_out"]["level"] == 0.95
+
+
+def test_sobol_indices_of_a_parameter_without_effect_vanish(tmp_path):
+    """Without fibers k_h changes nothing: its first-order and total Sobol indices are 0
+    exactly (the estimators difference runs that differ only in k_h); gamma then explains
+    all of the closure-time variance: ST = 1 up to the estimator's sampling error (a ratio
+    of two variance estimates from 16 base samples: SD about sqrt(2/16) = 0.35 at worst;
+    0.91 here), so only ST > 0.6 is asserted."""
+    from woundflow.sensitivity import SensitivityOutcomes, local_sensitivities, sobol_indices
+
+    outcomes = SensitivityOutcomes(times=(6.0,), layers=(1,), t_end=60.0, n_cells=32)
+    result = sobol_indices(wf.preset("control-nofiber"), {"gamma": (0.022, 0.03), "k_h": (0.3, 0.7)},
+                           tmp_path, n=16, outcomes=outcomes, workers=1, progress=False)
+    indices = result.indices.set_index(["output", "parameter"])
+    assert len(result.samples) == 16 * 4
+    for output in outcomes.names:
+        assert indices.loc[(output, "k_h"), "S1"] == 0.0 and indices.loc[(output, "k_h"), "ST"] == 0.0
+    assert indices.loc[("closure_time", "gamma"), "ST"] > 0.6
+    point = wf.preset("control-nofiber")
+    local = local_sensitivities(point, ["gamma", "k_h"], outcomes=outcomes).set_index(["output", "parameter"])
+    closure = lambda g: outcomes(point.replace(gamma=g))["closure_time"]  # noqa: E731
+    h = 0.01 * point.gamma
+    by_hand = point.gamma * (closure(point.gamma + h) - closure(point.gamma - h)) / (2 * h) / closure(point.gamma)
+    assert local.loc[("closure_time", "gamma"), "sensitivity"] == pytest.approx(by_hand, rel=1e-12)
+    assert local.loc[("closure_time", "k_h"), "sensitivity"] == 0.0

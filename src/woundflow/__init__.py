@@ -22,6 +22,9 @@ _LAZY = {
     "layers": "woundflow.analysis.layers",
     "decay_distances": "woundflow.analysis.layers",
     "explore": "woundflow.explorer",
+    "fit": "woundflow.fitting.api",
+    "sample_posterior": "woundflow.fitting.sampling",
+    "sobol_indices": "woundflow.sensitivity",
 }
 
 
@@ -39,6 +42,9 @@ __all__ = [
     "layers",
     "decay_distances",
     "explore",
+    "fit",
+    "sample_posterior",
+    "sobol_indices",
     "Params",
     "preset",
     "PRESETS",

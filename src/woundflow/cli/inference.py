@@ -72,3 +72,49 @@ def sample_command(
                f"acceptance {result.acceptance:.2f}; {result.n_evaluations} simulations in {result.elapsed_s:.1f} s "
                f"({1e3 * per:.1f} ms each)")
     typer.echo(f"written: {', '.join(str(p) for p in paths.values())}")
+
+
+@app.command("sensitivity")
+def sensitivity_command(
+    out: Path = typer.Option(..., "--out", "-o", help="Output folder: sobol.csv, local.csv, sensitivity.png, "
+                                                      "samples.csv, results.sqlite (resumable)."),
+    base: Optional[str] = typer.Option(None, "--base", "-b", help="Preset of the other parameters (default "
+                                                                  "reference); also the point of the local "
+                                                                  "sensitivities."),
+    params: list[str] = typer.Option([], "--param", "-P", help="Varied parameter: NAME=LO:HI (two or more)."),
+    assignments: list[str] = _SET,
+    n: int = typer.Option(256, "--n", help="Sobol base sample (a power of 2); n x (parameters + 2) runs."),
+    times: str = typer.Option("6,12,18", "--times", help="Times of the layer velocities (h): A,B,C or START:STOP:STEP."),
+    layers: str = typer.Option("1,5", "--layers", help="Layers whose velocities are outputs (1 = front)."),
+    t_end: float = typer.Option(96.0, "--t-end", help="Simulated time (h); not closed by then counts as t_end."),
+    seed: int = typer.Option(0, "--seed", help="Seed of the Sobol sequence."),
+    workers: Optional[int] = _WORKERS,
+    scheduler: Optional[str] = _SCHEDULER,
+    n_cells: Optional[int] = _N_CELLS,
+    tol: Optional[float] = _TOL,
+    progress: bool = typer.Option(True, "--progress/--no-progress", help="Show the progress bar."),
+) -> None:
+    """Sobol indices (SALib) and local normalized sensitivities of closure, onset and layer velocities."""
+    import matplotlib.pyplot as plt
+
+    from woundflow.fitting.sampling import parse_bounds
+    from woundflow.sensitivity import SensitivityOutcomes, local_sensitivities, plot_sensitivity, sobol_indices
+    from woundflow.sweeps import parse_values
+
+    if len(params) < 2:
+        raise ParameterError("give two or more --param NAME=LO:HI")
+    bounds = dict(parse_bounds(text) for text in params)
+    point = base_params(base, assignments)
+    outcomes = SensitivityOutcomes(parse_values(times, "times"), tuple(int(v) for v in parse_values(layers, "layers")),
+                                   t_end, n_cells=n_cells, tol=tol)
+    result = sobol_indices(point, bounds, out, n=n, outcomes=outcomes, seed=seed, workers=workers,
+                           scheduler=scheduler, progress=progress)
+    local = local_sensitivities(point, list(bounds), outcomes=outcomes)
+    result.indices.to_csv(out / "sobol.csv", index=False)
+    local.to_csv(out / "local.csv", index=False)
+    fig = plot_sensitivity(result.indices, local)
+    fig.savefig(out / "sensitivity.png", dpi=120)
+    plt.close(fig)
+    typer.echo(result.indices.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+    typer.echo(f"{len(result.samples)} runs; written: {out / 'sobol.csv'}, {out / 'local.csv'}, "
+               f"{out / 'sensitivity.png'}")

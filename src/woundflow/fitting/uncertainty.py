@@ -26,7 +26,7 @@ from woundflow.fitting.likelihood import (
 )
 from woundflow.fitting.objective import LayerObjective
 
-__all__ = ["parameter_uncertainty", "lr_threshold", "local_standard_errors", "profile_parameter",
+__all__ = ["parameter_uncertainty", "lr_threshold", "local_covariance", "local_standard_errors", "profile_parameter",
            "profile_interval", "ProfileResult", "profile_likelihood"]
 
 
@@ -49,20 +49,12 @@ def parameter_uncertainty(
         ``{"standard_errors": {name: se}, "correlation": {name: {name: rho}}, "dof": n - k}``.
     """
     names = list(free)
-    base = dict(params)
-    res0 = objective.residuals(base)
-    n, k = res0.size, len(names)
-    jac = np.empty((n, k))
-    for j, name in enumerate(names):
-        lo, hi = bounds[name]
-        step = relative_step * (hi - lo)
-        up, down = min(base[name] + step, hi), max(base[name] - step, lo)
-        res_up = objective.residuals({**base, name: up})
-        res_down = objective.residuals({**base, name: down})
-        jac[:, j] = (res_up - res_down) / (up - down)
+    n, k = len(objective.observations), len(names)
     dof = max(n - k, 1)
-    scale = float(np.sum(res0 * res0)) / dof
-    cov = scale * np.linalg.pinv(jac.T @ jac)
+    # The unweighted likelihood's covariance uses sigma_hat^2 = RSS / n; the classical one RSS / (n - k).
+    cov = local_covariance(GaussianLikelihood(objective, "none"), params, names, bounds, relative_step) * n / dof
+    if not np.isfinite(cov).all():
+        raise SolverError("a neighbour of the optimum could not be simulated")
     se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(se, se)
@@ -86,12 +78,15 @@ def lr_threshold(level: float = 0.95) -> float:
     return float(chi2.ppf(level, 1))
 
 
-def local_standard_errors(likelihood: GaussianLikelihood, params: Mapping[str, float], free: Sequence[str],
-                          bounds: Mapping[str, tuple[float, float]], relative_step: float = 1e-3) -> np.ndarray:
-    """Standard errors from the curvature of -log L at ``params`` (Gauss-Newton, J^T J of
-    the scaled residuals; with the unknown noise level divided by sigma_hat^2 = RSS / n).
-    NaN where the simulation fails or the curvature vanishes."""
+def local_covariance(likelihood: GaussianLikelihood, params: Mapping[str, float], free: Sequence[str],
+                     bounds: Mapping[str, tuple[float, float]], relative_step: float = 1e-3) -> np.ndarray:
+    """Covariance of the free parameters from the curvature of -log L at ``params``:
+    (J^T J)^-1 of the scaled residuals (Gauss-Newton), times sigma_hat^2 = RSS / n when the
+    noise level is unknown. J by central differences of ``relative_step`` times each range
+    (one-sided at a bound). NaN where a simulation fails.
+    """
     base = dict(params)
+    k = len(free)
     try:
         res0 = likelihood.scaled_residuals(base)
         columns = []
@@ -102,12 +97,19 @@ def local_standard_errors(likelihood: GaussianLikelihood, params: Mapping[str, f
             diff = likelihood.scaled_residuals({**base, name: up}) - likelihood.scaled_residuals({**base, name: down})
             columns.append(diff / (up - down))
     except WoundflowError:
-        return np.full(len(free), np.nan)
+        return np.full((k, k), np.nan)
     jac = np.column_stack(columns)
     scale = float(np.mean(res0 * res0)) if likelihood.sd is None else 1.0
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cov = scale * np.linalg.pinv(jac.T @ jac)
-        return np.sqrt(np.where(np.diag(cov) > 0, np.diag(cov), np.nan))
+    return scale * np.linalg.pinv(jac.T @ jac)
+
+
+def local_standard_errors(likelihood: GaussianLikelihood, params: Mapping[str, float], free: Sequence[str],
+                          bounds: Mapping[str, tuple[float, float]], relative_step: float = 1e-3) -> np.ndarray:
+    """Standard errors from :func:`local_covariance`; NaN where the curvature vanishes or
+    a simulation fails."""
+    variance = np.diag(local_covariance(likelihood, params, free, bounds, relative_step))
+    with np.errstate(invalid="ignore"):
+        return np.sqrt(np.where(variance > 0, variance, np.nan))
 
 
 @dataclass(frozen=True, eq=False)

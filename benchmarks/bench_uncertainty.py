@@ -1,0 +1,167 @@
+"""How sure is a fit: coverage of profile intervals, timing, MCMC against profiles, identifiability.
+
+Run from the repository root (each part prints its table):
+
+    python benchmarks/bench_uncertainty.py coverage --replicates 100 --workers 2
+    python benchmarks/bench_uncertainty.py timing --workers 2
+    python benchmarks/bench_uncertainty.py mcmc --workers 2          # 32 walkers x 2000 steps
+    python benchmarks/bench_uncertainty.py identify --workers 2
+
+coverage: synthetic replicates of one truth (control-fiber; 10 layers at 2, 4, ..., 24 h,
+Gaussian noise SD 1 um/h, seeds 0..R-1), each fitted without a grid search (maximum
+likelihood from the truth's neighbourhood, then profiles of beta, zeta, eta, gamma with
+the unknown noise level profiled out); prints how often the 95 % interval contains the truth.
+
+timing: profiles of 4 parameters on 200 observations (10 layers x 20 times), wall time
+and the cost of one simulation measured in the same process.
+
+mcmc: 32 walkers x 2000 steps on the same 200 observations (4 free parameters); wall
+time, per-simulation cost, and the 95 % credible intervals against the profile intervals.
+
+identify: what layer data identify for the paper's control-fiber preset: profiles of all
+five model parameters and r_out on noise-free-shaped data with noise SD 1 um/h.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+import pandas as pd
+
+import woundflow as wf
+from woundflow.fitting import LayerObjective, LayerObservations, simulated_layer_velocities, synthesize
+from woundflow.fitting.likelihood import GaussianLikelihood, maximize_likelihood
+from woundflow.fitting.uncertainty import local_standard_errors, profile_likelihood
+from woundflow.sweeps import params_dict
+
+TRUTH = wf.preset("control-fiber")
+FREE = ["beta", "zeta", "eta", "gamma"]
+BOUNDS = {"beta": (0.0, 0.1), "zeta": (0.0, 0.05), "eta": (0.0, 200.0), "gamma": (0.005, 0.04),
+          "k_h": (0.05, 0.95), "r_out": (1200.0, 6000.0)}
+
+
+def _likelihood(times, seed: int, noise: float = 1.0) -> GaussianLikelihood:
+    obs = LayerObservations.from_table(synthesize(TRUTH, times, noise=noise, seed=seed), f"seed {seed}")
+    return GaussianLikelihood(LayerObjective(obs))
+
+
+def simulation_cost(times, repeats: int = 20) -> float:
+    """Seconds per simulation of the fit's fast path at these data times."""
+    simulated_layer_velocities(TRUTH, times, radius=False)
+    start = time.perf_counter()
+    for _ in range(repeats):
+        simulated_layer_velocities(TRUTH, times, radius=False)
+    return (time.perf_counter() - start) / repeats
+
+
+def coverage(replicates: int, workers: int) -> pd.DataFrame:
+    times = np.arange(2.0, 24.0 + 1e-9, 2.0)
+    truth = params_dict(TRUTH)
+    hits = {n: 0 for n in FREE}
+    widths = {n: [] for n in FREE}
+    start = time.perf_counter()
+    for seed in range(replicates):
+        likelihood = _likelihood(times, seed)
+        # A start away from the truth (+10 %), as a fit that knows only the neighbourhood.
+        first = {**truth, **{n: truth[n] * 1.1 for n in FREE}}
+        best = maximize_likelihood(likelihood, first, FREE, BOUNDS)
+        result = profile_likelihood(likelihood, best.params, FREE, BOUNDS, workers=workers)
+        for name in FREE:
+            interval = result.intervals[name]
+            hits[name] += interval["lower"] <= truth[name] <= interval["upper"]
+            widths[name].append(interval["upper"] - interval["lower"])
+        if (seed + 1) % 10 == 0:
+            print(f"  {seed + 1} replicates, {time.perf_counter() - start:.0f} s", flush=True)
+    rows = [{"parameter": n, "truth": truth[n], "covered": hits[n], "replicates": replicates,
+             "coverage": hits[n] / replicates, "mean_width": float(np.mean(widths[n]))} for n in FREE]
+    return pd.DataFrame(rows)
+
+
+def timing(workers: int) -> tuple[float, float, object]:
+    times = np.arange(1.2, 24.0 + 1e-9, 1.2)  # 20 times x 10 layers = 200 observations
+    likelihood = _likelihood(times, seed=1)
+    cost = simulation_cost(times)
+    start = time.perf_counter()
+    best = maximize_likelihood(likelihood, params_dict(TRUTH), FREE, BOUNDS)
+    result = profile_likelihood(likelihood, best.params, FREE, BOUNDS, workers=workers)
+    return time.perf_counter() - start, cost, result
+
+
+def mcmc(workers: int, walkers: int, steps: int, out: str) -> None:
+    from woundflow.fitting.sampling import sample_posterior
+
+    elapsed, cost, profiles = timing(workers)
+    print(f"profiles: {elapsed:.1f} s, {len(profiles.table)} profile points")
+    likelihood = _likelihood(np.arange(1.2, 24.0 + 1e-9, 1.2), seed=1)
+    result = sample_posterior(likelihood, params_dict(TRUTH), {n: BOUNDS[n] for n in FREE}, out,
+                              n_walkers=walkers, n_steps=steps, workers=workers, checkpoint_s=30)
+    per = result.elapsed_s / max(result.n_evaluations, 1)
+    print(f"MCMC {walkers} walkers x {steps} steps: {result.elapsed_s:.1f} s wall, {result.n_evaluations} "
+          f"simulations, {1e3 * per:.2f} ms per simulation on {workers} workers (serial cost {1e3 * cost:.2f} ms), "
+          f"burn-in {result.burn}, acceptance {result.acceptance:.2f}")
+    summary = result.summary.set_index("parameter")
+    rows = []
+    for name in FREE:
+        interval = profiles.intervals[name]
+        profile_width = interval["upper"] - interval["lower"]
+        mcmc_width = summary.loc[name, "q97.5"] - summary.loc[name, "q2.5"]
+        rows.append({"parameter": name, "profile_lower": interval["lower"], "profile_upper": interval["upper"],
+                     "mcmc_q2.5": summary.loc[name, "q2.5"], "mcmc_q97.5": summary.loc[name, "q97.5"],
+                     "width_ratio": mcmc_width / profile_width, "tau": summary.loc[name, "tau"],
+                     "ess": summary.loc[name, "ess"]})
+    print(pd.DataFrame(rows).to_string(index=False, float_format=lambda v: f"{v:.5g}"))
+
+
+def identify(workers: int, noise: float) -> None:
+    times = np.arange(0.0, 24.0 + 1e-9, 1.0)
+    likelihood = _likelihood(times, seed=0, noise=noise)
+    free = ["beta", "zeta", "eta", "k_h", "gamma", "r_out"]
+    start = time.perf_counter()
+    best = maximize_likelihood(likelihood, params_dict(TRUTH), free, BOUNDS, max_nfev=400)
+    se = local_standard_errors(likelihood, best.params, free, BOUNDS)
+    result = profile_likelihood(likelihood, best.params, free, BOUNDS, workers=workers, max_points=40)
+    print(f"{likelihood.n} observations, noise SD {noise} um/h; {time.perf_counter() - start:.0f} s")
+    rows = []
+    for name in free:
+        interval = result.intervals[name]
+        part = result.table[(result.table["parameter"] == name) & (result.table["delta"] <= result.threshold)]
+        # Along the profile, how the others move with this one (the trade-offs).
+        slopes = {o: np.corrcoef(part["value"], part[o])[0, 1] if len(part) > 2 and part[o].std() > 0 else math.nan
+                  for o in free if o != name}
+        partner = max(slopes, key=lambda o: abs(slopes[o]) if math.isfinite(slopes[o]) else -1)
+        rows.append({"parameter": name, "truth": getattr(TRUTH, name), "estimate": best.params[name],
+                     "lower": interval["lower"], "upper": interval["upper"], "local_se": se[free.index(name)],
+                     "identifiable": interval["identifiable"], "strongest_partner": partner,
+                     "profile_corr": slopes[partner]})
+    print(pd.DataFrame(rows).to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    result.table.to_csv("identify_profiles.csv", index=False)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("part", choices=["coverage", "timing", "mcmc", "identify"])
+    parser.add_argument("--replicates", type=int, default=100)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--walkers", type=int, default=32)
+    parser.add_argument("--steps", type=int, default=2000)
+    parser.add_argument("--noise", type=float, default=1.0)
+    parser.add_argument("--out", default="bench_mcmc")
+    args = parser.parse_args()
+    if args.part == "coverage":
+        table = coverage(args.replicates, args.workers)
+        print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    elif args.part == "timing":
+        elapsed, cost, result = timing(args.workers)
+        print(f"profiles of {', '.join(FREE)} on 200 observations: {elapsed:.1f} s wall on {args.workers} workers, "
+              f"{len(result.table)} profile points; one simulation {1e3 * cost:.2f} ms (same process)")
+    elif args.part == "mcmc":
+        mcmc(args.workers, args.walkers, args.steps, args.out)
+    else:
+        identify(args.workers, args.noise)
+
+
+if __name__ == "__main__":
+    main()
