@@ -1,0 +1,500 @@
+"""Driver of the 2D solver: mesh the domain, integrate in time, detect closure and breakdowns.
+
+The discretization is in :mod:`woundflow.solvers.fem2d`; :func:`run2d` returns the raw
+records (positions, velocities, cell stresses and inelastic state at the output times) and
+:mod:`woundflow.fields2d` turns them into the Dataset of CONVENTIONS.md ("2D results").
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from woundflow import geometry
+from woundflow.errors import ParameterError, SolverError
+from woundflow.params import Params
+from woundflow.solvers import fem2d
+
+__all__ = ["DEFAULTS_2D", "Run2D", "run2d", "simulate2d", "make_mesh", "FIBERS", "resolve_shapes"]
+
+FIBERS = ("border", "radial")
+
+#: Numerical settings of the 2D solver (the convergence study is benchmarks/convergence2d.py).
+DEFAULTS_2D: dict[str, Any] = dict(
+    resolution=25.0,  # element size at the gap border, um
+    outer_factor=6.0,  # element size at grading_length from the border / resolution
+    tol=1e-5,  # local error tolerance on G per step
+    dt_max=0.5,
+    dt_initial=0.02,
+    newton_tol=1e-8,  # um, largest Newton correction
+    newton_iter=20,
+    max_steps=20_000,
+    ellipticity_check=True,
+    order=2,  # polynomial degree of the position field (1: P1 triangles, 2: P2)
+)
+
+
+@dataclass
+class Run2D:
+    """Raw result of :func:`run2d`."""
+
+    problem: fem2d.Problem
+    time: list[float] = field(default_factory=list)
+    x: list[np.ndarray] = field(default_factory=list)
+    v: list[np.ndarray] = field(default_factory=list)
+    g: list[np.ndarray] = field(default_factory=list)
+    sigma: list[np.ndarray] = field(default_factory=list)
+    closure_time: float = math.nan
+    onset_time: float = math.nan
+    n_steps: int = 0
+    n_rejected: int = 0
+    n_factor: int = 0
+    failure: str | None = None
+
+
+def check_options(options: dict[str, Any]) -> dict[str, Any]:
+    """Merge ``options`` with :data:`DEFAULTS_2D`, rejecting unknown or invalid ones."""
+    unknown = set(options) - set(DEFAULTS_2D)
+    if unknown:
+        raise ParameterError(
+            f"unknown 2D solver option(s) {', '.join(sorted(unknown))}; known: {', '.join(DEFAULTS_2D)}"
+        )
+    merged = {**DEFAULTS_2D, **{k: v for k, v in options.items() if v is not None}}
+    for name in ("resolution", "outer_factor", "tol", "dt_max", "dt_initial", "newton_tol"):
+        value = merged[name]
+        if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+            raise ParameterError(f"{name} must be a finite number > 0, got {value!r}")
+    if merged["outer_factor"] < 1:
+        raise ParameterError(f"outer_factor must be >= 1, got {merged['outer_factor']!r}")
+    return merged
+
+
+def make_mesh(params: Params, gap, outer=None, resolution: float = 25.0, outer_factor: float = 6.0) -> geometry.Mesh:
+    """Graded mesh of the tissue between ``gap`` and ``outer`` (default: circle r_out about the gap centroid)."""
+    gap_points = gap.boundary(resolution)
+    outer = outer if outer is not None else geometry.default_outer(params.r_out)
+    h_outer = outer_factor * resolution
+    centroid = geometry.polygon_centroid(gap_points)
+    outer_points = (
+        outer.boundary(h_outer, centroid) if not isinstance(outer, geometry.Polygon) else outer.boundary(h_outer)
+    )
+    # dense copies of the exact curves: P2 edge midpoints are placed on them (curved elements)
+    gap_curve = gap.boundary(resolution / 32)
+    outer_curve = (
+        outer.boundary(h_outer / 32, centroid)
+        if not isinstance(outer, geometry.Polygon)
+        else outer.boundary(h_outer / 32)
+    )
+    return geometry.mesh_domain(
+        gap_points, outer_points, resolution, h_outer, gap_curve=gap_curve, outer_curve=outer_curve
+    )
+
+
+def _equivalent_radius(problem: fem2d.Problem, x: np.ndarray) -> float:
+    return math.sqrt(max(problem.gap_area(x), 0.0) / math.pi)
+
+
+def _min_areal_rate(problem: fem2d.Problem, state: fem2d.State) -> float:
+    lgrad = problem.velocity_gradient(state.v, state.x)
+    return float(np.min(lgrad[:, 0, 0] + lgrad[:, 1, 1]))
+
+
+def _where(problem: fem2d.Problem, qp: int, x: np.ndarray) -> str:
+    cell = int(problem.qp_element[qp])
+    tri = problem.mesh.triangles[cell]
+    X = problem.mesh.points[tri].mean(axis=0)
+    xc = x[tri].mean(axis=0)
+    d = float(problem.mesh.border_distance[tri].mean())
+    return (
+        f"triangle {cell} at X = ({X[0]:.0f}, {X[1]:.0f}) um, {d:.0f} um from the initial border "
+        f"(now at ({xc[0]:.0f}, {xc[1]:.0f}) um)"
+    )
+
+
+def border_speed_modes(problem: fem2d.Problem, state: fem2d.State, n_modes: int = 8) -> tuple[float, np.ndarray]:
+    """Mean inward normal speed of the border and the amplitudes of its Fourier modes 1..n_modes in the
+    angle about the gap centroid (um/h)."""
+    nodes = problem.border
+    x, v = state.x[nodes], state.v[nodes]
+    tangent = np.roll(x, -1, axis=0) - np.roll(x, 1, axis=0)
+    normal = np.column_stack([tangent[:, 1], -tangent[:, 0]])  # into the gap for a CCW border... outward of it
+    normal /= np.linalg.norm(normal, axis=1)[:, None]
+    speed = -np.sum(v * normal, axis=1)  # inward (toward the gap interior) positive
+    center = x.mean(axis=0)
+    theta = np.arctan2(x[:, 1] - center[1], x[:, 0] - center[0])
+    weights = np.linalg.norm(tangent, axis=1) / 2
+    total = weights.sum()
+    mean = float(np.sum(weights * speed) / total)
+    n = np.arange(1, n_modes + 1)[:, None]
+    coeff = 2 * np.sum(weights * (speed - mean) * np.exp(-1j * n * theta), axis=1) / total
+    return mean, np.abs(coeff)
+
+
+def _instability_text(problem: fem2d.Problem, state: fem2d.State) -> str:
+    mean, modes = border_speed_modes(problem, state, 12)
+    n = int(np.argmax(modes)) + 1
+    return (
+        f"the border speed (mean {mean:.3g} um/h inward) carries a growing undulation, mode n = {n} about the gap "
+        f"centroid ({modes[n - 1]:.3g} um/h at t = {state.t:.4g} h): the border of the compressed tissue is unstable "
+        f"to border modes, so the quasi-static velocity problem becomes singular (a border_tension stabilizes it)"
+    )
+
+
+def _check_state(
+    problem: fem2d.Problem, state: fem2d.State, check_ellipticity: bool, margin0: np.ndarray, speed0: np.ndarray
+) -> None:
+    """Raise SolverError on an inverted triangle, loss of ellipticity (det Q <= 0) or a runaway border mode."""
+    jac = fem2d.det2(problem.deformation(state.x))
+    if np.any(jac <= 0):
+        cell = int(np.argmin(jac))
+        raise SolverError(
+            f"the mesh degenerated at t = {state.t:.4g} h: {_where(problem, cell, state.x)} is inverted "
+            f"(det F = {jac[cell]:.3g}); the border may be folding onto itself"
+        )
+    if check_ellipticity:
+        margin = fem2d.acoustic_margin(state.dpdf) / margin0
+        if np.any(margin <= 0):
+            cell = int(np.argmin(margin))
+            raise SolverError(
+                f"the velocity problem lost ellipticity at t = {state.t:.4g} h: det of the acoustic tensor <= 0 "
+                f"({margin[cell]:.3g} of its stress-free value) at {_where(problem, cell, state.x)}; the compressed "
+                f"fibers soften the tissue (fiber law 'paper'), so the quasi-static equilibrium is not unique beyond "
+                f"this time (use fiber_law='tension-only')"
+            )
+    mean, modes = border_speed_modes(problem, state)
+    # the border speed's undulation relative to its own initial pattern (shapes have one at t = 0)
+    runaway = modes - speed0
+    if np.max(runaway) > 0.5 * abs(mean):
+        raise SolverError(f"the border lost stability at t = {state.t:.4g} h: " + _instability_text(problem, state))
+
+
+def _output_targets(t_end: float, output_times, dt_output: float) -> np.ndarray:
+    if output_times is None:
+        n_out = int(math.floor(t_end / dt_output + 1e-9))
+        targets = np.arange(n_out + 1) * dt_output
+        if targets[-1] < t_end - 1e-9:
+            targets = np.append(targets, t_end)
+    else:
+        targets = np.unique(np.asarray(output_times, dtype=float))
+        if targets.size and (targets[0] < 0 or not np.all(np.isfinite(targets))):
+            raise ParameterError("output_times must be finite and >= 0 h")
+        targets = targets[targets <= t_end]
+    return targets
+
+
+class Stepper2D:
+    """The 2D model advanced between output times (the shape of the solver contract's Stepper).
+
+    ``advance(t_target)`` integrates with adaptive steps to ``t_target`` or stops at closure
+    (returns True; ``t`` is then the closure time); ``state`` is the current solution.
+    """
+
+    def __init__(self, problem: fem2d.Problem, opts: dict[str, Any]) -> None:
+        self.problem = problem
+        self.opts = opts
+        self.factor = fem2d.Factorization()
+        g0 = np.broadcast_to(np.eye(2), (problem.n_qp, 2, 2)).copy()
+        self.state = fem2d.equilibrium_state(
+            problem, 0.0, g0, problem.points, opts["newton_tol"], int(opts["newton_iter"]), self.factor
+        )
+        fem2d.add_velocity(problem, self.state, self.factor)
+        self.margins = (fem2d.acoustic_margin(self.state.dpdf), border_speed_modes(problem, self.state)[1])
+        self.dt = opts["dt_initial"]
+        self.closure_radius = problem.params.closure_radius_um
+        self.areal_min = _min_areal_rate(problem, self.state)
+        self.onset_time = 0.0 if self.areal_min < 0 else math.nan
+        self.closure_time = math.nan
+        self.n_steps = 0
+        self.n_rejected = 0
+
+    @property
+    def t(self) -> float:
+        return self.state.t
+
+    @property
+    def radius(self) -> float:
+        """Equivalent radius sqrt(A / pi) of the gap now (um)."""
+        return _equivalent_radius(self.problem, self.state.x)
+
+    def advance(self, t_target: float, progress: Callable[[float, float], None] | None = None) -> bool:
+        """Integrate to ``t_target``; True if the gap closed first (then ``t`` is the closure time).
+
+        Raises:
+            SolverError: breakdown (ellipticity, border modes, inverted mesh) or a collapsing step.
+        """
+        opts, problem = self.opts, self.problem
+        tol_x, n_iter = opts["newton_tol"], int(opts["newton_iter"])
+        while self.state.t < t_target - 1e-12:
+            if self.n_steps >= opts["max_steps"]:
+                raise SolverError(
+                    f"the maximum number of time steps ({opts['max_steps']}) was exceeded at t = {self.t:.4g} h"
+                )
+            step = min(self.dt, opts["dt_max"], t_target - self.state.t)
+            new, err = self._try_step(step, tol_x, n_iter)
+            if new is None:
+                continue
+            fem2d.add_velocity(problem, new, self.factor)
+            _check_state(problem, new, opts["ellipticity_check"], *self.margins)
+            self.n_steps += 1
+            if _equivalent_radius(problem, new.x) <= self.closure_radius:
+                new = _closure_state(problem, self.state, new, step, self.closure_radius, tol_x, n_iter, self.factor)
+                self._track_onset(new)
+                self.state, self.closure_time = new, new.t
+                return True
+            self._track_onset(new)
+            self.state = new
+            self.dt = step * min(5.0, max(0.2, 0.9 * max(err, 1e-12) ** (-1 / 3)))
+            if progress is not None:
+                progress(self.t, self.radius)
+        return False
+
+    def _try_step(self, step: float, tol_x: float, n_iter: int):
+        """One attempted step: (new state, scaled error), or (None, inf) after a rejection."""
+        last_newton = math.nan
+        try:
+            new, err = fem2d.rk_step(self.problem, self.state, step, tol_x, n_iter, self.factor)
+            err /= self.opts["tol"]
+        except fem2d._NewtonFailure as failure:
+            new, err, last_newton = None, math.inf, failure.step
+        if err <= 1.0:
+            return new, err
+        self.n_rejected += 1
+        self.dt = step * (0.25 if new is None else max(0.2, 0.9 * err ** (-1 / 3)))
+        if self.dt < 1e-4:
+            why = (
+                f"Newton's method for the equilibrium did not converge (last correction {last_newton:.3g} um)"
+                if new is None
+                else "the error estimate did not fall below the tolerance"
+            )
+            raise SolverError(
+                f"the time step fell below 1e-4 h at t = {self.t:.5g} h (equivalent radius {self.radius:.4g} um): "
+                f"{why}; " + _instability_text(self.problem, self.state)
+            )
+        return None, math.inf
+
+    def _track_onset(self, new: fem2d.State) -> None:
+        """First time the areal rate turns negative somewhere (linear in time between steps)."""
+        areal = _min_areal_rate(self.problem, new)
+        if math.isnan(self.onset_time) and areal < 0 <= self.areal_min:
+            self.onset_time = self.state.t + (new.t - self.state.t) * self.areal_min / (self.areal_min - areal)
+        self.areal_min = areal
+
+
+def run2d(
+    params: Params,
+    gap,
+    *,
+    outer=None,
+    t_end: float = 48.0,
+    fibers: str = "border",
+    output_times: Sequence[float] | None = None,
+    dt_output: float = 0.5,
+    progress: Callable[[float, float], None] | None = None,
+    raise_on_failure: bool = True,
+    mesh: geometry.Mesh | None = None,
+    **options: Any,
+) -> Run2D:
+    """Integrate the 2D model from F_e = I (`2DIC`) until closure or ``t_end``.
+
+    Args:
+        params: Model parameters (``border_tension`` and ``fiber_law`` honoured when present).
+        gap: A :mod:`woundflow.geometry` gap shape.
+        outer: Outer boundary (default: circle of ``params.r_out`` about the gap centroid).
+        t_end: Final time (h).
+        fibers: ``"border"`` or ``"radial"`` fiber normals.
+        output_times: Output times (h); default every ``dt_output``. The closure time is appended.
+        progress: Called as ``progress(t, equivalent_radius)`` after each step.
+        raise_on_failure: If False, a breakdown ends the run and is reported in ``Run2D.failure``
+            with the frames up to it; if True it raises.
+        mesh: A prepared mesh (else built from gap/outer and ``resolution``).
+        **options: See :data:`DEFAULTS_2D`.
+
+    Raises:
+        SolverError: Loss of ellipticity, mesh degeneration, Newton failure or a collapsing step;
+            the message says when, where and why.
+    """
+    opts = check_options(options)
+    if fibers not in FIBERS:
+        raise ParameterError(f"unknown fibers {fibers!r}; choose one of {', '.join(FIBERS)}")
+    if not (t_end > 0) or not math.isfinite(t_end):
+        raise ParameterError(f"t_end must be a finite time > 0 h, got {t_end!r}")
+    if mesh is None:
+        mesh = make_mesh(params, gap, outer, opts["resolution"], opts["outer_factor"])
+    problem = fem2d.build_problem(params, mesh, fibers, int(opts["order"]))
+    targets = list(_output_targets(t_end, output_times, dt_output))
+    result = Run2D(problem)
+    stepper = Stepper2D(problem, opts)
+
+    def record(s: fem2d.State) -> None:
+        result.time.append(s.t)
+        result.x.append(s.x.copy())
+        result.v.append(s.v.copy())
+        result.g.append(s.g.copy())
+        result.sigma.append(s.sigma.copy())
+
+    if targets and targets[0] == 0.0:
+        record(stepper.state)
+        targets.pop(0)
+    try:
+        for t_target in targets + ([t_end] if not targets or targets[-1] < t_end else []):
+            closed = stepper.advance(t_target, progress)
+            if closed or t_target in targets:
+                record(stepper.state)
+            if closed:
+                break
+    except SolverError as exc:
+        if raise_on_failure:
+            raise
+        result.failure = str(exc)
+    result.closure_time, result.onset_time = stepper.closure_time, stepper.onset_time
+    result.n_steps, result.n_rejected, result.n_factor = stepper.n_steps, stepper.n_rejected, stepper.factor.n_factor
+    return result
+
+
+def _closure_state(problem, old, new, step, closure_r, tol_x, n_iter, factor) -> fem2d.State:
+    """Re-take the last step so that it ends at equivalent radius = closure radius (secant on the area)."""
+    target = math.pi * closure_r**2
+    lo, a_lo, hi, a_hi = 0.0, problem.gap_area(old.x), step, problem.gap_area(new.x)
+    for _ in range(8):
+        trial = lo + (hi - lo) * (a_lo - target) / (a_lo - a_hi)
+        cand, _ = fem2d.rk_step(problem, old, trial, tol_x, n_iter, factor)
+        fem2d.add_velocity(problem, cand, factor)
+        area = problem.gap_area(cand.x)
+        if abs(area - target) <= 1e-6 * target:
+            return cand
+        if area > target:
+            lo, a_lo = trial, area
+        else:
+            hi, a_hi, new = trial, area, cand
+    return new
+
+
+def resolve_shapes(params: Params, gap, outer):
+    """Gap and outer boundary objects from shapes or their string forms (``circle``: radius r0)."""
+    if gap is None:
+        gap = geometry.Circle(params.r0)
+    if isinstance(gap, str):
+        gap = geometry.parse_gap(gap, params.r0)
+    if isinstance(outer, str):
+        outer = geometry.parse_outer(outer, params.r_out)
+    shapes = (geometry.Circle, geometry.Ellipse, geometry.FourierCircle, geometry.Polygon)
+    if not isinstance(gap, shapes):
+        raise ParameterError(f"gap must be a woundflow.geometry shape or its string form, got {type(gap).__name__}")
+    if outer is not None and not isinstance(outer, (geometry.OuterCircle, geometry.Rectangle, geometry.Polygon)):
+        raise ParameterError(
+            f"outer must be OuterCircle, Rectangle or Polygon (or a string), got {type(outer).__name__}"
+        )
+    return gap, outer
+
+
+def simulate2d(
+    params: Params,
+    gap=None,
+    *,
+    outer=None,
+    t_end: float = 48.0,
+    resolution: float | None = None,
+    fibers: str = "border",
+    output_times: Sequence[float] | None = None,
+    progress: bool | Callable[[float, float], None] = False,
+    dt_output: float = 0.5,
+    on_breakdown: str = "raise",
+    **options: Any,
+):
+    """Solve the 2D model (`2Dsystem`, `2DIC`, `2DBC`) for any gap shape; returns an ``xarray.Dataset``.
+
+    Args:
+        params: Model parameters (``border_tension`` and ``fiber_law`` are honoured when present).
+        gap: A :mod:`woundflow.geometry` shape or its string form (default: circle of radius r0).
+        outer: Outer boundary (v = 0); default a circle of radius r_out about the gap centroid.
+        t_end: Final time (h) if the gap has not closed before.
+        resolution: Element size at the gap border (um); default :data:`DEFAULTS_2D`.
+        fibers: ``"border"`` (normal of the distance to the initial border) or ``"radial"``.
+        output_times: Output times (h); default every ``dt_output``; the first frame is t = 0 with
+            the instantaneous elastic velocity, the last the closure (equivalent radius = closure_radius).
+        progress: True for a progress bar on stderr, or a callable ``f(t, equivalent_radius)``.
+        dt_output: Output interval (h) when ``output_times`` is None.
+        on_breakdown: ``"raise"`` (a :class:`SolverError` saying when, where and why) or ``"truncate"``
+            (return the frames before the breakdown, with its message in ``attrs["breakdown"]``).
+        **options: Numerical settings, see :data:`DEFAULTS_2D`.
+
+    Returns:
+        The Dataset of :mod:`woundflow.fields2d` with ``closure_time`` and ``onset_time`` attributes.
+    """
+    import time as _time
+
+    from woundflow.fields2d import build_dataset_2d
+
+    if not isinstance(params, Params):
+        raise ParameterError(f"params must be a woundflow.Params, got {type(params).__name__}")
+    if on_breakdown not in ("raise", "truncate"):
+        raise ParameterError(f"on_breakdown must be 'raise' or 'truncate', got {on_breakdown!r}")
+    gap, outer = resolve_shapes(params, gap, outer)
+    wall = _time.perf_counter()
+    bar, tracker = _progress_tracker(progress, t_end)
+    try:
+        run = run2d(
+            params,
+            gap,
+            outer=outer,
+            t_end=t_end,
+            fibers=fibers,
+            output_times=output_times,
+            dt_output=dt_output,
+            progress=tracker,
+            raise_on_failure=on_breakdown == "raise",
+            resolution=resolution,
+            **options,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
+    opts = check_options({**options, "resolution": resolution})
+    attrs = {
+        "solver": "fem2d",
+        "order": int(opts["order"]),
+        "resolution": float(opts["resolution"]),
+        "outer_factor": float(opts["outer_factor"]),
+        "tol": float(opts["tol"]),
+        "t_end": float(t_end),
+        "gap": gap.describe(),
+        "outer": (outer or geometry.default_outer(params.r_out)).describe(),
+        "fibers": fibers,
+        "n_cells": int(run.problem.mesh.triangles.shape[0]),
+        "n_nodes": int(run.problem.points.shape[0]),
+        "closure_time": run.closure_time,
+        "onset_time": run.onset_time,
+        "n_steps": run.n_steps,
+        "n_rejected": run.n_rejected,
+        "wall_time_s": _time.perf_counter() - wall,
+        "border_tension": float(run.problem.border_tension),
+        "fiber_law": "tension-only" if run.problem.tension_only else "paper",
+    }
+    if run.failure:
+        attrs["breakdown"] = run.failure
+    return build_dataset_2d(run, params, attrs)
+
+
+def _progress_tracker(progress, t_end):
+    if progress is True:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(
+            total=float(t_end),
+            unit="h",
+            desc="simulate2d",
+            disable=None,
+            mininterval=0.2,
+            bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} h [{elapsed}<{remaining}]",
+        )
+
+        def tracker(t: float, radius: float) -> None:
+            bar.update(min(t, float(t_end)) - bar.n)
+            bar.set_postfix_str(f"R_eq={radius:.0f} um", refresh=False)
+
+        return bar, tracker
+    return None, (progress or None)
