@@ -2,15 +2,17 @@
 
 Run from the repository root (each part prints its table):
 
-    python benchmarks/bench_uncertainty.py coverage --replicates 100 --workers 2
+    python benchmarks/bench_uncertainty.py coverage --replicates 100 --workers 2 --n-cells 48
     python benchmarks/bench_uncertainty.py timing --workers 2
     python benchmarks/bench_uncertainty.py mcmc --workers 2          # 32 walkers x 2000 steps
     python benchmarks/bench_uncertainty.py identify --workers 2
 
 coverage: synthetic replicates of one truth (control-fiber; 10 layers at 2, 4, ..., 24 h,
-Gaussian noise SD 1 um/h, seeds 0..R-1), each fitted without a grid search (maximum
-likelihood from the truth's neighbourhood, then profiles of beta, zeta, eta, gamma with
-the unknown noise level profiled out); prints how often the 95 % interval contains the truth.
+Gaussian noise SD 1 um/h, seeds 0..R-1; data and fit at the same solver resolution, so the
+model is exact and only the statistics are tested; --n-cells 48 halves the cost), each
+fitted without a grid search (maximum likelihood from the truth's neighbourhood, then
+profiles of beta, zeta, eta, gamma with the unknown noise level profiled out); prints how
+often the 95 % interval contains the truth.
 
 timing: profiles of 4 parameters on 200 observations (10 layers x 20 times), wall time
 and the cost of one simulation measured in the same process.
@@ -43,9 +45,14 @@ BOUNDS = {"beta": (0.0, 0.1), "zeta": (0.0, 0.05), "eta": (0.0, 200.0), "gamma":
           "k_h": (0.05, 0.95), "r_out": (1200.0, 6000.0)}
 
 
+#: Solver resolution of data and fit (``--n-cells``; None: the solver's default).
+N_CELLS: int | None = None
+
+
 def _likelihood(times, seed: int, noise: float = 1.0) -> GaussianLikelihood:
-    obs = LayerObservations.from_table(synthesize(TRUTH, times, noise=noise, seed=seed), f"seed {seed}")
-    return GaussianLikelihood(LayerObjective(obs))
+    obs = LayerObservations.from_table(synthesize(TRUTH, times, noise=noise, seed=seed, n_cells=N_CELLS),
+                                       f"seed {seed}")
+    return GaussianLikelihood(LayerObjective(obs, n_cells=N_CELLS))
 
 
 def simulation_cost(times, repeats: int = 20) -> float:
@@ -74,7 +81,8 @@ def coverage(replicates: int, workers: int) -> pd.DataFrame:
             hits[name] += interval["lower"] <= truth[name] <= interval["upper"]
             widths[name].append(interval["upper"] - interval["lower"])
         if (seed + 1) % 10 == 0:
-            print(f"  {seed + 1} replicates, {time.perf_counter() - start:.0f} s", flush=True)
+            running = ", ".join(f"{n} {hits[n]}/{seed + 1}" for n in FREE)
+            print(f"  {seed + 1} replicates, {time.perf_counter() - start:.0f} s: covered {running}", flush=True)
     rows = [{"parameter": n, "truth": truth[n], "covered": hits[n], "replicates": replicates,
              "coverage": hits[n] / replicates, "mean_width": float(np.mean(widths[n]))} for n in FREE]
     return pd.DataFrame(rows)
@@ -149,7 +157,10 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--noise", type=float, default=1.0)
     parser.add_argument("--out", default="bench_mcmc")
+    parser.add_argument("--n-cells", type=int, default=None, help="solver resolution of data and fit")
     args = parser.parse_args()
+    global N_CELLS
+    N_CELLS = args.n_cells
     if args.part == "coverage":
         table = coverage(args.replicates, args.workers)
         print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))

@@ -168,11 +168,14 @@ class MaximumLikelihood:
         params: Every parameter at the optimum (free ones fitted, the others as given).
         nll: Negative log-likelihood there.
         nfev: Residual evaluations used.
+        chi2: Sum of the squared scaled residuals there (failed simulations penalized); with
+            the unknown noise level, the paper's error squared.
     """
 
     params: dict[str, float]
     nll: float
     nfev: int
+    chi2: float = math.nan
 
 
 def maximize_likelihood(
@@ -183,6 +186,7 @@ def maximize_likelihood(
     start: Mapping[str, float] | None = None,
     max_nfev: int = 200,
     diff_step: float = 1e-3,
+    tolerances: tuple[float, float, float] = (1e-10, 1e-12, 1e-10),
 ) -> MaximumLikelihood:
     """Bounded least squares on the scaled residuals (``scipy.optimize.least_squares``, trf).
 
@@ -198,13 +202,15 @@ def maximize_likelihood(
         start: Start of the free parameters (default: their values in ``base``).
         max_nfev: Most residual evaluations.
         diff_step: Finite-difference step, relative to each parameter's range.
+        tolerances: ``(xtol, ftol, gtol)`` of ``least_squares``.
     """
     from scipy.optimize import least_squares
 
     base = dict(base)
     free = list(free)
     if not free:
-        return MaximumLikelihood(base, likelihood.nll(base), 1)
+        scaled = likelihood.scaled_residuals(base)
+        return MaximumLikelihood(base, likelihood.nll_of(scaled), 1, float(np.sum(scaled * scaled)))
     bounds = check_bounds(free, bounds)
     lo = np.array([bounds[n][0] for n in free])
     span = np.array([bounds[n][1] - bounds[n][0] for n in free])
@@ -223,10 +229,12 @@ def maximize_likelihood(
 
     first = {**base, **(start or {})}
     z0 = np.clip((np.array([first[n] for n in free]) - lo) / span, 0.0, 1.0)
+    xtol, ftol, gtol = tolerances
     solution = least_squares(residual, z0, bounds=(0.0, 1.0), method="trf", diff_step=diff_step, x_scale=1.0,
-                             max_nfev=max_nfev, xtol=1e-10, ftol=1e-12, gtol=1e-10)
-    params = to_params(solution.x)
-    return MaximumLikelihood(params, likelihood.nll_of(residual(solution.x)), int(solution.nfev))
+                             max_nfev=max_nfev, xtol=xtol, ftol=ftol, gtol=gtol)
+    scaled = residual(solution.x)
+    return MaximumLikelihood(to_params(solution.x), likelihood.nll_of(scaled), int(solution.nfev),
+                             float(np.sum(scaled * scaled)))
 
 
 def describe(likelihood: GaussianLikelihood) -> dict[str, Any]:

@@ -95,29 +95,10 @@ def _best_rows(grid: pd.DataFrame, n: int) -> pd.DataFrame:
 def _refine(objective: LayerObjective, base: dict[str, float], free: list[str],
             bounds: dict[str, tuple[float, float]], start: dict[str, float], max_nfev: int
             ) -> tuple[dict[str, float], float, int]:
-    from scipy.optimize import least_squares
-
-    lo = np.array([bounds[n][0] for n in free])
-    span = np.array([bounds[n][1] - bounds[n][0] for n in free])
-    penalty = 1e3 + np.abs(objective.observations.velocity)
-
-    def to_params(z: np.ndarray) -> dict[str, float]:
-        values = lo + np.clip(z, 0.0, 1.0) * span
-        return {**base, **{n: float(v) for n, v in zip(free, values)}}
-
-    def residual(z: np.ndarray) -> np.ndarray:
-        try:
-            res = objective.residuals(to_params(z))
-        except WoundflowError:
-            return penalty
-        return np.where(np.isfinite(res), res, penalty)
-
-    z0 = np.array([(start[n] - bounds[n][0]) / (bounds[n][1] - bounds[n][0]) for n in free])
-    solution = least_squares(residual, np.clip(z0, 0.0, 1.0), bounds=(0.0, 1.0), method="trf",
-                             diff_step=1e-3, x_scale=1.0, max_nfev=max_nfev, xtol=1e-8, ftol=1e-10)
-    params = to_params(solution.x)
-    error = float(np.sqrt(np.sum(residual(solution.x) ** 2)))
-    return params, error, int(solution.nfev)
+    """Least squares on the paper's error from ``start``: (params, error, evaluations)."""
+    best = maximize_likelihood(GaussianLikelihood(objective, "none"), base, free, bounds, start, max_nfev,
+                               tolerances=(1e-8, 1e-10, 1e-8))
+    return best.params, math.sqrt(best.chi2), best.nfev
 
 
 def _entry(params: Mapping[str, float], error: float) -> dict[str, Any]:

@@ -27,7 +27,7 @@ from woundflow.fitting.likelihood import (
 from woundflow.fitting.objective import LayerObjective
 
 __all__ = ["parameter_uncertainty", "lr_threshold", "local_covariance", "local_standard_errors", "profile_parameter",
-           "profile_interval", "ProfileResult", "profile_likelihood"]
+           "profile_interval", "profile_threshold", "ProfileResult", "profile_likelihood"]
 
 
 def parameter_uncertainty(
@@ -76,6 +76,23 @@ def lr_threshold(level: float = 0.95) -> float:
     if not (0 < level < 1):
         raise ParameterError(f"level must be in (0, 1), got {level!r}")
     return float(chi2.ppf(level, 1))
+
+
+def profile_threshold(likelihood: GaussianLikelihood, n_free: int, level: float = 0.95) -> float:
+    """The threshold of 2 (nll - nll_min) for a ``level`` interval of one parameter.
+
+    With known standard deviations: chi2_1(level) (:func:`lr_threshold`). With the unknown
+    noise level profiled out, 2 (nll - nll_min) = n log(RSS / RSS_min), and the threshold is
+    n log(1 + F_{1, n-k}(level) / (n - k)): the interval of the F test, exact for a model
+    linear in its parameters (n observations, k free parameters), where chi2_1 is only the
+    large-n limit (3.99 instead of 3.84 at n = 120, k = 4).
+    """
+    if likelihood.sd is not None:
+        return lr_threshold(level)
+    from scipy.stats import f
+
+    dof = max(likelihood.n - int(n_free), 1)
+    return float(likelihood.n * math.log1p(f.ppf(level, 1, dof) / dof))
 
 
 def local_covariance(likelihood: GaussianLikelihood, params: Mapping[str, float], free: Sequence[str],
@@ -221,10 +238,11 @@ def _root_interpolate(x0: float, d0: float, x1: float, d1: float, threshold: flo
     return float(x0 + (target - s0) * (x1 - x0) / (s1 - s0))
 
 
-def profile_interval(values: np.ndarray, nll: np.ndarray, bounds: tuple[float, float], level: float = 0.95
-                     ) -> dict[str, Any]:
-    """The likelihood-ratio interval of one profile: where 2 (nll - min nll) crosses the
-    chi^2_1 ``level`` quantile, interpolated in the signed root (exact for a quadratic profile).
+def profile_interval(values: np.ndarray, nll: np.ndarray, bounds: tuple[float, float], level: float = 0.95,
+                     threshold: float | None = None) -> dict[str, Any]:
+    """The likelihood-ratio interval of one profile: where 2 (nll - min nll) crosses
+    ``threshold`` (default the chi^2_1 ``level`` quantile, :func:`lr_threshold`),
+    interpolated in the signed root (exact for a quadratic profile).
 
     A side whose profile stays below the threshold up to the bound is open: its limit is
     the bound, ``lower_open``/``upper_open`` is true and the parameter is flagged not
@@ -233,7 +251,7 @@ def profile_interval(values: np.ndarray, nll: np.ndarray, bounds: tuple[float, f
     Returns:
         ``{"estimate", "lower", "upper", "level", "identifiable", "lower_open", "upper_open"}``.
     """
-    threshold = lr_threshold(level)
+    threshold = lr_threshold(level) if threshold is None else float(threshold)
     order = np.argsort(values)
     values, nll = np.asarray(values, float)[order], np.asarray(nll, float)[order]
     delta = 2 * (nll - np.nanmin(nll))
@@ -289,7 +307,8 @@ def profile_likelihood(
     For each free parameter theta_i, -log L is minimized over the other free parameters
     on values of theta_i walked from ``optimum`` (:func:`profile_parameter`; first steps
     half the local standard error); the ``level`` interval is where
-    2 (nll - nll_min) <= chi2_1(level) (:func:`profile_interval`). The profiles of the
+    2 (nll - nll_min) <= :func:`profile_threshold` (chi2_1(level), or its finite-sample F
+    form when the noise level is profiled out; :func:`profile_interval`). The profiles of the
     parameters run in parallel on the sweep executors (``workers``, ``scheduler``).
 
     Args:
@@ -313,7 +332,7 @@ def profile_likelihood(
     free = list(free)
     bounds = check_bounds(free, bounds)
     optimum = {k: v for k, v in optimum.items() if k != "nll"}
-    threshold = lr_threshold(level)
+    threshold = profile_threshold(likelihood, len(free), level)
     se = local_standard_errors(likelihood, optimum, free, bounds)
     spans = np.array([bounds[n][1] - bounds[n][0] for n in free])
     steps = np.where(np.isfinite(se), 0.5 * se, spans / 8)
@@ -340,6 +359,7 @@ def profile_likelihood(
     intervals = {}
     for name in free:
         part = table[table["parameter"] == name]
-        intervals[name] = profile_interval(part["value"].to_numpy(), part["nll"].to_numpy(), bounds[name], level)
+        intervals[name] = profile_interval(part["value"].to_numpy(), part["nll"].to_numpy(), bounds[name], level,
+                                           threshold)
     table = table[["parameter", "value", "nll", "delta", *free]]
     return ProfileResult(table, intervals, best_optimum, float(best["nll"]), threshold, time.perf_counter() - start)
