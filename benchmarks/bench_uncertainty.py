@@ -27,7 +27,6 @@ five model parameters and r_out on noise-free-shaped data with noise SD 1 um/h.
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
 import numpy as np
@@ -36,7 +35,7 @@ import pandas as pd
 import woundflow as wf
 from woundflow.fitting import LayerObjective, LayerObservations, simulated_layer_velocities, synthesize
 from woundflow.fitting.likelihood import GaussianLikelihood, maximize_likelihood
-from woundflow.fitting.uncertainty import local_standard_errors, profile_likelihood
+from woundflow.fitting.uncertainty import local_covariance, local_standard_errors, profile_likelihood
 from woundflow.sweeps import params_dict
 
 TRUTH = wf.preset("control-fiber")
@@ -132,19 +131,21 @@ def identify(workers: int, noise: float) -> None:
     se = local_standard_errors(likelihood, best.params, free, BOUNDS)
     result = profile_likelihood(likelihood, best.params, free, BOUNDS, workers=workers, max_points=40)
     print(f"{likelihood.n} observations, noise SD {noise} um/h; {time.perf_counter() - start:.0f} s")
+    cov = local_covariance(likelihood, result.optimum, free, BOUNDS)
+    sd = np.sqrt(np.diag(cov))
+    corr = pd.DataFrame(cov / np.outer(sd, sd), index=free, columns=free)
     rows = []
     for name in free:
         interval = result.intervals[name]
-        part = result.table[(result.table["parameter"] == name) & (result.table["delta"] <= result.threshold)]
-        # Along the profile, how the others move with this one (the trade-offs).
-        slopes = {o: np.corrcoef(part["value"], part[o])[0, 1] if len(part) > 2 and part[o].std() > 0 else math.nan
-                  for o in free if o != name}
-        partner = max(slopes, key=lambda o: abs(slopes[o]) if math.isfinite(slopes[o]) else -1)
-        rows.append({"parameter": name, "truth": getattr(TRUTH, name), "estimate": best.params[name],
+        partners = corr[name].drop(name)
+        partner = str(partners.abs().idxmax())
+        rows.append({"parameter": name, "truth": getattr(TRUTH, name), "estimate": result.optimum[name],
                      "lower": interval["lower"], "upper": interval["upper"], "local_se": se[free.index(name)],
                      "identifiable": interval["identifiable"], "strongest_partner": partner,
-                     "profile_corr": slopes[partner]})
+                     "correlation": partners[partner]})
     print(pd.DataFrame(rows).to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    print("local correlation matrix (curvature of -log L at the optimum):")
+    print(corr.to_string(float_format=lambda v: f"{v:+.3f}"))
     result.table.to_csv("identify_profiles.csv", index=False)
 
 

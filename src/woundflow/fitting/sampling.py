@@ -284,7 +284,6 @@ def sample_posterior(
     from woundflow.sweeps.executors import make_executor
 
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     free = list(bounds)
     bounds = check_bounds(free, bounds)
     priors = dict(priors or {})
@@ -295,6 +294,7 @@ def sample_posterior(
         raise ParameterError(f"need an even number of walkers >= {2 * len(free)} and steps >= 1, "
                              f"got {n_walkers} walkers, {n_steps} steps")
     base = dict(base)
+    out_dir.mkdir(parents=True, exist_ok=True)
     _check_spec(out_dir, _spec(likelihood, base, free, bounds, priors, n_walkers, seed))
     chain_path, work = out_dir / CHAIN_FILE, out_dir / (CHAIN_FILE + ".partial")
     if chain_path.exists():
