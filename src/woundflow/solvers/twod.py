@@ -27,10 +27,10 @@ FIBERS = ("border", "radial")
 DEFAULTS_2D: dict[str, Any] = dict(
     resolution=25.0,  # element size at the gap border, um
     outer_factor=6.0,  # element size at grading_length from the border / resolution
-    tol=1e-5,  # local error tolerance on G per step
+    tol=1e-5,  # local error tolerance on G per step; <= 0: fixed steps of dt_max
     dt_max=0.5,
     dt_initial=0.02,
-    newton_tol=1e-8,  # um, largest Newton correction
+    newton_tol=1e-6,  # um, largest Newton correction (positions ~1e3 um: 1e-9 relative)
     newton_iter=20,
     max_steps=20_000,
     ellipticity_check=True,
@@ -64,7 +64,9 @@ def check_options(options: dict[str, Any]) -> dict[str, Any]:
             f"unknown 2D solver option(s) {', '.join(sorted(unknown))}; known: {', '.join(DEFAULTS_2D)}"
         )
     merged = {**DEFAULTS_2D, **{k: v for k, v in options.items() if v is not None}}
-    for name in ("resolution", "outer_factor", "tol", "dt_max", "dt_initial", "newton_tol"):
+    if not isinstance(merged["tol"], (int, float)) or not math.isfinite(merged["tol"]):
+        raise ParameterError(f"tol must be a finite number, got {merged['tol']!r}")
+    for name in ("resolution", "outer_factor", "dt_max", "dt_initial", "newton_tol"):
         value = merged[name]
         if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
             raise ParameterError(f"{name} must be a finite number > 0, got {value!r}")
@@ -135,7 +137,7 @@ def border_speed_modes(problem: fem2d.Problem, state: fem2d.State, n_modes: int 
 
 
 def _instability_text(problem: fem2d.Problem, state: fem2d.State) -> str:
-    mean, modes = border_speed_modes(problem, state, 12)
+    mean, modes = border_speed_modes(problem, state, 32)
     n = int(np.argmax(modes)) + 1
     return (
         f"the border speed (mean {mean:.3g} um/h inward) carries a growing undulation, mode n = {n} about the gap "
@@ -165,7 +167,7 @@ def _check_state(
                 f"fibers soften the tissue (fiber law 'paper'), so the quasi-static equilibrium is not unique beyond "
                 f"this time (use fiber_law='tension-only')"
             )
-    mean, modes = border_speed_modes(problem, state)
+    mean, modes = border_speed_modes(problem, state, speed0.size)
     # the border speed's undulation relative to its own initial pattern (shapes have one at t = 0)
     runaway = modes - speed0
     if np.max(runaway) > 0.5 * abs(mean):
@@ -202,8 +204,11 @@ class Stepper2D:
             problem, 0.0, g0, problem.points, opts["newton_tol"], int(opts["newton_iter"]), self.factor
         )
         fem2d.add_velocity(problem, self.state, self.factor)
-        self.margins = (fem2d.acoustic_margin(self.state.dpdf), border_speed_modes(problem, self.state)[1])
-        self.dt = opts["dt_initial"]
+        # border modes tracked: up to a quarter of the border points (the shortest resolved waves), at most 32
+        n_modes = int(min(32, max(8, problem.border.size // 8)))
+        self.margins = (fem2d.acoustic_margin(self.state.dpdf), border_speed_modes(problem, self.state, n_modes)[1])
+        self.fixed = opts["tol"] <= 0
+        self.dt = opts["dt_max"] if self.fixed else opts["dt_initial"]
         self.closure_radius = problem.params.closure_radius_um
         self.areal_min = _min_areal_rate(problem, self.state)
         self.onset_time = 0.0 if self.areal_min < 0 else math.nan
@@ -247,7 +252,8 @@ class Stepper2D:
                 return True
             self._track_onset(new)
             self.state = new
-            self.dt = step * min(5.0, max(0.2, 0.9 * max(err, 1e-12) ** (-1 / 3)))
+            if not self.fixed:
+                self.dt = step * min(5.0, max(0.2, 0.9 * max(err, 1e-12) ** (-1 / 3)))
             if progress is not None:
                 progress(self.t, self.radius)
         return False
@@ -257,7 +263,7 @@ class Stepper2D:
         last_newton = math.nan
         try:
             new, err = fem2d.rk_step(self.problem, self.state, step, tol_x, n_iter, self.factor)
-            err /= self.opts["tol"]
+            err = 0.0 if self.fixed else err / self.opts["tol"]
         except fem2d._NewtonFailure as failure:
             new, err, last_newton = None, math.inf, failure.step
         if err <= 1.0:
