@@ -40,8 +40,14 @@ from woundflow.sweeps import params_dict
 
 TRUTH = wf.preset("control-fiber")
 FREE = ["beta", "zeta", "eta", "gamma"]
-BOUNDS = {"beta": (0.0, 0.1), "zeta": (0.0, 0.05), "eta": (0.0, 200.0), "gamma": (0.005, 0.04),
-          "k_h": (0.05, 0.95), "r_out": (1200.0, 6000.0)}
+BOUNDS = {
+    "beta": (0.0, 0.1),
+    "zeta": (0.0, 0.05),
+    "eta": (0.0, 200.0),
+    "gamma": (0.005, 0.04),
+    "k_h": (0.05, 0.95),
+    "r_out": (1200.0, 6000.0),
+}
 
 
 #: Solver resolution of data and fit (``--n-cells``; None: the solver's default).
@@ -49,8 +55,9 @@ N_CELLS: int | None = None
 
 
 def _likelihood(times, seed: int, noise: float = 1.0) -> GaussianLikelihood:
-    obs = LayerObservations.from_table(synthesize(TRUTH, times, noise=noise, seed=seed, n_cells=N_CELLS),
-                                       f"seed {seed}")
+    obs = LayerObservations.from_table(
+        synthesize(TRUTH, times, noise=noise, seed=seed, n_cells=N_CELLS), f"seed {seed}"
+    )
     return GaussianLikelihood(LayerObjective(obs, n_cells=N_CELLS))
 
 
@@ -82,8 +89,17 @@ def coverage(replicates: int, workers: int) -> pd.DataFrame:
         if (seed + 1) % 10 == 0:
             running = ", ".join(f"{n} {hits[n]}/{seed + 1}" for n in FREE)
             print(f"  {seed + 1} replicates, {time.perf_counter() - start:.0f} s: covered {running}", flush=True)
-    rows = [{"parameter": n, "truth": truth[n], "covered": hits[n], "replicates": replicates,
-             "coverage": hits[n] / replicates, "mean_width": float(np.mean(widths[n]))} for n in FREE]
+    rows = [
+        {
+            "parameter": n,
+            "truth": truth[n],
+            "covered": hits[n],
+            "replicates": replicates,
+            "coverage": hits[n] / replicates,
+            "mean_width": float(np.mean(widths[n])),
+        }
+        for n in FREE
+    ]
     return pd.DataFrame(rows)
 
 
@@ -103,22 +119,40 @@ def mcmc(workers: int, walkers: int, steps: int, out: str) -> None:
     elapsed, cost, profiles = timing(workers)
     print(f"profiles: {elapsed:.1f} s, {len(profiles.table)} profile points")
     likelihood = _likelihood(np.arange(1.2, 24.0 + 1e-9, 1.2), seed=1)
-    result = sample_posterior(likelihood, params_dict(TRUTH), {n: BOUNDS[n] for n in FREE}, out,
-                              n_walkers=walkers, n_steps=steps, workers=workers, checkpoint_s=30)
+    result = sample_posterior(
+        likelihood,
+        params_dict(TRUTH),
+        {n: BOUNDS[n] for n in FREE},
+        out,
+        n_walkers=walkers,
+        n_steps=steps,
+        workers=workers,
+        checkpoint_s=30,
+    )
     per = result.elapsed_s / max(result.n_evaluations, 1)
-    print(f"MCMC {walkers} walkers x {steps} steps: {result.elapsed_s:.1f} s wall, {result.n_evaluations} "
-          f"simulations, {1e3 * per:.2f} ms per simulation on {workers} workers (serial cost {1e3 * cost:.2f} ms), "
-          f"burn-in {result.burn}, acceptance {result.acceptance:.2f}")
+    print(
+        f"MCMC {walkers} walkers x {steps} steps: {result.elapsed_s:.1f} s wall, {result.n_evaluations} "
+        f"simulations, {1e3 * per:.2f} ms per simulation on {workers} workers (serial cost {1e3 * cost:.2f} ms), "
+        f"burn-in {result.burn}, acceptance {result.acceptance:.2f}"
+    )
     summary = result.summary.set_index("parameter")
     rows = []
     for name in FREE:
         interval = profiles.intervals[name]
         profile_width = interval["upper"] - interval["lower"]
         mcmc_width = summary.loc[name, "q97.5"] - summary.loc[name, "q2.5"]
-        rows.append({"parameter": name, "profile_lower": interval["lower"], "profile_upper": interval["upper"],
-                     "mcmc_q2.5": summary.loc[name, "q2.5"], "mcmc_q97.5": summary.loc[name, "q97.5"],
-                     "width_ratio": mcmc_width / profile_width, "tau": summary.loc[name, "tau"],
-                     "ess": summary.loc[name, "ess"]})
+        rows.append(
+            {
+                "parameter": name,
+                "profile_lower": interval["lower"],
+                "profile_upper": interval["upper"],
+                "mcmc_q2.5": summary.loc[name, "q2.5"],
+                "mcmc_q97.5": summary.loc[name, "q97.5"],
+                "width_ratio": mcmc_width / profile_width,
+                "tau": summary.loc[name, "tau"],
+                "ess": summary.loc[name, "ess"],
+            }
+        )
     print(pd.DataFrame(rows).to_string(index=False, float_format=lambda v: f"{v:.5g}"))
 
 
@@ -139,10 +173,19 @@ def identify(workers: int, noise: float) -> None:
         interval = result.intervals[name]
         partners = corr[name].drop(name)
         partner = str(partners.abs().idxmax())
-        rows.append({"parameter": name, "truth": getattr(TRUTH, name), "estimate": result.optimum[name],
-                     "lower": interval["lower"], "upper": interval["upper"], "local_se": se[free.index(name)],
-                     "identifiable": interval["identifiable"], "strongest_partner": partner,
-                     "correlation": partners[partner]})
+        rows.append(
+            {
+                "parameter": name,
+                "truth": getattr(TRUTH, name),
+                "estimate": result.optimum[name],
+                "lower": interval["lower"],
+                "upper": interval["upper"],
+                "local_se": se[free.index(name)],
+                "identifiable": interval["identifiable"],
+                "strongest_partner": partner,
+                "correlation": partners[partner],
+            }
+        )
     print(pd.DataFrame(rows).to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     print("local correlation matrix (curvature of -log L at the optimum):")
     print(corr.to_string(float_format=lambda v: f"{v:+.3f}"))
@@ -167,8 +210,10 @@ def main() -> None:
         print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     elif args.part == "timing":
         elapsed, cost, result = timing(args.workers)
-        print(f"profiles of {', '.join(FREE)} on 200 observations: {elapsed:.1f} s wall on {args.workers} workers, "
-              f"{len(result.table)} profile points; one simulation {1e3 * cost:.2f} ms (same process)")
+        print(
+            f"profiles of {', '.join(FREE)} on 200 observations: {elapsed:.1f} s wall on {args.workers} workers, "
+            f"{len(result.table)} profile points; one simulation {1e3 * cost:.2f} ms (same process)"
+        )
     elif args.part == "mcmc":
         mcmc(args.workers, args.walkers, args.steps, args.out)
     else:

@@ -33,15 +33,40 @@ def _iteration(path) -> int:
 @pytest.fixture(scope="module")
 def data(tmp_path_factory):
     path = tmp_path_factory.mktemp("data") / "layers.csv"
-    synthesize(wf.preset("control-fiber"), np.arange(4.0, 24.1, 4.0), noise=1.0, seed=5, n_layers=3,
-               n_cells=32).to_csv(path, index=False)
+    synthesize(wf.preset("control-fiber"), np.arange(4.0, 24.1, 4.0), noise=1.0, seed=5, n_layers=3, n_cells=32).to_csv(
+        path, index=False
+    )
     return path
 
 
 def _args(data, out):
-    return ["sample", str(data), "--base", "control-fiber", "--param", "beta=0:0.1", "--param", "gamma=0.005:0.04",
-            "--walkers", "8", "--steps", str(STEPS), "--n-cells", "32", "--workers", "1", "--checkpoint", "0",
-            "--seed", "3", "--draws", "20", "--no-progress", "--out", str(out)]
+    return [
+        "sample",
+        str(data),
+        "--base",
+        "control-fiber",
+        "--param",
+        "beta=0:0.1",
+        "--param",
+        "gamma=0.005:0.04",
+        "--walkers",
+        "8",
+        "--steps",
+        str(STEPS),
+        "--n-cells",
+        "32",
+        "--workers",
+        "1",
+        "--checkpoint",
+        "0",
+        "--seed",
+        "3",
+        "--draws",
+        "20",
+        "--no-progress",
+        "--out",
+        str(out),
+    ]
 
 
 def test_kill_9_mid_run_then_rerun_gives_the_uninterrupted_chain(data, tmp_path):
@@ -54,8 +79,12 @@ def test_kill_9_mid_run_then_rerun_gives_the_uninterrupted_chain(data, tmp_path)
     out = tmp_path / "killed"
     code = "import sys; from woundflow.cli import main; sys.exit(main(sys.argv[1:]))"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
-    proc = subprocess.Popen([sys.executable, "-c", code, *_args(data, out), "--no-figures"], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code, *_args(data, out), "--no-figures"],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     deadline = time.monotonic() + 120
     while _iteration(out / "chain.h5") < 5 and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.01)

@@ -40,8 +40,9 @@ def test_negative_log_likelihood_of_each_noise_model_by_hand(noisy):
     for weights, expected in by_hand.items():
         assert GaussianLikelihood(objective, weights).nll(params) == pytest.approx(expected, rel=1e-12)
     fixed = GaussianLikelihood(objective, sigma=2.0)
-    assert fixed.nll(params) == pytest.approx(0.5 * np.sum((res / 2) ** 2) + n * math.log(2.0)
-                                              + 0.5 * n * math.log(2 * math.pi), rel=1e-12)
+    assert fixed.nll(params) == pytest.approx(
+        0.5 * np.sum((res / 2) ** 2) + n * math.log(2.0) + 0.5 * n * math.log(2 * math.pi), rel=1e-12
+    )
     # With the profiled level, the nll is minimal over sigma: the fixed-sigma nll at sigma_hat equals it.
     sigma_hat = math.sqrt(np.mean(res**2))
     assert GaussianLikelihood(objective, sigma=sigma_hat).nll(params) == pytest.approx(by_hand["none"], rel=1e-12)
@@ -103,8 +104,29 @@ def test_cli_fit_profile_writes_intervals_profiles_and_a_figure(tmp_path):
     table = synthesize(wf.preset("control-nofiber"), TIMES, noise=0.5, seed=2, n_layers=4)
     table.assign(velocity_sem=0.5).to_csv(data, index=False)
     out = tmp_path / "fit"
-    assert main(["fit", str(data), "--base", "control-nofiber", "--param", "beta=0.01,0.02",
-                 "--param", "gamma=0.02,0.028", "--profile", "--starts", "1", "--workers", "1", "--no-progress", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "fit",
+                str(data),
+                "--base",
+                "control-nofiber",
+                "--param",
+                "beta=0.01,0.02",
+                "--param",
+                "gamma=0.02,0.028",
+                "--profile",
+                "--starts",
+                "1",
+                "--workers",
+                "1",
+                "--no-progress",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     summary = json.loads((out / "fit.json").read_text())
     assert summary["likelihood"]["weights"] == "sem" and 0.6 < summary["likelihood"]["chi2_per_dof"] < 1.5
     assert set(summary["intervals"]) == {"beta", "gamma"}
@@ -121,15 +143,21 @@ def test_python_api_fits_r_out_and_writes_nothing_unless_asked(tmp_path, monkeyp
     truth = wf.preset("treated-fiber", r_out=2550.0)
     table = synthesize(truth, TIMES, noise=0.5, seed=3, n_layers=5)
     monkeypatch.chdir(tmp_path)
-    result = wf.fit(table, {"r_out": (1500.0, 5000.0), "gamma": (0.015, 0.035)}, base="treated-fiber",
-                    start={"r_out": 2000.0}, profile=True)
+    result = wf.fit(
+        table,
+        {"r_out": (1500.0, 5000.0), "gamma": (0.015, 0.035)},
+        base="treated-fiber",
+        start={"r_out": 2000.0},
+        profile=True,
+    )
     assert list(tmp_path.iterdir()) == []
     for name in ("r_out", "gamma"):
         interval = result.intervals[name]
         assert interval["identifiable"] and interval["lower"] < getattr(truth, name) < interval["upper"], name
     table = result.table().set_index("parameter")
     assert table.loc["r_out", "se"] > 0 and abs(result.correlation.loc["r_out", "gamma"]) <= 1
-    assert result.statistics["weights"] == "none" and result.simulate().inward.shape == (result.observations.times.size, 5)
+    assert result.statistics["weights"] == "none"
+    assert result.simulate().inward.shape == (result.observations.times.size, 5)
     paths = result.save(tmp_path / "saved", figures=False)
     assert json.loads(paths["fit"].read_text())["intervals"]["r_out"]["level"] == 0.95
 
@@ -143,8 +171,15 @@ def test_sobol_indices_of_a_parameter_without_effect_vanish(tmp_path):
     from woundflow.sensitivity import SensitivityOutcomes, local_sensitivities, sobol_indices
 
     outcomes = SensitivityOutcomes(times=(6.0,), layers=(1,), t_end=60.0, n_cells=32)
-    result = sobol_indices(wf.preset("control-nofiber"), {"gamma": (0.022, 0.03), "k_h": (0.3, 0.7)},
-                           tmp_path, n=16, outcomes=outcomes, workers=1, progress=False)
+    result = sobol_indices(
+        wf.preset("control-nofiber"),
+        {"gamma": (0.022, 0.03), "k_h": (0.3, 0.7)},
+        tmp_path,
+        n=16,
+        outcomes=outcomes,
+        workers=1,
+        progress=False,
+    )
     indices = result.indices.set_index(["output", "parameter"])
     assert len(result.samples) == 16 * 4
     for output in outcomes.names:

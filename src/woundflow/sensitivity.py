@@ -65,12 +65,21 @@ class SensitivityOutcomes:
         velocity = [f"v_L{layer}_t{t:g}" for layer in self.layers for t in self.times]
         return ["closure_time", "onset_time", *velocity]
 
-    def __call__(self, params: Mapping[str, float]) -> dict[str, float]:
+    def __call__(self, params: Mapping[str, float] | Params) -> dict[str, float]:
         p = params if isinstance(params, Params) else Params(**params)
-        sim = simulated_layer_velocities(p, [*self.times, self.t_end], max(self.layers), self.thickness,
-                                         n_cells=self.n_cells, tol=self.tol, radius=False)
-        out = {"closure_time": _censored(sim.closure_time, self.t_end),
-               "onset_time": _censored(sim.onset_time, self.t_end)}
+        sim = simulated_layer_velocities(
+            p,
+            [*self.times, self.t_end],
+            max(self.layers),
+            self.thickness,
+            n_cells=self.n_cells,
+            tol=self.tol,
+            radius=False,
+        )
+        out = {
+            "closure_time": _censored(sim.closure_time, self.t_end),
+            "onset_time": _censored(sim.onset_time, self.t_end),
+        }
         for layer in self.layers:
             for k, t in enumerate(self.times):
                 value = sim.inward[k, layer - 1]
@@ -141,21 +150,30 @@ def sobol_indices(
     table = result.table
     if result.n_failed:
         reasons = table["message"].replace("", np.nan).dropna().unique()[:3]
-        raise SolverError(f"{result.n_failed} of {len(table)} runs failed (e.g. {'; '.join(reasons)}); "
-                          "narrow the ranges")
+        raise SolverError(
+            f"{result.n_failed} of {len(table)} runs failed (e.g. {'; '.join(reasons)}); narrow the ranges"
+        )
     rows = []
     for output in outcomes.names:
         Y = table[output].to_numpy(float)
         analysis = sobol_analyze.analyze(problem, Y, calc_second_order=False, seed=seed)
         for j, name in enumerate(names):
-            rows.append({"output": output, "parameter": name, "S1": float(analysis["S1"][j]),
-                         "S1_conf": float(analysis["S1_conf"][j]), "ST": float(analysis["ST"][j]),
-                         "ST_conf": float(analysis["ST_conf"][j])})
+            rows.append(
+                {
+                    "output": output,
+                    "parameter": name,
+                    "S1": float(analysis["S1"][j]),
+                    "S1_conf": float(analysis["S1_conf"][j]),
+                    "ST": float(analysis["ST"][j]),
+                    "ST_conf": float(analysis["ST_conf"][j]),
+                }
+            )
     return SobolResult(pd.DataFrame(rows), table)
 
 
-def local_sensitivities(params: Params, names: Sequence[str], *, outcomes: SensitivityOutcomes | None = None,
-                        relative_step: float = 1e-2) -> pd.DataFrame:
+def local_sensitivities(
+    params: Params, names: Sequence[str], *, outcomes: SensitivityOutcomes | None = None, relative_step: float = 1e-2
+) -> pd.DataFrame:
     """Normalized local sensitivities (p / y) dy/dp at ``params`` (central differences).
 
     Returns:
@@ -186,8 +204,13 @@ def plot_sensitivity(indices: pd.DataFrame, local: pd.DataFrame | None = None):
     outputs = list(dict.fromkeys(indices["output"]))
     params = list(dict.fromkeys(indices["parameter"]))
     ncols = 2 if local is not None else 1
-    fig, axes = plt.subplots(1, ncols, figsize=(7 * ncols, 0.45 * len(outputs) * len(params) ** 0.5 + 3),
-                             constrained_layout=True, squeeze=False)
+    fig, axes = plt.subplots(
+        1,
+        ncols,
+        figsize=(7 * ncols, 0.45 * len(outputs) * len(params) ** 0.5 + 3),
+        constrained_layout=True,
+        squeeze=False,
+    )
     ax = axes[0, 0]
     height = 0.8 / len(params)
     y = np.arange(len(outputs))

@@ -30,8 +30,9 @@ from woundflow.params import Params, preset
 __all__ = ["Fit", "fit", "as_observations"]
 
 
-def as_observations(data: str | Path | pd.DataFrame | LayerObservations, condition: str | None = None
-                    ) -> LayerObservations:
+def as_observations(
+    data: str | Path | pd.DataFrame | LayerObservations, condition: str | None = None
+) -> LayerObservations:
     """Layer observations from a CSV path, a layer table or observations."""
     if isinstance(data, LayerObservations):
         return data
@@ -81,11 +82,18 @@ class Fit:
         rows = []
         for name in self.free:
             interval = (self.intervals or {}).get(name, {})
-            rows.append({"parameter": name, "estimate": float(getattr(self.params, name)),
-                         "se": self.standard_errors[name], "lower": interval.get("lower", math.nan),
-                         "upper": interval.get("upper", math.nan),
-                         "identifiable": interval.get("identifiable", None), "lo_bound": self.bounds[name][0],
-                         "hi_bound": self.bounds[name][1]})
+            rows.append(
+                {
+                    "parameter": name,
+                    "estimate": float(getattr(self.params, name)),
+                    "se": self.standard_errors[name],
+                    "lower": interval.get("lower", math.nan),
+                    "upper": interval.get("upper", math.nan),
+                    "identifiable": interval.get("identifiable", None),
+                    "lo_bound": self.bounds[name][0],
+                    "hi_bound": self.bounds[name][1],
+                }
+            )
         return pd.DataFrame(rows)
 
     def simulate(self) -> LayerSimulation:
@@ -94,10 +102,16 @@ class Fit:
 
     def summary(self) -> dict[str, Any]:
         """What ``fit.json`` holds."""
-        return {"params": self.params.model_dump(), "free_parameters": self.free,
-                "bounds": {n: list(b) for n, b in self.bounds.items()}, "likelihood": self.statistics,
-                "standard_errors": self.standard_errors, "correlation": self.correlation.to_dict(),
-                "intervals": self.intervals, "data": self.observations.source}
+        return {
+            "params": self.params.model_dump(),
+            "free_parameters": self.free,
+            "bounds": {n: list(b) for n, b in self.bounds.items()},
+            "likelihood": self.statistics,
+            "standard_errors": self.standard_errors,
+            "correlation": self.correlation.to_dict(),
+            "intervals": self.intervals,
+            "data": self.observations.source,
+        }
 
     def save(self, out_dir: str | Path, figures: bool = True) -> dict[str, Path]:
         """Write ``fit.json``, ``profiles.csv`` (with profiles) and the figures ``fit.png``,
@@ -185,23 +199,44 @@ def fit(
     grid_result = None
     if grid is not None:
         with tempfile.TemporaryDirectory() as scratch:
-            grid_result = grid_fit(observations, base_params, grid, out_dir or scratch, thickness=thickness,
-                                   after_closure=after_closure, n_cells=n_cells, tol=tol, figures=False,
-                                   workers=workers, scheduler=scheduler, progress=False)
+            grid_result = grid_fit(
+                observations,
+                base_params,
+                grid,
+                out_dir or scratch,
+                thickness=thickness,
+                after_closure=after_closure,
+                n_cells=n_cells,
+                tol=tol,
+                figures=False,
+                workers=workers,
+                scheduler=scheduler,
+                progress=False,
+            )
         first.update({n: v for n, v in grid_result.refined_best["params"].items() if n in bounds})
     names = list(bounds)
     best = maximize_likelihood(likelihood, first, names, bounds, max_nfev=max_nfev).params
     profiles = None
     if profile:
-        profiles = profile_likelihood(likelihood, best, names, bounds, level=level, workers=workers,
-                                      scheduler=scheduler)
+        profiles = profile_likelihood(
+            likelihood, best, names, bounds, level=level, workers=workers, scheduler=scheduler
+        )
         best = profiles.optimum
     cov = local_covariance(likelihood, best, names, bounds)
     se = np.sqrt(np.where(np.diag(cov) > 0, np.diag(cov), np.nan))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = pd.DataFrame(cov / np.outer(se, se), index=names, columns=names)
-    result = Fit(Params(**best), names, bounds, likelihood, likelihood.statistics(best, len(names)),
-                 {n: float(v) for n, v in zip(names, se, strict=True)}, corr, profiles, grid_result)
+    result = Fit(
+        Params(**best),
+        names,
+        bounds,
+        likelihood,
+        likelihood.statistics(best, len(names)),
+        {n: float(v) for n, v in zip(names, se, strict=True)},
+        corr,
+        profiles,
+        grid_result,
+    )
     if out_dir is not None:
         result.save(out_dir)
     return result

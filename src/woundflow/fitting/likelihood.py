@@ -61,8 +61,10 @@ class GaussianLikelihood:
         if self.sigma is not None and not (math.isfinite(self.sigma) and self.sigma > 0):
             raise ParameterError(f"sigma must be a finite noise level > 0 um/h, got {self.sigma!r}")
         if self.weights == "sem" and self.objective.observations.sem is None:
-            raise ParameterError(f"weights 'sem' needs a velocity_sem (or sem) column in "
-                                 f"{self.objective.observations.source}; use weights 'none' or a fixed sigma")
+            raise ParameterError(
+                f"weights 'sem' needs a velocity_sem (or sem) column in "
+                f"{self.objective.observations.source}; use weights 'none' or a fixed sigma"
+            )
 
     @property
     def mode(self) -> str:
@@ -123,8 +125,11 @@ class GaussianLikelihood:
         res = self.objective.residuals(Params(**params))
         sd = self.sd
         scaled = res if sd is None else res / sd
-        return {"log_density": self.log_density_of(scaled), "nll": self.nll_of(scaled),
-                "error": float(np.sqrt(np.sum(res * res)))}
+        return {
+            "log_density": self.log_density_of(scaled),
+            "nll": self.nll_of(scaled),
+            "error": float(np.sqrt(np.sum(res * res))),
+        }
 
     def statistics(self, params: Mapping[str, float] | Params, n_free: int) -> dict[str, float]:
         """Fit statistics at ``params``: nll, the paper's error, chi^2 and chi^2 per degree
@@ -139,8 +144,15 @@ class GaussianLikelihood:
         else:
             chi2 = float(np.sum((res / sd) ** 2))
             sigma = float("nan") if self.mode == "sem" else float(self.sigma)
-        return {"nll": self.nll_of(res if sd is None else res / sd), "error": math.sqrt(rss), "chi2": chi2,
-                "dof": dof, "chi2_per_dof": chi2 / dof, "sigma": sigma, "weights": self.mode}
+        return {
+            "nll": self.nll_of(res if sd is None else res / sd),
+            "error": math.sqrt(rss),
+            "chi2": chi2,
+            "dof": dof,
+            "chi2_per_dof": chi2 / dof,
+            "sigma": sigma,
+            "weights": self.mode,
+        }
 
 
 def check_bounds(free: Sequence[str], bounds: Mapping[str, tuple[float, float]]) -> dict[str, tuple[float, float]]:
@@ -230,11 +242,22 @@ def maximize_likelihood(
     first = {**base, **(start or {})}
     z0 = np.clip((np.array([first[n] for n in free]) - lo) / span, 0.0, 1.0)
     xtol, ftol, gtol = tolerances
-    solution = least_squares(residual, z0, bounds=(0.0, 1.0), method="trf", diff_step=diff_step, x_scale=1.0,
-                             max_nfev=max_nfev, xtol=xtol, ftol=ftol, gtol=gtol)
+    solution = least_squares(
+        residual,
+        z0,
+        bounds=(0.0, 1.0),
+        method="trf",
+        diff_step=diff_step,
+        x_scale=1.0,
+        max_nfev=max_nfev,
+        xtol=xtol,
+        ftol=ftol,
+        gtol=gtol,
+    )
     scaled = residual(solution.x)
-    return MaximumLikelihood(to_params(solution.x), likelihood.nll_of(scaled), int(solution.nfev),
-                             float(np.sum(scaled * scaled)))
+    return MaximumLikelihood(
+        to_params(solution.x), likelihood.nll_of(scaled), int(solution.nfev), float(np.sum(scaled * scaled))
+    )
 
 
 def describe(likelihood: GaussianLikelihood) -> dict[str, Any]:

@@ -41,8 +41,17 @@ from woundflow.fitting.likelihood import (
 from woundflow.fitting.objective import simulated_layer_velocities
 from woundflow.fitting.uncertainty import local_standard_errors
 
-__all__ = ["SampleResult", "sample_posterior", "chain_summary", "inference_data", "posterior_predictive",
-           "write_sample_outputs", "parse_prior", "parse_bounds", "CHAIN_FILE"]
+__all__ = [
+    "SampleResult",
+    "sample_posterior",
+    "chain_summary",
+    "inference_data",
+    "posterior_predictive",
+    "write_sample_outputs",
+    "parse_prior",
+    "parse_bounds",
+    "CHAIN_FILE",
+]
 
 CHAIN_FILE = "chain.h5"
 _GROUP = "mcmc"
@@ -117,11 +126,12 @@ class LogPosterior:
         coords = np.atleast_2d(coords)
         out = np.array([self.log_prior(x) for x in coords])
         inside = [i for i in range(len(coords)) if np.isfinite(out[i])]
-        items = [(str(i), {**self.base, **{n: float(v) for n, v in zip(self.free, coords[i], strict=True)}})
-                 for i in inside]
+        items = [
+            (str(i), {**self.base, **{n: float(v) for n, v in zip(self.free, coords[i], strict=True)}}) for i in inside
+        ]
         if items:
             size = math.ceil(len(items) / max(int(self.n_workers), 1))  # one chunk per worker
-            chunks = [items[i:i + size] for i in range(0, len(items), size)]
+            chunks = [items[i : i + size] for i in range(0, len(items), size)]
             for records in self.executor.run(self.likelihood, chunks):
                 for record in records:
                     i = int(record["key"])
@@ -158,7 +168,7 @@ class SampleResult(NamedTuple):
 
     def samples(self) -> np.ndarray:
         """Draws after burn-in, flattened over walkers: shape (draws, free parameters)."""
-        return self.chain[self.burn:].reshape(-1, len(self.free))
+        return self.chain[self.burn :].reshape(-1, len(self.free))
 
 
 def chain_summary(chain: np.ndarray, names: Sequence[str], burn: int) -> pd.DataFrame:
@@ -175,9 +185,19 @@ def chain_summary(chain: np.ndarray, names: Sequence[str], burn: int) -> pd.Data
     r_hat = _r_hat(kept, names)
     for j, name in enumerate(names):
         q = np.quantile(flat[:, j], [0.025, 0.5, 0.975])
-        rows.append({"parameter": name, "mean": float(flat[:, j].mean()), "sd": float(flat[:, j].std(ddof=1)),
-                     "q2.5": q[0], "q50": q[1], "q97.5": q[2], "tau": float(tau[j]),
-                     "ess": float(kept.shape[0] * kept.shape[1] / tau[j]), "r_hat": r_hat.get(name, np.nan)})
+        rows.append(
+            {
+                "parameter": name,
+                "mean": float(flat[:, j].mean()),
+                "sd": float(flat[:, j].std(ddof=1)),
+                "q2.5": q[0],
+                "q50": q[1],
+                "q97.5": q[2],
+                "tau": float(tau[j]),
+                "ess": float(kept.shape[0] * kept.shape[1] / tau[j]),
+                "r_hat": r_hat.get(name, np.nan),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -201,14 +221,27 @@ def _commit(work: Path, chain: Path) -> None:
     os.replace(tmp, chain)
 
 
-def _spec(likelihood: GaussianLikelihood, base: Mapping[str, Any], free: Sequence[str],
-          bounds: Mapping[str, tuple[float, float]], priors: Mapping[str, tuple[float, float]],
-          n_walkers: int, seed: int) -> dict[str, Any]:
+def _spec(
+    likelihood: GaussianLikelihood,
+    base: Mapping[str, Any],
+    free: Sequence[str],
+    bounds: Mapping[str, tuple[float, float]],
+    priors: Mapping[str, tuple[float, float]],
+    n_walkers: int,
+    seed: int,
+) -> dict[str, Any]:
     objective = likelihood.objective
-    return {"free": list(free), "bounds": {n: list(bounds[n]) for n in free},
-            "priors": {n: list(v) for n, v in priors.items()}, "n_walkers": int(n_walkers), "seed": int(seed),
-            "base": {k: v for k, v in base.items() if k not in free}, "weights": likelihood.mode,
-            "sigma": likelihood.sigma, **objective.spec()}
+    return {
+        "free": list(free),
+        "bounds": {n: list(bounds[n]) for n in free},
+        "priors": {n: list(v) for n, v in priors.items()},
+        "n_walkers": int(n_walkers),
+        "seed": int(seed),
+        "base": {k: v for k, v in base.items() if k not in free},
+        "weights": likelihood.mode,
+        "sigma": likelihood.sigma,
+        **objective.spec(),
+    }
 
 
 def _check_spec(out_dir: Path, spec: dict[str, Any]) -> None:
@@ -218,8 +251,10 @@ def _check_spec(out_dir: Path, spec: dict[str, Any]) -> None:
         stored = json.loads(path.read_text())
         changed = [k for k in spec if json.dumps(stored.get(k), sort_keys=True) != json.dumps(spec[k], sort_keys=True)]
         if changed:
-            raise ParameterError(f"{out_dir / CHAIN_FILE} was sampled with other settings ({', '.join(changed)} "
-                                 "differ); use another --out or delete the folder")
+            raise ParameterError(
+                f"{out_dir / CHAIN_FILE} was sampled with other settings ({', '.join(changed)} "
+                "differ); use another --out or delete the folder"
+            )
     path.write_text(json.dumps(spec, indent=2))
 
 
@@ -291,8 +326,10 @@ def sample_posterior(
     if unknown:
         raise ParameterError(f"prior for {', '.join(unknown)}, which is not a sampled parameter ({', '.join(free)})")
     if int(n_walkers) < 2 * len(free) or int(n_walkers) % 2 or int(n_steps) < 1:
-        raise ParameterError(f"need an even number of walkers >= {2 * len(free)} and steps >= 1, "
-                             f"got {n_walkers} walkers, {n_steps} steps")
+        raise ParameterError(
+            f"need an even number of walkers >= {2 * len(free)} and steps >= 1, "
+            f"got {n_walkers} walkers, {n_steps} steps"
+        )
     base = dict(base)
     out_dir.mkdir(parents=True, exist_ok=True)
     _check_spec(out_dir, _spec(likelihood, base, free, bounds, priors, n_walkers, seed))
@@ -354,13 +391,22 @@ def inference_data(result: SampleResult, attrs: Mapping[str, Any] | None = None)
     """ArviZ InferenceData of the chain after burn-in (walkers as chains; ``lp`` in sample_stats)."""
     import arviz as az
 
-    kept = result.chain[result.burn:]
-    return az.from_dict(posterior={n: kept[:, :, j].T for j, n in enumerate(result.free)},
-                        sample_stats={"lp": result.log_prob[result.burn:].T}, attrs=dict(attrs or {}))
+    kept = result.chain[result.burn :]
+    return az.from_dict(
+        posterior={n: kept[:, :, j].T for j, n in enumerate(result.free)},
+        sample_stats={"lp": result.log_prob[result.burn :].T},
+        attrs=dict(attrs or {}),
+    )
 
 
-def posterior_predictive(likelihood: GaussianLikelihood, base: Mapping[str, Any], result: SampleResult,
-                         times: Sequence[float] | np.ndarray, n_draws: int = 100, seed: int = 0) -> pd.DataFrame:
+def posterior_predictive(
+    likelihood: GaussianLikelihood,
+    base: Mapping[str, Any],
+    result: SampleResult,
+    times: Sequence[float] | np.ndarray,
+    n_draws: int = 100,
+    seed: int = 0,
+) -> pd.DataFrame:
     """Posterior bands of the simulated layer velocities: ``n_draws`` draws after burn-in
     are simulated at ``times``; per (layer, time) the 2.5/50/97.5 % quantiles of the model
     velocity (``q2.5``, ``q50``, ``q97.5``) and of the model plus observation noise
@@ -375,44 +421,67 @@ def posterior_predictive(likelihood: GaussianLikelihood, base: Mapping[str, Any]
     rng = np.random.default_rng(seed)
     picks = rng.choice(len(samples), size=min(int(n_draws), len(samples)), replace=False)
     times = np.asarray(times, float)
-    curves, noise = [], []
+    curve_list, noise = [], []
     for i in picks:
         params = Params(**{**base, **dict(zip(result.free, samples[i], strict=True))})
         sim = objective.simulate(params, radius=False)
-        dense = simulated_layer_velocities(params, times, obs.n_layers, objective.thickness, n_cells=objective.n_cells,
-                                           tol=objective.tol, radius=False)
-        curves.append(np.nan_to_num(dense.inward, nan=0.0))
+        dense = simulated_layer_velocities(
+            params, times, obs.n_layers, objective.thickness, n_cells=objective.n_cells, tol=objective.tol, radius=False
+        )
+        curve_list.append(np.nan_to_num(dense.inward, nan=0.0))
         res, _ = objective.residuals_of(sim)
         noise.append(_noise_sd(likelihood, res, obs))
-    curves = np.array(curves)  # (draws, times, layers)
+    curves = np.array(curve_list)  # (draws, times, layers)
     noisy = curves + np.array(noise)[:, None, :] * rng.standard_normal(curves.shape)
     q = np.quantile(curves, [0.025, 0.5, 0.975], axis=0)
     qn = np.quantile(noisy, [0.025, 0.975], axis=0)
-    rows = [{"layer": layer + 1, "time": float(t), "q2.5": q[0, k, layer], "q50": q[1, k, layer],
-             "q97.5": q[2, k, layer], "pred_q2.5": qn[0, k, layer], "pred_q97.5": qn[1, k, layer]}
-            for layer in range(obs.n_layers) for k, t in enumerate(times)]
+    rows = [
+        {
+            "layer": layer + 1,
+            "time": float(t),
+            "q2.5": q[0, k, layer],
+            "q50": q[1, k, layer],
+            "q97.5": q[2, k, layer],
+            "pred_q2.5": qn[0, k, layer],
+            "pred_q97.5": qn[1, k, layer],
+        }
+        for layer in range(obs.n_layers)
+        for k, t in enumerate(times)
+    ]
     return pd.DataFrame(rows)
 
 
 def _noise_sd(likelihood: GaussianLikelihood, res: np.ndarray, obs) -> np.ndarray:
     """Observation-noise SD per layer for the predictive bands."""
-    if likelihood.mode == "sigma":
+    if likelihood.sigma is not None:
         return np.full(obs.n_layers, float(likelihood.sigma))
     if likelihood.mode == "sem":
-        return np.array([np.median(obs.sem[obs.layer == k + 1]) if np.any(obs.layer == k + 1) else 0.0
-                         for k in range(obs.n_layers)])
+        return np.array(
+            [np.median(obs.sem[obs.layer == k + 1]) if np.any(obs.layer == k + 1) else 0.0 for k in range(obs.n_layers)]
+        )
     return np.full(obs.n_layers, math.sqrt(float(np.mean(res * res))))
 
 
-def write_sample_outputs(result: SampleResult, likelihood: GaussianLikelihood, base: Mapping[str, Any], *,
-                         figures: bool = True, n_draws: int = 100, seed: int = 0) -> dict[str, Path]:
+def write_sample_outputs(
+    result: SampleResult,
+    likelihood: GaussianLikelihood,
+    base: Mapping[str, Any],
+    *,
+    figures: bool = True,
+    n_draws: int = 100,
+    seed: int = 0,
+) -> dict[str, Path]:
     """``summary.csv``, ``posterior.nc`` (ArviZ), ``predictive.csv`` and, with ``figures``,
     ``corner.png`` and ``predictive.png`` in ``result.out_dir``; returns their paths."""
     out = result.out_dir
     paths = {"summary": out / "summary.csv", "posterior": out / "posterior.nc", "predictive": out / "predictive.csv"}
     result.summary.to_csv(paths["summary"], index=False)
-    attrs = {"burn": result.burn, "acceptance": result.acceptance, "weights": likelihood.mode,
-             "data": likelihood.objective.observations.source}
+    attrs = {
+        "burn": result.burn,
+        "acceptance": result.acceptance,
+        "weights": likelihood.mode,
+        "data": likelihood.objective.observations.source,
+    }
     tmp = paths["posterior"].with_name("posterior.nc.tmp")  # a reader may hold the old file open
     inference_data(result, attrs).to_netcdf(str(tmp))
     os.replace(tmp, paths["posterior"])

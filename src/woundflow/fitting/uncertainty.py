@@ -26,8 +26,17 @@ from woundflow.fitting.likelihood import (
 )
 from woundflow.fitting.objective import LayerObjective
 
-__all__ = ["parameter_uncertainty", "lr_threshold", "local_covariance", "local_standard_errors", "profile_parameter",
-           "profile_interval", "profile_threshold", "ProfileResult", "profile_likelihood"]
+__all__ = [
+    "parameter_uncertainty",
+    "lr_threshold",
+    "local_covariance",
+    "local_standard_errors",
+    "profile_parameter",
+    "profile_interval",
+    "profile_threshold",
+    "ProfileResult",
+    "profile_likelihood",
+]
 
 
 def parameter_uncertainty(
@@ -95,8 +104,13 @@ def profile_threshold(likelihood: GaussianLikelihood, n_free: int, level: float 
     return float(likelihood.n * math.log1p(f.ppf(level, 1, dof) / dof))
 
 
-def local_covariance(likelihood: GaussianLikelihood, params: Mapping[str, float], free: Sequence[str],
-                     bounds: Mapping[str, tuple[float, float]], relative_step: float = 1e-3) -> np.ndarray:
+def local_covariance(
+    likelihood: GaussianLikelihood,
+    params: Mapping[str, float],
+    free: Sequence[str],
+    bounds: Mapping[str, tuple[float, float]],
+    relative_step: float = 1e-3,
+) -> np.ndarray:
     """Covariance of the free parameters from the curvature of -log L at ``params``:
     (J^T J)^-1 of the scaled residuals (Gauss-Newton), times sigma_hat^2 = RSS / n when the
     noise level is unknown. J by central differences of ``relative_step`` times each range
@@ -120,8 +134,13 @@ def local_covariance(likelihood: GaussianLikelihood, params: Mapping[str, float]
     return scale * np.linalg.pinv(jac.T @ jac)
 
 
-def local_standard_errors(likelihood: GaussianLikelihood, params: Mapping[str, float], free: Sequence[str],
-                          bounds: Mapping[str, tuple[float, float]], relative_step: float = 1e-3) -> np.ndarray:
+def local_standard_errors(
+    likelihood: GaussianLikelihood,
+    params: Mapping[str, float],
+    free: Sequence[str],
+    bounds: Mapping[str, tuple[float, float]],
+    relative_step: float = 1e-3,
+) -> np.ndarray:
     """Standard errors from :func:`local_covariance`; NaN where the curvature vanishes or
     a simulation fails."""
     variance = np.diag(local_covariance(likelihood, params, free, bounds, relative_step))
@@ -144,8 +163,17 @@ class _ProfileTask:
 
     def __call__(self, point: dict[str, float]) -> dict[str, float]:
         index = int(point["index"])
-        rows = profile_parameter(self.likelihood, self.optimum, list(self.free), self.bounds, self.free[index],
-                                 self.steps[index], self.threshold, self.max_points, self.max_nfev)
+        rows = profile_parameter(
+            self.likelihood,
+            self.optimum,
+            list(self.free),
+            self.bounds,
+            self.free[index],
+            self.steps[index],
+            self.threshold,
+            self.max_points,
+            self.max_nfev,
+        )
         # Executors carry flat {str: float} outcomes: row k's column c travels as "k:c".
         return {f"{k}:{column}": float(value) for k, row in enumerate(rows) for column, value in row.items()}
 
@@ -158,17 +186,31 @@ def _unflatten(outcomes: Mapping[str, float]) -> list[dict[str, float]]:
     return [rows[k] for k in sorted(rows)]
 
 
-def _profile_point(likelihood: GaussianLikelihood, start: Mapping[str, float], others: list[str],
-                   bounds: Mapping[str, tuple[float, float]], name: str, value: float,
-                   max_nfev: int) -> dict[str, float]:
+def _profile_point(
+    likelihood: GaussianLikelihood,
+    start: Mapping[str, float],
+    others: list[str],
+    bounds: Mapping[str, tuple[float, float]],
+    name: str,
+    value: float,
+    max_nfev: int,
+) -> dict[str, float]:
     fixed = {**{k: v for k, v in start.items() if k != "nll"}, name: float(value)}
     best = maximize_likelihood(likelihood, fixed, others, bounds, max_nfev=max_nfev)
     return {**best.params, "nll": best.nll}
 
 
-def profile_parameter(likelihood: GaussianLikelihood, optimum: Mapping[str, float], free: list[str],
-                      bounds: Mapping[str, tuple[float, float]], name: str, step: float, threshold: float,
-                      max_points: int = 30, max_nfev: int = 60) -> list[dict[str, float]]:
+def profile_parameter(
+    likelihood: GaussianLikelihood,
+    optimum: Mapping[str, float],
+    free: list[str],
+    bounds: Mapping[str, tuple[float, float]],
+    name: str,
+    step: float,
+    threshold: float,
+    max_points: int = 30,
+    max_nfev: int = 60,
+) -> list[dict[str, float]]:
     """The profile of ``name``: -log L minimized over the other free parameters at values
     walked from the optimum in both directions (step ``step``, doubled while the profile
     rises by less than threshold / 8 per step) until 2 (nll - nll_opt) exceeds
@@ -238,8 +280,13 @@ def _root_interpolate(x0: float, d0: float, x1: float, d1: float, threshold: flo
     return float(x0 + (target - s0) * (x1 - x0) / (s1 - s0))
 
 
-def profile_interval(values: np.ndarray, nll: np.ndarray, bounds: tuple[float, float], level: float = 0.95,
-                     threshold: float | None = None) -> dict[str, Any]:
+def profile_interval(
+    values: np.ndarray,
+    nll: np.ndarray,
+    bounds: tuple[float, float],
+    level: float = 0.95,
+    threshold: float | None = None,
+) -> dict[str, Any]:
     """The likelihood-ratio interval of one profile: where 2 (nll - min nll) crosses
     ``threshold`` (default the chi^2_1 ``level`` quantile, :func:`lr_threshold`),
     interpolated in the signed root (exact for a quadratic profile).
@@ -265,8 +312,15 @@ def profile_interval(values: np.ndarray, nll: np.ndarray, bounds: tuple[float, f
             i, j = pair
             limits.append((_root_interpolate(values[i], delta[i], values[j], delta[j], threshold), False))
     (lower, lower_open), (upper, upper_open) = limits
-    return {"estimate": float(values[centre]), "lower": lower, "upper": upper, "level": float(level),
-            "identifiable": not (lower_open or upper_open), "lower_open": lower_open, "upper_open": upper_open}
+    return {
+        "estimate": float(values[centre]),
+        "lower": lower,
+        "upper": upper,
+        "level": float(level),
+        "identifiable": not (lower_open or upper_open),
+        "lower_open": lower_open,
+        "upper_open": upper_open,
+    }
 
 
 class ProfileResult(NamedTuple):
@@ -337,8 +391,16 @@ def profile_likelihood(
     spans = np.array([bounds[n][1] - bounds[n][0] for n in free])
     steps = np.where(np.isfinite(se), 0.5 * se, spans / 8)
     steps = np.clip(steps, spans * 1e-4, spans / 4)
-    task = _ProfileTask(likelihood, optimum, tuple(free), bounds, tuple(float(s) for s in steps), threshold,
-                        int(max_points), int(max_nfev))
+    task = _ProfileTask(
+        likelihood,
+        optimum,
+        tuple(free),
+        bounds,
+        tuple(float(s) for s in steps),
+        threshold,
+        int(max_points),
+        int(max_nfev),
+    )
     chunks = [[(name, {"index": float(i)})] for i, name in enumerate(free)]
     executor = make_executor(min(workers or len(free), len(free)) if scheduler is None else None, scheduler)
     profiles: dict[str, list[dict[str, float]]] = {}
@@ -350,8 +412,11 @@ def profile_likelihood(
                 profiles[record["key"]] = _unflatten(record["outcomes"])
     finally:
         executor.close()
-    rows = [{"parameter": name, "value": r[name], "nll": r["nll"], **{n: r[n] for n in free}}
-            for name in free for r in profiles[name]]
+    rows = [
+        {"parameter": name, "value": r[name], "nll": r["nll"], **{n: r[n] for n in free}}
+        for name in free
+        for r in profiles[name]
+    ]
     table = pd.DataFrame(rows)
     best = table.loc[table["nll"].idxmin()]
     best_optimum = {**optimum, **{n: float(best[n]) for n in free}}
@@ -359,7 +424,8 @@ def profile_likelihood(
     intervals = {}
     for name in free:
         part = table[table["parameter"] == name]
-        intervals[name] = profile_interval(part["value"].to_numpy(), part["nll"].to_numpy(), bounds[name], level,
-                                           threshold)
+        intervals[name] = profile_interval(
+            part["value"].to_numpy(), part["nll"].to_numpy(), bounds[name], level, threshold
+        )
     table = table[["parameter", "value", "nll", "delta", *free]]
     return ProfileResult(table, intervals, best_optimum, float(best["nll"]), threshold, time.perf_counter() - start)
