@@ -53,6 +53,8 @@ import xarray as xr
 
 from woundflow.errors import ParameterError
 from woundflow.params import Params
+from woundflow.solvers.state import check_state, kernel_failure
+from woundflow.validation import MAX_ELEMENTS, MAX_OUTPUT_FRAMES, check_number, check_size
 
 __all__ = [
     "RawRun",
@@ -114,6 +116,11 @@ class Stepper(abc.ABC):
     """
 
     X: np.ndarray
+
+    #: Whether :func:`integrate` checks the state after each interval
+    #: (:func:`woundflow.solvers.state.check_state`); off for linearized models, whose
+    #: small-deformation fields may leave the nonlinear model's range by design.
+    state_checks: ClassVar[bool] = True
 
     @property
     @abc.abstractmethod
@@ -232,14 +239,15 @@ def output_times(
         ParameterError: ``t_end`` not finite and > 0, ``dt_output`` not > 0, or ``times`` not
             finite, >= 0, strictly increasing and <= ``t_end``.
     """
-    if not (t_end > 0) or not math.isfinite(t_end):
-        raise ParameterError(f"t_end must be a finite time > 0 h, got {t_end!r}")
+    t_end = check_number(t_end, "t_end", minimum=0.0, lo_open=True, unit="h")
     if times is None:
-        if not (dt_output > 0):
-            raise ParameterError(f"dt_output must be > 0 h, got {dt_output!r}")
+        dt_output = check_number(dt_output, "dt_output", minimum=0.0, lo_open=True, unit="h")
+        check_size(t_end / dt_output + 1.0, "output frames", MAX_OUTPUT_FRAMES,
+                   f"t_end / dt_output = {t_end:g} h / {dt_output:g} h")
         n_out = int(math.floor(t_end / dt_output + 1e-9))
         grid = np.arange(n_out + 1) * dt_output
         return np.append(grid, t_end) if n_out * dt_output < t_end - 1e-9 else grid
+    check_size(float(np.size(times)), "output frames", MAX_OUTPUT_FRAMES, f"output_times ({np.size(times)} values)")
     out = np.asarray(times, dtype=float).ravel()
     if out.size and (np.any(~np.isfinite(out)) or out[0] < 0 or np.any(np.diff(out) <= 0)):
         raise ParameterError("output_times must be finite, >= 0 h and strictly increasing")
@@ -307,11 +315,21 @@ def integrate(
         stops.append(float(t_end))
     recorded = set(targets.tolist())
     closed = False
+    params = getattr(stepper, "params", None)
+    previous = (stepper.t, stepper.R, math.nan)
     for t_target in stops:
-        closed = stepper.advance(float(t_target))
+        try:
+            closed = stepper.advance(float(t_target))
+        except ArithmeticError as exc:  # numba raises ZeroDivisionError where numpy would give inf
+            raise kernel_failure(exc, stepper.t, stepper.R, params) from None
+        frame = stepper.frame()
+        if params is not None and stepper.state_checks:  # a collapsed or degenerate state is an error
+            check_state(params, stepper.t, frame[0], {"f_er": frame[2], "f_eth": frame[3]}, previous,
+                        float(frame[1][0]))
+            previous = (stepper.t, stepper.R, float(frame[1][0]))
         if closed or t_target in recorded:
             stamps.append(stepper.t)
-            frames.append(stepper.frame())
+            frames.append(frame)
         if progress is not None:
             progress(float(stepper.t), float(stepper.R))
         if closed:
@@ -374,6 +392,10 @@ def _run(
         raise ParameterError(f"params must be a woundflow.Params, got {type(params).__name__}")
     opts = check_options(solver, options)
     targets = output_times(t_end, times, dt_output)
+    for name in ("n_cells", "n_points"):  # every frame holds a value per node, for each field
+        if isinstance(opts.get(name), int):
+            check_size(float(targets.size + 1) * (opts[name] + 1), "values per field", MAX_ELEMENTS,
+                       f"{targets.size + 1} output frames x {opts[name] + 1} nodes ({name})")
     stepper = solver.start(params, float(t_end), opts)
     with progress_tracker(progress, t_end, desc=solver.name) as tracker:
         return run_stepper(stepper, targets, float(t_end), tracker), opts
