@@ -23,6 +23,9 @@ _LAZY = {
     "decay_distances": "woundflow.analysis.layers",
     "simulate2d": "woundflow.solvers.twod",
     "explore": "woundflow.explorer",
+    "fit": "woundflow.fitting.api",
+    "sample_posterior": "woundflow.fitting.sampling",
+    "sobol_indices": "woundflow.sensitivity",
 }
 
 
@@ -40,6 +43,9 @@ __all__ = [
     "layers",
     "decay_distances",
     "explore",
+    "fit",
+    "sample_posterior",
+    "sobol_indices",
     "Params",
     "preset",
     "PRESETS",
