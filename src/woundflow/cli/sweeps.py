@@ -100,6 +100,8 @@ def fit_command(
     profile: bool = typer.Option(False, "--profile", help="Profile likelihood of every free parameter: "
                                                           "intervals in fit.json, profiles.csv, profiles.png."),
     level: float = typer.Option(0.95, "--level", help="Confidence level of the profile intervals."),
+    skip_data_checks: bool = typer.Option(False, "--skip-data-checks", help="Fit data that look like a sign or "
+                                                                            "unit mistake (refused by default)."),
     exhaustive: bool = typer.Option(False, "--exhaustive", help="Simulate every grid point in full (for "
                                                                 "landscape.png); default: a pruned search with "
                                                                 "the same best points and errors."),
@@ -122,7 +124,7 @@ def fit_command(
     options = dict(refine=refine, n_starts=starts, after_closure=after_closure, thickness=thickness,
                    n_cells=n_cells, tol=tol, figures=figures, workers=workers, scheduler=scheduler,
                    progress=progress, weights=weights, sigma=sigma, profile=profile, level=level,
-                   exhaustive=exhaustive, top_k=top_k)
+                   check_data=not skip_data_checks, exhaustive=exhaustive, top_k=top_k)
     if len(models) == 1:
         (name, (base_p, axes)), = models.items()
         result = fit(observations, base_p, axes, out, name=name, **options)

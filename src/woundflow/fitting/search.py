@@ -12,20 +12,24 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from pathlib import Path
 from typing import Any, Mapping, NamedTuple, Sequence
 
 import numpy as np
 import pandas as pd
 
-from woundflow.errors import ParameterError, SolverError, WoundflowError
+from woundflow.errors import DataFileError, ParameterError, SolverError, WoundflowError
 from woundflow.fitting.objective import LayerObjective, LayerObservations, information_criteria
 from woundflow.fitting.pruning import DEFAULT_TOP_K, pruned_search
 from woundflow.fitting.likelihood import GaussianLikelihood, maximize_likelihood
 from woundflow.fitting.uncertainty import ProfileResult, parameter_uncertainty, profile_likelihood
+from woundflow.io.layers import implausible_layer_data
 from woundflow.params import Params
 from woundflow.sweeps.engine import run_points
+from woundflow.sweeps.outcomes import check_solver_options
 from woundflow.sweeps.grid import MODEL_PARAMETERS, full_points, grid_table, params_dict, parse_values
+from woundflow.validation import check_number
 
 __all__ = [
     "FitResult",
@@ -88,7 +92,51 @@ class FitResult(NamedTuple):
         return None if self.profiles is None else self.profiles.intervals
 
 
+def check_fit_inputs(observations: LayerObservations, points: Sequence[Mapping[str, float]], thickness: float,
+                     n_cells: int | None, tol: float | None, check_data: bool = True) -> None:
+    """Check what a fit needs before any grid point runs (a bad option would fail every point).
+
+    Raises:
+        ParameterError: ``thickness`` not > 0, the data's layers reaching beyond r_out for some
+            grid point, or a solver option out of range.
+        DataFileError: With ``check_data``, data that look like a sign or unit mistake.
+    """
+    thickness = check_number(thickness, "layer thickness (--layer-thickness)", minimum=0.0, lo_open=True, unit="um")
+    check_solver_options(1.0, n_cells, tol, None)
+    reach = max(p["r0"] + observations.n_layers * thickness - p["r_out"] for p in points)
+    if reach > 1e-9:
+        worst = max(points, key=lambda p: p["r0"] + observations.n_layers * thickness - p["r_out"])
+        raise ParameterError(
+            f"{observations.source}: {observations.n_layers} layers of {thickness:g} um from r0 = {worst['r0']:g} um "
+            f"reach {worst['r0'] + observations.n_layers * thickness:g} um, beyond r_out = {worst['r_out']:g} um; "
+            "use fewer layers, a smaller --layer-thickness or a larger r_out (--set r_out=...)")
+    reasons = implausible_layer_data(observations.table()) if check_data else []
+    if reasons:
+        raise DataFileError(f"{observations.source}: the data look like a sign or unit mistake: {'; '.join(reasons)} "
+                            "(--skip-data-checks, or fit(..., check_data=False), fits them anyway)")
+
+
+def _grid_best(grid: pd.DataFrame, n_failed: int, observations: LayerObservations, out_dir: Path, n_starts: int,
+               check_data: bool) -> pd.DataFrame:
+    """The best grid rows; a SolverError saying why when none has a finite error, and a warning
+    when most data fall after the best point's simulated closure (a time unit or origin mistake)."""
+    best = _best_rows(grid, max(1, n_starts))
+    if best.empty:
+        failed = grid[grid["status"] == "failed"]
+        reason = failed["message"].iloc[0] if len(failed) else "every error is infinite (after_closure='reject'?)"
+        raise SolverError(f"no grid point gave a finite error ({n_failed} of {len(grid)} failed; "
+                          f"table: {out_dir / 'grid.csv'}); first: {reason}")
+    after = float(best.iloc[0].get("n_after_closure", 0.0))
+    if check_data and after > 0.5 * len(observations):
+        warnings.warn(f"{observations.source}: {after:.0f} of {len(observations)} data points fall after the best "
+                      "grid point's simulated closure: check the time unit (h) and origin, or the grid", UserWarning,
+                      stacklevel=3)
+    return best
+
+
 def _best_rows(grid: pd.DataFrame, n: int) -> pd.DataFrame:
+    if "error" not in grid.columns:  # every point failed: no outcome columns at all
+        return grid.iloc[:0]
     ok = grid[(grid["status"] == "done") & np.isfinite(grid["error"].astype(float))]
     return ok.sort_values(["error", "point"]).head(n)
 
@@ -96,29 +144,10 @@ def _best_rows(grid: pd.DataFrame, n: int) -> pd.DataFrame:
 def _refine(objective: LayerObjective, base: dict[str, float], free: list[str],
             bounds: dict[str, tuple[float, float]], start: dict[str, float], max_nfev: int
             ) -> tuple[dict[str, float], float, int]:
-    from scipy.optimize import least_squares
-
-    lo = np.array([bounds[n][0] for n in free])
-    span = np.array([bounds[n][1] - bounds[n][0] for n in free])
-    penalty = 1e3 + np.abs(objective.observations.velocity)
-
-    def to_params(z: np.ndarray) -> dict[str, float]:
-        values = lo + np.clip(z, 0.0, 1.0) * span
-        return {**base, **{n: float(v) for n, v in zip(free, values)}}
-
-    def residual(z: np.ndarray) -> np.ndarray:
-        try:
-            res = objective.residuals(to_params(z))
-        except WoundflowError:
-            return penalty
-        return np.where(np.isfinite(res), res, penalty)
-
-    z0 = np.array([(start[n] - bounds[n][0]) / (bounds[n][1] - bounds[n][0]) for n in free])
-    solution = least_squares(residual, np.clip(z0, 0.0, 1.0), bounds=(0.0, 1.0), method="trf",
-                             diff_step=1e-3, x_scale=1.0, max_nfev=max_nfev, xtol=1e-8, ftol=1e-10)
-    params = to_params(solution.x)
-    error = float(np.sqrt(np.sum(residual(solution.x) ** 2)))
-    return params, error, int(solution.nfev)
+    """Least squares on the paper's error from ``start``: (params, error, evaluations)."""
+    best = maximize_likelihood(GaussianLikelihood(objective, "none"), base, free, bounds, start, max_nfev,
+                               tolerances=(1e-8, 1e-10, 1e-8))
+    return best.params, math.sqrt(best.chi2), best.nfev
 
 
 def _entry(params: Mapping[str, float], error: float) -> dict[str, Any]:
@@ -144,6 +173,7 @@ def fit(
     sigma: float | None = None,
     profile: bool = False,
     level: float = 0.95,
+    check_data: bool = True,
     exhaustive: bool = False,
     top_k: int = DEFAULT_TOP_K,
     **sweep_options: Any,
@@ -172,6 +202,9 @@ def fit(
             (:func:`~woundflow.fitting.uncertainty.profile_likelihood`): ``intervals`` in
             ``fit.json``, ``profiles.csv`` and ``profiles.png``.
         level: Confidence level of the profile intervals.
+        check_data: Refuse data that look like a sign or unit mistake
+            (:func:`~woundflow.io.layers.implausible_layer_data`) and warn when most data fall after
+            the simulated closure; False fits them anyway (``fit --skip-data-checks``).
         exhaustive: Evaluate every grid point fully (``landscape.png`` needs it). Default: the
             pruned search of :mod:`woundflow.fitting.pruning`: the same best ``top_k`` points and
             errors; the others in ``grid.csv`` as ``pruned``, with ``error_lower_bound``, ``pruned_at``.
@@ -179,6 +212,8 @@ def fit(
         **sweep_options: For :func:`~woundflow.sweeps.run_points` (workers, scheduler, ...).
 
     Raises:
+        ParameterError: A layer or solver option is out of range (checked before any point runs).
+        DataFileError: The data look like a sign or unit mistake (unless ``check_data=False``).
         SolverError: No grid point could be simulated.
     """
     if int(n_starts) < 1 or int(max_nfev) < 1:
@@ -186,10 +221,12 @@ def fit(
     out_dir = Path(out_dir)
     objective = LayerObjective(observations, thickness, after_closure, n_cells, tol)
     points = full_points(base, grid_table(axes), source="grid")
+    check_fit_inputs(observations, points, thickness, n_cells, tol, check_data)
     sweep_options.setdefault("description", f"fit {name}" if name else "fit")
+    sweep_options["identity"] = {"base": params_dict(base)}
     grid, search = _grid_search(points, tuple(len(v) for v in axes.values()), out_dir, objective, exhaustive,
                                 max(int(top_k), int(n_starts)), sweep_options)
-    best = _best_rows(grid, max(1, n_starts))
+    best = _grid_best(grid, search["n_failed"], observations, out_dir, n_starts, check_data)
     row0 = best.iloc[0]
     grid_best = _entry(row0, row0["error"])
     free = [n for n, values in axes.items() if len(values) > 1]
@@ -261,10 +298,6 @@ def _grid_search(points: list[dict[str, float]], shape: tuple[int, ...], out_dir
                   "elapsed_s": found.elapsed_s}
     hours = grid["simulated_time"].astype(float) if "simulated_time" in grid.columns else pd.Series(dtype=float)
     search.update(n_failed=int((grid["status"] == "failed").sum()), simulated_hours=math.fsum(hours.dropna()))
-    if _best_rows(grid, 1).empty:
-        reasons = grid["message"].replace("", np.nan).dropna().unique()[:3]
-        raise SolverError(f"no grid point gave a finite error ({search['n_failed']} failed; "
-                          f"e.g. {'; '.join(map(str, reasons))})")
     return grid, search
 
 
@@ -288,10 +321,7 @@ def _likelihood_summary(likelihood: GaussianLikelihood, params: Mapping[str, flo
 
 def _draw_figures(objective: LayerObjective, params: Params, grid: pd.DataFrame | None, free: list[str],
                   out_dir: Path, name: str | None, profiles: ProfileResult | None = None) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # the backend is the caller's choice (the CLI and tests pick Agg)
 
     from woundflow.fitting.plots import plot_fit, plot_landscape
 

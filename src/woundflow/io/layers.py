@@ -6,12 +6,13 @@ Long format (CONVENTIONS.md): columns ``layer`` (1 = front), ``time`` (h), ``vel
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-__all__ = ["LAYER_COLUMNS", "OPTIONAL_LAYER_COLUMNS", "DataFileError", "read_layer_table",
+__all__ = ["LAYER_COLUMNS", "OPTIONAL_LAYER_COLUMNS", "DataFileError", "implausible_layer_data", "read_layer_table",
            "validate_layer_table", "write_layer_table"]
 
 LAYER_COLUMNS: tuple[str, ...] = ("layer", "time", "velocity")
@@ -19,7 +20,7 @@ OPTIONAL_LAYER_COLUMNS: tuple[str, ...] = ("radius", "condition")
 
 
 from woundflow.errors import DataFileError
-from woundflow.io.files import read_csv_file
+from woundflow.io.files import check_duplicates, numeric_column, read_csv_file, require_columns
 
 
 def _where(source: str | None) -> str:
@@ -38,47 +39,30 @@ def validate_layer_table(table: pd.DataFrame, source: str | None = None) -> pd.D
             a negative time, a layer number < 1 or a negative radius. The message names
             the file, the (1-based data) row and the column.
     """
-    where = _where(source)
-    missing = [c for c in LAYER_COLUMNS if c not in table.columns]
-    if missing:
-        raise DataFileError(
-            f"{where}missing column(s) {', '.join(missing)}; a layer table needs "
-            f"{', '.join(LAYER_COLUMNS)} (optional: {', '.join(OPTIONAL_LAYER_COLUMNS)})"
-        )
+    if isinstance(table, Mapping):
+        table = pd.DataFrame(dict(table))
+    if not isinstance(table, pd.DataFrame):
+        raise DataFileError(f"{_where(source)}expected a table (pandas DataFrame or a mapping of columns), "
+                            f"got {type(table).__name__}")
+    name = source or "layer table"
+    require_columns(table, LAYER_COLUMNS, name, f"a layer table needs {', '.join(LAYER_COLUMNS)} "
+                                                f"(optional: {', '.join(OPTIONAL_LAYER_COLUMNS)})")
     if len(table) == 0:
-        raise DataFileError(f"{where}the layer table has no rows")
+        raise DataFileError(f"{name}: the layer table has no rows")
     out = table.copy()
-    numeric = [c for c in ("layer", "time", "velocity", "radius") if c in out.columns]
-    for column in numeric:
-        values = pd.to_numeric(out[column], errors="coerce")
-        bad = np.flatnonzero(~np.isfinite(values.to_numpy(dtype=float)))
-        if bad.size:
-            row = int(bad[0])
-            raise DataFileError(
-                f"{where}row {row + 1}, column {column!r}: value {table[column].iloc[row]!r} "
-                f"is not a finite number ({bad.size} such row(s))"
-            )
-        out[column] = values.astype(float)
-    checks = [
-        ("time", out["time"] < 0, "time must be >= 0 h"),
-        ("layer", (out["layer"] < 1) | (out["layer"] != np.round(out["layer"])),
-         "layer must be an integer >= 1 (1 = front)"),
-    ]
-    if "radius" in out.columns:
-        checks.append(("radius", out["radius"] < 0, "radius must be >= 0 um"))
-    for column, mask, rule in checks:
-        bad = np.flatnonzero(mask.to_numpy())
-        if bad.size:
-            row = int(bad[0])
-            raise DataFileError(
-                f"{where}row {row + 1}, column {column!r}: {rule}, got {table[column].iloc[row]!r}"
-            )
+    limits = {"layer": dict(minimum=1.0), "time": dict(minimum=0.0, unit="h"), "velocity": dict(unit="um/h"),
+              "radius": dict(minimum=0.0, unit="um")}
+    for column, rule in limits.items():
+        if column in out.columns:
+            out[column] = numeric_column(table, column, name, **rule)
+    fractional = np.flatnonzero(out["layer"].to_numpy() != np.round(out["layer"].to_numpy()))
+    if fractional.size:
+        row = int(fractional[0])
+        raise DataFileError(f"{name}: row {row + 1}, column 'layer': layer must be an integer >= 1 (1 = front), "
+                            f"got {table['layer'].iloc[row]!r}")
     out["layer"] = out["layer"].astype(int)
     keys = ["layer", "time"] + (["condition"] if "condition" in out.columns else [])
-    duplicated = out.duplicated(keys)
-    if duplicated.any():
-        row = int(np.flatnonzero(duplicated.to_numpy())[0])
-        raise DataFileError(f"{where}row {row + 1}: duplicate entry for {', '.join(keys)}")
+    check_duplicates(out, keys, name)
     order = (["condition"] if "condition" in out.columns else []) + ["layer", "time"]
     return out.sort_values(order).reset_index(drop=True)
 
@@ -93,3 +77,40 @@ def write_layer_table(table: pd.DataFrame, path: str | Path) -> Path:
     path = Path(path)
     validate_layer_table(table, source=str(path)).to_csv(path, index=False)
     return path
+
+
+#: Inward layer velocities of wound closure are tens of um/h (paper Fig3: below 60 um/h); a
+#: median above this is a unit mistake (nm/h, um/min), not a measurement.
+PLAUSIBLE_SPEED = 500.0
+
+#: Gap closure in the paper takes hours to a few days; data beyond this span are likely in minutes.
+PLAUSIBLE_SPAN = 500.0
+
+
+def implausible_layer_data(table: pd.DataFrame) -> list[str]:
+    """Reasons a layer table looks like a sign or unit mistake (empty if it looks plausible).
+
+    Checks (CONVENTIONS.md: time in h, velocity inward in um/h):
+
+    * most velocities negative: the outward sign (the model's ``v``) instead of inward ``-v``;
+    * median speed above :data:`PLAUSIBLE_SPEED` um/h: nm/h or um/min;
+    * a time span above :data:`PLAUSIBLE_SPAN` h: times in minutes (or seconds).
+
+    Args:
+        table: A validated layer table (:func:`validate_layer_table`).
+    """
+    velocity = table["velocity"].to_numpy(dtype=float)
+    time = table["time"].to_numpy(dtype=float)
+    reasons = []
+    negative = float(np.mean(velocity < 0))
+    if negative > 0.5 and np.median(velocity) < 0:
+        reasons.append(f"{negative:.0%} of the velocities are negative: fit reads inward velocities (positive "
+                       "while the gap closes); flip the sign of an outward (model v) column")
+    speed = float(np.median(np.abs(velocity)))
+    if speed > PLAUSIBLE_SPEED:
+        reasons.append(f"the median speed is {speed:.3g} um/h (closure is tens of um/h): are the velocities in "
+                       "nm/h or um/min?")
+    span = float(time.max() - time.min())
+    if span > PLAUSIBLE_SPAN:
+        reasons.append(f"the times span {span:.4g} h (closure takes hours to days): are they in minutes?")
+    return reasons

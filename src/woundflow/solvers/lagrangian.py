@@ -20,6 +20,7 @@ from woundflow.params import Params
 from woundflow.solvers import base
 from woundflow.solvers import kernel as _kernel
 from woundflow.solvers.base import RawRun, SolverMethod, Stepper, register_method
+from woundflow.validation import check_integer, check_number
 
 __all__ = [
     "RawRun", "run", "simulate_lagrangian", "material_mesh", "get_kernel", "DEFAULTS", "Lagrangian",
@@ -196,8 +197,11 @@ class Lagrangian(SolverMethod):
         if options["backend"] not in ("numba", "numpy"):
             raise ParameterError(f"unknown backend {options['backend']!r}; choose 'numba' or 'numpy'")
         for name in ("dt_max", "dt_initial", "newton_tol"):
-            if not (options[name] > 0):
-                raise ParameterError(f"{name} must be > 0, got {options[name]!r}")
+            check_number(options[name], name, minimum=0.0, lo_open=True)
+        check_number(options["tol"], "tol", maximum=1.0)
+        check_number(options["grading"], "grading", minimum=1.0)
+        for name, least in (("n_cells", 4), ("newton_iter", 1), ("max_steps", 1)):
+            options[name] = check_integer(options[name], name, minimum=least)
         return options
 
     def start(self, params: Params, t_end: float, options: dict[str, Any]) -> LagrangianStepper:
