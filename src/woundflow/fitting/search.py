@@ -205,10 +205,8 @@ def fit(
         check_data: Refuse data that look like a sign or unit mistake
             (:func:`~woundflow.io.layers.implausible_layer_data`) and warn when most data fall after
             the simulated closure; False fits them anyway (``fit --skip-data-checks``).
-        exhaustive: Evaluate every grid point fully (``landscape.png`` needs it). Default: the
-            pruned search of :mod:`woundflow.fitting.pruning`: the same best ``top_k`` points and
-            errors; the others in ``grid.csv`` as ``pruned``, with ``error_lower_bound``, ``pruned_at``.
-        top_k: How many best grid points a pruned search gets exactly (at least ``n_starts``).
+        exhaustive, top_k: Simulate every grid point fully (``landscape.png`` needs it); default: the
+            pruned search of :mod:`woundflow.fitting.pruning`, exact for the best ``top_k`` (>= ``n_starts``).
         **sweep_options: For :func:`~woundflow.sweeps.run_points` (workers, scheduler, ...).
 
     Raises:
@@ -222,11 +220,8 @@ def fit(
     objective = LayerObjective(observations, thickness, after_closure, n_cells, tol)
     points = full_points(base, grid_table(axes), source="grid")
     check_fit_inputs(observations, points, thickness, n_cells, tol, check_data)
-    sweep_options.setdefault("description", f"fit {name}" if name else "fit")
-    sweep_options["identity"] = {"base": params_dict(base)}
-    grid, search = _grid_search(points, tuple(len(v) for v in axes.values()), out_dir, objective, exhaustive,
-                                max(int(top_k), int(n_starts)), sweep_options)
-    best = _grid_best(grid, search["n_failed"], observations, out_dir, n_starts, check_data)
+    grid, log = _grid_search(points, axes, base, name, out_dir, objective, exhaustive, top_k, n_starts, sweep_options)
+    best = _grid_best(grid, log["n_failed"], observations, out_dir, n_starts, check_data)
     row0 = best.iloc[0]
     grid_best = _entry(row0, row0["error"])
     free = [n for n, values in axes.items() if len(values) > 1]
@@ -263,8 +258,8 @@ def fit(
         "bounds": bounds,
         "n_observations": n_obs,
         "n_grid_points": len(grid),
-        "n_failed": search["n_failed"],
-        "search": search,
+        "n_failed": log["n_failed"],
+        "search": log,
         "information_criteria": information_criteria(refined_best["error"], n_obs, len(free)),
         "after_closure": after_closure,
         "data": observations.source,
@@ -277,14 +272,17 @@ def fit(
         profiles.table.to_csv(out_dir / "profiles.csv", index=False)
     (out_dir / "fit.json").write_text(json.dumps(summary, indent=2, allow_nan=True))
     if figures:
-        _draw_figures(objective, Params(**refined_best["params"]), grid if exhaustive else None, free, out_dir,
-                      name, profiles)
+        _draw_figures(objective, Params(**refined_best["params"]), grid, free, out_dir, name, profiles, exhaustive)
     return FitResult(grid_best, refined_best, grid, summary, out_dir, profiles)
 
 
-def _grid_search(points: list[dict[str, float]], shape: tuple[int, ...], out_dir: Path, objective: LayerObjective,
-                 exhaustive: bool, top_k: int, sweep_options: dict[str, Any]) -> tuple[pd.DataFrame, dict[str, Any]]:
+def _grid_search(points: list[dict[str, float]], axes: Mapping[str, Sequence[float]], base: Params, name: str | None,
+                 out_dir: Path, objective: LayerObjective, exhaustive: bool, top_k: int, n_starts: int,
+                 sweep_options: dict[str, Any]) -> tuple[pd.DataFrame, dict[str, Any]]:
     """The grid table (also written to ``grid.csv``) and what the search did (``fit.json["search"]``)."""
+    sweep_options.setdefault("description", f"fit {name}" if name else "fit")
+    sweep_options["identity"] = {"base": params_dict(base)}
+    shape, top_k = tuple(len(v) for v in axes.values()), max(int(top_k), int(n_starts))
     if exhaustive:
         result = run_points(points, out_dir, objective, results_name="grid.csv", **sweep_options)
         grid = result.table
@@ -319,8 +317,8 @@ def _likelihood_summary(likelihood: GaussianLikelihood, params: Mapping[str, flo
     return statistics, profiles
 
 
-def _draw_figures(objective: LayerObjective, params: Params, grid: pd.DataFrame | None, free: list[str],
-                  out_dir: Path, name: str | None, profiles: ProfileResult | None = None) -> None:
+def _draw_figures(objective: LayerObjective, params: Params, grid: pd.DataFrame, free: list[str], out_dir: Path,
+                  name: str | None, profiles: ProfileResult | None = None, landscape: bool = True) -> None:
     import matplotlib.pyplot as plt  # the backend is the caller's choice (the CLI and tests pick Agg)
 
     from woundflow.fitting.plots import plot_fit, plot_landscape
@@ -328,7 +326,7 @@ def _draw_figures(objective: LayerObjective, params: Params, grid: pd.DataFrame 
     fig = plot_fit(objective, params, title=name)
     fig.savefig(out_dir / "fit.png", dpi=120)
     plt.close(fig)
-    if len(free) >= 2 and grid is not None:  # the landscape needs every error (an exhaustive search)
+    if len(free) >= 2 and landscape:  # the landscape needs every error (an exhaustive search)
         fig = plot_landscape(grid, free)
         fig.savefig(out_dir / "landscape.png", dpi=120)
         plt.close(fig)
