@@ -132,3 +132,35 @@ def test_explore_command_names_a_bad_preset_and_data_file(tmp_path, capsys):
     missing = tmp_path / "missing.csv"
     assert main(["explore", "--data", str(missing), "--no-browser"]) == 2
     assert "missing.csv" in capsys.readouterr().err
+
+
+def test_explore_command_serves_the_page(data_file):
+    """``woundflow explore --no-browser`` as a user starts it; the first request builds a session."""
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+
+    from woundflow.explorer import free_port
+
+    port = free_port()
+    process = subprocess.Popen([sys.executable, "-c", "from woundflow.cli import main; main()", "explore",
+                                "--no-browser", "--port", str(port), "--data", str(data_file)],
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/?preset=reference", timeout=5) as response:
+                    source = response.read().decode()
+                break
+            except OSError:
+                assert process.poll() is None and time.monotonic() < deadline, process.stdout.read()
+                time.sleep(0.2)
+        assert "<title>woundflow explorer</title>" in source
+        scripts = [line for line in source.splitlines() if "<script src=" in line]
+        assert scripts and all('src="/static/' in line for line in scripts)
+    finally:
+        process.terminate()
+        out, _ = process.communicate(timeout=10)
+    assert f"woundflow explorer at http://127.0.0.1:{port}/" in out
