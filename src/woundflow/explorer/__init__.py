@@ -28,6 +28,7 @@ import webbrowser
 from pathlib import Path
 
 from woundflow.errors import ParameterError
+from woundflow.explorer.model import CHOICES
 from woundflow.params import PARAMETER_NAMES, PRESETS
 
 __all__ = ["Explorer", "BackgroundServer", "explore", "free_port"]
@@ -40,14 +41,16 @@ def free_port(address: str = "127.0.0.1") -> int:
         return int(sock.getsockname()[1])
 
 
-def _url_overrides(arguments: dict[str, list[bytes]]) -> tuple[str | None, dict[str, float]]:
+def _url_overrides(arguments: dict[str, list[bytes]]) -> tuple[str | None, dict[str, float | str]]:
     """Preset and parameter values given in the page's URL (``?preset=reference&beta=0.02``)."""
     preset_name = None
-    values: dict[str, float] = {}
+    values: dict[str, float | str] = {}
     for key, raw in arguments.items():
         text = raw[-1].decode(errors="replace")
         if key == "preset":
             preset_name = text
+        elif key in CHOICES:
+            values[key] = text
         elif key in PARAMETER_NAMES:
             try:
                 values[key] = float(text)

@@ -29,6 +29,7 @@ from woundflow.params import PRESETS, Params, preset
 __all__ = [
     "SliderSpec",
     "SLIDERS",
+    "CHOICES",
     "DT_OUTPUT",
     "DEFAULT_T_END",
     "ExplorerRun",
@@ -70,14 +71,24 @@ class SliderSpec(NamedTuple):
     grid: tuple[float, float] | None
 
 
-SLIDERS: tuple[SliderSpec, ...] = (
+_MODEL_SLIDERS: tuple[SliderSpec, ...] = (
     SliderSpec("beta", "β planar fluidity", "1/(μ h)", 0.0, 0.1, 0.001, (0.0, 0.05)),
     SliderSpec("zeta", "ζ thickness fluidity", "1/(μ h)", 0.0, 0.1, 0.001, (0.0, 0.05)),
     SliderSpec("eta", "η fiber modulus", "μ", 0.0, 150.0, 1.0, (10.0, 100.0)),
     SliderSpec("k_h", "k_H fiber dispersion", "–", 0.0, 1.0, 0.01, (0.3, 0.7)),
     SliderSpec("gamma", "γ growth rate", "1/h", 0.0, 0.06, 0.0005, (0.012, 0.036)),
     SliderSpec("r_out", "r_out outer boundary", "μm", 900.0, 4000.0, 10.0, None),
+    # Not in the paper (0 there): the Young-Laplace line tension of the gap border.
+    SliderSpec("border_tension", "τ border line tension", "μ μm", 0.0, 100.0, 1.0, None),
 )
+
+#: The sliders, in page order: every one whose parameter this version of ``Params`` has.
+SLIDERS: tuple[SliderSpec, ...] = tuple(s for s in _MODEL_SLIDERS if s.name in Params.model_fields)
+
+#: Parameters chosen from a list (name -> choices), where ``Params`` has them.
+CHOICES: dict[str, tuple[str, ...]] = {
+    name: choices for name, choices in (("fiber_law", ("paper", "tension-only")),) if name in Params.model_fields
+}
 
 
 def initial_values(preset_name: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:

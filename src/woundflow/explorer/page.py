@@ -137,7 +137,13 @@ class ExplorerPage:
                             stylesheets=[InlineStyleSheet(css=_grid_band_css(spec))])
             slider.on_change("value", self._changed)
             self.sliders[spec.name] = slider
-        self.fixed = {k: v for k, v in values.items() if k not in self.sliders}
+        self.choices: dict[str, Select] = {}
+        for name, options in model.CHOICES.items():
+            select = Select(title=name.replace("_", " "), value=str(values[name]), options=list(options), name=name,
+                            width=160)
+            select.on_change("value", self._changed)
+            self.choices[name] = select
+        self.fixed = {k: v for k, v in values.items() if k not in self.sliders and k not in self.choices}
         self.t_end = Spinner(title="t_end (h)", low=1.0, high=500.0, step=1.0, value=float(t_end), width=120,
                              name="t_end")
         self.t_end.on_change("value", self._changed)
@@ -209,8 +215,9 @@ class ExplorerPage:
     def _layout(self):
         from bokeh.layouts import column, gridplot, row
 
-        controls = column(self.preset, *self.sliders.values(), row(self.t_end, self.reset_button),
-                          self.time, self.upload, row(*self.downloads.values()), self.status, self.message)
+        controls = column(self.preset, *self.sliders.values(), *self.choices.values(),
+                          row(self.t_end, self.reset_button), self.time, self.upload, row(*self.downloads.values()),
+                          self.status, self.message)
         plots = gridplot([[self.fig_r, self.fig_layers], [self.fig_map, self.fig_sub]], toolbar_location="right")
         return column(self.header, row(controls, plots))
 
@@ -225,14 +232,17 @@ class ExplorerPage:
 
     def values(self) -> dict[str, Any]:
         """The parameter values the widgets show now."""
-        return {**self.fixed, **{name: float(s.value) for name, s in self.sliders.items()}}
+        return {**self.fixed, **{name: float(s.value) for name, s in self.sliders.items()},
+                **{name: s.value for name, s in self.choices.items()}}
 
     def reset(self, event: Any = None) -> None:
         """Set every slider to the chosen preset's values (one redraw)."""
         values = model.initial_values(self.preset.value)
-        self.fixed = {k: v for k, v in values.items() if k not in self.sliders}
+        self.fixed = {k: v for k, v in values.items() if k not in self.sliders and k not in self.choices}
         for name, slider in self.sliders.items():
             slider.value = float(values[name])
+        for name, select in self.choices.items():
+            select.value = str(values[name])
         self._changed("value", None, None)
 
     def _uploaded(self, attr: str, old: Any, new: Any) -> None:
