@@ -164,3 +164,21 @@ def test_explore_command_serves_the_page(data_file):
         process.terminate()
         out, _ = process.communicate(timeout=10)
     assert f"woundflow explorer at http://127.0.0.1:{port}/" in out
+
+
+@pytest.mark.skipif("fiber_law" not in wf.Params.model_fields or "border_tension" not in wf.Params.model_fields,
+                    reason="this Params has no fiber_law / border_tension (issue 18)")
+def test_fiber_law_and_border_tension_controls(tmp_path):
+    page = ExplorerPage(Document(), "reference")
+    page.choices["fiber_law"].value = "tension-only"
+    page.sliders["border_tension"].value = 20.0
+    run = page.redraw()
+    params = wf.preset("reference", fiber_law="tension-only", border_tension=20.0)
+    assert run.params == params
+    expected = wf.simulate(params, 48.0, dt_output=model.DT_OUTPUT)
+    np.testing.assert_array_equal(run.ds["R"].values, expected["R"].values)
+    path = tmp_path / "run.toml"
+    path.write_text(model.params_toml(run.params))
+    assert resolve_params(None, load_config(path), []) == params
+    page.reset()
+    assert page.choices["fiber_law"].value == "paper" and page.sliders["border_tension"].value == 0.0
