@@ -22,7 +22,7 @@ from woundflow.explorer.model import SLIDERS, ExplorerRun, SliderSpec
 __all__ = ["ExplorerPage", "DEBOUNCE_MS", "TITLE"]
 
 #: Delay between a widget change and the redraw it triggers (ms).
-DEBOUNCE_MS = 120
+DEBOUNCE_MS = 60
 #: Page title and header.
 TITLE = "woundflow explorer"
 
@@ -301,7 +301,8 @@ class ExplorerPage:
         finite = values[np.isfinite(values)]
         limit = float(np.quantile(np.abs(finite), 0.98)) if finite.size else 1.0
         self.mapper.update(low=-max(limit, 1e-6), high=max(limit, 1e-6))
-        self.map_source.data = dict(image=[values], x=[0.0], y=[times[0]], dw=[radii[-1]],
+        # float32 halves what goes over the websocket; colours need no more precision
+        self.map_source.data = dict(image=[values.astype(np.float32)], x=[0.0], y=[times[0]], dw=[radii[-1]],
                                     dh=[max(times[-1] - times[0], 1e-6)])
         first = self.time.end == 1.0 and self.time.value == 0.0
         self.time.update(end=max(float(t[-1]), model.DT_OUTPUT))
