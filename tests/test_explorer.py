@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import importlib.util
 import json
 import math
 import tomllib
@@ -182,3 +183,43 @@ def test_fiber_law_and_border_tension_controls(tmp_path):
     assert resolve_params(None, load_config(path), []) == params
     page.reset()
     assert page.choices["fiber_law"].value == "paper" and page.sliders["border_tension"].value == 0.0
+
+
+def _coarse_2d(values, t_end, gap=None):
+    from woundflow.explorer import view2d
+
+    return view2d.simulate_view(values, gap or view2d.DEFAULT_GAP, t_end, view2d.RESOLUTIONS["coarse (80 μm)"])
+
+
+@pytest.mark.skipif(not importlib.util.find_spec("skfem"), reason="the 2D view needs the 2d extra")
+def test_2d_view_draws_the_run_of_simulate2d():
+    from woundflow.explorer import view2d
+
+    page = ExplorerPage(Document(), "control-nofiber", overrides=None, t_end=2.0)
+    page.view2d.start(threaded=False)
+    run = page.view2d.run
+    expected = wf.simulate2d(wf.preset("control-nofiber"), view2d.DEFAULT_GAP, t_end=2.0, resolution=80.0,
+                             on_breakdown="truncate")
+    np.testing.assert_array_equal(run.ds["equivalent_radius"].values, expected["equivalent_radius"].values)
+    assert f"{expected['equivalent_radius'].values[-1]:.1f}</span> μm" in page.view2d.progress.text
+    cells = view2d.cells_at(run.ds, page.view2d.time.value)
+    i = int(np.abs(run.ds["time"].values - cells["time"]).argmin())
+    first = run.ds["face_nodes"].values[0]
+    np.testing.assert_array_equal(cells["xs"][0], run.ds["x"].values[i][first])
+    assert len(page.view2d.cell_source.data["xs"]) == run.ds.sizes["cell"]
+    lines = view2d.borders(run.ds)
+    assert lines["time"][0] == 0.0 and lines["time"][-1] == 2.0
+    assert all(x[0] == x[-1] for x in lines["xs"])  # closed curves
+    page.sliders["beta"].value = 0.02
+    page.redraw()
+    assert "parameters changed since" in page.view2d.progress.text
+    bad = _coarse_2d(wf.PRESETS["reference"], 2.0, gap="ellipse:a=-3")
+    assert bad.ds is None and bad.message.startswith("ParameterError: ellipse")
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not importlib.util.find_spec("skfem"), reason="the 2D view needs the 2d extra")
+def test_2d_breakdown_keeps_the_frames_and_says_why():
+    run = _coarse_2d(wf.preset("control-fiber").model_dump(), 48.0)  # ~9 s: the border loses stability
+    assert run.ds is not None and run.ds.sizes["time"] > 2
+    assert run.message == f"SolverError: {run.ds.attrs['breakdown']}" and "border" in run.message

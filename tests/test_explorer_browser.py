@@ -26,6 +26,7 @@ from woundflow.io.datasets import load_dataset
 pytest.importorskip("bokeh", reason="the explorer needs Bokeh: pip install 'woundflow[explorer]'")
 sync_api = pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright: pip install playwright")
 
+from woundflow.explorer import view2d  # noqa: E402
 from woundflow.explorer.model import DT_OUTPUT  # noqa: E402
 
 CHROMIUM = os.environ.get("WOUNDFLOW_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
@@ -51,10 +52,11 @@ def server(data_file):
     the same server, 5 s less start-up (imports and the compiled kernel are shared);
     test_explorer.py checks the command line's wiring.
     """
-    running = wf.explore("control-fiber", data=data_file).start_in_background()
+    app = wf.explore("control-fiber", data=data_file)
+    running = app.start_in_background()
     with urllib.request.urlopen(running.url, timeout=30) as response:
         source = response.read().decode()
-    yield running.url, source
+    yield running.url, source, app
     running.stop()
 
 
@@ -82,11 +84,11 @@ def page(browser, server):
     context.close()
 
 
-def _screenshot(page, name: str, tmp_path: Path) -> Path:
+def _screenshot(page, name: str, tmp_path: Path, full_page: bool = False) -> Path:
     folder = Path(os.environ.get("WOUNDFLOW_SCREENSHOTS", tmp_path))
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{name}.png"
-    page.screenshot(path=str(path))
+    page.screenshot(path=str(path), full_page=full_page)
     assert path.stat().st_size > 10_000
     return path
 
@@ -119,7 +121,7 @@ def _press(page, slider: str, key: str, times: int = 1) -> None:
 
 
 def test_page_is_woundflow_and_served_offline(server, page, tmp_path):
-    url, source = server
+    url, source, _ = server
     scripts = re.findall(r"<script[^>]+src=\"([^\"]+)\"", source)
     assert scripts and all(s.startswith("/static/") for s in scripts), scripts
     assert "cdn." not in source
@@ -195,6 +197,23 @@ def test_downloads(server, page, tmp_path):
     config = tomllib.loads(files["toml"].read_text())  # `simulate --config` reads it: test_explorer.py
     assert config["params"]["beta"] == 0.02 and config["params"]["eta"] == wf.PRESETS["reference"]["eta"]
     assert f"{load_dataset(files['nc']).attrs['closure_time']:.2f}" == f"{closure:.2f}"
+
+
+@pytest.mark.skipif(not view2d.AVAILABLE, reason="the 2D view needs the 2d extra: pip install 'woundflow[2d]'")
+def test_2d_view_on_demand_with_progress(server, page, tmp_path):
+    # The page's run is the run of simulate2d: test_explorer.py. Here: it is computed on demand,
+    # its progress shows, and the page shows its result.
+    _open(page, server[0] + "?preset=control-nofiber&t_end=2")
+    session = server[2].pages[-1]
+    assert session.view2d.run is None
+    page.locator(".bk-btn:text-is('compute 2D view')").click()
+    page.locator(".wf-progress-2d").wait_for(timeout=10_000)  # the progress indicator
+    page.locator(".wf-done-2d").wait_for(timeout=120_000)
+    shown = float(page.locator(".wf-radius-2d").inner_text())
+    ds = session.view2d.run.ds
+    assert ds["time"].values[-1] == 2.0
+    assert f"{ds['equivalent_radius'].values[-1]:.1f}" == f"{shown:.1f}"
+    _screenshot(page, "explorer-2d", tmp_path, full_page=True)
 
 
 _LABELS = {"toml": "params TOML", "nc": "run NetCDF"}

@@ -25,10 +25,11 @@ from __future__ import annotations
 import math
 import socket
 import webbrowser
+from collections import deque
 from pathlib import Path
 
 from woundflow.errors import ParameterError
-from woundflow.explorer.model import CHOICES
+from woundflow.explorer.model import CHOICES, initial_values
 from woundflow.params import PARAMETER_NAMES, PRESETS
 
 __all__ = ["Explorer", "BackgroundServer", "explore", "free_port"]
@@ -41,9 +42,10 @@ def free_port(address: str = "127.0.0.1") -> int:
         return int(sock.getsockname()[1])
 
 
-def _url_overrides(arguments: dict[str, list[bytes]]) -> tuple[str | None, dict[str, float | str]]:
-    """Preset and parameter values given in the page's URL (``?preset=reference&beta=0.02``)."""
+def _url_overrides(arguments: dict[str, list[bytes]]) -> tuple[str | None, dict[str, float | str], float | None]:
+    """Preset, parameter values and t_end given in the page's URL (``?preset=reference&beta=0.02&t_end=24``)."""
     preset_name = None
+    t_end = None
     values: dict[str, float | str] = {}
     for key, raw in arguments.items():
         text = raw[-1].decode(errors="replace")
@@ -51,12 +53,18 @@ def _url_overrides(arguments: dict[str, list[bytes]]) -> tuple[str | None, dict[
             preset_name = text
         elif key in CHOICES:
             values[key] = text
+        elif key == "t_end":
+            t_end = _number(key, text)
         elif key in PARAMETER_NAMES:
-            try:
-                values[key] = float(text)
-            except ValueError:
-                raise ParameterError(f"URL argument {key}={text!r} is not a number") from None
-    return preset_name, values
+            values[key] = _number(key, text)
+    return preset_name, values, t_end
+
+
+def _number(key: str, text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise ParameterError(f"URL argument {key}={text!r} is not a number") from None
 
 
 class Explorer:
@@ -85,7 +93,8 @@ class Explorer:
         self.preset = preset
         self.t_end = float(t_end)
         self.observations = LayerObservations.read(data, condition) if data is not None else None
-        self.pages: list = []
+        #: The most recent pages (sessions), newest last: for inspection from a notebook or a test.
+        self.pages: deque = deque(maxlen=8)
 
     def modify_doc(self, doc) -> None:
         """Build a page on a Bokeh Document (the Bokeh ``FunctionHandler`` entry point)."""
@@ -93,9 +102,16 @@ class Explorer:
 
         context = getattr(doc, "session_context", None)
         request = getattr(context, "request", None)
-        preset_name, overrides = _url_overrides(getattr(request, "arguments", None) or {})
-        page = ExplorerPage(doc, preset_name if preset_name in PRESETS else self.preset, self.observations,
-                            overrides, self.t_end)
+        problem = None
+        try:
+            preset_name, overrides, t_end = _url_overrides(getattr(request, "arguments", None) or {})
+            preset_name = preset_name or self.preset
+            initial_values(preset_name, overrides)  # a bad URL gets the default page and says why
+        except ParameterError as exc:
+            preset_name, overrides, t_end, problem = self.preset, {}, None, f"ParameterError in the URL: {exc}"
+        page = ExplorerPage(doc, preset_name, self.observations, overrides, self.t_end if t_end is None else t_end)
+        if problem:
+            page._show_message(problem)
         self.pages.append(page)
 
     @property

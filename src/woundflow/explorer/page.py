@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 
 from woundflow.errors import DataFileError, ParameterError
-from woundflow.explorer import model
+from woundflow.explorer import model, view2d
 from woundflow.explorer.model import SLIDERS, ExplorerRun, SliderSpec
 
-__all__ = ["ExplorerPage", "DEBOUNCE_MS", "TITLE"]
+__all__ = ["ExplorerPage", "View2D", "DEBOUNCE_MS", "TITLE"]
 
 #: Delay between a widget change and the redraw it triggers (ms).
 DEBOUNCE_MS = 60
@@ -106,6 +106,7 @@ class ExplorerPage:
         self.run: ExplorerRun | None = None
         self._build_widgets(model.initial_values(preset_name, overrides), t_end)
         self._build_plots()
+        self.view2d = View2D(self) if view2d.AVAILABLE else None
         doc.title = TITLE
         doc.add_root(self._layout())
         doc.add_root(self.download_source)  # no plot shows it, yet the browser must have it
@@ -219,7 +220,10 @@ class ExplorerPage:
                           row(self.t_end, self.reset_button), self.time, self.upload, row(*self.downloads.values()),
                           self.status, self.message)
         plots = gridplot([[self.fig_r, self.fig_layers], [self.fig_map, self.fig_sub]], toolbar_location="right")
-        return column(self.header, row(controls, plots))
+        parts = [self.header, row(controls, plots)]
+        if self.view2d is not None:
+            parts.append(self.view2d.layout())
+        return column(*parts)
 
     # ------------------------------------------------------------------ events
     def _changed(self, attr: str, old: Any, new: Any) -> None:
@@ -274,6 +278,8 @@ class ExplorerPage:
             self.last = run
             self._draw(run)
         self._draw_status(run)
+        if self.view2d is not None:
+            self.view2d.mark_stale(run.values)
         return run
 
     def _draw(self, run: ExplorerRun) -> None:
@@ -361,3 +367,126 @@ class ExplorerPage:
             name, mime, content = "woundflow-run.nc", "application/x-netcdf", model.netcdf_bytes(run.ds)
         nonce = (self.download_source.data.get("nonce") or [0])[0] + 1
         self.download_source.data = dict(name=[name], mime=[mime], b64=[model.encode(content)], nonce=[nonce])
+
+
+class View2D:
+    """The page's on-demand 2D section: gap shape, resolution, a compute button, progress, the plot.
+
+    The run goes to a thread; its progress and result come back through
+    ``Document.add_next_tick_callback`` (the only safe way to change a served Document from
+    another thread). Without a server (``threaded=False``) it runs in the caller.
+    """
+
+    def __init__(self, page: ExplorerPage) -> None:
+        from bokeh.models import Button, ColumnDataSource, Div, LinearColorMapper, Select, Slider, TextInput
+        from bokeh.plotting import figure
+
+        self.page = page
+        self.values: dict[str, Any] | None = None  # the parameters of the last 2D run
+        self.done_text = ""
+        self.run: view2d.Run2D | None = None
+        self.busy = False
+        self.gap = TextInput(title="2D gap shape (as simulate2d --gap)", value=view2d.DEFAULT_GAP, name="gap",
+                             width=330)
+        self.resolution = Select(title="2D resolution at the border", value=next(iter(view2d.RESOLUTIONS)),
+                                 options=list(view2d.RESOLUTIONS), name="resolution", width=330)
+        self.button = Button(label="compute 2D view", name="compute-2d", button_type="primary", width=160)
+        self.button.on_click(lambda event: self.start())
+        self.progress = Div(text="2D: not computed (press the button; it takes seconds to minutes)",
+                            width=330)
+        self.time = Slider(start=0.0, end=1.0, step=0.5, value=0.0, title="2D time (h)", name="time-2d", width=330)
+        self.time.on_change("value", lambda attr, old, new: self._draw_cells())
+        self.cell_source = ColumnDataSource(data=dict(xs=[], ys=[], areal_rate=[]))
+        self.border_source = ColumnDataSource(data=dict(xs=[], ys=[], time=[], color=[]))
+        self.mapper = LinearColorMapper(palette=_diverging_palette(), low=-0.05, high=0.05)
+        self.figure = figure(title="2D: areal rate div v (1/h) and the gap border at six times", width=560,
+                             height=500, match_aspect=True, x_axis_label="x (μm)", y_axis_label="y (μm)",
+                             tools="pan,wheel_zoom,box_zoom,reset,save")
+        colour = {"field": "areal_rate", "transform": self.mapper}
+        # outlines in the fill colour: no light seams between neighbouring triangles
+        self.figure.patches("xs", "ys", source=self.cell_source, fill_color=colour, line_color=colour, line_width=0.6)
+        self.figure.multi_line("xs", "ys", source=self.border_source, color="color", line_width=1.5)
+
+    def layout(self):
+        from bokeh.layouts import column, row
+
+        return row(column(self.gap, self.resolution, self.button, self.progress, self.time), self.figure)
+
+    def start(self, threaded: bool = True) -> None:
+        """Compute the 2D run for the current parameters (in a thread when served)."""
+        if self.busy:
+            return
+        self.busy = True
+        self.button.disabled = True
+        values, t_end = self.page.values(), float(self.page.t_end.value or model.DEFAULT_T_END)
+        self.values = values
+        gap, resolution = self.gap.value.strip(), view2d.RESOLUTIONS[self.resolution.value]
+        self.progress.text = f"<span class='wf-progress-2d'>2D: meshing {html.escape(gap)} ...</span>"
+        if not threaded:
+            self._finish(view2d.simulate_view(values, gap, t_end, resolution))
+            return
+        import threading
+        import time
+        from functools import partial
+
+        doc = self.page.doc
+        shown = [0.0]
+
+        def report(t: float, radius: float) -> None:
+            if time.monotonic() - shown[0] > 0.25:  # a few updates a second are enough to watch
+                shown[0] = time.monotonic()
+                doc.add_next_tick_callback(partial(self._report, t, radius, t_end))
+
+        def work() -> None:
+            result = view2d.simulate_view(values, gap, t_end, resolution, report)
+            doc.add_next_tick_callback(partial(self._finish, result))
+
+        threading.Thread(target=work, name="woundflow-explorer-2d", daemon=True).start()
+
+    def _report(self, t: float, radius: float, t_end: float) -> None:
+        self.progress.text = (f"<progress max='{t_end:g}' value='{t:g}'></progress> "
+                              f"<span class='wf-progress-2d'>2D: t = {t:.1f} of {t_end:g} h, equivalent radius "
+                              f"{radius:.0f} μm</span>")
+
+    def _finish(self, run: view2d.Run2D) -> None:
+        self.busy = False
+        self.button.disabled = False
+        self.run = run
+        if run.ds is None:
+            self.progress.text = f"<div class='wf-failure-2d' style='color:#a00'>{html.escape(run.message)}</div>"
+            return
+        ds = run.ds
+        closure = run.closure_time
+        last = (float(ds["time"].values[-1]), float(ds["equivalent_radius"].values[-1]))
+        done = (f"closed at <span class='wf-closure-2d'>{closure:.2f}</span> h" if math.isfinite(closure) else
+                f"not closed; equivalent radius <span class='wf-radius-2d'>{last[1]:.1f}</span> μm at {last[0]:.2f} h")
+        note = f"<div class='wf-failure-2d' style='color:#a00'>{html.escape(run.message)}</div>" if run.message else ""
+        self.done_text = f"<span class='wf-done-2d'>2D ({html.escape(run.gap)}): {done}</span>{note}"
+        self.progress.text = self.done_text
+        self.mark_stale(self.page.values())
+        lines = view2d.borders(ds)
+        colors = _LAYER_PALETTE[:: max(1, len(_LAYER_PALETTE) // max(len(lines["time"]), 1))]
+        self.border_source.data = dict(lines, color=[colors[i % len(colors)] for i in range(len(lines["time"]))])
+        times = np.asarray(ds["time"].values, dtype=float)
+        self.time.update(start=float(times[0]), end=float(max(times[-1], times[0] + 1e-6)),
+                         step=float(np.min(np.diff(times))) if times.size > 1 else 0.5, value=float(times[-1] / 2))
+        self._draw_cells()
+
+    def mark_stale(self, values: dict[str, Any]) -> None:
+        """Say so when the sliders no longer show the parameters of the 2D run."""
+        if self.run is None or self.run.ds is None or self.busy:
+            return
+        stale = values != self.values
+        self.progress.text = self.done_text + (
+            "<div style='color:#555'>The parameters changed since: press the button for a new 2D run.</div>"
+            if stale else "")
+
+    def _draw_cells(self) -> None:
+        if self.run is None or self.run.ds is None:
+            return
+        cells = view2d.cells_at(self.run.ds, float(self.time.value))
+        rate = cells["areal_rate"]
+        limit = float(np.quantile(np.abs(rate[np.isfinite(rate)]), 0.98)) if np.isfinite(rate).any() else 1.0
+        self.mapper.update(low=-max(limit, 1e-6), high=max(limit, 1e-6))
+        self.cell_source.data = dict(xs=cells["xs"], ys=cells["ys"], areal_rate=rate)
+        self.figure.title.text = f"2D: areal rate div v (1/h) at t = {cells['time']:.2f} h; gap border at six times"
