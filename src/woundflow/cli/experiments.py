@@ -10,6 +10,7 @@ import warnings
 from pathlib import Path
 from typing import Optional
 
+import numpy as np
 import typer
 
 from woundflow.cli.app import app
@@ -89,7 +90,7 @@ def tracks_command(
     if plot is not None:
         import matplotlib.pyplot as plt
 
-        from woundflow.experiments.plots import plot_layers
+        from woundflow.plots.experiments import plot_layers
 
         plt.close(plot_layers(table, plot))
         typer.echo(f"figure -> {plot}")
@@ -107,31 +108,61 @@ def piv_command(
     center: Optional[str] = typer.Option(None, "--center", help="Gap center X,Y in um, for the azimuthal averages."),
     dr: Optional[float] = typer.Option(None, "--dr", help="Ring width in um (default 2 grid spacings)."),
     plot: bool = typer.Option(False, "--plot", help="Also write the Fig2 maps and the azimuthal profiles."),
+    times: Optional[str] = typer.Option(None, "--times", help="With --plot: map times in h, e.g. 4,12,24 "
+                                        "(default: every frame)."),
 ) -> None:
     """PIV velocity fields -> strain rates D = sym(grad v), invariants and azimuthal averages."""
     from woundflow.experiments import piv as pv
     from woundflow.io.datasets import save_dataset
 
+    map_times = _map_times(times)
     fields = pv.read_piv(files, format, pixel_size=pixel_size, frame_interval=frame_interval, t0=t0, units=units)
     rates = pv.strain_rates(fields)
+    # Everything that can fail on the user's options runs before anything is written.
+    gap_center = _center(center)
+    profiles = None if gap_center is None else pv.azimuthal_average(rates, gap_center, dr=dr)
+    if frame_interval is not None:
+        rates.attrs["frame_interval"] = float(frame_interval)
+    if gap_center is not None:
+        rates.attrs["center_x"], rates.attrs["center_y"] = (float(c) for c in gap_center)
     out.mkdir(parents=True, exist_ok=True)
     save_dataset(rates, out / "strain_rates.nc")
     typer.echo(f"{rates.sizes['time']} frame(s) on a {rates.sizes['y']} x {rates.sizes['x']} grid -> {out / 'strain_rates.nc'}")
-    profiles = None
-    if center is not None:
-        profiles = pv.azimuthal_average(rates, _center(center), dr=dr)
+    if profiles is not None:
         profiles.to_dataframe().reset_index().to_csv(out / "azimuthal.csv", index=False, float_format="%.6g")
         typer.echo(f"azimuthal averages -> {out / 'azimuthal.csv'}")
     if plot:
-        import matplotlib.pyplot as plt
+        _piv_figures(rates, profiles, out, map_times)
 
-        from woundflow.experiments.plots import plot_azimuthal, plot_strain_maps
 
-        for t in rates["time"].to_numpy():
-            plt.close(plot_strain_maps(rates, float(t), out / f"fig2_t{float(t):g}h.png"))
-        if profiles is not None:
-            plt.close(plot_azimuthal(profiles, out / "azimuthal.png"))
-        typer.echo(f"figures -> {out}")
+def _map_times(text: Optional[str]) -> Optional[list[float]]:
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise ParameterError(f"--times: expected times in h separated by commas, e.g. 4,12,24; got {text!r}") from None
+    if not values or not all(np.isfinite(values)):
+        raise ParameterError(f"--times: expected finite times in h, e.g. 4,12,24; got {text!r}")
+    return values
+
+
+def _piv_figures(rates, profiles, out: Path, times: Optional[list[float]]) -> None:
+    """The Fig2 maps (one file per time, names that sort by time) and the azimuthal profiles."""
+    import matplotlib.pyplot as plt
+    from tqdm import tqdm
+
+    from woundflow.plots.experiments import plot_azimuthal, plot_strain_maps
+
+    frame_times = rates["time"].to_numpy()
+    chosen = frame_times if times is None else sorted({float(frame_times[np.abs(frame_times - t).argmin()])
+                                                       for t in times})
+    width = len(f"{max(abs(float(t)) for t in chosen):.2f}")
+    for t in tqdm(chosen, desc="Fig2 maps", unit="map", leave=True):
+        plt.close(plot_strain_maps(rates, float(t), out / f"fig2_t{float(t):0{width}.2f}h.png"))
+    if profiles is not None:
+        plt.close(plot_azimuthal(profiles, out / "azimuthal.png"))
+    typer.echo(f"figures -> {out}")
 
 
 @app.command("border")
@@ -160,7 +191,7 @@ def border_command(
     if plot is not None:
         import matplotlib.pyplot as plt
 
-        from woundflow.experiments.plots import plot_border
+        from woundflow.plots.experiments import plot_border
 
         plt.close(plot_border(table, plot))
         typer.echo(f"figure -> {plot}")
@@ -169,7 +200,10 @@ def border_command(
 @app.command("synth-tracks")
 def synth_tracks_command(
     simulation: Optional[Path] = typer.Argument(None, help="Simulation netCDF (`woundflow simulate --out`)."),
-    out: Path = typer.Option(..., "--out", "-o", help="Track CSV to write (track_id, frame, t, x, y in um, h)."),
+    out: Path = typer.Option(..., "--out", "-o", help="Track file to write."),
+    format: str = typer.Option("csv", "--format", "-f", help="csv (track_id, frame, t, x, y in um, h), "
+                               "trackmate-csv, trackmate-xml (micron, s) or trackpy (pixels, frames)."),
+    pixel_size: float = typer.Option(1.0, "--pixel-size", help="um per pixel, for trackpy files."),
     preset_name: Optional[str] = typer.Option(None, "--preset", "-p", help="Simulate this preset instead of reading a file."),
     t_end: float = typer.Option(24.0, "--t-end", help="With --preset: final time (h)."),
     dt_output: float = typer.Option(0.5, "--dt-output", help="With --preset: frame interval (h)."),
@@ -183,15 +217,20 @@ def synth_tracks_command(
 ) -> None:
     """Synthetic cell tracks advected by a simulated flow (with noise)."""
     from woundflow.experiments.synthetic import synthetic_tracks
-    from woundflow.experiments.tracks import write_tracks_csv
+    from woundflow.experiments.track_writers import TRACK_WRITE_FORMATS, write_tracks
 
+    if format not in TRACK_WRITE_FORMATS:
+        raise ParameterError(f"--format: unknown track format {format!r}; choose one of {', '.join(TRACK_WRITE_FORMATS)}")
     ds = _load_simulation(simulation, preset_name, t_end, dt_output)
     tracks = synthetic_tracks(ds, n_cells=n_cells, noise=noise, rotation=rotation, center=_center(center),
                               n_layers=n_layers, layer_width=layer_width, seed=seed)
-    write_tracks_csv(tracks, out)
+    write_tracks(tracks, out, format, pixel_size=pixel_size)
     cx, cy = tracks.attrs["center"]
+    frame_interval = float(tracks.groupby("frame")["t"].first().diff().median())
+    units = f" --pixel-size {pixel_size:g} --frame-interval {frame_interval:g}" if format == "trackpy" else ""
     typer.echo(f"{n_cells} tracks x {tracks['frame'].nunique()} frames -> {out}; analyse with "
-               f"`woundflow tracks {out} --center {cx:g},{cy:g} --radius {tracks.attrs['gap_radius']:g} --out layers.csv`")
+               f"`woundflow tracks {out}{units} --center {cx:g},{cy:g} --radius {tracks.attrs['gap_radius']:g} "
+               "--out layers.csv`")
 
 
 @app.command("synth-piv")
