@@ -134,7 +134,7 @@ def simulate_command(
     cfg = load_config(config) if config else {}
     params = resolve_params(preset_name, cfg, assignments, from_fit)
     options = run_options(cfg, {"t_end": t_end, "method": method, "dt_output": dt_output}, source=config)
-    final_time = float(options.pop("t_end", RUN_T_END))
+    final_time = options.pop("t_end", RUN_T_END)  # checked (type and range, naming t_end) by simulate
     ds = simulate(
         params, final_time, method=options.pop("method", "lagrangian"), dt_output=options.pop("dt_output", 0.5),
         progress=progress, **options,

@@ -47,7 +47,7 @@ from woundflow.errors import ParameterError
 from woundflow.fields import VARIABLE_UNITS
 from woundflow.params import Params
 from woundflow.solvers import base
-from woundflow.solvers.base import SolverMethod, Stepper, register_method
+from woundflow.solvers.base import Frame, SolverMethod, Stepper, register_method
 
 __all__ = [
     "elastic_moduli",
@@ -216,7 +216,7 @@ def _dataset(
     return ds
 
 
-def _closed_form_frame(p: Params, X: np.ndarray, t: float) -> tuple[np.ndarray, ...]:
+def _closed_form_frame(p: Params, X: np.ndarray, t: float) -> Frame:
     """(r, v, f_er, f_eth) of the isotropic closed form at time t on the radii X."""
     amp = isotropic_amplitudes(p, np.array([t]))
     k2, _, _ = _iso_constants(p)
@@ -230,6 +230,8 @@ def _closed_form_frame(p: Params, X: np.ndarray, t: float) -> tuple[np.ndarray, 
 
 class ClosedFormStepper(Stepper):
     """The isotropic closed form (eta = 0 or k_H = 1/2) as a stepper: no state but the time."""
+
+    state_checks = False  # linearized fields (R may pass 0): not the nonlinear model's states
 
     def __init__(self, params: Params, X: np.ndarray | None = None):
         if not is_isotropic(params):
@@ -255,11 +257,11 @@ class ClosedFormStepper(Stepper):
     def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         return _closed_form_frame(self.params, self.X, self._t)
 
-    def outcomes(self) -> dict[str, float]:
+    def outcomes(self) -> dict[str, Any]:
         return _NO_OUTCOMES
 
 
-_NO_OUTCOMES = {"closure_time": math.nan, "onset_time": math.nan, "onset_X": math.nan, "onset_radius": math.nan,
+_NO_OUTCOMES: dict[str, Any] = {"closure_time": math.nan, "onset_time": math.nan, "onset_X": math.nan, "onset_radius": math.nan,
                 "n_steps": 0}
 
 
@@ -348,6 +350,8 @@ class FEStepper(Stepper):
     held_front) g obeys the linear ODE g' = A g + c, advanced by the matrix exponential.
     """
 
+    state_checks = False  # linearized fields (R may pass 0): not the nonlinear model's states
+
     def __init__(self, params: Params, n_cells: int, grading: float, phases: list[tuple[float, float, bool]]):
         self.params = params
         self.fe = _FEModel(params, n_cells, grading)
@@ -405,7 +409,7 @@ class FEStepper(Stepper):
         e = np.linalg.solve(elastic_moduli(self.params), fe.stress(u, self.g).reshape(2, -1))
         return X + u, v, 1.0 + _to_nodes(e[0], X), 1.0 + _to_nodes(e[1], X)
 
-    def outcomes(self) -> dict[str, float]:
+    def outcomes(self) -> dict[str, Any]:
         return _NO_OUTCOMES
 
 
