@@ -44,8 +44,9 @@ def server_side(repeat: int, observations) -> None:
     print(f"{'preset':<17}{'simulate':>10}{'redraw':>10}{'redraw+data':>13}")
     for name in wf.PRESETS:
         params = wf.preset(name)
-        simulate = _median_seconds(lambda p=params: wf.simulate(p, model.DEFAULT_T_END, dt_output=model.DT_OUTPUT),
-                                   repeat)
+        simulate = _median_seconds(
+            lambda p=params: wf.simulate(p, model.DEFAULT_T_END, dt_output=model.DT_OUTPUT), repeat
+        )
         bare = ExplorerPage(Document(), name)
         with_data = ExplorerPage(Document(), name, observations)
         redraw = _median_seconds(bare.redraw, repeat)
@@ -76,8 +77,10 @@ def end_to_end(presses: int, chromium: str, observations_path) -> None:
     finally:
         server.stop()
     ms = 1000 * np.array(latencies)
-    print(f"end to end in Chromium, {presses} key presses on beta (debounce {DEBOUNCE_MS} ms included): "
-          f"median {np.median(ms):.0f} ms, max {ms.max():.0f} ms")
+    print(
+        f"end to end in Chromium, {presses} key presses on beta (debounce {DEBOUNCE_MS} ms included): "
+        f"median {np.median(ms):.0f} ms, max {ms.max():.0f} ms"
+    )
 
 
 def _wait_changed(page, before: str, timeout: float = 10.0) -> None:

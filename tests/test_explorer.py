@@ -86,8 +86,23 @@ def test_error_shown_is_the_error_of_woundflow_fit(data_file, tmp_path):
     values = wf.preset("control-fiber", beta=0.027).model_dump()
     run = model.compute(values, 48.0, LayerObservations.read(data_file))
     out = tmp_path / "fit"
-    code = main(["fit", str(data_file), "--base", "control-fiber", "--param", "beta=0.027", "--no-refine",
-                 "--no-figures", "--workers", "1", "--no-progress", "--out", str(out)])
+    code = main(
+        [
+            "fit",
+            str(data_file),
+            "--base",
+            "control-fiber",
+            "--param",
+            "beta=0.027",
+            "--no-refine",
+            "--no-figures",
+            "--workers",
+            "1",
+            "--no-progress",
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 0
     fitted = json.loads((out / "fit.json").read_text())["grid_best"]
     assert fitted["params"]["beta"] == 0.027
@@ -145,9 +160,22 @@ def test_explore_command_serves_the_page(data_file):
     from woundflow.explorer import free_port
 
     port = free_port()
-    process = subprocess.Popen([sys.executable, "-c", "from woundflow.cli import main; main()", "explore",
-                                "--no-browser", "--port", str(port), "--data", str(data_file)],
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "from woundflow.cli import main; main()",
+            "explore",
+            "--no-browser",
+            "--port",
+            str(port),
+            "--data",
+            str(data_file),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + 60
         while True:
@@ -167,8 +195,10 @@ def test_explore_command_serves_the_page(data_file):
     assert f"woundflow explorer at http://127.0.0.1:{port}/" in out
 
 
-@pytest.mark.skipif("fiber_law" not in wf.Params.model_fields or "border_tension" not in wf.Params.model_fields,
-                    reason="this Params has no fiber_law / border_tension (issue 18)")
+@pytest.mark.skipif(
+    "fiber_law" not in wf.Params.model_fields or "border_tension" not in wf.Params.model_fields,
+    reason="this Params has no fiber_law / border_tension (issue 18)",
+)
 def test_fiber_law_and_border_tension_controls(tmp_path):
     page = ExplorerPage(Document(), "reference")
     page.choices["fiber_law"].value = "tension-only"
@@ -198,8 +228,9 @@ def test_2d_view_draws_the_run_of_simulate2d():
     page = ExplorerPage(Document(), "control-nofiber", overrides=None, t_end=2.0)
     page.view2d.start(threaded=False)
     run = page.view2d.run
-    expected = wf.simulate2d(wf.preset("control-nofiber"), view2d.DEFAULT_GAP, t_end=2.0, resolution=80.0,
-                             on_breakdown="truncate")
+    expected = wf.simulate2d(
+        wf.preset("control-nofiber"), view2d.DEFAULT_GAP, t_end=2.0, resolution=80.0, on_breakdown="truncate"
+    )
     np.testing.assert_array_equal(run.ds["equivalent_radius"].values, expected["equivalent_radius"].values)
     assert f"{expected['equivalent_radius'].values[-1]:.1f}</span> μm" in page.view2d.progress.text
     cells = view2d.cells_at(run.ds, page.view2d.time.value)

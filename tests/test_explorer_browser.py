@@ -40,7 +40,8 @@ PARAMS_PATTERN = re.compile(r"(\w+)=([-+0-9.eE]+)")
 def data_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("browser") / "layers.csv"
     synthesize(wf.preset("control-fiber", beta=0.025), np.arange(0.0, 25.0, 2.0), noise=1.0, seed=5).to_csv(
-        path, index=False)
+        path, index=False
+    )
     return path
 
 
@@ -77,8 +78,14 @@ def page(browser, server):
     page = context.new_page()
     foreign = []
     host = server[0].rstrip("/")
-    page.on("request", lambda request: None if request.url.startswith((host, host.replace("http", "ws"), "blob:",
-                                                                         "data:")) else foreign.append(request.url))
+    page.on(
+        "request",
+        lambda request: (
+            None
+            if request.url.startswith((host, host.replace("http", "ws"), "blob:", "data:"))
+            else foreign.append(request.url)
+        ),
+    )
     page.foreign_requests = foreign
     yield page
     context.close()
@@ -153,8 +160,26 @@ def test_error_shown_is_woundflow_fit_error(server, page, data_file, tmp_path):
     shown = _shown_params(page)
     fixed = [f"--set={k}={shown[k]!r}" for k in ("zeta", "eta", "k_h", "gamma", "r_out")]
     out = tmp_path / "fit"
-    assert main(["fit", str(data_file), "--base", "control-fiber", f"--param=beta={shown['beta']!r}", *fixed,
-                 "--no-refine", "--no-figures", "--workers", "1", "--no-progress", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "fit",
+                str(data_file),
+                "--base",
+                "control-fiber",
+                f"--param=beta={shown['beta']!r}",
+                *fixed,
+                "--no-refine",
+                "--no-figures",
+                "--workers",
+                "1",
+                "--no-progress",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     import json
 
     fitted = json.loads((out / "fit.json").read_text())["grid_best"]["error"]

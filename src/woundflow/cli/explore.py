@@ -13,8 +13,9 @@ from woundflow.params import PRESETS
 @app.command("explore")
 def explore_command(
     preset_name: str = typer.Option("control-fiber", "--preset", "-p", help=f"Starting preset: {', '.join(PRESETS)}."),
-    data: Path | None = typer.Option(None, "--data", "-d", help="Layer velocities to overlay (CSV: layer, time, "
-                                                                   "velocity[, radius, condition])."),
+    data: Path | None = typer.Option(
+        None, "--data", "-d", help="Layer velocities to overlay (CSV: layer, time, velocity[, radius, condition])."
+    ),
     condition: str | None = typer.Option(None, "--condition", help="Rows of this condition only."),
     port: int = typer.Option(5006, "--port", help="Port of the local server."),
     address: str = typer.Option("127.0.0.1", "--address", help="Address to listen on."),

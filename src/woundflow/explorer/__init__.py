@@ -82,8 +82,13 @@ class Explorer:
         DataFileError: Invalid data file.
     """
 
-    def __init__(self, preset: str = "control-fiber", data: str | Path | None = None,
-                 t_end: float = 48.0, condition: str | None = None) -> None:
+    def __init__(
+        self,
+        preset: str = "control-fiber",
+        data: str | Path | None = None,
+        t_end: float = 48.0,
+        condition: str | None = None,
+    ) -> None:
         from woundflow.fitting import LayerObservations
 
         if preset not in PRESETS:
@@ -127,11 +132,9 @@ class Explorer:
         from bokeh.server.server import Server
 
         origins = [f"{address}:{port}", f"localhost:{port}", f"127.0.0.1:{port}"]
-        return Server({"/": self.application}, port=port, address=address, allow_websocket_origin=origins,
-                      num_procs=1)
+        return Server({"/": self.application}, port=port, address=address, allow_websocket_origin=origins, num_procs=1)
 
-    def serve(self, port: int = 5006, address: str = "127.0.0.1", open_browser: bool = True,
-              announce=print) -> None:
+    def serve(self, port: int = 5006, address: str = "127.0.0.1", open_browser: bool = True, announce=print) -> None:
         """Serve the page until interrupted (Ctrl-C); optionally open it in a browser."""
         server = self.server(port, address)
         server.start()
@@ -205,8 +208,9 @@ class BackgroundServer:
         self.thread.join(10)
 
 
-def explore(preset: str = "control-fiber", data: str | Path | None = None, t_end: float = 48.0,
-            condition: str | None = None) -> Explorer:
+def explore(
+    preset: str = "control-fiber", data: str | Path | None = None, t_end: float = 48.0, condition: str | None = None
+) -> Explorer:
     """The interactive explorer as an application object (see :class:`Explorer`).
 
     Args:
@@ -220,4 +224,3 @@ def explore(preset: str = "control-fiber", data: str | Path | None = None, t_end
         Jupyter, ``.application`` for a Bokeh server of your own.
     """
     return Explorer(preset, data, t_end, condition)
-

@@ -17,8 +17,14 @@ __all__ = ["explorer_figure", "figure_png"]
 def _mark(ax, value: float, label: str, style: str) -> None:
     if math.isfinite(value):
         ax.axvline(value, color="k", lw=0.7, ls=style)
-        ax.annotate(f"{label} {value:.2f} h", (value, 1.0), xycoords=("data", "axes fraction"),
-                    xytext=(2, -9), textcoords="offset points", fontsize=6.5)
+        ax.annotate(
+            f"{label} {value:.2f} h",
+            (value, 1.0),
+            xycoords=("data", "axes fraction"),
+            xytext=(2, -9),
+            textcoords="offset points",
+            fontsize=6.5,
+        )
 
 
 def _layer_panel(ax, run: ExplorerRun, observations) -> None:
@@ -30,8 +36,14 @@ def _layer_panel(ax, run: ExplorerRun, observations) -> None:
     if observations is not None:
         for layer in range(1, observations.n_layers + 1):
             mask = observations.layer == layer
-            ax.plot(observations.time[mask], observations.velocity[mask], "o", ms=2.5,
-                    color=colors[min(layer, n_layers) - 1], mfc="none")
+            ax.plot(
+                observations.time[mask],
+                observations.velocity[mask],
+                "o",
+                ms=2.5,
+                color=colors[min(layer, n_layers) - 1],
+                mfc="none",
+            )
     title = "layer velocities"
     if run.fit is not None:
         title += f" (lines), data (circles): E = {run.fit['error']:.4g} um/h"
@@ -66,15 +78,20 @@ def explorer_figure(run: ExplorerRun, observations=None, time: float | None = No
         lo, hi = centred_limits([areal])
         mesh = space_time_map(ax_m, ds, areal, lo, hi)
         ax_m.plot(ds["R"].values, t, color="k", lw=0.8)
-        ax_m.set(xlim=(0.0, float(ds.attrs["r_out"])), xlabel="radius r (um)", ylabel=axis_label("time"),
-                 title="areal rate dv/dr + v/r (black: 0)")
+        ax_m.set(
+            xlim=(0.0, float(ds.attrs["r_out"])),
+            xlabel="radius r (um)",
+            ylabel=axis_label("time"),
+            title="areal rate dv/dr + v/r (black: 0)",
+        )
         fig.colorbar(mesh, ax=ax_m, label="areal rate (1/h)")
         flows = subflows_at(ds, float(np.median(t)) if time is None else time)
         for name, style in (("v", "-"), ("v_g", "--"), ("v_e", "-."), ("v_D", ":")):
             ax_s.plot(flows["r"], flows[name], ls=style, label=name)
         ax_s.axhline(0.0, color="0.7", lw=0.5)
-        ax_s.set(xlabel="radius r (um)", ylabel="inward velocity (um/h)",
-                 title=f"sub-flows at t = {flows['time']:.2f} h")
+        ax_s.set(
+            xlabel="radius r (um)", ylabel="inward velocity (um/h)", title=f"sub-flows at t = {flows['time']:.2f} h"
+        )
         ax_s.legend()
         fig.suptitle(f"woundflow: {parameter_summary(ds)}, r_out = {ds.attrs['r_out']:g} um")
     return fig

@@ -264,4 +264,3 @@ def encode(content: bytes | str) -> str:
     """Base64 text of a download (what the page's JavaScript turns back into a file)."""
     raw = content.encode() if isinstance(content, str) else content
     return base64.b64encode(raw).decode("ascii")
-

@@ -43,7 +43,16 @@ setTimeout(() => URL.revokeObjectURL(link.href), 10000);
 """
 
 _LAYER_PALETTE = (
-    "#00204c", "#0c336f", "#3a476c", "#575c6d", "#6f706f", "#878477", "#a19a78", "#bdb070", "#d9c764", "#f6df4f",
+    "#00204c",
+    "#0c336f",
+    "#3a476c",
+    "#575c6d",
+    "#6f706f",
+    "#878477",
+    "#a19a78",
+    "#bdb070",
+    "#d9c764",
+    "#f6df4f",
 )
 
 
@@ -96,8 +105,14 @@ class ExplorerPage:
         t_end: Final time (h).
     """
 
-    def __init__(self, doc, preset_name: str = "control-fiber", observations=None,
-                 overrides: dict[str, Any] | None = None, t_end: float = model.DEFAULT_T_END) -> None:
+    def __init__(
+        self,
+        doc,
+        preset_name: str = "control-fiber",
+        observations=None,
+        overrides: dict[str, Any] | None = None,
+        t_end: float = model.DEFAULT_T_END,
+    ) -> None:
         self.doc = doc
         self.preset_name = preset_name
         self.observations = observations
@@ -126,30 +141,42 @@ class ExplorerPage:
             Spinner,
         )
 
-        self.header = Div(text=f"<h1 class='wf-title' style='margin:0'>{TITLE}</h1><div>fluidized "
-                               "growth-elasticity model of gap closure: move a slider and the gap closes again</div>")
-        self.preset = Select(title="preset", value=self.preset_name, options=list(model.PRESET_NAMES),
-                             name="preset")
+        self.header = Div(
+            text=f"<h1 class='wf-title' style='margin:0'>{TITLE}</h1><div>fluidized "
+            "growth-elasticity model of gap closure: move a slider and the gap closes again</div>"
+        )
+        self.preset = Select(title="preset", value=self.preset_name, options=list(model.PRESET_NAMES), name="preset")
         self.sliders: dict[str, Slider] = {}
         for spec in SLIDERS:
-            slider = Slider(start=spec.start, end=spec.end, step=spec.step, value=float(values[spec.name]),
-                            title=_slider_title(spec), name=spec.name, format=_number_format(spec.step),
-                            css_classes=[f"wf-slider-{spec.name}"], width=330,
-                            stylesheets=[InlineStyleSheet(css=_grid_band_css(spec))])
+            slider = Slider(
+                start=spec.start,
+                end=spec.end,
+                step=spec.step,
+                value=float(values[spec.name]),
+                title=_slider_title(spec),
+                name=spec.name,
+                format=_number_format(spec.step),
+                css_classes=[f"wf-slider-{spec.name}"],
+                width=330,
+                stylesheets=[InlineStyleSheet(css=_grid_band_css(spec))],
+            )
             slider.on_change("value", self._changed)
             self.sliders[spec.name] = slider
         self.choices: dict[str, Select] = {}
         for name, options in model.CHOICES.items():
-            select = Select(title=name.replace("_", " "), value=str(values[name]), options=list(options), name=name,
-                            width=160)
+            select = Select(
+                title=name.replace("_", " "), value=str(values[name]), options=list(options), name=name, width=160
+            )
             select.on_change("value", self._changed)
             self.choices[name] = select
         self.fixed = {k: v for k, v in values.items() if k not in self.sliders and k not in self.choices}
-        self.t_end = Spinner(title="t_end (h)", low=1.0, high=500.0, step=1.0, value=float(t_end), width=120,
-                             name="t_end")
+        self.t_end = Spinner(
+            title="t_end (h)", low=1.0, high=500.0, step=1.0, value=float(t_end), width=120, name="t_end"
+        )
         self.t_end.on_change("value", self._changed)
-        self.time = Slider(start=0.0, end=1.0, step=model.DT_OUTPUT, value=0.0, title="sub-flows at time (h)",
-                           name="time", width=330)
+        self.time = Slider(
+            start=0.0, end=1.0, step=model.DT_OUTPUT, value=0.0, title="sub-flows at time (h)", name="time", width=330
+        )
         self.time.on_change("value", lambda attr, old, new: self._draw_subflows())
         self.preset.on_change("value", lambda attr, old, new: self.reset())
         self.reset_button = Button(label="reset to preset", name="reset", width=160)
@@ -176,49 +203,81 @@ class ExplorerPage:
         self.fig_r = figure(title="gap radius R(t)", x_axis_label="time (h)", y_axis_label="R (μm)", **size)
         self.fig_r.line("time", "R", source=self.r_source, line_width=2, color="black")
         self.closure_span = Span(dimension="height", line_color="firebrick", line_width=2, visible=False)
-        self.onset_span = Span(dimension="height", line_color="darkorange", line_dash="dashed", line_width=2,
-                               visible=False)
-        self.closure_label = Label(x=0, y=200, x_units="data", y_units="screen", text="", text_font_size="10pt",
-                                   text_color="firebrick", text_align="right")
-        self.onset_label = Label(x=0, y=10, x_units="data", y_units="screen", text="", text_font_size="10pt",
-                                 text_color="darkorange")
+        self.onset_span = Span(
+            dimension="height", line_color="darkorange", line_dash="dashed", line_width=2, visible=False
+        )
+        self.closure_label = Label(
+            x=0,
+            y=200,
+            x_units="data",
+            y_units="screen",
+            text="",
+            text_font_size="10pt",
+            text_color="firebrick",
+            text_align="right",
+        )
+        self.onset_label = Label(
+            x=0, y=10, x_units="data", y_units="screen", text="", text_font_size="10pt", text_color="darkorange"
+        )
         for item in (self.closure_span, self.onset_span, self.closure_label, self.onset_label):
             self.fig_r.add_layout(item)
 
         self.layer_source = ColumnDataSource(data=dict(xs=[], ys=[], color=[], layer=[]))
         self.data_source = ColumnDataSource(data=dict(time=[], velocity=[], color=[], layer=[]))
-        self.fig_layers = figure(title="layer velocities (lines: model, circles: data)", x_axis_label="time (h)",
-                                 y_axis_label="inward velocity (μm/h)", **size)
+        self.fig_layers = figure(
+            title="layer velocities (lines: model, circles: data)",
+            x_axis_label="time (h)",
+            y_axis_label="inward velocity (μm/h)",
+            **size,
+        )
         self.fig_layers.multi_line("xs", "ys", color="color", source=self.layer_source, line_width=1.6)
-        self.fig_layers.scatter("time", "velocity", color="color", source=self.data_source, size=5,
-                                fill_alpha=0.25)
+        self.fig_layers.scatter("time", "velocity", color="color", source=self.data_source, size=5, fill_alpha=0.25)
         self.fig_layers.x_range.range_padding = 0.02
 
         self.map_source = ColumnDataSource(data=dict(image=[], x=[], y=[], dw=[], dh=[]))
-        self.mapper = LinearColorMapper(palette=_diverging_palette(), low=-0.05, high=0.05,
-                                        nan_color=(0, 0, 0, 0))
-        self.fig_map = figure(title="areal rate dv/dr + v/r (1/h; red: expansion, blue: constriction)",
-                              x_axis_label="radius r (μm)", y_axis_label="time (h)", **size)
-        self.fig_map.image("image", x="x", y="y", dw="dw", dh="dh", color_mapper=self.mapper,
-                           source=self.map_source)
+        self.mapper = LinearColorMapper(palette=_diverging_palette(), low=-0.05, high=0.05, nan_color=(0, 0, 0, 0))
+        self.fig_map = figure(
+            title="areal rate dv/dr + v/r (1/h; red: expansion, blue: constriction)",
+            x_axis_label="radius r (μm)",
+            y_axis_label="time (h)",
+            **size,
+        )
+        self.fig_map.image("image", x="x", y="y", dw="dw", dh="dh", color_mapper=self.mapper, source=self.map_source)
         self.fig_map.line("R", "time", source=self.r_source, color="black", line_width=1.5)
         self.fig_map.add_layout(ColorBar(color_mapper=self.mapper, width=10), "right")
 
         self.sub_source = ColumnDataSource(data=dict(r=[], v=[], v_g=[], v_e=[], v_D=[]))
-        self.fig_sub = figure(title="sub-flows v = v_g + v_e + v_D (inward)", x_axis_label="radius r (μm)",
-                              y_axis_label="inward velocity (μm/h)", **size)
-        for name, color, dash in (("v", "black", "solid"), ("v_g", "seagreen", "dashed"),
-                                  ("v_e", "royalblue", "dotdash"), ("v_D", "firebrick", "dotted")):
-            self.fig_sub.line("r", name, source=self.sub_source, color=color, line_dash=dash, line_width=2,
-                              legend_label=name)
+        self.fig_sub = figure(
+            title="sub-flows v = v_g + v_e + v_D (inward)",
+            x_axis_label="radius r (μm)",
+            y_axis_label="inward velocity (μm/h)",
+            **size,
+        )
+        for name, color, dash in (
+            ("v", "black", "solid"),
+            ("v_g", "seagreen", "dashed"),
+            ("v_e", "royalblue", "dotdash"),
+            ("v_D", "firebrick", "dotted"),
+        ):
+            self.fig_sub.line(
+                "r", name, source=self.sub_source, color=color, line_dash=dash, line_width=2, legend_label=name
+            )
         self.fig_sub.legend.location = "top_right"
 
     def _layout(self):
         from bokeh.layouts import column, gridplot, row
 
-        controls = column(self.preset, *self.sliders.values(), *self.choices.values(),
-                          row(self.t_end, self.reset_button), self.time, self.upload, row(*self.downloads.values()),
-                          self.status, self.message)
+        controls = column(
+            self.preset,
+            *self.sliders.values(),
+            *self.choices.values(),
+            row(self.t_end, self.reset_button),
+            self.time,
+            self.upload,
+            row(*self.downloads.values()),
+            self.status,
+            self.message,
+        )
         plots = gridplot([[self.fig_r, self.fig_layers], [self.fig_map, self.fig_sub]], toolbar_location="right")
         parts = [self.header, row(controls, plots)]
         if self.view2d is not None:
@@ -236,8 +295,11 @@ class ExplorerPage:
 
     def values(self) -> dict[str, Any]:
         """The parameter values the widgets show now."""
-        return {**self.fixed, **{name: float(s.value) for name, s in self.sliders.items()},
-                **{name: s.value for name, s in self.choices.items()}}
+        return {
+            **self.fixed,
+            **{name: float(s.value) for name, s in self.sliders.items()},
+            **{name: s.value for name, s in self.choices.items()},
+        }
 
     def reset(self, event: Any = None) -> None:
         """Set every slider to the chosen preset's values (one redraw)."""
@@ -286,8 +348,10 @@ class ExplorerPage:
         ds = run.ds
         t = np.asarray(ds["time"].values, dtype=float)
         self.r_source.data = dict(time=t, R=np.asarray(ds["R"].values, dtype=float))
-        for span, label, value, name in ((self.closure_span, self.closure_label, run.closure_time, "closure"),
-                                         (self.onset_span, self.onset_label, run.onset_time, "onset")):
+        for span, label, value, name in (
+            (self.closure_span, self.closure_label, run.closure_time, "closure"),
+            (self.onset_span, self.onset_label, run.onset_time, "onset"),
+        ):
             span.visible = math.isfinite(value)
             span.location = value if math.isfinite(value) else 0.0
             label.x = value if math.isfinite(value) else 0.0
@@ -295,21 +359,33 @@ class ExplorerPage:
         table = run.layers
         groups = [(int(k), g) for k, g in table.groupby("layer")]
         self.layer_source.data = dict(
-            xs=[g["time"].to_numpy() for _, g in groups], ys=[g["velocity"].to_numpy() for _, g in groups],
-            color=[_LAYER_PALETTE[(k - 1) % 10] for k, _ in groups], layer=[k for k, _ in groups])
+            xs=[g["time"].to_numpy() for _, g in groups],
+            ys=[g["velocity"].to_numpy() for _, g in groups],
+            color=[_LAYER_PALETTE[(k - 1) % 10] for k, _ in groups],
+            layer=[k for k, _ in groups],
+        )
         obs = self.observations
         if obs is None:
             self.data_source.data = dict(time=[], velocity=[], color=[], layer=[])
         else:
-            self.data_source.data = dict(time=obs.time, velocity=obs.velocity, layer=obs.layer,
-                                         color=[_LAYER_PALETTE[(k - 1) % 10] for k in obs.layer])
+            self.data_source.data = dict(
+                time=obs.time,
+                velocity=obs.velocity,
+                layer=obs.layer,
+                color=[_LAYER_PALETTE[(k - 1) % 10] for k in obs.layer],
+            )
         times, radii, values = model.areal_rate_map(ds)
         finite = values[np.isfinite(values)]
         limit = float(np.quantile(np.abs(finite), 0.98)) if finite.size else 1.0
         self.mapper.update(low=-max(limit, 1e-6), high=max(limit, 1e-6))
         # float32 halves what goes over the websocket; colours need no more precision
-        self.map_source.data = dict(image=[values.astype(np.float32)], x=[0.0], y=[times[0]], dw=[radii[-1]],
-                                    dh=[max(times[-1] - times[0], 1e-6)])
+        self.map_source.data = dict(
+            image=[values.astype(np.float32)],
+            x=[0.0],
+            y=[times[0]],
+            dw=[radii[-1]],
+            dh=[max(times[-1] - times[0], 1e-6)],
+        )
         first = self.time.end == 1.0 and self.time.value == 0.0
         self.time.update(end=max(float(t[-1]), model.DT_OUTPUT))
         if first:  # start the sub-flow panel mid-run, where all three sub-flows are at work
@@ -332,18 +408,25 @@ class ExplorerPage:
             lines.append(f"<b>closure time</b> {_hours(run.closure_time, run.t_end, 'wf-closure')}")
             lines.append(f"<b>constriction onset</b> {_hours(run.onset_time, run.t_end, 'wf-onset')}")
         if run.fit is not None:
-            lines.append(f"<b>paper's error E</b> <span class='wf-error'>{run.fit['error']:.6g}</span> μm/h "
-                         f"({len(self.observations)} data points, {run.fit['n_after_closure']:.0f} after closure)")
+            lines.append(
+                f"<b>paper's error E</b> <span class='wf-error'>{run.fit['error']:.6g}</span> μm/h "
+                f"({len(self.observations)} data points, {run.fit['n_after_closure']:.0f} after closure)"
+            )
         lines.append(f"<span class='wf-timing'>computed in {1000 * run.seconds:.0f} ms</span>")
         self.status.text = "<br>".join(lines)
         self._show_message(run.message)
 
     def _show_message(self, message: str | None) -> None:
         if message:
-            kept = ("<div style='color:#555'>The plots show the last parameters that ran.</div>"
-                    if self.last is not None else "")
-            self.message.text = (f"<div class='wf-failure' style='color:#a00;border:1px solid #a00;padding:4px'>"
-                                 f"{html.escape(message)}</div>{kept}")
+            kept = (
+                "<div style='color:#555'>The plots show the last parameters that ran.</div>"
+                if self.last is not None
+                else ""
+            )
+            self.message.text = (
+                f"<div class='wf-failure' style='color:#a00;border:1px solid #a00;padding:4px'>"
+                f"{html.escape(message)}</div>{kept}"
+            )
         else:
             self.message.text = ""
 
@@ -356,13 +439,19 @@ class ExplorerPage:
             return
         if kind == "toml":  # the parameters shown, even when their run failed
             current = self.run if self.run is not None and self.run.params is not None else run
-            name, mime, content = ("woundflow-params.toml", "application/toml",
-                                   model.params_toml(current.params, current.t_end))
+            name, mime, content = (
+                "woundflow-params.toml",
+                "application/toml",
+                model.params_toml(current.params, current.t_end),
+            )
         elif kind == "png":
             from woundflow.explorer.figure import figure_png
 
-            name, mime, content = ("woundflow-explorer.png", "image/png",
-                                   figure_png(run, self.observations, float(self.time.value)))
+            name, mime, content = (
+                "woundflow-explorer.png",
+                "image/png",
+                figure_png(run, self.observations, float(self.time.value)),
+            )
         else:
             name, mime, content = "woundflow-run.nc", "application/x-netcdf", model.netcdf_bytes(run.ds)
         nonce = (self.download_source.data.get("nonce") or [0])[0] + 1
@@ -386,22 +475,33 @@ class View2D:
         self.done_text = ""
         self.run: view2d.Run2D | None = None
         self.busy = False
-        self.gap = TextInput(title="2D gap shape (as simulate2d --gap)", value=view2d.DEFAULT_GAP, name="gap",
-                             width=330)
-        self.resolution = Select(title="2D resolution at the border", value=next(iter(view2d.RESOLUTIONS)),
-                                 options=list(view2d.RESOLUTIONS), name="resolution", width=330)
+        self.gap = TextInput(
+            title="2D gap shape (as simulate2d --gap)", value=view2d.DEFAULT_GAP, name="gap", width=330
+        )
+        self.resolution = Select(
+            title="2D resolution at the border",
+            value=next(iter(view2d.RESOLUTIONS)),
+            options=list(view2d.RESOLUTIONS),
+            name="resolution",
+            width=330,
+        )
         self.button = Button(label="compute 2D view", name="compute-2d", button_type="primary", width=160)
         self.button.on_click(lambda event: self.start())
-        self.progress = Div(text="2D: not computed (press the button; it takes seconds to minutes)",
-                            width=330)
+        self.progress = Div(text="2D: not computed (press the button; it takes seconds to minutes)", width=330)
         self.time = Slider(start=0.0, end=1.0, step=0.5, value=0.0, title="2D time (h)", name="time-2d", width=330)
         self.time.on_change("value", lambda attr, old, new: self._draw_cells())
         self.cell_source = ColumnDataSource(data=dict(xs=[], ys=[], areal_rate=[]))
         self.border_source = ColumnDataSource(data=dict(xs=[], ys=[], time=[], color=[]))
         self.mapper = LinearColorMapper(palette=_diverging_palette(), low=-0.05, high=0.05)
-        self.figure = figure(title="2D: areal rate div v (1/h) and the gap border at six times", width=560,
-                             height=500, match_aspect=True, x_axis_label="x (μm)", y_axis_label="y (μm)",
-                             tools="pan,wheel_zoom,box_zoom,reset,save")
+        self.figure = figure(
+            title="2D: areal rate div v (1/h) and the gap border at six times",
+            width=560,
+            height=500,
+            match_aspect=True,
+            x_axis_label="x (μm)",
+            y_axis_label="y (μm)",
+            tools="pan,wheel_zoom,box_zoom,reset,save",
+        )
         colour = {"field": "areal_rate", "transform": self.mapper}
         # outlines in the fill colour: no light seams between neighbouring triangles
         self.figure.patches("xs", "ys", source=self.cell_source, fill_color=colour, line_color=colour, line_width=0.6)
@@ -444,9 +544,11 @@ class View2D:
         threading.Thread(target=work, name="woundflow-explorer-2d", daemon=True).start()
 
     def _report(self, t: float, radius: float, t_end: float) -> None:
-        self.progress.text = (f"<progress max='{t_end:g}' value='{t:g}'></progress> "
-                              f"<span class='wf-progress-2d'>2D: t = {t:.1f} of {t_end:g} h, equivalent radius "
-                              f"{radius:.0f} μm</span>")
+        self.progress.text = (
+            f"<progress max='{t_end:g}' value='{t:g}'></progress> "
+            f"<span class='wf-progress-2d'>2D: t = {t:.1f} of {t_end:g} h, equivalent radius "
+            f"{radius:.0f} μm</span>"
+        )
 
     def _finish(self, run: view2d.Run2D) -> None:
         self.busy = False
@@ -458,8 +560,11 @@ class View2D:
         ds = run.ds
         closure = run.closure_time
         last = (float(ds["time"].values[-1]), float(ds["equivalent_radius"].values[-1]))
-        done = (f"closed at <span class='wf-closure-2d'>{closure:.2f}</span> h" if math.isfinite(closure) else
-                f"not closed; equivalent radius <span class='wf-radius-2d'>{last[1]:.1f}</span> μm at {last[0]:.2f} h")
+        done = (
+            f"closed at <span class='wf-closure-2d'>{closure:.2f}</span> h"
+            if math.isfinite(closure)
+            else f"not closed; equivalent radius <span class='wf-radius-2d'>{last[1]:.1f}</span> μm at {last[0]:.2f} h"
+        )
         note = f"<div class='wf-failure-2d' style='color:#a00'>{html.escape(run.message)}</div>" if run.message else ""
         self.done_text = f"<span class='wf-done-2d'>2D ({html.escape(run.gap)}): {done}</span>{note}"
         self.progress.text = self.done_text
@@ -468,8 +573,12 @@ class View2D:
         colors = _LAYER_PALETTE[:: max(1, len(_LAYER_PALETTE) // max(len(lines["time"]), 1))]
         self.border_source.data = dict(lines, color=[colors[i % len(colors)] for i in range(len(lines["time"]))])
         times = np.asarray(ds["time"].values, dtype=float)
-        self.time.update(start=float(times[0]), end=float(max(times[-1], times[0] + 1e-6)),
-                         step=float(np.min(np.diff(times))) if times.size > 1 else 0.5, value=float(times[-1] / 2))
+        self.time.update(
+            start=float(times[0]),
+            end=float(max(times[-1], times[0] + 1e-6)),
+            step=float(np.min(np.diff(times))) if times.size > 1 else 0.5,
+            value=float(times[-1] / 2),
+        )
         self._draw_cells()
 
     def mark_stale(self, values: dict[str, Any]) -> None:
@@ -479,7 +588,9 @@ class View2D:
         stale = values != self.values
         self.progress.text = self.done_text + (
             "<div style='color:#555'>The parameters changed since: press the button for a new 2D run.</div>"
-            if stale else "")
+            if stale
+            else ""
+        )
 
     def _draw_cells(self) -> None:
         if self.run is None or self.run.ds is None:

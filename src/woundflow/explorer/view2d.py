@@ -22,12 +22,16 @@ from woundflow.errors import ParameterError, SolverError
 __all__ = ["AVAILABLE", "RESOLUTIONS", "DEFAULT_GAP", "Run2D", "simulate_view", "cells_at", "borders"]
 
 #: Whether the 2D solver and its extra (``woundflow[2d]``: triangle, shapely, scikit-fem) are installed.
-AVAILABLE: bool = all(importlib.util.find_spec(name) is not None
-                      for name in ("woundflow.solvers.twod", "triangle", "shapely", "skfem"))
+AVAILABLE: bool = all(
+    importlib.util.find_spec(name) is not None for name in ("woundflow.solvers.twod", "triangle", "shapely", "skfem")
+)
 
 #: Element sizes at the gap border the page offers (um): label -> resolution.
-RESOLUTIONS: dict[str, float] = {"coarse (80 μm)": 80.0, "medium (40 μm)": 40.0,
-                                 "fine (25 μm, simulate2d's default)": 25.0}
+RESOLUTIONS: dict[str, float] = {
+    "coarse (80 μm)": 80.0,
+    "medium (40 μm)": 40.0,
+    "fine (25 μm, simulate2d's default)": 25.0,
+}
 
 #: The gap the page proposes: an ellipse of the circular gap's area (935 x 765 ~ 850^2 um^2).
 DEFAULT_GAP = "ellipse:a=935,b=765"
@@ -48,8 +52,13 @@ class Run2D:
         return float(self.ds.attrs.get("closure_time", np.nan)) if self.ds is not None else np.nan
 
 
-def simulate_view(values: dict[str, Any], gap: str, t_end: float, resolution: float,
-                  progress: Callable[[float, float], None] | None = None) -> Run2D:
+def simulate_view(
+    values: dict[str, Any],
+    gap: str,
+    t_end: float,
+    resolution: float,
+    progress: Callable[[float, float], None] | None = None,
+) -> Run2D:
     """Run :func:`woundflow.simulate2d` for the page; errors become the run's message.
 
     Args:
@@ -64,8 +73,14 @@ def simulate_view(values: dict[str, Any], gap: str, t_end: float, resolution: fl
 
     run = Run2D(gap=gap, resolution=float(resolution))
     try:
-        run.ds = simulate2d(Params(**values), gap, t_end=float(t_end), resolution=float(resolution),
-                            progress=progress or False, on_breakdown="truncate")
+        run.ds = simulate2d(
+            Params(**values),
+            gap,
+            t_end=float(t_end),
+            resolution=float(resolution),
+            progress=progress or False,
+            on_breakdown="truncate",
+        )
         if run.ds.attrs.get("breakdown"):
             run.message = f"SolverError: {run.ds.attrs['breakdown']}"
     except (ParameterError, SolverError) as exc:
@@ -83,8 +98,12 @@ def cells_at(ds: xr.Dataset, time: float) -> dict[str, Any]:
     corners = np.asarray(ds["face_nodes"].values, dtype=int)
     x = np.asarray(ds["x"].values[index], dtype=float)[corners]
     y = np.asarray(ds["y"].values[index], dtype=float)[corners]
-    return {"time": float(ds["time"].values[index]), "xs": list(x), "ys": list(y),
-            "areal_rate": np.asarray(ds["areal_rate"].values[index], dtype=float)}
+    return {
+        "time": float(ds["time"].values[index]),
+        "xs": list(x),
+        "ys": list(y),
+        "areal_rate": np.asarray(ds["areal_rate"].values[index], dtype=float),
+    }
 
 
 def borders(ds: xr.Dataset, n: int = 6) -> dict[str, list]:
@@ -92,5 +111,8 @@ def borders(ds: xr.Dataset, n: int = 6) -> dict[str, list]:
     times = np.asarray(ds["time"].values, dtype=float)
     picks = np.unique(np.linspace(0, times.size - 1, min(n, times.size)).round().astype(int))
     bx, by = ds["border_x"].values, ds["border_y"].values
-    return {"xs": [np.append(bx[i], bx[i][0]) for i in picks], "ys": [np.append(by[i], by[i][0]) for i in picks],
-            "time": [float(times[i]) for i in picks]}
+    return {
+        "xs": [np.append(bx[i], bx[i][0]) for i in picks],
+        "ys": [np.append(by[i], by[i][0]) for i in picks],
+        "time": [float(times[i]) for i in picks],
+    }
