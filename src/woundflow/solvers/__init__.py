@@ -39,6 +39,7 @@ class RawRun(NamedTuple):
     n_steps: int
     n_rejected: int = 0  # rejected adaptive steps (Lagrangian)
     max_equilibrium_residual: float = math.nan  # drift of the differentiated equilibrium (Eulerian)
+    spatial_error_estimate: float = math.nan  # estimated relative error of R(t), closure (controlled runs)
 
 #: name -> function(params, t_end, **options) -> Dataset
 METHODS: dict[str, Callable[..., xr.Dataset]] = {}

@@ -19,6 +19,7 @@ from woundflow.errors import ParameterError, SolverError
 from woundflow.fields import build_dataset
 from woundflow.params import Params
 from woundflow.solvers import RawRun, register_method
+from woundflow.solvers import adaptivity as _adaptivity
 from woundflow.solvers import kernel as _kernel
 
 __all__ = ["RawRun", "run", "simulate_lagrangian", "material_mesh", "get_kernel", "DEFAULTS"]
@@ -142,23 +143,28 @@ def run(
         progress: Called as ``progress(t, R)`` after each output interval.
         **options: Numerical settings, see :data:`DEFAULTS` (``n_cells``, ``grading``, ``tol``
             (<= 0 for fixed steps of ``dt_max``), ``scheme`` (``bs3``/``dopri5``), ``backend``...).
+            Without ``n_cells`` the mesh is controlled: runs on refined meshes until the
+            estimated relative spatial error of R(t) and of the closure time is below
+            ``space_tol`` (with ``base_cells``, ``max_cells``; see
+            :mod:`woundflow.solvers.adaptivity`); ``n_cells=N`` is a fixed mesh of N cells
+            (``spatial_error_estimate`` NaN).
 
     Raises:
-        SolverError: The equilibrium or the time stepping failed; says when and why.
+        SolverError: The equilibrium or the time stepping failed, or (adaptive runs) the
+            spatial error estimate stayed above ``space_tol`` up to ``max_cells``; says when and why.
     """
-    opts = _check_options(options)
-    p = params
     if not (t_end > 0) or not math.isfinite(t_end):
         raise ParameterError(f"t_end must be a finite time > 0 h, got {t_end!r}")
-    if output_times is None:
-        if not (dt_output > 0):
-            raise ParameterError(f"dt_output must be > 0 h, got {dt_output!r}")
-        n_out = int(math.floor(t_end / dt_output + 1e-9))
-        output_times = np.append(np.arange(n_out + 1) * dt_output, t_end if n_out * dt_output < t_end - 1e-9 else [])
-    targets = np.unique(np.asarray(output_times, dtype=float))
-    if targets.size and (targets[0] < 0 or not np.all(np.isfinite(targets))):
-        raise ParameterError("output_times must be finite and >= 0 h")
-    targets = targets[targets <= t_end]
+    targets = _adaptivity.resolve_targets(output_times, t_end, dt_output)
+    if options.get("n_cells") is None:
+        options.pop("n_cells", None)
+        return _adaptivity.run_controlled(run, params, t_end, targets, progress=progress, **options)
+    misplaced = set(options) & set(_adaptivity.ADAPTIVE_DEFAULTS)
+    if misplaced:
+        raise ParameterError(f"{', '.join(sorted(misplaced))} only apply when n_cells is not given "
+                             f"(n_cells = {options['n_cells']!r} is a fixed mesh)")
+    opts = _check_options(options)
+    p = params
     fns = get_kernel(opts["backend"])
     tableau = _kernel.TABLEAUS[opts["scheme"]]
     X = material_mesh(p, opts["n_cells"], opts["grading"])
@@ -242,9 +248,13 @@ def simulate_lagrangian(
             with the instantaneous elastic velocity). The last frame is at closure.
         dt_output: Output interval (h) when ``output_times`` is None.
         progress: True for a progress bar on stderr, or a callable ``f(t, R)``.
-        **options: Numerical settings, see :data:`DEFAULTS`.
+        **options: Numerical settings, see :data:`DEFAULTS` and :func:`run` (without
+            ``n_cells`` the mesh is controlled to ``space_tol``).
     """
-    opts = _check_options(options)
+    adaptive = options.get("n_cells") is None
+    opts = _check_options({k: v for k, v in options.items() if k not in _adaptivity.ADAPTIVE_DEFAULTS})
+    if adaptive:
+        opts["grading"] = options.get("grading", _adaptivity.ADAPTIVE_GRADING)
     wall = _time.perf_counter()
     tracker: Callable[[float, float], None] | None
     bar = None
@@ -263,7 +273,7 @@ def simulate_lagrangian(
     else:
         tracker = progress or None
     try:
-        raw = run(params, t_end, output_times=output_times, dt_output=dt_output, progress=tracker, **opts)
+        raw = run(params, t_end, output_times=output_times, dt_output=dt_output, progress=tracker, **options)
     finally:
         if bar is not None:
             bar.close()
@@ -271,8 +281,11 @@ def simulate_lagrangian(
         "solver": "lagrangian",
         "scheme": opts["scheme"],
         "backend": opts["backend"],
-        "n_cells": int(opts["n_cells"]),
+        "n_cells": int(raw.X.size - 1),
         "grading": float(opts["grading"]),
+        "adaptive_mesh": int(adaptive),
+        "space_tol": float(options.get("space_tol", _adaptivity.ADAPTIVE_DEFAULTS["space_tol"])) if adaptive else math.nan,
+        "spatial_error_estimate": float(raw.spatial_error_estimate),
         "tol": float(opts["tol"]),
         "t_end": float(t_end),
         "closure_time": raw.closure_time,

@@ -1,0 +1,192 @@
+"""Spatial error control on random points of the paper's grids, against 1536 cells.
+
+    python benchmarks/space_control.py run --points 2000 --workers 2 --out space_control.jsonl
+    python benchmarks/space_control.py report space_control.jsonl
+
+``run`` draws points from the fiber grid (control and treated gamma ranges together) and
+the no-fiber grid (half each, CONVENTIONS.md), and for each one, in a worker process,
+times today's fixed mesh (96 cells, grading 16) and the controlled run
+(``lagrangian.run`` without ``n_cells``) with ``output_times=[]`` (the sweeps' fast path),
+then runs both and the reference (1536 cells, grading 64, the controlled runs' grading)
+with R recorded every 0.5 h, and every 10th point also 768 cells (the reference's own
+error). One JSON line per point is appended to ``--out`` as it finishes (resumable:
+points already in the file are skipped). ``report`` prints the distributions of the
+true relative errors (R(t) to closure, closure time), of the effectivity estimate /
+true error, the share of meshes used, and the mean cost ratio against today's mesh.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing
+import time
+from pathlib import Path
+
+import numpy as np
+
+T_END = 120.0
+TIMES = np.arange(0.0, T_END + 1e-9, 0.5)
+REFERENCE = dict(n_cells=1536, grading=64.0)
+TODAY = dict(n_cells=96)
+
+
+def grid_values(lo: float, hi: float, step: float) -> np.ndarray:
+    return np.round(np.arange(lo, hi + step / 2, step), 6)
+
+
+def draw_points(n: int, seed: int) -> list[dict[str, float]]:
+    """Half fiber-grid, half no-fiber-grid points, in a fixed random order."""
+    rng = np.random.default_rng(seed)
+    points = []
+    for i in range(n):
+        if i % 2 == 0:
+            point = dict(beta=rng.choice(grid_values(0, 0.05, 0.005)), zeta=rng.choice(grid_values(0, 0.05, 0.005)),
+                         eta=rng.choice(grid_values(10, 100, 10)), k_h=rng.choice(grid_values(0.3, 0.7, 0.1)),
+                         gamma=rng.choice(grid_values(0.012, 0.028, 0.002)))
+        else:
+            point = dict(beta=rng.choice(grid_values(0, 0.05, 0.005)), zeta=rng.choice(grid_values(0, 0.02, 0.005)),
+                         eta=0.0, k_h=0.5, gamma=rng.choice(grid_values(0.022, 0.036, 0.002)))
+        points.append({k: float(v) for k, v in point.items()})
+    return points
+
+
+def _timed(function, *args, **kwargs):
+    from woundflow.errors import SolverError
+
+    start = time.perf_counter()
+    try:
+        return function(*args, **kwargs), "", time.perf_counter() - start
+    except SolverError as error:
+        return None, str(error)[:200], time.perf_counter() - start
+
+
+def _summary(raw) -> dict:
+    return dict(closure=raw.closure_time, R=raw.r[:, 0].tolist(), time=raw.time.tolist(),
+                n_cells=int(raw.X.size - 1), estimate=raw.spatial_error_estimate)
+
+
+def _warm_up() -> None:
+    """Load the compiled kernel in a worker before anything is timed."""
+    import woundflow as wf
+    from woundflow.solvers.lagrangian import run
+
+    run(wf.preset("reference"), 1.0, n_cells=8)
+
+
+def evaluate(job: tuple[int, dict[str, float]]) -> dict:
+    """Every run of one point (in a worker process)."""
+    import woundflow as wf
+    from woundflow.solvers.lagrangian import run
+
+    index, point = job
+    params = wf.Params(**point)
+    record: dict = dict(index=index, params=point)
+    _, _, record["wall_today"] = _timed(run, params, T_END, output_times=[], **TODAY)
+    _, _, record["wall_controlled"] = _timed(run, params, T_END, output_times=[])
+    runs = [("today", TODAY), ("controlled", {}), ("reference", REFERENCE)]
+    if index % 10 == 0:
+        runs.append(("ref768", dict(n_cells=768, grading=64.0)))
+    for name, options in runs:
+        raw, failure, _ = _timed(run, params, T_END, output_times=TIMES, **options)
+        record[name] = _summary(raw) if raw is not None else dict(failure=failure)
+    return record
+
+
+def run_benchmark(n_points: int, workers: int, out: Path, seed: int) -> None:
+    done = set()
+    if out.exists():
+        done = {json.loads(line)["index"] for line in out.read_text().splitlines() if line.strip()}
+    jobs = [(i, p) for i, p in enumerate(draw_points(n_points, seed)) if i not in done]
+    _warm_up()  # compile (or load) the numba cache once before the workers start
+    with multiprocessing.get_context("spawn").Pool(workers, initializer=_warm_up) as pool, out.open("a") as stream:
+        for record in pool.imap_unordered(evaluate, jobs, chunksize=4):
+            stream.write(json.dumps(record) + "\n")
+            stream.flush()
+
+
+def _as_raw(summary: dict):
+    from woundflow.solvers import RawRun
+
+    R = np.asarray(summary["R"], float)
+    r = R[:, None] if R.size else np.zeros((0, 1))
+    return RawRun(time=np.asarray(summary["time"], float), X=np.zeros(summary["n_cells"] + 1), r=r, v=r, f_er=r,
+                  f_eth=r, closure_time=summary["closure"], onset_time=math.nan, onset_X=math.nan,
+                  onset_radius=math.nan, n_steps=0, spatial_error_estimate=summary["estimate"])
+
+
+def true_errors(run: dict, reference: dict) -> tuple[float, float]:
+    """Relative errors (R(t) to closure, closure time) of ``run`` against ``reference``."""
+    from woundflow.solvers.adaptivity import relative_differences
+
+    return relative_differences(_as_raw(reference), _as_raw(run), T_END)
+
+
+def _quantiles(values) -> str:
+    values = np.asarray(values, float)
+    if not values.size:
+        return "(none)"
+    return (f"median {np.median(values):.2e}  99% {np.quantile(values, 0.99):.2e}  max {values.max():.2e}  "
+            f"(n = {values.size})")
+
+
+def report(path: Path) -> None:
+    records = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    print(f"{len(records)} points from {path}")
+    consistent = [r for r in records if "failure" not in r["reference"] and "failure" not in r["controlled"]]
+    ref_failed = [r for r in records if "failure" in r["reference"]]
+    ctl_failed = [r for r in records if "failure" in r["controlled"]]
+    print(f"reference failed (SolverError) at {len(ref_failed)}, controlled at {len(ctl_failed)}; "
+          f"both at {sum('failure' in r['controlled'] for r in ref_failed)}")
+    for r in ctl_failed:
+        if "failure" not in r["reference"]:
+            print("  controlled failed, reference did not:", r["params"], r["controlled"]["failure"][:160])
+    for r in ref_failed:
+        if "failure" not in r["controlled"]:
+            print("  reference failed, controlled did not:", r["params"], r["reference"]["failure"][:160])
+    for name in ("today", "controlled"):
+        rows = [r for r in consistent if "failure" not in r[name]]
+        errors = np.array([true_errors(r[name], r["reference"]) for r in rows])
+        print(f"{name:10s} R(t) error     {_quantiles(errors[:, 0])}")
+        print(f"{name:10s} closure error  {_quantiles(errors[:, 1])}")
+        print(f"{name:10s} share of points above 0.5 %: {np.mean(errors.max(axis=1) > 5e-3):.4f}")
+    errors = np.array([max(true_errors(r["controlled"], r["reference"])) for r in consistent])
+    estimates = np.array([r["controlled"]["estimate"] for r in consistent])
+    checks = [max(true_errors(r["ref768"], r["reference"])) for r in records
+              if "ref768" in r and "failure" not in r["ref768"] and "failure" not in r["reference"]]
+    print(f"reference's own error (768 vs 1536 cells, the 1536 error is about a quarter): {_quantiles(checks)}")
+    floor = 1e-4
+    meaningful = errors > floor
+    effectivity = estimates[meaningful] / errors[meaningful]
+    print(f"effectivity (estimate / true error) where the true error > {floor:g}: {_quantiles(effectivity)}; "
+          f"min {effectivity.min():.2f}; share in [0.5, 3]: {np.mean((effectivity >= 0.5) & (effectivity <= 3)):.3f}")
+    print(f"  where the true error <= {floor:g} (reference error comparable): estimates {_quantiles(estimates[~meaningful])}")
+    cells = np.array([r["controlled"]["n_cells"] for r in consistent])
+    values, counts = np.unique(cells, return_counts=True)
+    print("meshes of the accepted runs:", ", ".join(f"{v}: {c}" for v, c in zip(values, counts)))
+    today = np.array([r["wall_today"] for r in records])
+    controlled = np.array([r["wall_controlled"] for r in records])
+    print(f"mean wall time: today's fixed mesh {today.mean() * 1e3:.1f} ms, controlled {controlled.mean() * 1e3:.1f} ms, "
+          f"ratio {controlled.mean() / today.mean():.2f} (same processes, interleaved)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    run_parser = sub.add_parser("run")
+    run_parser.add_argument("--points", type=int, default=2000)
+    run_parser.add_argument("--workers", type=int, default=2)
+    run_parser.add_argument("--seed", type=int, default=17)
+    run_parser.add_argument("--out", type=Path, default=Path("space_control.jsonl"))
+    report_parser = sub.add_parser("report")
+    report_parser.add_argument("path", type=Path)
+    args = parser.parse_args()
+    if args.command == "run":
+        run_benchmark(args.points, args.workers, args.out, args.seed)
+    else:
+        report(args.path)
+
+
+if __name__ == "__main__":
+    main()
