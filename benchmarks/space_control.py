@@ -83,8 +83,11 @@ def evaluate(job: tuple[int, dict[str, float]]) -> dict:
     index, point = job
     params = wf.Params(**point)
     record: dict = dict(index=index, params=point)
-    _, _, record["wall_today"] = _timed(run, params, T_END, output_times=[], **TODAY)
-    _, _, record["wall_controlled"] = _timed(run, params, T_END, output_times=[])
+    _timed(run, params, 1.0, output_times=[], n_cells=8)  # the first run of a point is slower: not timed
+    order = ("today", "controlled") if index % 2 else ("controlled", "today")
+    for name in order:  # alternating, so that neither gains from going second
+        options = TODAY if name == "today" else {}
+        _, _, record[f"wall_{name}"] = _timed(run, params, T_END, output_times=[], **options)
     runs = [("today", TODAY), ("controlled", {}), ("reference", REFERENCE)]
     if index % 10 == 0:
         runs.append(("ref768", dict(n_cells=768, grading=64.0)))
@@ -168,7 +171,8 @@ def report(path: Path) -> None:
     today = np.array([r["wall_today"] for r in records])
     controlled = np.array([r["wall_controlled"] for r in records])
     print(f"mean wall time: today's fixed mesh {today.mean() * 1e3:.1f} ms, controlled {controlled.mean() * 1e3:.1f} ms, "
-          f"ratio {controlled.mean() / today.mean():.2f} (same processes, interleaved)")
+          f"ratio {controlled.mean() / today.mean():.2f} (same processes, interleaved; median of the per-point "
+          f"ratios {np.median(controlled / today):.2f})")
 
 
 def main() -> None:

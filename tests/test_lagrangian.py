@@ -104,7 +104,9 @@ def test_dataset_layout(control_fiber):
         "v_g", "v_e", "v_D", "thickness", "dvz_dz",
     }
     assert expected <= set(ds.data_vars)
-    assert ds.sizes["X"] == 97 and ds["time"].values[0] == 0.0
+    # no n_cells: the mesh is controlled, its estimated spatial error meets space_tol
+    assert ds.sizes["X"] == ds.attrs["n_cells"] + 1 and ds["time"].values[0] == 0.0
+    assert ds.attrs["adaptive_mesh"] == 1 and 0 < ds.attrs["spatial_error_estimate"] <= ds.attrs["space_tol"]
     assert ds["X"].values[0] == 850.0 and ds["X"].values[-1] == 1700.0
     for key in ("beta", "zeta", "eta", "k_h", "gamma", "mu", "r0", "r_out", "closure_radius", "solver",
                 "n_cells", "woundflow_version", "closure_time", "onset_time", "onset_X", "onset_radius"):

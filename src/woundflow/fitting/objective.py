@@ -140,6 +140,7 @@ class LayerSimulation(NamedTuple):
         gap_radius: R(t) (um), shape (nt,); NaN after closure.
         closure_time: h, NaN if not closed by the last time.
         onset_time: First time with areal_rate < 0 (h), NaN if never.
+        spatial_error_estimate: Estimated relative spatial error of the run (NaN on a fixed mesh).
     """
 
     time: np.ndarray
@@ -149,6 +150,7 @@ class LayerSimulation(NamedTuple):
     gap_radius: np.ndarray
     closure_time: float
     onset_time: float
+    spatial_error_estimate: float = math.nan
 
 
 def simulated_layer_velocities(
@@ -198,7 +200,8 @@ def simulated_layer_velocities(
             if with_radius:
                 radii[found] = sample_at_material_points(raw.X, raw.r[rows[found]], X_points)
             gap[found] = raw.r[rows[found], 0]
-    return LayerSimulation(times, X_points, inward, radii, gap, float(raw.closure_time), float(raw.onset_time))
+    return LayerSimulation(times, X_points, inward, radii, gap, float(raw.closure_time), float(raw.onset_time),
+                           float(raw.spatial_error_estimate))
 
 
 @dataclass(frozen=True, eq=False)
@@ -260,6 +263,7 @@ class LayerObjective:
             "onset_time": sim.onset_time,
             "onset_ratio": onset_ratio(sim.onset_time, sim.closure_time),
             "n_after_closure": float(n_after),
+            "spatial_error_estimate": sim.spatial_error_estimate,
         }
 
     def spec(self) -> dict[str, Any]:

@@ -62,6 +62,9 @@ CHECK_INTERVAL = 0.5
 #: re-checked by a run with time steps of at most :data:`MARGIN_DT_MAX` (h).
 MARGIN_FRACTION = 0.1
 MARGIN_DT_MAX = 0.1
+#: A refined mesh is sized to bring the error to this fraction of space_tol at the scheme's order 2.
+TARGET_FRACTION = 0.7
+PREDICTION_ORDER = 2.0
 #: Largest ratio of two successive meshes (Richardson is trusted only for moderate ratios).
 MAX_RATIO = 4
 
@@ -85,7 +88,9 @@ def relative_differences(fine: RawRun, coarse: RawRun, t_end: float) -> tuple[fl
         either run closed of |R_fine - R_coarse| / R_fine, and |t_c,fine - t_c,coarse| /
         t_c,fine (0 if neither closed; if only one did, at t_c, the lower bound (t_end - t_c) / t_c).
     """
-    times, i_fine, i_coarse = np.intersect1d(fine.time, coarse.time, assume_unique=True, return_indices=True)
+    # rounded: the kernel hits an output time up to rounding, differently on each mesh
+    times, i_fine, i_coarse = np.intersect1d(np.round(fine.time, 9), np.round(coarse.time, 9), assume_unique=True,
+                                             return_indices=True)
     before = np.ones(times.shape, bool)
     for run in (fine, coarse):
         if math.isfinite(run.closure_time):
@@ -151,9 +156,9 @@ def _check_settings(space_tol: float, base_cells: int, max_cells: int) -> None:
 
 
 def _next_cells(n_cells: int, estimate: float, space_tol: float, max_cells: int) -> int:
-    """Mesh predicted to meet half the tolerance, 1.5 to 4 times finer, a multiple of 16."""
+    """Mesh predicted to meet 0.7 space_tol, 1.5 to 4 times finer, a multiple of 16."""
     if math.isfinite(estimate) and estimate > 0:
-        wanted = n_cells * (estimate / (0.5 * space_tol)) ** (1.0 / ESTIMATE_ORDER)
+        wanted = n_cells * (estimate / (TARGET_FRACTION * space_tol)) ** (1.0 / PREDICTION_ORDER)
     else:
         wanted = 2.0 * n_cells
     wanted = min(max(wanted, 1.5 * n_cells), MAX_RATIO * n_cells)
@@ -186,7 +191,8 @@ def _monotone(progress: Callable[[float, float], None] | None) -> Callable[[floa
 
 def _select_rows(run: RawRun, targets: np.ndarray, estimate: float) -> RawRun:
     """The accepted run at the caller's output times (plus the closure frame), with its estimate."""
-    keep = np.isin(run.time, targets)
+    # the kernel's times hit the targets up to rounding (t + (target - t))
+    keep = np.isclose(run.time[:, None], np.asarray(targets)[None, :], rtol=1e-12, atol=1e-9).any(axis=1)
     if math.isfinite(run.closure_time) and keep.size:
         keep[-1] = True
     return run._replace(time=run.time[keep], r=run.r[keep], v=run.v[keep], f_er=run.f_er[keep],

@@ -43,11 +43,13 @@ class ClosureOutcomes:
     """Closure time, onset time and their ratio of one simulation (the lead's fast path).
 
     Runs ``woundflow.solvers.lagrangian.run(params, t_end, output_times=[])``: no fields
-    are kept, only the scalar outcomes.
+    are kept, only the scalar outcomes, the mesh used (``n_cells``) and its
+    ``spatial_error_estimate`` (NaN on a fixed mesh).
 
     Attributes:
         t_end: Simulated time (h); a gap not closed by then has ``closure_time`` NaN.
-        n_cells: Solver resolution (None: the solver's default).
+        n_cells: A fixed mesh of this many cells (None: the mesh is controlled to the
+            solver's ``space_tol``; a point that cannot meet it fails with that reason).
         tol: Solver time-step tolerance (None: the solver's default).
         max_steps: Most time steps per simulation (None: the solver's default); a
             point needing more fails (recorded ``failed``, the sweep goes on).
@@ -69,6 +71,8 @@ class ClosureOutcomes:
             "onset_ratio": onset_ratio(onset, closure),
             "onset_radius": float(raw.onset_radius),
             "n_steps": float(raw.n_steps),
+            "n_cells": float(raw.X.size - 1),
+            "spatial_error_estimate": float(raw.spatial_error_estimate),
         }
 
     def spec(self) -> dict[str, Any]:
