@@ -164,13 +164,15 @@ def report(path: Path) -> None:
     effectivity = estimates[meaningful] / errors[meaningful]
     print(f"effectivity (estimate / true error) where the true error > {floor:g}: {_quantiles(effectivity)}; "
           f"min {effectivity.min():.2f}; share in [0.5, 3]: {np.mean((effectivity >= 0.5) & (effectivity <= 3)):.3f}")
-    print(f"  where the true error <= {floor:g} (reference error comparable): estimates {_quantiles(estimates[~meaningful])}")
+    print(f"  where the true error <= {floor:g} (reference error comparable): "
+          f"estimates {_quantiles(estimates[~meaningful])}")
     cells = np.array([r["controlled"]["n_cells"] for r in consistent])
     values, counts = np.unique(cells, return_counts=True)
-    print("meshes of the accepted runs:", ", ".join(f"{v}: {c}" for v, c in zip(values, counts)))
+    print("meshes of the accepted runs:", ", ".join(f"{v}: {c}" for v, c in zip(values, counts, strict=True)))
     today = np.array([r["wall_today"] for r in records])
     controlled = np.array([r["wall_controlled"] for r in records])
-    print(f"mean wall time: today's fixed mesh {today.mean() * 1e3:.1f} ms, controlled {controlled.mean() * 1e3:.1f} ms, "
+    print(f"mean wall time: today's fixed mesh {today.mean() * 1e3:.1f} ms, "
+          f"controlled {controlled.mean() * 1e3:.1f} ms, "
           f"ratio {controlled.mean() / today.mean():.2f} (same processes, interleaved; median of the per-point "
           f"ratios {np.median(controlled / today):.2f})")
 

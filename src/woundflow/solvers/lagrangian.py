@@ -284,7 +284,8 @@ def simulate_lagrangian(
         "n_cells": int(raw.X.size - 1),
         "grading": float(opts["grading"]),
         "adaptive_mesh": int(adaptive),
-        "space_tol": float(options.get("space_tol", _adaptivity.ADAPTIVE_DEFAULTS["space_tol"])) if adaptive else math.nan,
+        "space_tol": float(options.get("space_tol", _adaptivity.ADAPTIVE_DEFAULTS["space_tol"]))
+        if adaptive else math.nan,
         "spatial_error_estimate": float(raw.spatial_error_estimate),
         "tol": float(opts["tol"]),
         "t_end": float(t_end),
