@@ -19,7 +19,13 @@ import pytest
 import woundflow as wf
 from woundflow.errors import ParameterError, SolverError
 from woundflow.solvers import RawRun
-from woundflow.solvers.adaptivity import ADAPTIVE_DEFAULTS, ADAPTIVE_GRADING, relative_differences, richardson_estimate
+from woundflow.solvers.adaptivity import (
+    ADAPTIVE_DEFAULTS,
+    ADAPTIVE_GRADING,
+    field_difference,
+    relative_differences,
+    richardson_estimate,
+)
 from woundflow.solvers.lagrangian import run
 
 T_END = 120.0
@@ -52,6 +58,17 @@ def test_relative_differences_of_R_and_closure():
     assert richardson_estimate(0.03, 2.0, 2.0) == pytest.approx(0.01)
     with pytest.raises(ParameterError):
         richardson_estimate(0.03, 1.0)
+
+
+def test_field_difference_sees_what_cancels_in_R():
+    X_coarse, X_fine = np.array([850.0, 1275.0, 1700.0]), np.array([850.0, 1062.5, 1275.0, 1487.5, 1700.0])
+    coarse = _fake_run([0.0, 1.0], [850.0, 400.0], math.nan)._replace(
+        X=X_coarse, r=np.array([X_coarse, [400.0, 1000.0, 1700.0]]))
+    fine_r = np.array([X_fine, [400.0, 800.0, 1010.0, 1400.0, 1700.0]])
+    fine = coarse._replace(X=X_fine, r=fine_r)
+    # Same R(t); the middle node (shared by both meshes) differs by 10 um, relative to R = 400 um.
+    assert relative_differences(fine, coarse, 2.0) == (0.0, 0.0)
+    assert field_difference(fine, coarse) == pytest.approx(10.0 / 400.0)
 
 
 def test_richardson_estimate_of_two_meshes_tracks_the_true_error(hard_reference):

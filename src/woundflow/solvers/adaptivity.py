@@ -32,7 +32,8 @@ section "Spatial error control"):
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -65,6 +66,8 @@ MARGIN_DT_MAX = 0.1
 #: A refined mesh is sized to bring the error to this fraction of space_tol at the scheme's order 2.
 TARGET_FRACTION = 0.7
 PREDICTION_ORDER = 2.0
+#: A run is accepted only if the estimate from the whole field r(X, t) is below FIELD_GUARD space_tol too.
+FIELD_GUARD = 2.0
 #: Largest ratio of two successive meshes (Richardson is trusted only for moderate ratios).
 MAX_RATIO = 4
 
@@ -106,6 +109,30 @@ def relative_differences(fine: RawRun, coarse: RawRun, t_end: float) -> tuple[fl
         t_closed = fine.closure_time if closed[0] else coarse.closure_time
         closure_diff = max(t_end - t_closed, 0.0) / t_closed
     return r_diff, closure_diff
+
+
+def field_difference(fine: RawRun, coarse: RawRun) -> float:
+    """max over the common output times before closure and the shared nodes of |r_fine - r_coarse| / R_fine.
+
+    For nested meshes (the fine one has m times the cells of the coarse one, same
+    grading: every m-th fine node is a coarse node), so that no interpolation error
+    enters; NaN otherwise. At the front node this is the R difference, so it is never
+    smaller; inside it sees errors of the annulus that cancel in R(t).
+    """
+    n_fine, n_coarse = fine.X.size - 1, coarse.X.size - 1
+    if n_fine % n_coarse or not np.allclose(fine.X[:: n_fine // n_coarse], coarse.X, rtol=1e-12, atol=1e-9):
+        return math.nan
+    step = n_fine // n_coarse
+    times, i_fine, i_coarse = np.intersect1d(np.round(fine.time, 9), np.round(coarse.time, 9), assume_unique=True,
+                                             return_indices=True)
+    before = np.ones(times.shape, bool)
+    for run in (fine, coarse):
+        if math.isfinite(run.closure_time):
+            before &= times < run.closure_time
+    r_fine, r_coarse = fine.r[i_fine[before]][:, ::step], coarse.r[i_coarse[before]]
+    if not r_fine.size:
+        return 0.0
+    return float(np.max(np.abs(r_fine - r_coarse).max(axis=1) / r_fine[:, 0]))
 
 
 def richardson_estimate(difference: float, ratio: float, order: float = ESTIMATE_ORDER) -> float:
@@ -165,14 +192,19 @@ def _next_cells(n_cells: int, estimate: float, space_tol: float, max_cells: int)
     return int(min(max_cells, 16 * math.ceil(wanted / 16)))
 
 
-def _pair_estimate(fine: RawRun, coarse: RawRun, params: Params, t_end: float) -> tuple[float, str]:
-    """Estimate of the finer run's relative error and, if infinite, why."""
+def _pair_estimate(fine: RawRun, coarse: RawRun, params: Params, t_end: float, space_tol: float) -> tuple[float, str]:
+    """Estimate of the finer run's relative error and, if it is not from R(t) and closure alone, why."""
     r_diff, closure_diff = relative_differences(fine, coarse, t_end)
     ratio = (fine.X.size - 1) / (coarse.X.size - 1)
     loss = unresolved_ellipticity(fine, params)
     if math.isfinite(loss):
         return math.inf, f"d sigma_rr / d f_er <= 0 at a node at t = {loss:.4g} h, between the element checks"
-    return richardson_estimate(max(r_diff, closure_diff), ratio), ""
+    estimate = richardson_estimate(max(r_diff, closure_diff), ratio)
+    guard = richardson_estimate(max(field_difference(fine, coarse), closure_diff), ratio)
+    if guard > FIELD_GUARD * space_tol:  # False when NaN: meshes not nested
+        # R(t) of the two meshes can agree by cancellation while the annulus does not
+        return max(estimate, guard / FIELD_GUARD), f"the r(X, t) fields differ (estimate {guard:.3g})"
+    return estimate, ""
 
 
 def _monotone(progress: Callable[[float, float], None] | None) -> Callable[[float, float], None] | None:
@@ -251,7 +283,7 @@ def run_controlled(
         if coarse is None:
             estimate, why = math.inf, f"the {history[-2]}-cell mesh failed"
         else:
-            estimate, why = _pair_estimate(fine, coarse, params, t_end)
+            estimate, why = _pair_estimate(fine, coarse, params, t_end, space_tol)
         if estimate <= space_tol:
             if ellipticity_margin_fraction(fine, params) < MARGIN_FRACTION:
                 # close to losing ellipticity: a step of dt_max can jump over a brief loss
