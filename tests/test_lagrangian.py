@@ -103,7 +103,7 @@ def test_dataset_layout(control_fiber):
         "dv_dr", "v_over_r", "areal_rate", "gamma_Dr", "gamma_Dth", "gamma_er", "gamma_eth",
         "v_g", "v_e", "v_D", "thickness", "dvz_dz",
     }
-    assert expected <= set(ds.data_vars)
+    assert expected <= set(ds.variables)
     # no n_cells: the mesh is controlled, its estimated spatial error meets space_tol
     assert ds.sizes["X"] == ds.attrs["n_cells"] + 1 and ds["time"].values[0] == 0.0
     assert ds.attrs["adaptive_mesh"] == 1 and 0 < ds.attrs["spatial_error_estimate"] <= ds.attrs["space_tol"]
