@@ -2,6 +2,7 @@
 
     python benchmarks/space_control.py run --points 2000 --workers 2 --out space_control.jsonl
     python benchmarks/space_control.py report space_control.jsonl
+    python benchmarks/space_control.py cost --points 200      # CPU-time ratio in one process
 
 ``run`` draws points from the fiber grid (control and treated gamma ranges together) and
 the no-fiber grid (half each, CONVENTIONS.md), and for each one, in a worker process,
@@ -177,6 +178,26 @@ def report(path: Path) -> None:
           f"ratios {np.median(controlled / today):.2f})")
 
 
+def cost(n_points: int, seed: int, repeats: int) -> None:
+    """Mean CPU time (process time, robust to other load) of today's mesh and the controlled run, one process."""
+    import woundflow as wf
+    from woundflow.solvers.lagrangian import run
+
+    _warm_up()
+    totals = {"today": 0.0, "controlled": 0.0}
+    for index, point in enumerate(draw_points(n_points, seed)):
+        params = wf.Params(**point)
+        run(params, 1.0, output_times=[], n_cells=8)  # the first run of a point is slower: not timed
+        for _ in range(repeats):
+            for name in (("today", "controlled") if index % 2 else ("controlled", "today")):
+                start = time.process_time()
+                _timed(run, params, T_END, output_times=[], **(TODAY if name == "today" else {}))
+                totals[name] += time.process_time() - start
+    n = n_points * repeats
+    print(f"{n_points} points x {repeats}: mean CPU time today's fixed mesh {totals['today'] / n * 1e3:.1f} ms, "
+          f"controlled {totals['controlled'] / n * 1e3:.1f} ms, ratio {totals['controlled'] / totals['today']:.2f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -185,11 +206,17 @@ def main() -> None:
     run_parser.add_argument("--workers", type=int, default=2)
     run_parser.add_argument("--seed", type=int, default=17)
     run_parser.add_argument("--out", type=Path, default=Path("space_control.jsonl"))
+    cost_parser = sub.add_parser("cost")
+    cost_parser.add_argument("--points", type=int, default=200)
+    cost_parser.add_argument("--repeats", type=int, default=2)
+    cost_parser.add_argument("--seed", type=int, default=17)
     report_parser = sub.add_parser("report")
     report_parser.add_argument("path", type=Path)
     args = parser.parse_args()
     if args.command == "run":
         run_benchmark(args.points, args.workers, args.out, args.seed)
+    elif args.command == "cost":
+        cost(args.points, args.seed, args.repeats)
     else:
         report(args.path)
 
