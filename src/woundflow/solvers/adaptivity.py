@@ -11,8 +11,8 @@ section "Spatial error control"):
   which divides the error of the same number of cells by 10 to 100 on the hard points
   of the paper's grids (k_H = 0.7, no fluidity).
 * **Estimate.** Every run is solved on two meshes, N/2 and N cells. The relative
-  difference e of the two (the larger of max_t |R_N - R_{N/2}| / R_N over a 0.5 h grid
-  before closure, and |t_c,N - t_c,N/2| / t_c,N) gives Richardson's estimate of the
+  difference e of the two (the larger of max_t |R_N - R_{N/2}| / R_N over the output
+  times and a 4 h grid before closure, and |t_c,N - t_c,N/2| / t_c,N) gives Richardson's estimate of the
   error of the finer run, e / (rho^p - 1) with rho = N / N_coarse and p
   :data:`ESTIMATE_ORDER` = 1.5 (the scheme is second order, but the observed order between
   the coarse meshes is 1.3 to 2 where the error matters; p = 1.5 keeps the effectivity
@@ -56,8 +56,9 @@ __all__ = [
 ADAPTIVE_GRADING = 64.0
 #: Order assumed by the Richardson estimate (see the module doc).
 ESTIMATE_ORDER = 1.5
-#: Interval (h) of the times at which the two meshes' R(t) are compared.
-CHECK_INTERVAL = 0.5
+#: Interval (h) of the times, besides the caller's output times, at which the two meshes' R(t) are
+#: compared (every output stops the compiled loop: 0.5 h cost 40 % more than 4 h, for the same errors).
+CHECK_INTERVAL = 4.0
 
 #: Below this fraction of its initial value, the ellipticity margin d sigma_rr / d f_er is
 #: re-checked by a run with time steps of at most :data:`MARGIN_DT_MAX` (h).
