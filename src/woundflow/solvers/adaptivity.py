@@ -64,6 +64,7 @@ CHECK_INTERVAL = 4.0
 #: re-checked by a run with time steps of at most :data:`MARGIN_DT_MAX` (h).
 MARGIN_FRACTION = 0.1
 MARGIN_DT_MAX = 0.1
+CHECK_INTERVAL_FINE = 0.5
 #: A refined mesh is sized to bring the error to this fraction of space_tol at the scheme's order 2.
 TARGET_FRACTION = 0.7
 PREDICTION_ORDER = 2.0
@@ -232,6 +233,25 @@ def _select_rows(run: RawRun, targets: np.ndarray, estimate: float) -> RawRun:
                         f_eth=run.f_eth[keep], spatial_error_estimate=float(estimate))
 
 
+def _recheck_ellipticity(
+    run_fixed: Callable[..., RawRun], params: Params, t_end: float, times: np.ndarray, n_cells: int,
+    report: Callable[[float, float], None] | None, options: dict[str, Any], estimate: float, why: str,
+) -> tuple[RawRun, float, str]:
+    """Rerun close to a loss of ellipticity with short steps and outputs every CHECK_INTERVAL_FINE h.
+
+    A step of dt_max (0.5 h) can jump over a loss of ellipticity that lasts less than an
+    hour, and the sparse check times can miss it at the nodes. The kernel's failure in
+    the rerun is raised; a loss seen only at the nodes means "refine" (infinite estimate).
+    """
+    dense = np.union1d(times, np.arange(0.0, t_end + 1e-9, CHECK_INTERVAL_FINE))
+    fine = run_fixed(params, t_end, output_times=dense[dense <= t_end], progress=report, n_cells=n_cells,
+                     **{**options, "dt_max": min(options.get("dt_max", math.inf), MARGIN_DT_MAX)})
+    loss = unresolved_ellipticity(fine, params)
+    if math.isfinite(loss):
+        return fine, math.inf, f"d sigma_rr / d f_er <= 0 at a node at t = {loss:.4g} h, between the element checks"
+    return fine, estimate, why
+
+
 def run_controlled(
     run_fixed: Callable[..., RawRun],
     params: Params,
@@ -285,11 +305,10 @@ def run_controlled(
             estimate, why = math.inf, f"the {history[-2]}-cell mesh failed"
         else:
             estimate, why = _pair_estimate(fine, coarse, params, t_end, space_tol)
+        if estimate <= space_tol and ellipticity_margin_fraction(fine, params) < MARGIN_FRACTION:
+            fine, estimate, why = _recheck_ellipticity(run_fixed, params, t_end, times, n_cells, report, options,
+                                                       estimate, why)
         if estimate <= space_tol:
-            if ellipticity_margin_fraction(fine, params) < MARGIN_FRACTION:
-                # close to losing ellipticity: a step of dt_max can jump over a brief loss
-                fine = run_fixed(params, t_end, output_times=times, progress=report, n_cells=n_cells,
-                                 **{**options, "dt_max": min(options.get("dt_max", math.inf), MARGIN_DT_MAX)})
             return _select_rows(fine, np.asarray(targets, float), estimate)
         if n_cells >= max_cells:
             detail = why or f"estimate {estimate:.3g} > space_tol {space_tol:.3g}"
