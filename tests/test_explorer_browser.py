@@ -136,6 +136,10 @@ def test_moving_a_slider_shows_the_closure_time_of_simulate(server, page, tmp_pa
     _press(page, "beta", "ArrowRight", 2)
     after, seconds = _wait_for_change(page, ".wf-closure", before)
     shown = _shown_params(page)
+    if shown["beta"] != pytest.approx(0.032, abs=1e-12):
+        # the two presses fell into two debounce windows (a loaded machine): wait for the second redraw
+        _wait_for_change(page, ".wf-params", page.locator(".wf-params").inner_text())
+        shown, after = _shown_params(page), page.locator(".wf-closure").inner_text()
     assert shown["beta"] == pytest.approx(0.032, abs=1e-12)
     ds = wf.simulate(wf.Params(**shown), 48.0, dt_output=DT_OUTPUT)
     assert after == f"{ds.attrs['closure_time']:.2f}"
