@@ -32,7 +32,7 @@ section "Spatial error control"):
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -318,16 +318,3 @@ def run_controlled(
                 f"parameters: {params.as_attrs()}"
             )
         coarse, n_cells = fine, _next_cells(n_cells, estimate, space_tol, max_cells)
-
-
-def resolve_targets(output_times: Sequence[float] | np.ndarray | None, t_end: float, dt_output: float) -> np.ndarray:
-    """The output times ``lagrangian.run`` records for these arguments (sorted, within [0, t_end])."""
-    if output_times is None:
-        if not (dt_output > 0):
-            raise ParameterError(f"dt_output must be > 0 h, got {dt_output!r}")
-        n_out = int(math.floor(t_end / dt_output + 1e-9))
-        output_times = np.append(np.arange(n_out + 1) * dt_output, t_end if n_out * dt_output < t_end - 1e-9 else [])
-    targets = np.unique(np.asarray(output_times, dtype=float))
-    if targets.size and (targets[0] < 0 or not np.all(np.isfinite(targets))):
-        raise ParameterError("output_times must be finite and >= 0 h")
-    return targets[targets <= t_end]
