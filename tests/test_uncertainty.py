@@ -46,7 +46,8 @@ def test_negative_log_likelihood_of_each_noise_model_by_hand(noisy):
     sigma_hat = math.sqrt(np.mean(res**2))
     assert GaussianLikelihood(objective, sigma=sigma_hat).nll(params) == pytest.approx(by_hand["none"], rel=1e-12)
     stats = GaussianLikelihood(objective, "none").statistics(params, n_free=0)
-    assert stats["error"] == pytest.approx(math.sqrt(np.sum(res**2)), rel=1e-12) and stats["chi2_per_dof"] == 1.0
+    assert stats["error"] == pytest.approx(math.sqrt(np.sum(res**2)), rel=1e-12)
+    assert stats["chi2_per_dof"] == pytest.approx(1.0, rel=1e-12)  # sum(res^2) / (n sigma_hat^2), rounding
 
 
 def test_standard_error_column_is_checked(noisy):
