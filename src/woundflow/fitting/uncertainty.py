@@ -11,19 +11,32 @@ non-identifiable within those bounds.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
 import pandas as pd
 
 from woundflow.errors import ParameterError, SolverError, WoundflowError
-from woundflow.fitting.likelihood import GaussianLikelihood, check_bounds, maximize_likelihood
+from woundflow.fitting.likelihood import (
+    GaussianLikelihood,
+    check_bounds,
+    maximize_likelihood,
+)
 from woundflow.fitting.objective import LayerObjective
 
-__all__ = ["parameter_uncertainty", "lr_threshold", "local_standard_errors", "profile_parameter",
-           "profile_interval", "ProfileResult", "profile_likelihood"]
+__all__ = [
+    "parameter_uncertainty",
+    "lr_threshold",
+    "local_covariance",
+    "local_standard_errors",
+    "profile_parameter",
+    "profile_interval",
+    "profile_threshold",
+    "ProfileResult",
+    "profile_likelihood",
+]
 
 
 def parameter_uncertainty(
@@ -45,20 +58,12 @@ def parameter_uncertainty(
         ``{"standard_errors": {name: se}, "correlation": {name: {name: rho}}, "dof": n - k}``.
     """
     names = list(free)
-    base = dict(params)
-    res0 = objective.residuals(base)
-    n, k = res0.size, len(names)
-    jac = np.empty((n, k))
-    for j, name in enumerate(names):
-        lo, hi = bounds[name]
-        step = relative_step * (hi - lo)
-        up, down = min(base[name] + step, hi), max(base[name] - step, lo)
-        res_up = objective.residuals({**base, name: up})
-        res_down = objective.residuals({**base, name: down})
-        jac[:, j] = (res_up - res_down) / (up - down)
+    n, k = len(objective.observations), len(names)
     dof = max(n - k, 1)
-    scale = float(np.sum(res0 * res0)) / dof
-    cov = scale * np.linalg.pinv(jac.T @ jac)
+    # The unweighted likelihood's covariance uses sigma_hat^2 = RSS / n; the classical one RSS / (n - k).
+    cov = local_covariance(GaussianLikelihood(objective, "none"), params, names, bounds, relative_step) * n / dof
+    if not np.isfinite(cov).all():
+        raise SolverError("a neighbour of the optimum could not be simulated")
     se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(se, se)
@@ -82,12 +87,37 @@ def lr_threshold(level: float = 0.95) -> float:
     return float(chi2.ppf(level, 1))
 
 
-def local_standard_errors(likelihood: GaussianLikelihood, params: Mapping[str, float], free: Sequence[str],
-                          bounds: Mapping[str, tuple[float, float]], relative_step: float = 1e-3) -> np.ndarray:
-    """Standard errors from the curvature of -log L at ``params`` (Gauss-Newton, J^T J of
-    the scaled residuals; with the unknown noise level divided by sigma_hat^2 = RSS / n).
-    NaN where the simulation fails or the curvature vanishes."""
+def profile_threshold(likelihood: GaussianLikelihood, n_free: int, level: float = 0.95) -> float:
+    """The threshold of 2 (nll - nll_min) for a ``level`` interval of one parameter.
+
+    With known standard deviations: chi2_1(level) (:func:`lr_threshold`). With the unknown
+    noise level profiled out, 2 (nll - nll_min) = n log(RSS / RSS_min), and the threshold is
+    n log(1 + F_{1, n-k}(level) / (n - k)): the interval of the F test, exact for a model
+    linear in its parameters (n observations, k free parameters), where chi2_1 is only the
+    large-n limit (3.99 instead of 3.84 at n = 120, k = 4).
+    """
+    if likelihood.sd is not None:
+        return lr_threshold(level)
+    from scipy.stats import f
+
+    dof = max(likelihood.n - int(n_free), 1)
+    return float(likelihood.n * math.log1p(f.ppf(level, 1, dof) / dof))
+
+
+def local_covariance(
+    likelihood: GaussianLikelihood,
+    params: Mapping[str, float],
+    free: Sequence[str],
+    bounds: Mapping[str, tuple[float, float]],
+    relative_step: float = 1e-3,
+) -> np.ndarray:
+    """Covariance of the free parameters from the curvature of -log L at ``params``:
+    (J^T J)^-1 of the scaled residuals (Gauss-Newton), times sigma_hat^2 = RSS / n when the
+    noise level is unknown. J by central differences of ``relative_step`` times each range
+    (one-sided at a bound). NaN where a simulation fails.
+    """
     base = dict(params)
+    k = len(free)
     try:
         res0 = likelihood.scaled_residuals(base)
         columns = []
@@ -98,12 +128,24 @@ def local_standard_errors(likelihood: GaussianLikelihood, params: Mapping[str, f
             diff = likelihood.scaled_residuals({**base, name: up}) - likelihood.scaled_residuals({**base, name: down})
             columns.append(diff / (up - down))
     except WoundflowError:
-        return np.full(len(free), np.nan)
+        return np.full((k, k), np.nan)
     jac = np.column_stack(columns)
     scale = float(np.mean(res0 * res0)) if likelihood.sd is None else 1.0
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cov = scale * np.linalg.pinv(jac.T @ jac)
-        return np.sqrt(np.where(np.diag(cov) > 0, np.diag(cov), np.nan))
+    return scale * np.linalg.pinv(jac.T @ jac)
+
+
+def local_standard_errors(
+    likelihood: GaussianLikelihood,
+    params: Mapping[str, float],
+    free: Sequence[str],
+    bounds: Mapping[str, tuple[float, float]],
+    relative_step: float = 1e-3,
+) -> np.ndarray:
+    """Standard errors from :func:`local_covariance`; NaN where the curvature vanishes or
+    a simulation fails."""
+    variance = np.diag(local_covariance(likelihood, params, free, bounds, relative_step))
+    with np.errstate(invalid="ignore"):
+        return np.sqrt(np.where(variance > 0, variance, np.nan))
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,8 +163,17 @@ class _ProfileTask:
 
     def __call__(self, point: dict[str, float]) -> dict[str, float]:
         index = int(point["index"])
-        rows = profile_parameter(self.likelihood, self.optimum, list(self.free), self.bounds, self.free[index],
-                                 self.steps[index], self.threshold, self.max_points, self.max_nfev)
+        rows = profile_parameter(
+            self.likelihood,
+            self.optimum,
+            list(self.free),
+            self.bounds,
+            self.free[index],
+            self.steps[index],
+            self.threshold,
+            self.max_points,
+            self.max_nfev,
+        )
         # Executors carry flat {str: float} outcomes: row k's column c travels as "k:c".
         return {f"{k}:{column}": float(value) for k, row in enumerate(rows) for column, value in row.items()}
 
@@ -135,17 +186,31 @@ def _unflatten(outcomes: Mapping[str, float]) -> list[dict[str, float]]:
     return [rows[k] for k in sorted(rows)]
 
 
-def _profile_point(likelihood: GaussianLikelihood, start: Mapping[str, float], others: list[str],
-                   bounds: Mapping[str, tuple[float, float]], name: str, value: float,
-                   max_nfev: int) -> dict[str, float]:
+def _profile_point(
+    likelihood: GaussianLikelihood,
+    start: Mapping[str, float],
+    others: list[str],
+    bounds: Mapping[str, tuple[float, float]],
+    name: str,
+    value: float,
+    max_nfev: int,
+) -> dict[str, float]:
     fixed = {**{k: v for k, v in start.items() if k != "nll"}, name: float(value)}
     best = maximize_likelihood(likelihood, fixed, others, bounds, max_nfev=max_nfev)
     return {**best.params, "nll": best.nll}
 
 
-def profile_parameter(likelihood: GaussianLikelihood, optimum: Mapping[str, float], free: list[str],
-                      bounds: Mapping[str, tuple[float, float]], name: str, step: float, threshold: float,
-                      max_points: int = 30, max_nfev: int = 60) -> list[dict[str, float]]:
+def profile_parameter(
+    likelihood: GaussianLikelihood,
+    optimum: Mapping[str, float],
+    free: list[str],
+    bounds: Mapping[str, tuple[float, float]],
+    name: str,
+    step: float,
+    threshold: float,
+    max_points: int = 30,
+    max_nfev: int = 60,
+) -> list[dict[str, float]]:
     """The profile of ``name``: -log L minimized over the other free parameters at values
     walked from the optimum in both directions (step ``step``, doubled while the profile
     rises by less than threshold / 8 per step) until 2 (nll - nll_opt) exceeds
@@ -215,10 +280,16 @@ def _root_interpolate(x0: float, d0: float, x1: float, d1: float, threshold: flo
     return float(x0 + (target - s0) * (x1 - x0) / (s1 - s0))
 
 
-def profile_interval(values: np.ndarray, nll: np.ndarray, bounds: tuple[float, float], level: float = 0.95
-                     ) -> dict[str, Any]:
-    """The likelihood-ratio interval of one profile: where 2 (nll - min nll) crosses the
-    chi^2_1 ``level`` quantile, interpolated in the signed root (exact for a quadratic profile).
+def profile_interval(
+    values: np.ndarray,
+    nll: np.ndarray,
+    bounds: tuple[float, float],
+    level: float = 0.95,
+    threshold: float | None = None,
+) -> dict[str, Any]:
+    """The likelihood-ratio interval of one profile: where 2 (nll - min nll) crosses
+    ``threshold`` (default the chi^2_1 ``level`` quantile, :func:`lr_threshold`),
+    interpolated in the signed root (exact for a quadratic profile).
 
     A side whose profile stays below the threshold up to the bound is open: its limit is
     the bound, ``lower_open``/``upper_open`` is true and the parameter is flagged not
@@ -227,7 +298,7 @@ def profile_interval(values: np.ndarray, nll: np.ndarray, bounds: tuple[float, f
     Returns:
         ``{"estimate", "lower", "upper", "level", "identifiable", "lower_open", "upper_open"}``.
     """
-    threshold = lr_threshold(level)
+    threshold = lr_threshold(level) if threshold is None else float(threshold)
     order = np.argsort(values)
     values, nll = np.asarray(values, float)[order], np.asarray(nll, float)[order]
     delta = 2 * (nll - np.nanmin(nll))
@@ -241,8 +312,15 @@ def profile_interval(values: np.ndarray, nll: np.ndarray, bounds: tuple[float, f
             i, j = pair
             limits.append((_root_interpolate(values[i], delta[i], values[j], delta[j], threshold), False))
     (lower, lower_open), (upper, upper_open) = limits
-    return {"estimate": float(values[centre]), "lower": lower, "upper": upper, "level": float(level),
-            "identifiable": not (lower_open or upper_open), "lower_open": lower_open, "upper_open": upper_open}
+    return {
+        "estimate": float(values[centre]),
+        "lower": lower,
+        "upper": upper,
+        "level": float(level),
+        "identifiable": not (lower_open or upper_open),
+        "lower_open": lower_open,
+        "upper_open": upper_open,
+    }
 
 
 class ProfileResult(NamedTuple):
@@ -283,7 +361,8 @@ def profile_likelihood(
     For each free parameter theta_i, -log L is minimized over the other free parameters
     on values of theta_i walked from ``optimum`` (:func:`profile_parameter`; first steps
     half the local standard error); the ``level`` interval is where
-    2 (nll - nll_min) <= chi2_1(level) (:func:`profile_interval`). The profiles of the
+    2 (nll - nll_min) <= :func:`profile_threshold` (chi2_1(level), or its finite-sample F
+    form when the noise level is profiled out; :func:`profile_interval`). The profiles of the
     parameters run in parallel on the sweep executors (``workers``, ``scheduler``).
 
     Args:
@@ -307,13 +386,21 @@ def profile_likelihood(
     free = list(free)
     bounds = check_bounds(free, bounds)
     optimum = {k: v for k, v in optimum.items() if k != "nll"}
-    threshold = lr_threshold(level)
+    threshold = profile_threshold(likelihood, len(free), level)
     se = local_standard_errors(likelihood, optimum, free, bounds)
     spans = np.array([bounds[n][1] - bounds[n][0] for n in free])
     steps = np.where(np.isfinite(se), 0.5 * se, spans / 8)
     steps = np.clip(steps, spans * 1e-4, spans / 4)
-    task = _ProfileTask(likelihood, optimum, tuple(free), bounds, tuple(float(s) for s in steps), threshold,
-                        int(max_points), int(max_nfev))
+    task = _ProfileTask(
+        likelihood,
+        optimum,
+        tuple(free),
+        bounds,
+        tuple(float(s) for s in steps),
+        threshold,
+        int(max_points),
+        int(max_nfev),
+    )
     chunks = [[(name, {"index": float(i)})] for i, name in enumerate(free)]
     executor = make_executor(min(workers or len(free), len(free)) if scheduler is None else None, scheduler)
     profiles: dict[str, list[dict[str, float]]] = {}
@@ -325,8 +412,11 @@ def profile_likelihood(
                 profiles[record["key"]] = _unflatten(record["outcomes"])
     finally:
         executor.close()
-    rows = [{"parameter": name, "value": r[name], "nll": r["nll"], **{n: r[n] for n in free}}
-            for name in free for r in profiles[name]]
+    rows = [
+        {"parameter": name, "value": r[name], "nll": r["nll"], **{n: r[n] for n in free}}
+        for name in free
+        for r in profiles[name]
+    ]
     table = pd.DataFrame(rows)
     best = table.loc[table["nll"].idxmin()]
     best_optimum = {**optimum, **{n: float(best[n]) for n in free}}
@@ -334,6 +424,8 @@ def profile_likelihood(
     intervals = {}
     for name in free:
         part = table[table["parameter"] == name]
-        intervals[name] = profile_interval(part["value"].to_numpy(), part["nll"].to_numpy(), bounds[name], level)
+        intervals[name] = profile_interval(
+            part["value"].to_numpy(), part["nll"].to_numpy(), bounds[name], level, threshold
+        )
     table = table[["parameter", "value", "nll", "delta", *free]]
     return ProfileResult(table, intervals, best_optimum, float(best["nll"]), threshold, time.perf_counter() - start)

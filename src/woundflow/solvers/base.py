@@ -106,6 +106,7 @@ class RawRun(NamedTuple):
     n_steps: int
     n_rejected: int = 0  # rejected adaptive steps (Lagrangian)
     max_equilibrium_residual: float = math.nan  # drift of the differentiated equilibrium (Eulerian)
+    spatial_error_estimate: float = math.nan  # estimated relative error of R(t), closure (controlled runs)
 
 
 class Stepper(abc.ABC):
@@ -390,8 +391,12 @@ def _run(
 ) -> tuple[RawRun, dict[str, Any]]:
     if not isinstance(params, Params):
         raise ParameterError(f"params must be a woundflow.Params, got {type(params).__name__}")
-    opts = check_options(solver, options)
     targets = output_times(t_end, times, dt_output)
+    controlled = getattr(solver, "controlled", None)
+    if controlled is not None and options.get("n_cells") is None:  # spatial error control (issue 17)
+        with progress_tracker(progress, t_end, desc=solver.name) as tracker:
+            return controlled(params, float(t_end), targets, tracker, options)
+    opts = check_options(solver, options)
     for name in ("n_cells", "n_points"):  # every frame holds a value per node, for each field
         if isinstance(opts.get(name), int):
             check_size(float(targets.size + 1) * (opts[name] + 1), "values per field", MAX_ELEMENTS,
@@ -412,6 +417,7 @@ def dataset_attrs(
     attrs["n_rejected"] = int(raw.n_rejected)
     if not math.isnan(raw.max_equilibrium_residual):
         attrs["max_equilibrium_residual"] = float(raw.max_equilibrium_residual)
+    attrs["spatial_error_estimate"] = float(raw.spatial_error_estimate)  # NaN on a fixed mesh
     attrs["wall_time_s"] = float(wall_time_s)
     return attrs
 

@@ -208,7 +208,26 @@ class Lagrangian(SolverMethod):
         return {
             "scheme": options["scheme"], "backend": options["backend"], "n_cells": int(options["n_cells"]),
             "grading": float(options["grading"]), "tol": float(options["tol"]),
+            "adaptive_mesh": int(options.get("adaptive_mesh", 0)),
+            "space_tol": float(options.get("space_tol", math.nan)),
         }
+
+    def controlled(self, params: Params, t_end: float, targets: np.ndarray, progress: Any,
+                   options: dict[str, Any]) -> tuple[RawRun, dict[str, Any]]:
+        """A run without ``n_cells``: the mesh is controlled to ``space_tol`` (:mod:`woundflow.solvers.adaptivity`).
+
+        Returns:
+            The run on the finest mesh used and the settings it ran with.
+        """
+        from woundflow.solvers import adaptivity
+
+        space = {k: options[k] for k in options if k in adaptivity.ADAPTIVE_DEFAULTS}
+        rest = {k: v for k, v in options.items() if k not in space and k != "n_cells"}
+        opts = base.check_options(self, rest)
+        raw = adaptivity.run_controlled(run, params, t_end, targets, progress=progress, **rest, **space)
+        opts.update(n_cells=raw.X.size - 1, grading=rest.get("grading", adaptivity.ADAPTIVE_GRADING), adaptive_mesh=1,
+                    space_tol={**adaptivity.ADAPTIVE_DEFAULTS, **space}["space_tol"])
+        return raw, opts
 
 
 def run(params: Params, t_end: float = 48.0, **options: Any) -> RawRun:
@@ -218,10 +237,15 @@ def run(params: Params, t_end: float = 48.0, **options: Any) -> RawRun:
     (default every ``dt_output``; ``[]`` records only the closure frame), ``dt_output``,
     ``progress`` and the numerical settings of :data:`DEFAULTS` (``n_cells``, ``grading``,
     ``tol`` (<= 0 for fixed steps of ``dt_max``), ``scheme`` (``bs3``/``dopri5``), ``backend``...).
+    Without ``n_cells`` the mesh is controlled: reruns on refined meshes until the estimated
+    relative spatial error of R(t) and of the closure time is below ``space_tol`` (with
+    ``base_cells``, ``max_cells``; :mod:`woundflow.solvers.adaptivity`), reported as
+    ``spatial_error_estimate``; ``n_cells=N`` is a fixed mesh of N cells (estimate NaN).
 
     Raises:
         ParameterError: Bad option or output times.
-        SolverError: The equilibrium or the time stepping failed; says when and why.
+        SolverError: The equilibrium or the time stepping failed, or the spatial error
+            estimate stayed above ``space_tol`` up to ``max_cells``; says when and why.
     """
     return base.run("lagrangian", params, t_end, **options)
 
