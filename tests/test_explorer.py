@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import importlib.util
 import json
 import math
 import tomllib
@@ -85,8 +86,23 @@ def test_error_shown_is_the_error_of_woundflow_fit(data_file, tmp_path):
     values = wf.preset("control-fiber", beta=0.027).model_dump()
     run = model.compute(values, 48.0, LayerObservations.read(data_file))
     out = tmp_path / "fit"
-    code = main(["fit", str(data_file), "--base", "control-fiber", "--param", "beta=0.027", "--no-refine",
-                 "--no-figures", "--workers", "1", "--no-progress", "--out", str(out)])
+    code = main(
+        [
+            "fit",
+            str(data_file),
+            "--base",
+            "control-fiber",
+            "--param",
+            "beta=0.027",
+            "--no-refine",
+            "--no-figures",
+            "--workers",
+            "1",
+            "--no-progress",
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 0
     fitted = json.loads((out / "fit.json").read_text())["grid_best"]
     assert fitted["params"]["beta"] == 0.027
@@ -132,3 +148,109 @@ def test_explore_command_names_a_bad_preset_and_data_file(tmp_path, capsys):
     missing = tmp_path / "missing.csv"
     assert main(["explore", "--data", str(missing), "--no-browser"]) == 2
     assert "missing.csv" in capsys.readouterr().err
+
+
+def test_explore_command_serves_the_page(data_file):
+    """``woundflow explore --no-browser`` as a user starts it; the first request builds a session."""
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+
+    from woundflow.explorer import free_port
+
+    port = free_port()
+    process = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "from woundflow.cli import main; main()",
+            "explore",
+            "--no-browser",
+            "--port",
+            str(port),
+            "--data",
+            str(data_file),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/?preset=reference", timeout=5) as response:
+                    source = response.read().decode()
+                break
+            except OSError:
+                assert process.poll() is None and time.monotonic() < deadline, process.stdout.read()
+                time.sleep(0.2)
+        assert "<title>woundflow explorer</title>" in source
+        scripts = [line for line in source.splitlines() if "<script src=" in line]
+        assert scripts and all('src="/static/' in line for line in scripts)
+    finally:
+        process.terminate()
+        out, _ = process.communicate(timeout=10)
+    assert f"woundflow explorer at http://127.0.0.1:{port}/" in out
+
+
+@pytest.mark.skipif(
+    "fiber_law" not in wf.Params.model_fields or "border_tension" not in wf.Params.model_fields,
+    reason="this Params has no fiber_law / border_tension (issue 18)",
+)
+def test_fiber_law_and_border_tension_controls(tmp_path):
+    page = ExplorerPage(Document(), "reference")
+    page.choices["fiber_law"].value = "tension-only"
+    page.sliders["border_tension"].value = 20.0
+    run = page.redraw()
+    params = wf.preset("reference", fiber_law="tension-only", border_tension=20.0)
+    assert run.params == params
+    expected = wf.simulate(params, 48.0, dt_output=model.DT_OUTPUT)
+    np.testing.assert_array_equal(run.ds["R"].values, expected["R"].values)
+    path = tmp_path / "run.toml"
+    path.write_text(model.params_toml(run.params))
+    assert resolve_params(None, load_config(path), []) == params
+    page.reset()
+    assert page.choices["fiber_law"].value == "paper" and page.sliders["border_tension"].value == 0.0
+
+
+def _coarse_2d(values, t_end, gap=None):
+    from woundflow.explorer import view2d
+
+    return view2d.simulate_view(values, gap or view2d.DEFAULT_GAP, t_end, view2d.RESOLUTIONS["coarse (80 μm)"])
+
+
+@pytest.mark.skipif(not importlib.util.find_spec("skfem"), reason="the 2D view needs the 2d extra")
+def test_2d_view_draws_the_run_of_simulate2d():
+    from woundflow.explorer import view2d
+
+    page = ExplorerPage(Document(), "control-nofiber", overrides=None, t_end=2.0)
+    page.view2d.start(threaded=False)
+    run = page.view2d.run
+    expected = wf.simulate2d(
+        wf.preset("control-nofiber"), view2d.DEFAULT_GAP, t_end=2.0, resolution=80.0, on_breakdown="truncate"
+    )
+    np.testing.assert_array_equal(run.ds["equivalent_radius"].values, expected["equivalent_radius"].values)
+    assert f"{expected['equivalent_radius'].values[-1]:.1f}</span> μm" in page.view2d.progress.text
+    cells = view2d.cells_at(run.ds, page.view2d.time.value)
+    i = int(np.abs(run.ds["time"].values - cells["time"]).argmin())
+    first = run.ds["face_nodes"].values[0]
+    np.testing.assert_array_equal(cells["xs"][0], run.ds["x"].values[i][first])
+    assert len(page.view2d.cell_source.data["xs"]) == run.ds.sizes["cell"]
+    lines = view2d.borders(run.ds)
+    assert lines["time"][0] == 0.0 and lines["time"][-1] == 2.0
+    assert all(x[0] == x[-1] for x in lines["xs"])  # closed curves
+    page.sliders["beta"].value = 0.02
+    page.redraw()
+    assert "parameters changed since" in page.view2d.progress.text
+    bad = _coarse_2d(wf.PRESETS["reference"], 2.0, gap="ellipse:a=-3")
+    assert bad.ds is None and bad.message.startswith("ParameterError: ellipse")
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not importlib.util.find_spec("skfem"), reason="the 2D view needs the 2d extra")
+def test_2d_breakdown_keeps_the_frames_and_says_why():
+    run = _coarse_2d(wf.preset("control-fiber").model_dump(), 48.0)  # ~9 s: the border loses stability
+    assert run.ds is not None and run.ds.sizes["time"] > 2
+    assert run.message == f"SolverError: {run.ds.attrs['breakdown']}" and "border" in run.message

@@ -167,6 +167,7 @@ class LayerSimulation(NamedTuple):
         gap_radius: R(t) (um), shape (nt,); NaN after closure.
         closure_time: h, NaN if not closed by the last time.
         onset_time: First time with areal_rate < 0 (h), NaN if never.
+        spatial_error_estimate: Estimated relative spatial error of the run (NaN on a fixed mesh).
     """
 
     time: np.ndarray
@@ -176,6 +177,7 @@ class LayerSimulation(NamedTuple):
     gap_radius: np.ndarray
     closure_time: float
     onset_time: float
+    spatial_error_estimate: float = math.nan
 
 
 def simulated_layer_velocities(
@@ -227,7 +229,8 @@ def simulated_layer_velocities(
             if with_radius:
                 radii[found] = sample_at_material_points(raw.X, raw.r[rows[found]], X_points)
             gap[found] = raw.r[rows[found], 0]
-    return LayerSimulation(times, X_points, inward, radii, gap, float(raw.closure_time), float(raw.onset_time))
+    return LayerSimulation(times, X_points, inward, radii, gap, float(raw.closure_time), float(raw.onset_time),
+                           float(raw.spatial_error_estimate))
 
 
 class _ErrorAccumulator:
@@ -239,6 +242,7 @@ class _ErrorAccumulator:
         self.prune_above = prune_above
         self.n_done = 0
         self.squares = 0.0
+        self.stopped = False
         self._weights: np.ndarray | None = None
 
     def __call__(self, t: float, X: np.ndarray, r: np.ndarray, v: np.ndarray) -> bool:
@@ -249,7 +253,8 @@ class _ErrorAccumulator:
         residual = (velocity - np.where(np.isfinite(simulated), simulated, 0.0)) * scale
         self.squares += float(np.dot(residual, residual))
         self.n_done += 1
-        return math.sqrt(self.squares) > self.prune_above
+        self.stopped = math.sqrt(self.squares) > self.prune_above
+        return self.stopped
 
     def add_after_closure(self) -> int:
         """The next data time is after the closure: simulated velocity 0. Returns its count."""
@@ -356,27 +361,31 @@ class LayerObjective:
         if X_points.max() > p.r_out:
             raise ParameterError(f"{self.observations.n_layers} layers of {self.thickness:g} um reach beyond "
                                  f"r_out = {p.r_out:g} um")
-        hook = _ErrorAccumulator(self._blocks, X_points, float(prune_above))
-        raw = run(p, float(times.max()), output_times=times, stop=hook, stretches=False,
+        # A controlled mesh (n_cells None, issue 17) is chosen from whole runs: no early stop there.
+        fixed_mesh = self.n_cells is not None
+        hook = _ErrorAccumulator(self._blocks, X_points, float(prune_above) if fixed_mesh else math.inf)
+        raw = run(p, float(times.max()), output_times=times, stop=hook if fixed_mesh else None, stretches=False,
                   **solver_options(self.n_cells, self.tol))
         closed = not math.isnan(raw.closure_time)
         nan = math.nan
-        if hook.n_done < times.size and not closed:  # stopped by the hook
+        if hook.stopped:
             stopped = float(times[hook.n_done - 1])
             return {"error": nan, "error_lower_bound": math.sqrt(hook.squares), "pruned_at": stopped,
                     "simulated_time": stopped, "closure_time": nan, "onset_time": nan, "onset_ratio": nan,
-                    "n_after_closure": nan}
+                    "n_after_closure": nan, "spatial_error_estimate": nan}
         n_after = 0
-        for k in range(hook.n_done, times.size):  # data times after the closure (or at it)
-            if raw.time.size and raw.time[-1] == times[k]:
-                hook(times[k], raw.X, raw.r[-1], raw.v[-1])
+        for k in range(hook.n_done, times.size):  # frames the hook did not see, then after the closure
+            row = int(np.searchsorted(raw.time, times[k]))
+            if row < raw.time.size and raw.time[row] == times[k] and not (closed and times[k] > raw.closure_time):
+                hook(times[k], raw.X, raw.r[row], raw.v[row])
             else:
                 n_after += hook.add_after_closure()
         error = math.inf if (n_after and self.after_closure == "reject") else math.sqrt(hook.squares)
         return {"error": error, "error_lower_bound": error, "pruned_at": nan,
                 "simulated_time": float(raw.closure_time) if closed else float(times.max()),
                 "closure_time": float(raw.closure_time), "onset_time": float(raw.onset_time),
-                "onset_ratio": onset_ratio(raw.onset_time, raw.closure_time), "n_after_closure": float(n_after)}
+                "onset_ratio": onset_ratio(raw.onset_time, raw.closure_time), "n_after_closure": float(n_after),
+                "spatial_error_estimate": float(raw.spatial_error_estimate)}
 
     def spec(self) -> dict[str, Any]:
         """What the errors depend on besides the parameters (checked on resume)."""
