@@ -46,14 +46,14 @@ def objective():
 
 def test_stopped_run_has_exactly_the_frames_of_the_full_run():
     params = wf.preset("control-fiber")
-    full = run(params, 24.0, output_times=TIMES)
+    full = run(params, 24.0, output_times=TIMES, n_cells=96)  # a fixed mesh: a controlled one is never stopped
     seen = []
 
     def stop(t, X, r, v):
         seen.append(t)
         return len(seen) == 4
 
-    stopped = run(params, 24.0, output_times=TIMES, stop=stop)
+    stopped = run(params, 24.0, output_times=TIMES, stop=stop, n_cells=96)
     assert seen == list(TIMES[:4]) and np.array_equal(stopped.time, full.time[:4])
     for name in ("r", "v", "f_er", "f_eth"):
         assert np.array_equal(getattr(stopped, name), getattr(full, name)[:4]), name
