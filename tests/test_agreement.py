@@ -50,7 +50,7 @@ def comparison_quantities(raw, params, times, profile_times, X_profile, t_end) -
     frames = [int(np.argmin(np.abs(raw.time - t))) for t in times]
     assert np.allclose(raw.time[frames], times)
     prof = [int(np.argmin(np.abs(raw.time - t))) for t in profile_times]
-    s_rr, _ = constitutive.stresses(raw.f_er[prof], raw.f_eth[prof], p.mu, p.eta, p.k_h)
+    s_rr, _ = constitutive.stresses(raw.f_er[prof], raw.f_eth[prof], p.mu, p.eta, p.k_h, p.tension_only)
     return {
         "R": raw.r[frames, 0],
         "layer_velocity": -sample_at_material_points(raw.X, raw.v[frames], layer_model_points(p.r0)),

@@ -10,9 +10,20 @@ The material is the 3D incompressible neo-Hookean plate with in-plane fibers
 (`eq:W`, `eq:sigma3d_exp`), reduced by plane stress (sigma_zz = 0, `pressure`):
 f_ez = 1 / (f_er f_eth) and p = mu f_ez**2. The fiber structure tensor is
 H = diag(1 - k_h, k_h) in (r, theta), as in `eq:radial_system` (and CONVENTIONS.md).
+
+Fiber laws (``Params.fiber_law``). The paper's fiber energy eta/4 (I_k - 1)^2 (`eq:W`)
+resists compression of the fibers too; with ``tension_only=True`` the energy is
+eta/4 <I_k - 1>_+^2 (fibers carry tension only, as in Holzapfel-Gasser-Ogden models):
+the fiber stress factor eta (I_k - 1) becomes eta <I_k - 1>_+. The energy is C^1, the
+stress continuous, the tangent jumps at I_k = 1; :func:`stress_tangent` returns the
+one-sided tangent of the compressed side at I_k = 1 exactly (a generalized Jacobian,
+with which Newton's method on this piecewise-smooth stress converges locally
+superlinearly; ``docs/well-posedness.md``).
 """
 
 from __future__ import annotations
+
+import numpy as np
 
 __all__ = [
     "fiber_invariant",
@@ -29,31 +40,41 @@ def fiber_invariant(f_er, f_eth, k_h):
     return (1.0 - k_h) * f_er * f_er + k_h * f_eth * f_eth
 
 
-def stresses(f_er, f_eth, mu, eta, k_h):
+def stresses(f_er, f_eth, mu, eta, k_h, tension_only=False):
     """Cauchy stresses (sigma_rr, sigma_thth) of `eq:radial_system`.
 
     sigma_rr = (mu + eta (1 - k_h)(I_k - 1)) f_er^2 - mu f_er^-2 f_eth^-2,
-    sigma_thth = (mu + eta k_h (I_k - 1)) f_eth^2 - mu f_er^-2 f_eth^-2.
+    sigma_thth = (mu + eta k_h (I_k - 1)) f_eth^2 - mu f_er^-2 f_eth^-2,
+    with I_k - 1 replaced by <I_k - 1>_+ when ``tension_only``.
     """
     fiber = eta * ((1.0 - k_h) * f_er * f_er + k_h * f_eth * f_eth - 1.0)
+    if tension_only:
+        fiber = np.maximum(fiber, 0.0)
     pressure = mu / (f_er * f_er * f_eth * f_eth)
     sigma_rr = (mu + (1.0 - k_h) * fiber) * f_er * f_er - pressure
     sigma_thth = (mu + k_h * fiber) * f_eth * f_eth - pressure
     return sigma_rr, sigma_thth
 
 
-def stress_tangent(f_er, f_eth, mu, eta, k_h):
+def stress_tangent(f_er, f_eth, mu, eta, k_h, tension_only=False):
     """Partial derivatives of the stresses with respect to the stretches.
+
+    With ``tension_only`` the fiber terms count only where I_k > 1 (at I_k = 1 the
+    compressed side's one-sided derivative).
 
     Returns:
         (d sigma_rr/d f_er, d sigma_rr/d f_eth, d sigma_thth/d f_er, d sigma_thth/d f_eth).
     """
     fiber = eta * ((1.0 - k_h) * f_er * f_er + k_h * f_eth * f_eth - 1.0)
+    # 1 where the fiber term acts (same type for scalars and arrays, for numba).
+    active = ((fiber > 0.0) + (0.0 if tension_only else 1.0)) > 0.0
+    if tension_only:
+        fiber = np.maximum(fiber, 0.0)
     pressure = mu / (f_er * f_er * f_eth * f_eth)
     er2 = f_er * f_er
     eth2 = f_eth * f_eth
-    d_fiber_der = 2.0 * eta * (1.0 - k_h) * f_er
-    d_fiber_deth = 2.0 * eta * k_h * f_eth
+    d_fiber_der = 2.0 * eta * (1.0 - k_h) * f_er * active
+    d_fiber_deth = 2.0 * eta * k_h * f_eth * active
     # d(pressure)/d f = -2 pressure / f
     drr_der = (1.0 - k_h) * d_fiber_der * er2 + 2.0 * (mu + (1.0 - k_h) * fiber) * f_er + 2.0 * pressure / f_er
     drr_deth = (1.0 - k_h) * d_fiber_deth * er2 + 2.0 * pressure / f_eth
@@ -83,11 +104,14 @@ def dissipation(sigma_rr, sigma_thth, gamma_dr, gamma_dth):
     return sigma_rr * gamma_dr + sigma_thth * gamma_dth
 
 
-def strain_energy_density(f_er, f_eth, mu, eta, k_h):
+def strain_energy_density(f_er, f_eth, mu, eta, k_h, tension_only=False):
     """Elastic energy per unit (stress-free = current, J_e = 1) volume, `eq:W`.
 
-    W = mu/2 (f_er^2 + f_eth^2 + f_ez^2 - 3) + eta/4 (I_k - 1)^2 with f_ez = 1/(f_er f_eth).
+    W = mu/2 (f_er^2 + f_eth^2 + f_ez^2 - 3) + eta/4 (I_k - 1)^2 with f_ez = 1/(f_er f_eth)
+    (eta/4 <I_k - 1>_+^2 when ``tension_only``).
     """
     f_ez = 1.0 / (f_er * f_eth)
     fiber = (1.0 - k_h) * f_er * f_er + k_h * f_eth * f_eth - 1.0
+    if tension_only:
+        fiber = np.maximum(fiber, 0.0)
     return 0.5 * mu * (f_er * f_er + f_eth * f_eth + f_ez * f_ez - 3.0) + 0.25 * eta * fiber * fiber

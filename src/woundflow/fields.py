@@ -126,7 +126,7 @@ def build_dataset(
     p = params
     time = np.asarray(time, dtype=float)
     X = np.asarray(X, dtype=float)
-    sigma_rr, sigma_thth = constitutive.stresses(f_er, f_eth, p.mu, p.eta, p.k_h)
+    sigma_rr, sigma_thth = constitutive.stresses(f_er, f_eth, p.mu, p.eta, p.k_h, p.tension_only)
     gamma_dr, gamma_dth = constitutive.rearrangement_rates(sigma_rr, sigma_thth, p.beta, p.zeta)
     dv_dr = derivative_along(v, r)
     v_over_r = v / r
@@ -159,7 +159,7 @@ def build_dataset(
         "thickness": np.exp(2.0 * p.gamma * time)[:, None] / (stretch_r * stretch_theta),
         "dvz_dz": 2.0 * p.gamma - areal,
         "dissipation": constitutive.dissipation(sigma_rr, sigma_thth, gamma_dr, gamma_dth),
-        "energy_density": constitutive.strain_energy_density(f_er, f_eth, p.mu, p.eta, p.k_h),
+        "energy_density": constitutive.strain_energy_density(f_er, f_eth, p.mu, p.eta, p.k_h, p.tension_only),
     }
     variables = {}
     for name, values in data.items():

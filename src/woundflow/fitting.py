@@ -37,7 +37,7 @@ from woundflow.errors import DataFileError, ParameterError, SolverError, Woundfl
 from woundflow.io.layers import read_layer_table, validate_layer_table
 from woundflow.params import Params
 from woundflow.sweeps.engine import run_points
-from woundflow.sweeps.grid import MODEL_PARAMETERS, full_points, grid_table, params_dict, parse_values
+from woundflow.sweeps.grid import MODEL_PARAMETERS, OPTIONAL_PARAMETERS, full_points, grid_table, params_dict, parse_values
 from woundflow.sweeps.outcomes import onset_ratio, solver_options
 
 __all__ = [
@@ -416,8 +416,16 @@ def parameter_uncertainty(
     }
 
 
-def _entry(params: Mapping[str, float], error: float) -> dict[str, Any]:
-    return {"params": {n: float(params[n]) for n in MODEL_PARAMETERS if n in params}, "error": float(error)}
+def _entry(params: Mapping[str, Any], error: float) -> dict[str, Any]:
+    values: dict[str, Any] = {n: float(params[n]) for n in MODEL_PARAMETERS if n in params}
+    # The regularizations (fiber_law, border_tension) and closure_radius, where a point sets them.
+    for name in OPTIONAL_PARAMETERS:
+        value = params[name] if name in params else None
+        if isinstance(value, str):
+            values[name] = value
+        elif value is not None and math.isfinite(float(value)):
+            values[name] = float(value)
+    return {"params": values, "error": float(error)}
 
 
 def fit(

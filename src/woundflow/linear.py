@@ -233,7 +233,7 @@ def isotropic_solution(
     """Closed-form linear solution for eta = 0 or k_H = 1/2 (see the module docstring).
 
     Args:
-        params: Model parameters (isotropic plane).
+        params: Model parameters (isotropic plane, no border tension).
         t_end: Final time (h).
         X: Reference radii (um); default 201 points from r0 to r_out.
         output_times: Output times (h); default every ``dt_output``.
@@ -243,6 +243,9 @@ def isotropic_solution(
         Dataset (time, X) with R, r, v, f_er = 1 + e_r, f_eth = 1 + e_th, stresses, u.
     """
     p = params
+    _check_linearizable(p)
+    if p.border_tension > 0.0:
+        raise ParameterError("the closed form has a traction-free front; with border_tension > 0 use method='fe'")
     times = _default_times(t_end, output_times, dt_output)
     X = np.linspace(p.r0, p.r_out, 201) if X is None else np.asarray(X, dtype=float)
     amp = isotropic_amplitudes(p, times)
@@ -258,6 +261,22 @@ def isotropic_solution(
     e_th = 0.5 * (S / k2 + T / (p.mu * x**2))
     R = p.r0 * (1.0 + amp.A) + amp.B / p.r0
     return _dataset(times, X, u, v, e_r, e_th, s_rr, s_tt, p, {"solver": "linear-closed-form"}, R)
+
+
+def _check_linearizable(params: Params) -> None:
+    """The linear model needs a stress that is linear in the strain near F_e = I.
+
+    Raises:
+        ParameterError: Tension-only fibers (eta > 0): eta/4 <I_k - 1>_+^2 has no second
+            derivative at F_e = I (the linearized fiber is bimodular), so there is no
+            linear model; the nonlinear solvers honour that law.
+    """
+    if params.tension_only and params.eta > 0.0:
+        raise ParameterError(
+            "the linear model has no tension-only fibers: eta/4 <I_k - 1>_+^2 is not twice differentiable at "
+            "F_e = I (fibers stiffen only in tension, a bimodular response); use fiber_law='paper', eta = 0, "
+            "or a nonlinear method (lagrangian, eulerian)"
+        )
 
 
 class _FEModel:
@@ -287,20 +306,30 @@ class _FEModel:
         self.M = np.kron(rearrangement_matrix(p), np.eye(ne))
         self.W = np.concatenate((rc * h, rc * h))
         self.K = B.T @ (self.W[:, None] * (self.C @ B))
-        self.G = B.T @ (self.W[:, None] * self.C)  # K u = G g
+        self.G = B.T @ (self.W[:, None] * self.C)  # K u = G g + load
+        # The border tension's load on the front node: the weak form's boundary term
+        # -r0 sigma_rr(r0) w(r0) with sigma_rr(r0) = tau / r0 (small deformation: R = r0).
+        self.load = np.zeros(nn)
+        self.load[0] = -p.border_tension
         self.ne, self.nn = ne, nn
 
     def operators(self, held_front: bool):
-        """(U, u_front_lift) with u = U g + lift * u_front for the given front condition."""
+        """(U, lift, u_load) with u = U g + lift * u_front + u_load for the given front condition.
+
+        ``u_load`` is the displacement by the border tension (zero with a held front).
+        """
         free = np.arange(1 if held_front else 0, self.nn - 1)
         U = np.zeros((self.nn, 2 * self.ne))
         lu = lu_factor(self.K[np.ix_(free, free)])
         U[free] = lu_solve(lu, self.G[free])
         lift = np.zeros(self.nn)
+        u_load = np.zeros(self.nn)
         if held_front:
             lift[0] = 1.0
             lift[free] = lu_solve(lu, -self.K[free, 0])
-        return U, lift
+        else:
+            u_load[free] = lu_solve(lu, self.load[free])
+        return U, lift, u_load
 
     def stress(self, u: np.ndarray, g: np.ndarray) -> np.ndarray:
         return self.C @ (self.B @ u - g)
@@ -328,6 +357,7 @@ def _integrate_fe(
 ) -> xr.Dataset:
     """Run phases (t_start, gamma, held_front) of the FE linear model; exact in time."""
     p = params
+    _check_linearizable(p)
     fe = _FEModel(p, n_cells, grading)
     ne2 = 2 * fe.ne
     g = np.zeros(ne2)
@@ -337,10 +367,10 @@ def _integrate_fe(
     rec_times = []
     ends = [ph[0] for ph in phases[1:]] + [times[-1]]
     for (t_start, gamma, held), t_stop in zip(phases, ends):
-        U, lift = fe.operators(held)
-        # g_dot = A g + c, with u = U g + lift u_front
+        U, lift, u_load = fe.operators(held)
+        # g_dot = A g + c, with u = U g + lift u_front + u_load
         S_op = fe.C @ (fe.B @ U - np.eye(ne2))
-        s_lift = fe.C @ (fe.B @ lift) * u_front
+        s_lift = fe.C @ (fe.B @ (lift * u_front + u_load))
         A = fe.M @ S_op
         c = fe.M @ s_lift + gamma * np.ones(ne2)
         aug = np.zeros((ne2 + 1, ne2 + 1))
@@ -355,7 +385,7 @@ def _integrate_fe(
             return (cache[key] @ np.append(state, 1.0))[:ne2]
 
         def record(state: np.ndarray) -> None:
-            u = U @ state + lift * u_front
+            u = U @ state + lift * u_front + u_load
             g_dot = A @ state + c
             v = U @ g_dot
             sig = fe.stress(u, state)
@@ -376,7 +406,7 @@ def _integrate_fe(
         if t_stop > t:
             g = advance(g, t_stop - t)
             t = float(t_stop)
-        u_front = float((U @ g + lift * u_front)[0])
+        u_front = float((U @ g + lift * u_front + u_load)[0])
     X = fe.X
     ne = fe.ne
     s = np.array(out["s"])
@@ -402,8 +432,10 @@ def simulate_linear(
     Args:
         params: Model parameters.
         t_end: Final time (h). Linear theory has no closure: R(t) = r0 + u(r0, t).
-        method: ``"closed-form"`` (eta = 0 or k_H = 1/2 only), ``"fe"`` (finite
-            elements, any parameters) or ``"auto"`` (closed form when it applies).
+        method: ``"closed-form"`` (eta = 0 or k_H = 1/2, no border tension), ``"fe"`` (finite
+            elements, any parameters; a border tension loads the front node) or ``"auto"``
+            (closed form when it applies). Tension-only fibers have no linearization
+            (ParameterError).
         n_cells, grading: FE mesh (elements, largest/smallest element ratio).
         output_times, dt_output: Output times (h), default every ``dt_output``.
 
@@ -413,8 +445,10 @@ def simulate_linear(
     """
     if method not in ("auto", "closed-form", "fe"):
         raise ParameterError(f"method must be 'auto', 'closed-form' or 'fe', got {method!r}")
+    _check_linearizable(params)
     times = _default_times(t_end, output_times, dt_output)
-    if method == "closed-form" or (method == "auto" and is_isotropic(params)):
+    closed_form_applies = is_isotropic(params) and params.border_tension == 0.0
+    if method == "closed-form" or (method == "auto" and closed_form_applies):
         return isotropic_solution(params, t_end, output_times=times)
     if int(n_cells) != n_cells or n_cells < 4:
         raise ParameterError(f"n_cells must be an integer >= 4, got {n_cells!r}")

@@ -7,11 +7,11 @@ stresses in units of the shear modulus ``mu``.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator, model_validator
 
-__all__ = ["Params", "ParameterError", "preset", "PRESETS", "PARAMETER_NAMES", "parse_assignment"]
+__all__ = ["Params", "ParameterError", "preset", "PRESETS", "PARAMETER_NAMES", "FIBER_LAWS", "parse_assignment"]
 
 
 from woundflow.errors import ParameterError
@@ -27,7 +27,12 @@ _RANGES: dict[str, tuple[float, float, bool, bool, str, str]] = {
     "mu": (0.0, math.inf, False, False, "stress unit", "shear modulus"),
     "r0": (0.0, math.inf, False, False, "um", "initial gap radius"),
     "r_out": (0.0, math.inf, False, False, "um", "fixed outer boundary radius"),
+    "border_tension": (0.0, math.inf, True, False, "mu um", "line tension of the gap border"),
 }
+
+#: Names of the fiber laws: the paper's two-sided fiber energy (`eq:W`) and the
+#: tension-only regularization eta/4 <I_k - 1>_+^2 (fibers buckle instead of pushing).
+FIBER_LAWS: tuple[str, ...] = ("paper", "tension-only")
 
 
 def _range_text(name: str) -> str:
@@ -51,6 +56,12 @@ class Params(BaseModel):
         r_out: Fixed outer boundary where v = 0, um, > r0.
         closure_radius: Closure is declared when R(t) <= this, um, in (0, r0);
             ``None`` means 5 % of ``r0``.
+        fiber_law: ``"paper"`` (`eq:W`: eta/4 (I_k - 1)^2, fibers resist compression too) or
+            ``"tension-only"`` (eta/4 <I_k - 1>_+^2, fibers carry tension only); see
+            ``docs/well-posedness.md``.
+        border_tension: Line tension tau of the gap border, mu um, >= 0. It pulls the border
+            toward the gap centre; the front condition becomes sigma_rr(R) = tau / R
+            (Young-Laplace). 0 is the paper's traction-free border (`eq:bc`).
     """
 
     model_config = ConfigDict(frozen=True, extra="forbid")
@@ -64,11 +75,20 @@ class Params(BaseModel):
     r0: float = 850.0
     r_out: float = 1700.0
     closure_radius: float | None = None
+    fiber_law: Literal["paper", "tension-only"] = "paper"
+    border_tension: float = 0.0
+
+    @field_validator("fiber_law", mode="before")
+    @classmethod
+    def _known_fiber_law(cls, value: Any) -> str:
+        if value not in FIBER_LAWS:
+            raise ParameterError(f"fiber_law must be one of {', '.join(map(repr, FIBER_LAWS))}, got {value!r}")
+        return value
 
     @field_validator("*", mode="before")
     @classmethod
     def _finite_number(cls, value: Any, info) -> Any:
-        if value is None and info.field_name == "closure_radius":
+        if info.field_name == "fiber_law" or (value is None and info.field_name == "closure_radius"):
             return value
         try:
             number = float(value)
@@ -78,7 +98,7 @@ class Params(BaseModel):
             raise ParameterError(f"{info.field_name} must be finite, got {value!r}")
         return number
 
-    @field_validator("beta", "zeta", "eta", "k_h", "gamma", "mu", "r0", "r_out")
+    @field_validator("beta", "zeta", "eta", "k_h", "gamma", "mu", "r0", "r_out", "border_tension")
     @classmethod
     def _in_range(cls, value: float, info) -> float:
         name = info.field_name
@@ -128,9 +148,16 @@ class Params(BaseModel):
         """Return a validated copy with some values changed."""
         return Params(**{**self.model_dump(), **changes})
 
-    def as_attrs(self) -> dict[str, float]:
-        """Parameters as flat netCDF-friendly attributes (closure radius resolved)."""
-        out = {k: float(v) for k, v in self.model_dump().items() if v is not None}
+    @property
+    def tension_only(self) -> bool:
+        """True for the tension-only fiber law (what the compiled kernels take)."""
+        return self.fiber_law == "tension-only"
+
+    def as_attrs(self) -> dict[str, float | str]:
+        """Parameters as flat netCDF-friendly attributes (closure radius resolved; fiber_law a string)."""
+        out: dict[str, float | str] = {
+            k: (v if isinstance(v, str) else float(v)) for k, v in self.model_dump().items() if v is not None
+        }
         out["closure_radius"] = self.closure_radius_um
         return out
 
@@ -169,8 +196,10 @@ def preset(name: str, **changes: Any) -> Params:
     return Params(**{**PRESETS[name], **changes})
 
 
-def parse_assignment(text: str) -> tuple[str, float]:
-    """Parse ``name=value`` (as given to ``--set``) into a known parameter name and a float.
+def parse_assignment(text: str) -> tuple[str, float | str]:
+    """Parse ``name=value`` (as given to ``--set``) into a known parameter name and its value.
+
+    The value is a float, except for ``fiber_law`` (a name, see :data:`FIBER_LAWS`).
 
     Raises:
         ParameterError: Malformed text, unknown name or a value that is not a number.
@@ -181,6 +210,11 @@ def parse_assignment(text: str) -> tuple[str, float]:
         raise ParameterError(f"expected NAME=VALUE, got {text!r}")
     if name not in PARAMETER_NAMES:
         raise ParameterError(f"unknown parameter {name!r}; known: {', '.join(PARAMETER_NAMES)}")
+    if name == "fiber_law":
+        law = value.strip()
+        if law not in FIBER_LAWS:
+            raise ParameterError(f"fiber_law must be one of {', '.join(FIBER_LAWS)}, got {law!r}")
+        return name, law
     try:
         return name, float(value)
     except ValueError:

@@ -121,11 +121,26 @@ def _make_grid(n_points: int, grading: float = 1.0) -> _Grid:
 def initial_state(
     params: Params, n_points: int = DEFAULT_N_POINTS, grading: float = DEFAULT_GRADING
 ) -> EulerianState:
-    """Stress-free initial state f_e = 1, R = r0, y = initial radius (`eq:bc`)."""
+    """Initial state: no growth yet (G = I), elastic equilibrium (`eq:bc`).
+
+    Without a border tension this is the stress-free f_e = 1, R = r0, y = initial radius.
+    A border tension tau loads the border at once (sigma_rr(R) = tau / R): the elastic
+    equilibrium r(X) is then solved on a fine material mesh (the Lagrangian kernel's
+    Newton solve) and sampled at the cell centres (f_er = dr/dX, f_eth = r/X, y = X).
+    """
     grid = _make_grid(n_points, grading)
     n = grid.sc.size
     y = params.r0 + grid.sc * (params.r_out - params.r0)
-    return EulerianState(float(params.r0), np.ones(n), np.ones(n), y)
+    if params.border_tension == 0.0:
+        return EulerianState(float(params.r0), np.ones(n), np.ones(n), y)
+    from woundflow.solvers.lagrangian import elastic_equilibrium
+
+    X, r = elastic_equilibrium(params, n_cells=max(8 * n, 800))
+    R = float(r[0])
+    rho = R + grid.sc * (params.r_out - R)
+    X_at = _lagrange4(r, X, rho)
+    slope = _lagrange4(X, derivative_along(r, X), X_at)
+    return EulerianState(R, slope, rho / X_at, X_at)
 
 
 def _cell_gradient(values: np.ndarray, grid: _Grid) -> np.ndarray:
@@ -133,20 +148,28 @@ def _cell_gradient(values: np.ndarray, grid: _Grid) -> np.ndarray:
     return derivative_along(values, grid.sc)
 
 
-def equilibrium_residual(params: Params, state: EulerianState, grading: float = DEFAULT_GRADING) -> np.ndarray:
+def equilibrium_residual(
+    params: Params, state: EulerianState, grading: float | None = DEFAULT_GRADING, grid: _Grid | None = None
+) -> np.ndarray:
     """Discrete equilibrium residuals of a state (units of mu).
 
-    Entry 0 is sigma_rr extrapolated to the front (`eq:bc`, must be 0); entries
+    Entry 0 is sigma_rr extrapolated to the front minus tau / R (`eq:bc`, must be 0); entries
     1..N-1 are d(r sigma_rr)/dr - sigma_thth at the interior nodes (flux form of the
     equilibrium line of `eq:radial_system`).
+
+    Args:
+        params: Model parameters.
+        state: A state of the scheme.
+        grading: Grid grading the state was made with (ignored when ``grid`` is given).
+        grid: The grid itself, if at hand.
     """
-    grid = _make_grid(state.f_er.size + 1, grading)
+    grid = _make_grid(state.f_er.size + 1, grading) if grid is None else grid
     p = params
     rho = state.R + grid.sc * (p.r_out - state.R)
-    a, b = constitutive.stresses(state.f_er, state.f_eth, p.mu, p.eta, p.k_h)
+    a, b = constitutive.stresses(state.f_er, state.f_eth, p.mu, p.eta, p.k_h, p.tension_only)
     flux = rho * a
     out = np.empty(state.f_er.size)
-    out[0] = grid.w0 * a[0] + grid.w1 * a[1]
+    out[0] = grid.w0 * a[0] + grid.w1 * a[1] - p.border_tension / state.R
     out[1:] = (flux[1:] - flux[:-1]) / (rho[1:] - rho[:-1]) - 0.5 * (b[1:] + b[:-1])
     return out
 
@@ -179,8 +202,8 @@ def _rhs(
         raise SolverError(f"front radius R = {R:g} um left the domain (r_out = {p.r_out:g} um)")
     inv = 1.0 / dR
     rho = R + sc * dR
-    a, b = constitutive.stresses(f_er, f_eth, p.mu, p.eta, p.k_h)
-    a11, a12, a21, a22 = constitutive.stress_tangent(f_er, f_eth, p.mu, p.eta, p.k_h)
+    a, b = constitutive.stresses(f_er, f_eth, p.mu, p.eta, p.k_h, p.tension_only)
+    a11, a12, a21, a22 = constitutive.stress_tangent(f_er, f_eth, p.mu, p.eta, p.k_h, p.tension_only)
     g_dr, g_dth = constitutive.rearrangement_rates(a, b, p.beta, p.zeta)
     grad_er = _cell_gradient(f_er, grid)
     grad_eth = _cell_gradient(f_eth, grid)
@@ -205,7 +228,7 @@ def _rhs(
     dsc = sc[1:] - sc[:-1]
     dflux = flux[1:] - flux[:-1]
     res = np.empty(n)
-    res[0] = grid.w0 * a[0] + grid.w1 * a[1]
+    res[0] = grid.w0 * a[0] + grid.w1 * a[1] - p.border_tension / R
     res[1:] = dflux / drho - 0.5 * (b[1:] + b[:-1])
 
     # Rows i = 1..N-1: d/dt of the interior residual, cells i-1 (m) and i (j).
@@ -229,7 +252,8 @@ def _rhs(
     r0_c0 = w0 * a_l[0]
     r0_c1 = w0 * a_r[0] + w1 * a_l[1]
     r0_c2 = w1 * a_r[1]
-    r0_z = w0 * a_z[0] + w1 * a_z[1]
+    # d/dt of -tau / R is (tau / R^2) dR/dt.
+    r0_z = w0 * a_z[0] + w1 * a_z[1] + p.border_tension / (R * R)
     r0_rhs = forcing[0] - (w0 * a_c[0] + w1 * a_c[1])
     factor = r0_c2 / sup[0]
     r0_c0 -= factor * sub[0]
@@ -264,6 +288,36 @@ def _rhs(
     v_rel = (0.5 * (v_l + v_r) - one_minus * dR_dt) * inv
     dy = -v_rel * grad_y
     return dR_dt, df_er, df_eth, dy, v, res
+
+
+def project_equilibrium(
+    params: Params, grid: _Grid, state: EulerianState, tol: float = 1e-10, max_iter: int = 20
+) -> EulerianState:
+    """Newton projection of a state onto the discrete equilibrium E = 0 (f_er corrected, f_eth kept).
+
+    The scheme keeps E = 0 by differentiating it in time; that is exact only where the
+    stress is smooth in the stretches. The tension-only fiber law has a kink at I_k = 1,
+    and a step over which a cell crosses it leaves a residual of order dt times the jump
+    of the tangent (amplified by r / h of the flux form), so such runs restore E = 0
+    after each step. Row 0 couples cells 0 and 1, row i cells i - 1 and i: the Jacobian
+    in f_er is banded (one upper entry).
+    """
+    p = params
+    rho = state.R + grid.sc * (p.r_out - state.R)
+    f_er = state.f_er.copy()
+    drho = rho[1:] - rho[:-1]
+    for _ in range(max_iter):
+        res = equilibrium_residual(p, state._replace(f_er=f_er), grading=None, grid=grid)
+        if np.max(np.abs(res)) <= tol * (p.mu + p.eta):
+            break
+        a11, _, a21, _ = constitutive.stress_tangent(f_er, state.f_eth, p.mu, p.eta, p.k_h, p.tension_only)
+        ab = np.zeros((3, f_er.size))
+        ab[1, 0] = grid.w0 * a11[0]
+        ab[0, 1] = grid.w1 * a11[1]
+        ab[1, 1:] = rho[1:] * a11[1:] / drho - 0.5 * a21[1:]
+        ab[2, :-1] = -rho[:-1] * a11[:-1] / drho - 0.5 * a21[:-1]
+        f_er = f_er - solve_banded((1, 1), ab, res)
+    return state._replace(f_er=f_er)
 
 
 def velocity_field(
@@ -340,14 +394,17 @@ def _gradient_compiled(f, x, out):
 
 
 @njit(cache=True)
-def _rhs_compiled(R, f_er, f_eth, y, sc, hs, w0, w1, r_out, mu, eta, k_h, beta, zeta, gamma, lam, forcing, use_forcing):
+def _rhs_compiled(
+    R, f_er, f_eth, y, sc, hs, w0, w1, r_out, mu, eta, k_h, tension_only, border_tension, beta, zeta, gamma, lam,
+    forcing, use_forcing,
+):
     """Same contract as ``eulerian._rhs``: (dR/dt, df_er, df_eth, dy, v, residual)."""
     n = sc.shape[0]
     dR = r_out - R
     inv = 1.0 / dR
     rho = R + sc * dR
-    a, b = _stresses_compiled(f_er, f_eth, mu, eta, k_h)
-    a11, a12, a21, a22 = _tangent_compiled(f_er, f_eth, mu, eta, k_h)
+    a, b = _stresses_compiled(f_er, f_eth, mu, eta, k_h, tension_only)
+    a11, a12, a21, a22 = _tangent_compiled(f_er, f_eth, mu, eta, k_h, tension_only)
     g_dr, g_dth = _rates_compiled(a, b, beta, zeta)
     ger = np.empty(n)
     geth = np.empty(n)
@@ -388,7 +445,7 @@ def _rhs_compiled(R, f_er, f_eth, y, sc, hs, w0, w1, r_out, mu, eta, k_h, beta, 
         b_z[j] = a21[j] * er_z[j] + a22[j] * et_z[j]
         b_c[j] = a21[j] * er_c[j] + a22[j] * et_c[j]
     res = np.empty(n)
-    res[0] = w0 * a[0] + w1 * a[1]
+    res[0] = w0 * a[0] + w1 * a[1] - border_tension / R
     lower = np.zeros(n)
     diag = np.empty(n)
     upper = np.zeros(n)
@@ -421,7 +478,7 @@ def _rhs_compiled(R, f_er, f_eth, y, sc, hs, w0, w1, r_out, mu, eta, k_h, beta, 
     c0 = w0 * a_l[0]
     c1 = w0 * a_r[0] + w1 * a_l[1]
     c2 = w1 * a_r[1]
-    z0 = w0 * a_z[0] + w1 * a_z[1]
+    z0 = w0 * a_z[0] + w1 * a_z[1] + border_tension / (R * R)
     f0 = forcing[0] if use_forcing else -lam * res[0]
     r0 = f0 - (w0 * a_c[0] + w1 * a_c[1])
     factor = c2 / upper[1]
@@ -464,17 +521,19 @@ def _rhs_compiled(R, f_er, f_eth, y, sc, hs, w0, w1, r_out, mu, eta, k_h, beta, 
 
 
 @njit(cache=True)
-def _rk4_compiled(R, f_er, f_eth, y, dt, sc, hs, w0, w1, r_out, mu, eta, k_h, beta, zeta, gamma, lam, k1):
+def _rk4_compiled(
+    R, f_er, f_eth, y, dt, sc, hs, w0, w1, r_out, mu, eta, k_h, tension_only, border_tension, beta, zeta, gamma, lam, k1
+):
     """One classical RK4 step; the stages use the drift forcing of the step's start."""
     k1_R, k1_er, k1_eth, k1_y, _, k1_res = k1
     forcing = -lam * k1_res
     h = 0.5 * dt
     k2 = _rhs_compiled(R + h * k1_R, f_er + h * k1_er, f_eth + h * k1_eth, y + h * k1_y, sc, hs, w0, w1, r_out,
-             mu, eta, k_h, beta, zeta, gamma, lam, forcing, True)
+             mu, eta, k_h, tension_only, border_tension, beta, zeta, gamma, lam, forcing, True)
     k3 = _rhs_compiled(R + h * k2[0], f_er + h * k2[1], f_eth + h * k2[2], y + h * k2[3], sc, hs, w0, w1, r_out,
-             mu, eta, k_h, beta, zeta, gamma, lam, forcing, True)
+             mu, eta, k_h, tension_only, border_tension, beta, zeta, gamma, lam, forcing, True)
     k4 = _rhs_compiled(R + dt * k3[0], f_er + dt * k3[1], f_eth + dt * k3[2], y + dt * k3[3], sc, hs, w0, w1, r_out,
-             mu, eta, k_h, beta, zeta, gamma, lam, forcing, True)
+             mu, eta, k_h, tension_only, border_tension, beta, zeta, gamma, lam, forcing, True)
     w = dt / 6.0
     return (
         R + w * (k1_R + 2 * k2[0] + 2 * k3[0] + k4[0]),
@@ -677,7 +736,8 @@ def run_eulerian(
             return float(areal[i]), i
 
     else:
-        args = (grid.sc, grid.hs, grid.w0, grid.w1, p.r_out, p.mu, p.eta, p.k_h, p.beta, p.zeta, p.gamma, lam)
+        args = (grid.sc, grid.hs, grid.w0, grid.w1, p.r_out, p.mu, p.eta, p.k_h, p.tension_only, p.border_tension,
+                p.beta, p.zeta, p.gamma, lam)
         no_forcing = np.zeros(grid.sc.size)
 
         def rhs(st: EulerianState):
@@ -689,6 +749,12 @@ def run_eulerian(
         def areal_min_at(st: EulerianState, v: np.ndarray):
             m, i = _areal_min_compiled(v, float(st.R), grid.s, p.r_out)
             return float(m), int(i)
+
+    if p.tension_only and p.eta > 0.0:
+        smooth_step = step_fn
+
+        def step_fn(st: EulerianState, h: float, k):
+            return project_equilibrium(p, grid, smooth_step(st, h, k))
 
     rc = p.closure_radius_um
     stress_scale = p.mu + p.eta

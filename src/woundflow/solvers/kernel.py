@@ -12,7 +12,8 @@ f_er with dv/dr). The inelastic log-stretches a = ln g_r, b = ln g_th are the st
 the current radius r(X) follows from the quasi-static equilibrium
 d(r sigma_rr)/dX = sigma_thth dr/dX (the equilibrium of `eq:radial_system` times r)
 with sigma_rr = 0 at X = r0 (traction-free front, R = r(r0)) and r(r_out) = r_out
-(v = 0 there), `eq:bc`.
+(v = 0 there), `eq:bc`; with a border line tension tau the front condition is
+sigma_rr(R) = tau / R (``Params.border_tension``, docs/well-posedness.md).
 
 Discretization. Linear finite elements for r on the nodes of X with one-point
 (midpoint) quadrature; a, b live at the element midpoints, as internal variables at
@@ -147,7 +148,7 @@ rearrangement_rates = _jit(constitutive.rearrangement_rates)
 
 
 @_jit
-def element_fields(r, X, a, b, mu, eta, k_h):
+def element_fields(r, X, a, b, mu, eta, k_h, tension_only):
     h = X[1:] - X[:-1]
     r_mid = 0.5 * (r[1:] + r[:-1])
     dr = r[1:] - r[:-1]
@@ -155,17 +156,22 @@ def element_fields(r, X, a, b, mu, eta, k_h):
     inv_g_th = np.exp(-b)
     f_er = dr / h * inv_g_r
     f_eth = r_mid / (0.5 * (X[1:] + X[:-1])) * inv_g_th
-    s_rr, s_tt = stresses(f_er, f_eth, mu, eta, k_h)
+    s_rr, s_tt = stresses(f_er, f_eth, mu, eta, k_h, tension_only)
     return h, r_mid, dr, inv_g_r, inv_g_th, f_er, f_eth, s_rr, s_tt
 
-def _residual_jacobian_vectorized(r, X, a, b, mu, eta, k_h):
-    """Nodal residual (free nodes 0..n-1) and its tridiagonal Jacobian."""
-    h, r_mid, dr, inv_g_r, inv_g_th, f_er, f_eth, s_rr, s_tt = element_fields(r, X, a, b, mu, eta, k_h)
+def _residual_jacobian_vectorized(r, X, a, b, mu, eta, k_h, tension_only, border_tension):
+    """Nodal residual (free nodes 0..n-1) and its tridiagonal Jacobian.
+
+    The front node carries the line tension's load: the weak form's boundary term
+    -R sigma_rr(R) w(r0) = -border_tension w(r0) (sigma_rr(R) = tau / R, independent of r).
+    """
+    h, r_mid, dr, inv_g_r, inv_g_th, f_er, f_eth, s_rr, s_tt = element_fields(r, X, a, b, mu, eta, k_h, tension_only)
     n = r.shape[0] - 1
     res = np.zeros(n + 1)
     res[:-1] += -r_mid * s_rr + 0.5 * s_tt * dr
     res[1:] += r_mid * s_rr + 0.5 * s_tt * dr
-    drr_der, drr_deth, dtt_der, dtt_deth = stress_tangent(f_er, f_eth, mu, eta, k_h)
+    res[0] += border_tension
+    drr_der, drr_deth, dtt_der, dtt_deth = stress_tangent(f_er, f_eth, mu, eta, k_h, tension_only)
     X_mid = 0.5 * (X[1:] + X[:-1])
     # d(f_er)/d r_left = -inv_g_r / h, d(f_er)/d r_right = +inv_g_r / h; d(f_eth)/d r = inv_g_th / (2 X_mid)
     dfer = inv_g_r / h
@@ -183,7 +189,7 @@ def _residual_jacobian_vectorized(r, X, a, b, mu, eta, k_h):
     diag[1:] += right_r
     return res[:n], right_l[: n - 1], diag[:n], left_r[: n - 1]
 
-def _residual_jacobian_loops(r, X, a, b, mu, eta, k_h):
+def _residual_jacobian_loops(r, X, a, b, mu, eta, k_h, tension_only, border_tension):
     """Same as the vectorized residual_jacobian, fused into one loop (compiled backend)."""
     n = r.shape[0] - 1
     res = np.zeros(n + 1)
@@ -199,8 +205,8 @@ def _residual_jacobian_loops(r, X, a, b, mu, eta, k_h):
         inv_g_th = math.exp(-b[e])
         f_er = dr / h * inv_g_r
         f_eth = r_mid / X_mid * inv_g_th
-        s_rr, s_tt = stresses(f_er, f_eth, mu, eta, k_h)
-        drr_der, drr_deth, dtt_der, dtt_deth = stress_tangent(f_er, f_eth, mu, eta, k_h)
+        s_rr, s_tt = stresses(f_er, f_eth, mu, eta, k_h, tension_only)
+        drr_der, drr_deth, dtt_der, dtt_deth = stress_tangent(f_er, f_eth, mu, eta, k_h, tension_only)
         dfer = inv_g_r / h
         dfeth = 0.5 * inv_g_th / X_mid
         dsrr_l = -drr_der * dfer + drr_deth * dfeth
@@ -214,6 +220,7 @@ def _residual_jacobian_loops(r, X, a, b, mu, eta, k_h):
         if e < n - 1:
             upper[e] = -0.5 * s_rr - r_mid * dsrr_r + 0.5 * dr * dstt_r + 0.5 * s_tt
             lower[e] = 0.5 * s_rr + r_mid * dsrr_l + 0.5 * dr * dstt_l - 0.5 * s_tt
+    res[0] += border_tension
     return res[:n], lower, diag[:n], upper
 
 
@@ -225,8 +232,13 @@ else:
 
 
 @_jit
-def solve_equilibrium(r_guess, X, a, b, mu, eta, k_h, tol, max_iter):
+def solve_equilibrium(r_guess, X, a, b, mu, eta, k_h, tension_only, border_tension, tol, max_iter):
     """Newton's method with step halving that keeps every element orientation-preserving.
+
+    With the tension-only fiber law the stress is only piecewise smooth (a kink at
+    I_k = 1); the Jacobian is then the one-sided one of :func:`stress_tangent`, a
+    generalized Jacobian of the semismooth residual, so the iteration still converges
+    locally superlinearly (an element that crosses I_k = 1 costs an extra iteration).
 
     Returns (r, converged, last correction size).
     """
@@ -234,7 +246,7 @@ def solve_equilibrium(r_guess, X, a, b, mu, eta, k_h, tol, max_iter):
     n = r.shape[0] - 1
     size = np.inf
     for _ in range(max_iter):
-        res, lower, diag, upper = residual_jacobian(r, X, a, b, mu, eta, k_h)
+        res, lower, diag, upper = residual_jacobian(r, X, a, b, mu, eta, k_h, tension_only, border_tension)
         step = solve_tridiagonal(lower, diag, upper, -res)
         size = np.max(np.abs(step))
         if not np.isfinite(size):
@@ -253,17 +265,17 @@ def solve_equilibrium(r_guess, X, a, b, mu, eta, k_h, tol, max_iter):
     return r, False, size
 
 @_jit
-def rates(r, X, a, b, gamma, beta, zeta, mu, eta, k_h):
+def rates(r, X, a, b, gamma, beta, zeta, mu, eta, k_h, tension_only):
     """d(a, b)/dt = gamma + (gamma_Dr, gamma_Dth) at the element stresses."""
-    fields = element_fields(r, X, a, b, mu, eta, k_h)
+    fields = element_fields(r, X, a, b, mu, eta, k_h, tension_only)
     g_dr, g_dth = rearrangement_rates(fields[7], fields[8], beta, zeta)
     return gamma + g_dr, gamma + g_dth
 
 @_jit
-def velocity(r, X, a, b, a_dot, b_dot, mu, eta, k_h):
+def velocity(r, X, a, b, a_dot, b_dot, mu, eta, k_h, tension_only):
     """Nodal velocity from the time-differentiated equilibrium (v = 0 at r_out)."""
-    h, r_mid, dr, inv_g_r, inv_g_th, f_er, f_eth, s_rr, s_tt = element_fields(r, X, a, b, mu, eta, k_h)
-    drr_der, drr_deth, dtt_der, dtt_deth = stress_tangent(f_er, f_eth, mu, eta, k_h)
+    h, r_mid, dr, inv_g_r, inv_g_th, f_er, f_eth, s_rr, s_tt = element_fields(r, X, a, b, mu, eta, k_h, tension_only)
+    drr_der, drr_deth, dtt_der, dtt_deth = stress_tangent(f_er, f_eth, mu, eta, k_h, tension_only)
     # f_er = lambda_r exp(-a): d f_er / dt at fixed r is -f_er da/dt.
     srr_dot = -(drr_der * f_er * a_dot + drr_deth * f_eth * b_dot)
     stt_dot = -(dtt_der * f_er * a_dot + dtt_deth * f_eth * b_dot)
@@ -271,13 +283,13 @@ def velocity(r, X, a, b, a_dot, b_dot, mu, eta, k_h):
     forcing = np.zeros(n + 1)
     forcing[:-1] += -r_mid * srr_dot + 0.5 * dr * stt_dot
     forcing[1:] += r_mid * srr_dot + 0.5 * dr * stt_dot
-    _, lower, diag, upper = residual_jacobian(r, X, a, b, mu, eta, k_h)
+    _, lower, diag, upper = residual_jacobian(r, X, a, b, mu, eta, k_h, tension_only, 0.0)
     v = np.zeros(n + 1)
     v[:n] = solve_tridiagonal(lower, diag, upper, -forcing[:n])
     return v
 
 @_jit
-def radial_tangent_minimum(r, X, a, b, mu, eta, k_h):
+def radial_tangent_minimum(r, X, a, b, mu, eta, k_h, tension_only):
     """Smallest d sigma_rr / d f_er over the elements, and the X where it is.
 
     The radial equilibrium is elliptic (a well-posed boundary-value problem for r)
@@ -288,7 +300,7 @@ def radial_tangent_minimum(r, X, a, b, mu, eta, k_h):
     for e in range(X.shape[0] - 1):
         f_er = (r[e + 1] - r[e]) / (X[e + 1] - X[e]) * math.exp(-a[e])
         f_eth = 0.5 * (r[e + 1] + r[e]) / (0.5 * (X[e + 1] + X[e])) * math.exp(-b[e])
-        value = stress_tangent(f_er, f_eth, mu, eta, k_h)[0]
+        value = stress_tangent(f_er, f_eth, mu, eta, k_h, tension_only)[0]
         if value < smallest:
             smallest = value
             where = 0.5 * (X[e + 1] + X[e])
@@ -296,7 +308,7 @@ def radial_tangent_minimum(r, X, a, b, mu, eta, k_h):
 
 
 @_jit
-def ellipticity_crossing(r_old, y_old, r_new, y_new, X, mu, eta, k_h):
+def ellipticity_crossing(r_old, y_old, r_new, y_new, X, mu, eta, k_h, tension_only):
     """X of an element whose f_er jumped across its non-elliptic band in one step, else -1.
 
     d sigma_rr / d f_er times f_er^3 is the cubic 4 A u^3 + 2 c u^2 + 2 mu / f_eth^2 in
@@ -307,7 +319,8 @@ def ellipticity_crossing(r_old, y_old, r_new, y_new, X, mu, eta, k_h):
     continuously (it is r/X over g_th), f_er is what can jump.
     """
     A = eta * (1.0 - k_h) ** 2
-    if A <= 0.0:
+    if A <= 0.0 or tension_only:
+        # Tension-only fibers never soften: d sigma_rr / d f_er > 0 for every state.
         return -1.0
     n_el = X.shape[0] - 1
     for e in range(n_el):
@@ -364,7 +377,10 @@ def hermite_root(t0, t1, y0, y1, d0, d1, level):
     return t0 + 0.5 * (lo + hi) * dt
 
 @_jit
-def rk_step(y, r, v, k_first, dt, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h, newton_tol, newton_iter):
+def rk_step(
+    y, r, v, k_first, dt, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h, tension_only, border_tension,
+    newton_tol, newton_iter,
+):
     """One embedded RK step; returns (y_new, r_new, k_last, error vector, code, detail).
 
     ``code`` is STEP_OK, STEP_NEWTON (``detail``: the last Newton correction) or
@@ -385,14 +401,17 @@ def rk_step(y, r, v, k_first, dt, X, n_el, A, B, E, C, gamma, beta, zeta, mu, et
         if not (np.all(r_guess[1:] - r_guess[:-1] > 0.0) and r_guess[0] > 0.0):
             r_guess = r_stage
         r_stage, ok, size = solve_equilibrium(
-            r_guess, X, y_stage[:n_el], y_stage[n_el:], mu, eta, k_h, newton_tol, newton_iter
+            r_guess, X, y_stage[:n_el], y_stage[n_el:], mu, eta, k_h, tension_only, border_tension, newton_tol,
+            newton_iter
         )
         if not ok:
             return y, r, k_first, np.zeros(2 * n_el), STEP_NEWTON, size
-        tangent, tangent_X = radial_tangent_minimum(r_stage, X, y_stage[:n_el], y_stage[n_el:], mu, eta, k_h)
+        tangent, tangent_X = radial_tangent_minimum(
+            r_stage, X, y_stage[:n_el], y_stage[n_el:], mu, eta, k_h, tension_only
+        )
         if tangent <= 0.0:
             return y, r, k_first, np.zeros(2 * n_el), STEP_ELLIPTICITY, tangent_X
-        ka, kb = rates(r_stage, X, y_stage[:n_el], y_stage[n_el:], gamma, beta, zeta, mu, eta, k_h)
+        ka, kb = rates(r_stage, X, y_stage[:n_el], y_stage[n_el:], gamma, beta, zeta, mu, eta, k_h, tension_only)
         K[s, :n_el] = ka
         K[s, n_el:] = kb
     y_new = y.copy()
@@ -406,7 +425,7 @@ def rk_step(y, r, v, k_first, dt, X, n_el, A, B, E, C, gamma, beta, zeta, mu, et
 @_jit
 def advance(
     y, r, k_first, v, scalars, t_target, X, A, B, E, C, error_order,
-    gamma, beta, zeta, mu, eta, k_h, closure_radius,
+    gamma, beta, zeta, mu, eta, k_h, tension_only, border_tension, closure_radius,
     tol, dt_fixed, dt_max, newton_tol, newton_iter, max_steps,
 ):
     """Integrate from scalars[t] to t_target, or to closure; updates the state in place.
@@ -431,7 +450,8 @@ def advance(
         last = t + dt >= t_target
         h = t_target - t if last else dt
         y_new, r_new, k_new, err, code, detail = rk_step(
-            y, r, v, k_first, h, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h, newton_tol, newton_iter
+            y, r, v, k_first, h, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h, tension_only, border_tension,
+            newton_tol, newton_iter,
         )
         ok = code == STEP_OK
         if adaptive:
@@ -460,12 +480,14 @@ def advance(
         if not np.all(np.isfinite(y_new)):
             scalars[9] = t
             return STATUS_NONFINITE
-        crossed = ellipticity_crossing(r, y, r_new, y_new, X, mu, eta, k_h)
+        crossed = ellipticity_crossing(r, y, r_new, y_new, X, mu, eta, k_h, tension_only)
         if crossed >= 0.0:
             scalars[9] = t + h
             scalars[10] = crossed
             return STATUS_ELLIPTICITY
-        v_new = velocity(r_new, X, y_new[:n_el], y_new[n_el:], k_new[:n_el], k_new[n_el:], mu, eta, k_h)
+        v_new = velocity(
+            r_new, X, y_new[:n_el], y_new[n_el:], k_new[:n_el], k_new[n_el:], mu, eta, k_h, tension_only
+        )
         t_new = t + h
         scalars[7] += 1
         # Constriction onset: first time the areal rate turns negative somewhere
@@ -484,13 +506,13 @@ def advance(
             h_close = t_close - t
             if h_close > 0.0:
                 y_c, r_c, k_c, _, code_c, _ = rk_step(
-                    y, r, v, k_first, h_close, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h,
-                    newton_tol, newton_iter,
+                    y, r, v, k_first, h_close, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h, tension_only,
+                    border_tension, newton_tol, newton_iter,
                 )
                 if code_c == STEP_OK:
                     y_new, r_new, k_new = y_c, r_c, k_c
                     v_new = velocity(r_new, X, y_new[:n_el], y_new[n_el:], k_new[:n_el], k_new[n_el:],
-                                     mu, eta, k_h)
+                                     mu, eta, k_h, tension_only)
                     t_new = t_close
             y[:] = y_new
             r[:] = r_new

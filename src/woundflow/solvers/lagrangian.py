@@ -101,7 +101,8 @@ def _nodal_stretches(
     Inelastic stretches are recovered from the element midpoints to second order. At
     the front node f_er is the root of sigma_rr(f_er, f_eth) = 0: the traction-free
     condition (`eq:bc`) that the discrete solution satisfies weakly, imposed on the
-    recovered field so that the reported front stress is the boundary condition itself.
+    recovered field so that the reported front stress is the boundary condition itself
+    (sigma_rr = tau / R with a border tension tau).
     """
     from woundflow.constitutive import stress_tangent, stresses
     from woundflow.fields import derivative_along
@@ -110,15 +111,37 @@ def _nodal_stretches(
     f_eth = r / X * np.exp(-_nodal_from_elements(b, X))
     p = params
     front_r, front_th = f_er[..., 0].copy(), f_eth[..., 0]
+    front_traction = p.border_tension / r[..., 0]
     for _ in range(50):
-        s_rr, _ = stresses(front_r, front_th, p.mu, p.eta, p.k_h)
-        slope = stress_tangent(front_r, front_th, p.mu, p.eta, p.k_h)[0]
-        step = s_rr / slope
+        s_rr, _ = stresses(front_r, front_th, p.mu, p.eta, p.k_h, p.tension_only)
+        slope = stress_tangent(front_r, front_th, p.mu, p.eta, p.k_h, p.tension_only)[0]
+        step = (s_rr - front_traction) / slope
         front_r = np.maximum(front_r - step, 0.5 * front_r)
         if np.all(np.abs(step) <= 1e-13 * front_r):
             break
     f_er[..., 0] = front_r
     return f_er, f_eth
+
+
+def elastic_equilibrium(params: Params, n_cells: int = 800, grading: float = 16.0) -> tuple[np.ndarray, np.ndarray]:
+    """The elastic equilibrium before any growth (G = I): nodes X and radii r(X).
+
+    Only a border tension loads it (sigma_rr(R) = tau / R); without one r = X.
+
+    Raises:
+        SolverError: Newton's method did not converge.
+    """
+    p = params
+    fns = get_kernel("numba")
+    X = material_mesh(p, n_cells, grading)
+    zeros = np.zeros(X.shape[0] - 1)
+    r, converged, size = fns.solve_equilibrium(
+        X.copy(), X, zeros, zeros, p.mu, p.eta, p.k_h, p.tension_only, p.border_tension, 1e-10, 60
+    )
+    if not converged:
+        raise SolverError(f"no initial equilibrium with border_tension = {p.border_tension:g} mu um "
+                          f"(Newton's last correction {size:.3g} um)")
+    return X, r
 
 
 def run(
@@ -165,9 +188,18 @@ def run(
     n_el = X.shape[0] - 1
     y = np.zeros(2 * n_el)
     r = X.copy()
-    a0, b0 = fns.rates(r, X, y[:n_el], y[n_el:], p.gamma, p.beta, p.zeta, p.mu, p.eta, p.k_h)
+    material = (p.mu, p.eta, p.k_h, p.tension_only)
+    if p.border_tension > 0.0:
+        # The line tension loads the border at once: start from the elastic equilibrium with it.
+        r, converged, size = fns.solve_equilibrium(
+            r, X, y[:n_el], y[n_el:], *material, p.border_tension, opts["newton_tol"], opts["newton_iter"]
+        )
+        if not converged:
+            raise SolverError(f"no initial equilibrium with border_tension = {p.border_tension:g} mu um "
+                              f"(Newton's last correction {size:.3g} um)")
+    a0, b0 = fns.rates(r, X, y[:n_el], y[n_el:], p.gamma, p.beta, p.zeta, *material)
     k_first = np.concatenate((a0, b0))
-    v = fns.velocity(r, X, y[:n_el], y[n_el:], a0, b0, p.mu, p.eta, p.k_h)
+    v = fns.velocity(r, X, y[:n_el], y[n_el:], a0, b0, *material)
     scalars = np.full(_kernel.N_SCALARS, np.nan)
     scalars[[0, 1, 7, 8]] = 0.0, opts["dt_initial"], 0.0, 0.0
     areal0, where_X, where_r = fns.areal_minimum(r, v, X)
@@ -188,7 +220,7 @@ def run(
     for t_target in list(targets) + ([t_end] if not targets.size or targets[-1] < t_end else []):
         status = fns.advance(
             y, r, k_first, v, scalars, float(t_target), X, tableau.a, tableau.b, tableau.e, tableau.c,
-            tableau.error_order, p.gamma, p.beta, p.zeta, p.mu, p.eta, p.k_h, closure_radius,
+            tableau.error_order, p.gamma, p.beta, p.zeta, *material, p.border_tension, closure_radius,
             float(opts["tol"]), float(dt_fixed), float(opts["dt_max"]), float(opts["newton_tol"]),
             int(opts["newton_iter"]), float(opts["max_steps"]),
         )

@@ -21,7 +21,7 @@ import pandas as pd
 from woundflow.errors import ParameterError
 from woundflow.params import Params
 from woundflow.sweeps.executors import Chunk, make_executor
-from woundflow.sweeps.grid import MODEL_PARAMETERS, full_points, grid_table, point_key
+from woundflow.sweeps.grid import MODEL_PARAMETERS, OPTIONAL_PARAMETERS, full_points, grid_table, point_key
 from woundflow.sweeps.outcomes import ClosureOutcomes, function_spec
 from woundflow.sweeps.progress import SweepProgress
 from woundflow.sweeps.store import STORE_NAME, ResultStore
@@ -70,8 +70,8 @@ def results_table(points: Sequence[Mapping[str, float]], records: Mapping[str, M
     Points without a record (the sweep was stopped) have status ``missing``.
     """
     keys = [point_key(p) for p in points] if keys is None else keys
-    param_columns = [n for n in MODEL_PARAMETERS] + (
-        ["closure_radius"] if any("closure_radius" in p for p in points) else [])
+    param_columns = [n for n in MODEL_PARAMETERS] + [
+        name for name in OPTIONAL_PARAMETERS if any(name in p for p in points)]
     outcome_columns: list[str] = []
     for rec in records.values():
         for name in rec["outcomes"]:

@@ -29,10 +29,17 @@ __all__ = [
     "point_key",
     "params_dict",
     "MODEL_PARAMETERS",
+    "OPTIONAL_PARAMETERS",
+    "AXIS_PARAMETERS",
 ]
 
-#: Parameter columns written to result tables (closure_radius only when set).
-MODEL_PARAMETERS: tuple[str, ...] = tuple(n for n in PARAMETER_NAMES if n != "closure_radius")
+#: Parameters that a point carries only when they differ from these defaults (so that the
+#: keys of points of the paper's model, and the stores holding them, stay what they were).
+OPTIONAL_PARAMETERS: dict[str, Any] = {"closure_radius": None, "fiber_law": "paper", "border_tension": 0.0}
+#: Parameter columns written to result tables (the optional ones only when set).
+MODEL_PARAMETERS: tuple[str, ...] = tuple(n for n in PARAMETER_NAMES if n not in OPTIONAL_PARAMETERS)
+#: Parameters a sweep axis may vary (numbers; fiber_law is set on the base parameters).
+AXIS_PARAMETERS: tuple[str, ...] = (*MODEL_PARAMETERS, "border_tension")
 
 
 def _decimal(text: str, what: str) -> Decimal:
@@ -88,8 +95,8 @@ def parse_axis(text: str) -> tuple[str, tuple[float, ...]]:
     name = name.strip()
     if not sep or not name:
         raise ParameterError(f"expected NAME=START:STOP:STEP or NAME=A,B,C, got {text!r}")
-    if name not in MODEL_PARAMETERS:
-        raise ParameterError(f"unknown parameter {name!r}; known: {', '.join(MODEL_PARAMETERS)}")
+    if name not in AXIS_PARAMETERS:
+        raise ParameterError(f"unknown parameter {name!r}; known: {', '.join(AXIS_PARAMETERS)}")
     return name, parse_values(spec, name)
 
 
@@ -138,7 +145,7 @@ def full_points(base: Params, table: pd.DataFrame, source: str = "points") -> li
     base_values = base.model_dump()
     points = []
     for row, values in enumerate(table.to_dict("records")):
-        merged = {**base_values, **{k: float(v) for k, v in values.items()}}
+        merged = {**base_values, **{k: (v if k == "fiber_law" else float(v)) for k, v in values.items()}}
         try:
             params = Params(**merged)
         except ParameterError as exc:
@@ -148,17 +155,19 @@ def full_points(base: Params, table: pd.DataFrame, source: str = "points") -> li
     return points
 
 
-def params_dict(params: Params) -> dict[str, float]:
-    """The model parameters of ``params`` as a plain dict (closure_radius only when set)."""
-    out = {name: float(getattr(params, name)) for name in MODEL_PARAMETERS}
-    if params.closure_radius is not None:
-        out["closure_radius"] = float(params.closure_radius)
+def params_dict(params: Params) -> dict[str, float | str]:
+    """The model parameters of ``params`` as a plain dict (:data:`OPTIONAL_PARAMETERS` only when set)."""
+    out: dict[str, float | str] = {name: float(getattr(params, name)) for name in MODEL_PARAMETERS}
+    for name, default in OPTIONAL_PARAMETERS.items():
+        value = getattr(params, name)
+        if value != default:
+            out[name] = value if isinstance(value, str) else float(value)
     return out
 
 
 def point_key(point: Mapping[str, Any]) -> str:
     """Stable key of a parameter set: a hash of its canonical JSON (exact float reprs)."""
-    canonical = {k: float(v) for k, v in sorted(point.items()) if v is not None and not
+    canonical = {k: (v if isinstance(v, str) else float(v)) for k, v in sorted(point.items()) if v is not None and not
                  (isinstance(v, float) and math.isnan(v))}
     text = json.dumps(canonical, sort_keys=True, separators=(",", ":"))
     return hashlib.sha1(text.encode()).hexdigest()[:20]

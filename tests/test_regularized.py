@@ -1,0 +1,134 @@
+"""The two regularizations of issue 18: tension-only fibers and a border line tension.
+
+Hand values of the constitutive law, validation of the new parameters, the front
+condition sigma_rr(R) = tau / R in both nonlinear solvers, the linear model's border
+load against the nonlinear model in the small-deformation limit, and the agreement of
+both methods (with the tolerances of tests/test_agreement.py) at a regularized preset.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import woundflow as wf
+from woundflow import constitutive
+from woundflow.cli import main
+from woundflow.errors import ParameterError
+from woundflow.io import load_dataset
+from woundflow.linear import simulate_linear
+from woundflow.sweeps.grid import full_points, grid_table, params_dict, point_key
+
+from test_agreement import assert_agreement, compare_methods
+
+
+def test_stress_hand_values_of_both_fiber_laws():
+    # f = (1.2, 0.9), eta = 20, k = 0.5: I_k = 1.125 > 1, both laws give the same stresses.
+    # p = 1 / (1.44 * 0.81); s_rr = (1 + 0.5 * 2.5) * 1.44 - p, s_tt = 2.25 * 0.81 - p.
+    p = 1.0 / (1.44 * 0.81)
+    for law in (False, True):
+        s_rr, s_tt = constitutive.stresses(1.2, 0.9, 1.0, 20.0, 0.5, law)
+        assert s_rr == pytest.approx(3.24 - p, rel=1e-14) and s_tt == pytest.approx(1.8225 - p, rel=1e-14)
+    # f = (0.9, 0.9): I_k = 0.81 < 1; paper: (1 - 0.5 * 20 * 0.19) 0.81 - 1/0.6561, tension-only: no fiber.
+    s_rr, _ = constitutive.stresses(0.9, 0.9, 1.0, 20.0, 0.5)
+    assert s_rr == pytest.approx((1.0 - 1.9) * 0.81 - 1.0 / 0.6561, rel=1e-14)
+    s_rr, s_tt = constitutive.stresses(0.9, 0.9, 1.0, 20.0, 0.5, True)
+    assert s_rr == pytest.approx(0.81 - 1.0 / 0.6561, rel=1e-14) and s_tt == s_rr
+    assert constitutive.strain_energy_density(0.9, 0.9, 1.0, 20.0, 0.5, True) == pytest.approx(
+        0.5 * (1.62 + 1.0 / 0.6561 - 3.0), rel=1e-14)
+
+
+@pytest.mark.parametrize("tension_only", [False, True])
+def test_tangent_and_stress_are_derivatives(tension_only):
+    # Stress = f dW/df (plane stress, J = 1) and the tangent = d stress / d f, by central
+    # differences (h = 1e-6: error ~ h^2 ~ 1e-12 relative), on both sides of I_k = 1.
+    rng = np.random.default_rng(3)
+    f_er, f_eth = rng.uniform(0.6, 1.5, 200), rng.uniform(0.6, 1.5, 200)
+    args = (1.0, 30.0, 0.35, tension_only)
+    fiber = (0.65 * f_er**2 + 0.35 * f_eth**2) - 1.0
+    keep = np.abs(fiber) > 1e-3  # away from the kink, where one-sided differences differ
+    f_er, f_eth = f_er[keep], f_eth[keep]
+    h = 1e-6
+    W = constitutive.strain_energy_density
+    s_rr, s_tt = constitutive.stresses(f_er, f_eth, *args)
+    np.testing.assert_allclose(f_er * (W(f_er + h, f_eth, *args) - W(f_er - h, f_eth, *args)) / (2 * h), s_rr,
+                               rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(f_eth * (W(f_er, f_eth + h, *args) - W(f_er, f_eth - h, *args)) / (2 * h), s_tt,
+                               rtol=1e-6, atol=1e-7)
+    tangent = constitutive.stress_tangent(f_er, f_eth, *args)
+    d_er = [(a - b) / (2 * h) for a, b in zip(constitutive.stresses(f_er + h, f_eth, *args), strict=True,
+                                               constitutive.stresses(f_er - h, f_eth, *args))]
+    d_eth = [(a - b) / (2 * h) for a, b in zip(constitutive.stresses(f_er, f_eth + h, *args),
+                                                constitutive.stresses(f_er, f_eth - h, *args))]
+    for got, want in zip(tangent, (d_er[0], d_eth[0], d_er[1], d_eth[1]), strict=True):
+        np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-6)
+
+
+def test_parameters_are_validated_and_set_from_the_command_line(tmp_path):
+    p = wf.preset("reference", fiber_law="tension-only", border_tension=5)
+    assert p.tension_only and p.border_tension == 5.0 and p.as_attrs()["fiber_law"] == "tension-only"
+    with pytest.raises(ParameterError, match="fiber_law must be one of"):
+        wf.preset("reference", fiber_law="one-sided")
+    with pytest.raises(ParameterError, match=r"border_tension \(line tension of the gap border\) must be in \[0"):
+        wf.preset("reference", border_tension=-1.0)
+    out = tmp_path / "run.nc"
+    code = main(["simulate", "--preset", "control-nofiber", "--set", "fiber_law=tension-only", "--set",
+                 "border_tension=5", "--t-end", "2", "--out", str(out), "--no-progress"])
+    assert code == 0
+    ds = load_dataset(out)
+    assert ds.attrs["fiber_law"] == "tension-only" and ds.attrs["border_tension"] == 5.0
+    assert main(["simulate", "--preset", "reference", "--set", "fiber_law=nope", "--no-progress"]) == 2
+
+
+def test_sweep_points_keep_their_keys_and_carry_the_regularizations():
+    base = wf.preset("reference")
+    paper_point = full_points(base, grid_table({"beta": [0.01]}))[0]
+    assert "fiber_law" not in paper_point and "border_tension" not in paper_point
+    assert point_key(paper_point) == point_key(params_dict(base))
+    regular = full_points(base.replace(fiber_law="tension-only"), grid_table({"border_tension": [0.0, 10.0]}))
+    assert [p.get("border_tension", 0.0) for p in regular] == [0.0, 10.0]
+    assert all(p["fiber_law"] == "tension-only" for p in regular)
+    assert wf.Params(**regular[1]) == base.replace(fiber_law="tension-only", border_tension=10.0)
+    assert len({point_key(p) for p in [paper_point, *regular]}) == 3
+
+
+@pytest.mark.parametrize("method", ["lagrangian", "eulerian"])
+def test_front_carries_the_line_tension(method):
+    # Young-Laplace: sigma_rr(R) = tau / R at every output time (the front condition).
+    tau = 30.0
+    ds = wf.simulate(wf.preset("control-nofiber", border_tension=tau), 6.0, method=method, dt_output=2.0)
+    front = ds.sigma_rr.isel(X=0).values
+    np.testing.assert_allclose(front, tau / ds.R.values, rtol=2e-3 if method == "eulerian" else 1e-9)
+    # The tension pulls the border toward the gap centre: the gap is smaller at once.
+    assert ds.R.values[0] < wf.preset("control-nofiber").r0
+
+
+def test_linear_border_load_matches_the_nonlinear_model_at_small_strain():
+    # A tension of 0.5 mu um strains the tissue by ~ tau / (mu r0) ~ 6e-4: the nonlinear
+    # solution differs from the linear one by O(strain^2) relative, ~1e-3 of u.
+    p = wf.Params(beta=0.02, zeta=0.01, eta=10.0, k_h=0.4, gamma=0.0, border_tension=0.5)
+    lin = simulate_linear(p, 4.0, method="fe", n_cells=200, dt_output=1.0)
+    non = wf.simulate(p, 4.0, dt_output=1.0, n_cells=200, tol=1e-9)
+    u_lin = lin.R.values - p.r0
+    u_non = non.R.values - p.r0
+    assert np.all(u_lin < 0)
+    np.testing.assert_allclose(u_non, u_lin, rtol=3e-3)
+    with pytest.raises(ParameterError, match="no tension-only fibers"):
+        simulate_linear(p.replace(fiber_law="tension-only"), 4.0)
+
+
+@pytest.mark.parametrize("name, changes", [
+    ("control-fiber", dict(fiber_law="tension-only")),
+    ("reference", dict(border_tension=20.0)),
+])
+def test_methods_agree_at_regularized_presets(name, changes):
+    # The same derived tolerances as the presets (tests/test_agreement.py). Both
+    # regularizations at once are not compared here: with tau > 0 much of the tissue sits
+    # at I_k ~ 1 from t = 0 and the Eulerian RK4 steps over the kink with an O(dt) error
+    # (0.9 um in R after 2 h at dt = 0.2 h, 0.09 um at 0.05 h; docs/well-posedness.md).
+    params = wf.preset(name, **changes)
+    report = compare_methods(params, t_end=24.0)
+    assert_agreement(report, f"{name}, {changes}")
+    assert math.isfinite(report["R"]["diff"])
