@@ -60,7 +60,7 @@ def test_tangent_and_stress_are_derivatives(tension_only):
     tangent = constitutive.stress_tangent(f_er, f_eth, *args)
     d_er = [(a - b) / (2 * h) for a, b in zip(constitutive.stresses(f_er + h, f_eth, *args), strict=True,
                                                constitutive.stresses(f_er - h, f_eth, *args))]
-    d_eth = [(a - b) / (2 * h) for a, b in zip(constitutive.stresses(f_er, f_eth + h, *args),
+    d_eth = [(a - b) / (2 * h) for a, b in zip(constitutive.stresses(f_er, f_eth + h, *args), strict=True,
                                                 constitutive.stresses(f_er, f_eth - h, *args))]
     for got, want in zip(tangent, (d_er[0], d_eth[0], d_er[1], d_eth[1]), strict=True):
         np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-6)
