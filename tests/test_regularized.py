@@ -58,10 +58,10 @@ def test_tangent_and_stress_are_derivatives(tension_only):
     np.testing.assert_allclose(f_eth * (W(f_er, f_eth + h, *args) - W(f_er, f_eth - h, *args)) / (2 * h), s_tt,
                                rtol=1e-6, atol=1e-7)
     tangent = constitutive.stress_tangent(f_er, f_eth, *args)
-    d_er = [(a - b) / (2 * h) for a, b in zip(constitutive.stresses(f_er + h, f_eth, *args), strict=True,
-                                               constitutive.stresses(f_er - h, f_eth, *args))]
-    d_eth = [(a - b) / (2 * h) for a, b in zip(constitutive.stresses(f_er, f_eth + h, *args), strict=True,
-                                                constitutive.stresses(f_er, f_eth - h, *args))]
+    plus_er, minus_er = constitutive.stresses(f_er + h, f_eth, *args), constitutive.stresses(f_er - h, f_eth, *args)
+    plus_th, minus_th = constitutive.stresses(f_er, f_eth + h, *args), constitutive.stresses(f_er, f_eth - h, *args)
+    d_er = [(a - b) / (2 * h) for a, b in zip(plus_er, minus_er, strict=True)]
+    d_eth = [(a - b) / (2 * h) for a, b in zip(plus_th, minus_th, strict=True)]
     for got, want in zip(tangent, (d_er[0], d_eth[0], d_er[1], d_eth[1]), strict=True):
         np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-6)
 
