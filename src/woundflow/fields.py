@@ -18,7 +18,12 @@ that all solvers return the same layout:
 ``dvz_dz``         out-of-plane strain rate 2 gamma - dv/dr - v/r (1/h)
 ``dissipation``    sigma : Gamma_D >= 0 (`eq:GammaD2`)
 ``energy_density`` W(F_e) of `eq:W` per unit volume
+``ellipticity_margin``       2D ellipticity of the velocity problem (:mod:`woundflow.wellposedness`)
+``border_stability_margin``  complementing condition at the front (time only)
 =================  ============================================================
+
+The attributes ``ellipticity_loss_time`` (and ``ellipticity_loss_X``) and
+``border_instability_time`` (NaN when never) give the first times the margins reach 0.
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from woundflow import constitutive
+from woundflow import constitutive, wellposedness
 from woundflow.params import Params
 
 __all__ = ["build_dataset", "derivative_along", "integrate_from_outer", "VARIABLE_UNITS"]
@@ -58,6 +63,8 @@ VARIABLE_UNITS: dict[str, tuple[str, str]] = {
     "dvz_dz": ("1/h", "out-of-plane strain rate 2 gamma - dv/dr - v/r"),
     "dissipation": ("mu/h", "rearrangement power sigma : Gamma_D"),
     "energy_density": ("mu", "elastic energy per unit volume W(F_e)"),
+    "ellipticity_margin": ("1", "min over directions n of det Q(n) / det Q(n) at F_e = I (<= 0: not elliptic)"),
+    "border_stability_margin": ("1", "complementing-condition determinant at the front / its value at F_e = I"),
 }
 
 
@@ -161,10 +168,13 @@ def build_dataset(
         "dissipation": constitutive.dissipation(sigma_rr, sigma_thth, gamma_dr, gamma_dth),
         "energy_density": constitutive.strain_energy_density(f_er, f_eth, p.mu, p.eta, p.k_h, p.tension_only),
     }
+    interior, border = wellposedness.radial_margins(f_er, f_eth, r[:, 0], p)
+    data["ellipticity_margin"] = interior
+    data["border_stability_margin"] = border
     variables = {}
     for name, values in data.items():
         unit, meaning = VARIABLE_UNITS[name]
-        dims = ("time",) if name == "R" else ("time", "X")
+        dims = ("time",) if name in ("R", "border_stability_margin") else ("time", "X")
         variables[name] = (dims, np.asarray(values, dtype=float), {"units": unit, "long_name": meaning})
     ds = xr.Dataset(
         variables,
@@ -176,6 +186,7 @@ def build_dataset(
     from woundflow import __version__
 
     ds.attrs.update(p.as_attrs())
+    ds.attrs.update(wellposedness.loss_attributes(time, X, interior, border))
     ds.attrs["woundflow_version"] = __version__
     if attrs:
         ds.attrs.update(attrs)

@@ -82,6 +82,7 @@ def simulate_command(
     from woundflow.io.datasets import save_dataset
     from woundflow.report import overview_figure, summary_text
     from woundflow.solvers import simulate
+    from woundflow.wellposedness import stability_warning
 
     cfg = load_config(config) if config else {}
     params = resolve_params(preset_name, cfg, assignments)
@@ -92,6 +93,9 @@ def simulate_command(
         progress=progress, **options,
     )
     typer.echo(summary_text(ds))
+    warning = stability_warning(ds.attrs)
+    if warning:
+        typer.echo(f"warning: {warning}", err=True)
     if out:
         save_dataset(ds, out)
         typer.echo(f"wrote {out}")
