@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+from test_agreement import assert_agreement, compare_methods
 
 import woundflow as wf
 from woundflow import constitutive
@@ -20,8 +21,6 @@ from woundflow.errors import ParameterError
 from woundflow.io import load_dataset
 from woundflow.linear import simulate_linear
 from woundflow.sweeps.grid import full_points, grid_table, params_dict, point_key
-
-from test_agreement import assert_agreement, compare_methods
 
 
 def test_stress_hand_values_of_both_fiber_laws():
