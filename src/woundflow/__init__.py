@@ -21,6 +21,8 @@ _LAZY = {
     "layer_model_points": "woundflow.analysis.material_points",
     "layers": "woundflow.analysis.layers",
     "decay_distances": "woundflow.analysis.layers",
+    "simulate2d": "woundflow.solvers.twod",
+    "explore": "woundflow.explorer",
 }
 
 
@@ -37,11 +39,13 @@ __all__ = [
     "layer_model_points",
     "layers",
     "decay_distances",
+    "explore",
     "Params",
     "preset",
     "PRESETS",
     "PARAMETER_NAMES",
     "simulate",
+    "simulate2d",
     "WoundflowError",
     "ParameterError",
     "DataFileError",
