@@ -172,3 +172,14 @@ def test_tension_only_fibers_keep_every_preset_elliptic_to_closure():
         ds = wf.simulate(wf.preset(name, fiber_law="tension-only"), 60.0, dt_output=1.0)
         assert math.isnan(ds.attrs["ellipticity_loss_time"])
         assert float(ds.ellipticity_margin.min()) > 0
+
+
+@pytest.mark.slow
+def test_border_tension_above_its_critical_value_keeps_the_border_stable_to_closure():
+    # tau* = 305 mu um for control-nofiber (benchmarks/wellposedness.py, bisection to 1 %):
+    # 2 % above it the border margin (mode m = 2) stays positive to closure, 5 % below it fails.
+    above = wf.simulate(wf.preset("control-nofiber", border_tension=1.02 * 305.0), 60.0, dt_output=0.1)
+    below = wf.simulate(wf.preset("control-nofiber", border_tension=0.95 * 305.0), 60.0, dt_output=0.1)
+    assert math.isfinite(above.attrs["closure_time"])
+    assert math.isnan(above.attrs["border_instability_time"]) and float(above.border_stability_margin.min()) > 0
+    assert below.attrs["border_instability_time"] < below.attrs["closure_time"]
