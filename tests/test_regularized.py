@@ -19,7 +19,7 @@ from woundflow import constitutive
 from woundflow.cli import main
 from woundflow.errors import ParameterError
 from woundflow.io import load_dataset
-from woundflow.linear import simulate_linear
+from woundflow.solvers.linear import simulate_linear
 from woundflow.sweeps.grid import full_points, grid_table, params_dict, point_key
 
 
