@@ -39,7 +39,7 @@ def main() -> None:
     observations = LayerObservations.from_table(table, "synthetic")
     out_root = Path(args.out or tempfile.mkdtemp(prefix="refit-"))
     models = {"paper": ({}, AXES)}
-    for tau in (float(t) for t in args.tau.split(",")):
+    for tau in (float(t) for t in args.tau.split(",") if t.strip()):
         models[f"tension-only, tau={tau:g}"] = ({"fiber_law": "tension-only", "border_tension": tau}, AXES)
     models["tension-only, tau fitted"] = ({"fiber_law": "tension-only"}, {**AXES, **TENSION_AXIS})
     report = {}
