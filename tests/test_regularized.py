@@ -131,3 +131,18 @@ def test_methods_agree_at_regularized_presets(name, changes):
     report = compare_methods(params, t_end=24.0)
     assert_agreement(report, f"{name}, {changes}")
     assert math.isfinite(report["R"]["diff"])
+
+
+def test_a_fit_over_the_border_tension_refines_from_tau_zero(tmp_path):
+    # Points at tau = 0 omit border_tension (their keys stay the paper's); the grid table
+    # must still show 0 there, or the refinement would start from NaN.
+    from woundflow.fitting import LayerObservations, fit, synthesize
+
+    truth = wf.preset("control-nofiber", r0=400.0, r_out=800.0)
+    observations = LayerObservations.from_table(synthesize(truth, [2.0, 4.0], n_layers=3), "synthetic")
+    result = fit(observations, truth, {"border_tension": (0.0, 20.0)}, tmp_path, figures=False, progress=False,
+                 n_starts=1, max_nfev=5, n_cells=24)
+    assert list(result.grid["border_tension"]) == [0.0, 20.0]
+    # (5 residual evaluations: the refinement stays within a tiny fraction of the 20 mu um step)
+    assert result.refined_best["params"]["border_tension"] == pytest.approx(0.0, abs=1e-2)
+    assert result.refined_best["error"] <= result.grid_best["error"] + 1e-9
