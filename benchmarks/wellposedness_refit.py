@@ -33,12 +33,13 @@ def main() -> None:
     parser.add_argument("--preset", default="reference")
     parser.add_argument("--tau", default="0")
     parser.add_argument("--out", default=None)
+    parser.add_argument("--no-paper", action="store_true", help="Skip the control fit with the paper's model.")
     args = parser.parse_args()
     truth = wf.preset(args.preset)
     table = synthesize(truth, np.arange(2.0, 24.01, 2.0))
     observations = LayerObservations.from_table(table, "synthetic")
     out_root = Path(args.out or tempfile.mkdtemp(prefix="refit-"))
-    models = {"paper": ({}, AXES)}
+    models = {} if args.no_paper else {"paper": ({}, AXES)}
     for tau in (float(t) for t in args.tau.split(",") if t.strip()):
         models[f"tension-only, tau={tau:g}"] = ({"fiber_law": "tension-only", "border_tension": tau}, AXES)
     models["tension-only, tau fitted"] = ({"fiber_law": "tension-only"}, {**AXES, **TENSION_AXIS})

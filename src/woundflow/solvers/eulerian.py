@@ -396,10 +396,8 @@ def _gradient_compiled(f, x, out):
 
 
 @njit(cache=True)
-def _rhs_compiled(
-    R, f_er, f_eth, y, sc, hs, w0, w1, r_out, mu, eta, k_h, tension_only, border_tension, beta, zeta, gamma, lam,
-    forcing, use_forcing,
-):
+def _rhs_compiled(R, f_er, f_eth, y, sc, hs, w0, w1, r_out, mu, eta, k_h, tension_only, border_tension, beta, zeta,
+                  gamma, lam, forcing, use_forcing):
     """Same contract as ``eulerian._rhs``: (dR/dt, df_er, df_eth, dy, v, residual)."""
     n = sc.shape[0]
     dR = r_out - R
@@ -414,8 +412,7 @@ def _rhs_compiled(
     _gradient_compiled(f_er, sc, ger)
     _gradient_compiled(f_eth, sc, geth)
     _gradient_compiled(y, sc, gy)
-    a_l = np.empty(n)
-    a_r = np.empty(n)
+    a_l, a_r = np.empty(n), np.empty(n)
     a_z = np.empty(n)
     a_c = np.empty(n)
     b_l = np.empty(n)
