@@ -13,6 +13,7 @@ import concurrent.futures as cf
 import multiprocessing
 import os
 import sys
+import threading
 import time
 import traceback
 from typing import Any, Callable, Iterator, Sequence
@@ -170,7 +171,9 @@ class LocalExecutor:
         """Yield each chunk's records as it completes."""
         queue: list[Chunk] = [list(c) for c in reversed(chunks)]  # pop() from the end
         suspects: list[Chunk] = []
-        pool = self._new_pool()
+        # The pool lives across calls (an MCMC evaluates a small batch per step); a broken
+        # one is replaced below, so the pool kept here is always usable.
+        pool = self._pool if self._pool is not None else self._new_pool()
         in_flight: dict[cf.Future, Chunk] = {}
         limit = 2 * self.n_workers
         while queue or suspects or in_flight:
@@ -220,6 +223,49 @@ class LocalExecutor:
             self._pool = None
 
 
+def _probe_scheduler(address: str, timeout: float) -> str | None:
+    """Ask ``address`` who it is within ``timeout`` seconds; None if a Dask scheduler answered, else why not.
+
+    ``Client(timeout=...)`` bounds the TCP connect only: a listener that accepts and never
+    answers, or a server that is not a Dask scheduler (HTTP, or bytes that distributed unpacks
+    into a huge buffer), would hang for minutes or raise a MemoryError. This probe sends
+    distributed's ``identity`` request on a throwaway event loop in a daemon thread, the whole
+    exchange bounded by ``timeout``; the Client is then made as usual in the calling thread.
+    """
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def ask() -> Any:
+        comm = await connect(address, timeout=f"{timeout}s")
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    outcome: dict[str, Any] = {}
+
+    def probe() -> None:
+        try:
+            outcome["reply"] = asyncio.run(asyncio.wait_for(ask(), timeout))
+        except BaseException as exc:  # noqa: BLE001 - reported below, whatever distributed raised
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=probe, name="woundflow-dask-probe", daemon=True)
+    thread.start()
+    thread.join(timeout + 2.0)
+    if "reply" in outcome:
+        reply = outcome["reply"]
+        if isinstance(reply, dict) and reply.get("type") == "Scheduler":
+            return None
+        return f"it answered, but not as a Dask scheduler ({str(reply)[:80]!r})"
+    exc = outcome.get("error")
+    if exc is None or isinstance(exc, (asyncio.TimeoutError, TimeoutError)):
+        return "no answer (is it a Dask scheduler? one listens on tcp://HOST:8786 by default)"
+    return f"{type(exc).__name__}: {' '.join(str(exc).split())[:200]}"
+
+
 class DaskExecutor:
     """A ``dask.distributed`` cluster, given by its scheduler address or a Client.
 
@@ -244,11 +290,17 @@ class DaskExecutor:
         if client is None and address is None:
             raise WoundflowError("DaskExecutor needs a scheduler address or a Client")
         self._own_client = client is None
-        try:
-            self.client = Client(address, timeout=f"{timeout}s") if client is None else client
-        except (OSError, TimeoutError) as exc:
-            raise SweepExecutionError(f"cannot connect to the Dask scheduler at {address} "
-                                      f"within {timeout:g} s: {exc}") from None
+        if client is None:
+            problem = _probe_scheduler(address, timeout)
+            if problem is not None:
+                raise SweepExecutionError(f"cannot connect to the Dask scheduler at {address} within {timeout:g} s "
+                                          f"(the whole handshake): {problem}")
+            try:
+                client = Client(address, timeout=f"{timeout}s")
+            except (OSError, TimeoutError) as exc:
+                raise SweepExecutionError(f"cannot connect to the Dask scheduler at {address} "
+                                          f"within {timeout:g} s: {exc}") from None
+        self.client = client
         info = self.client.scheduler_info()
         threads = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
         self.n_workers = max(1, threads)
