@@ -165,7 +165,7 @@ def test_bad_options():
     p = wf.preset("reference")
     with pytest.raises(ParameterError, match="unknown fibers"):
         wf.simulate2d(p, "circle", fibers="diagonal", t_end=1)
-    with pytest.raises(ParameterError, match="unknown 2D solver option"):
+    with pytest.raises(ParameterError, match="unknown solver option.*fem2d"):
         wf.simulate2d(p, "circle", t_end=1, n_cells=3)
     with pytest.raises(ParameterError, match="unknown gap form"):
         wf.simulate2d(p, "hexagon", t_end=1)

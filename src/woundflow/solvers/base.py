@@ -189,7 +189,7 @@ def register_method(cls: type[SolverMethod]) -> type[SolverMethod]:
 
 def load_methods() -> None:
     """Import the modules that register the methods (not at import time: keeps ``import woundflow`` cheap)."""
-    from woundflow.solvers import eulerian, lagrangian, linear  # noqa: F401
+    from woundflow.solvers import eulerian, lagrangian, linear, twod  # noqa: F401
 
 
 def get_method(name: str) -> SolverMethod:

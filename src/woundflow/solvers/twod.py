@@ -17,7 +17,7 @@ import numpy as np
 from woundflow import geometry
 from woundflow.errors import ParameterError, SolverError
 from woundflow.params import Params
-from woundflow.solvers import fem2d
+from woundflow.solvers import base, fem2d
 
 __all__ = ["DEFAULTS_2D", "Run2D", "run2d", "simulate2d", "make_mesh", "FIBERS", "resolve_shapes"]
 
@@ -397,6 +397,100 @@ def resolve_shapes(params: Params, gap, outer):
     return gap, outer
 
 
+#: Options of the registered method "fem2d" besides the numerical ones (shape and fibers of the run).
+_RUN_OPTIONS: dict[str, Any] = dict(gap="circle", outer=None, fibers="border", on_breakdown="raise")
+
+
+class _ContractStepper(base.Stepper):
+    """:class:`Stepper2D` in the solver contract's shape; frames are (x, v, G, sigma) at the nodes/points.
+
+    With ``on_breakdown="truncate"`` a breakdown ends the run like a closure would (the last frame is the
+    last accepted state), its message kept in :attr:`failure`; the closure time stays NaN.
+    """
+
+    def __init__(self, stepper: Stepper2D, truncate: bool) -> None:
+        self.inner = stepper
+        self.X = stepper.problem.points
+        self.truncate = truncate
+        self.failure: str | None = None
+
+    @property
+    def t(self) -> float:
+        return self.inner.t
+
+    @property
+    def R(self) -> float:
+        return self.inner.radius
+
+    def advance(self, t_target: float) -> bool:
+        try:
+            return self.inner.advance(t_target)
+        except SolverError as exc:
+            if not self.truncate:
+                raise
+            self.failure = str(exc)
+            return True
+
+    def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        s = self.inner.state
+        return s.x.copy(), s.v.copy(), s.g.copy(), s.sigma.copy()
+
+    def outcomes(self) -> dict[str, float]:
+        inner = self.inner
+        return dict(
+            closure_time=inner.closure_time,
+            onset_time=inner.onset_time,
+            onset_X=math.nan,
+            onset_radius=math.nan,
+            n_steps=inner.n_steps,
+            n_rejected=inner.n_rejected,
+        )
+
+
+@base.register_method
+class FEM2D(base.SolverMethod):
+    """The 2D finite-element method in the solver contract: ``woundflow.simulate(p, method="fem2d", gap=...)``."""
+
+    name = "fem2d"
+    options = {**DEFAULTS_2D, **_RUN_OPTIONS}
+
+    def check(self, options: dict[str, Any]) -> dict[str, Any]:
+        numeric = check_options({k: v for k, v in options.items() if k in DEFAULTS_2D})
+        if options["fibers"] not in FIBERS:
+            raise ParameterError(f"unknown fibers {options['fibers']!r}; choose one of {', '.join(FIBERS)}")
+        if options["on_breakdown"] not in ("raise", "truncate"):
+            raise ParameterError(f"on_breakdown must be 'raise' or 'truncate', got {options['on_breakdown']!r}")
+        return {**options, **numeric}
+
+    def start(self, params: Params, t_end: float, options: dict[str, Any]) -> base.Stepper:
+        gap, outer = resolve_shapes(params, options["gap"], options["outer"])
+        mesh = make_mesh(params, gap, outer, options["resolution"], options["outer_factor"])
+        problem = fem2d.build_problem(params, mesh, options["fibers"], int(options["order"]))
+        self._last = (problem, gap, outer)  # read by fields() of the same run
+        numeric = {k: options[k] for k in DEFAULTS_2D}
+        return _ContractStepper(Stepper2D(problem, numeric), options["on_breakdown"] == "truncate")
+
+    def settings(self, options: dict[str, Any]) -> dict[str, Any]:
+        out = super().settings({k: v for k, v in options.items() if k in DEFAULTS_2D or k == "fibers"})
+        problem, gap, outer = self._last
+        out.update(
+            gap=gap.describe(),
+            outer=(outer or geometry.default_outer(problem.params.r_out)).describe(),
+            n_cells=int(problem.mesh.triangles.shape[0]),
+            n_nodes=int(problem.points.shape[0]),
+            border_tension=float(problem.border_tension),
+            fiber_law="tension-only" if problem.tension_only else "paper",
+        )
+        return out
+
+    def fields(self, params: Params, raw: base.RawRun, attrs: dict[str, Any]):
+        from woundflow.fields2d import build_dataset_2d
+
+        problem = self._last[0]
+        run = Run2D(problem, time=list(raw.time), x=list(raw.r), v=list(raw.v), g=list(raw.f_er), sigma=list(raw.f_eth))
+        return build_dataset_2d(run, params, attrs)
+
+
 def simulate2d(
     params: Params,
     gap=None,
@@ -412,6 +506,9 @@ def simulate2d(
     **options: Any,
 ):
     """Solve the 2D model (`2Dsystem`, `2DIC`, `2DBC`) for any gap shape; returns an ``xarray.Dataset``.
+
+    The same as ``woundflow.simulate(params, t_end, method="fem2d", gap=gap, ...)``: the solver contract
+    (option checks, output times, progress, Dataset attributes) with the 2D fields.
 
     Args:
         params: Model parameters (``border_tension`` and ``fiber_law`` are honoured when present).
@@ -433,74 +530,21 @@ def simulate2d(
     """
     import time as _time
 
-    from woundflow.fields2d import build_dataset_2d
-
     if not isinstance(params, Params):
         raise ParameterError(f"params must be a woundflow.Params, got {type(params).__name__}")
-    if on_breakdown not in ("raise", "truncate"):
-        raise ParameterError(f"on_breakdown must be 'raise' or 'truncate', got {on_breakdown!r}")
+    solver = base.get_method("fem2d")
     gap, outer = resolve_shapes(params, gap, outer)
-    wall = _time.perf_counter()
-    bar, tracker = _progress_tracker(progress, t_end)
-    try:
-        run = run2d(
-            params,
-            gap,
-            outer=outer,
-            t_end=t_end,
-            fibers=fibers,
-            output_times=output_times,
-            dt_output=dt_output,
-            progress=tracker,
-            raise_on_failure=on_breakdown == "raise",
-            resolution=resolution,
-            **options,
-        )
-    finally:
-        if bar is not None:
-            bar.close()
-    opts = check_options({**options, "resolution": resolution})
-    attrs = {
-        "solver": "fem2d",
-        "order": int(opts["order"]),
-        "resolution": float(opts["resolution"]),
-        "outer_factor": float(opts["outer_factor"]),
-        "tol": float(opts["tol"]),
-        "t_end": float(t_end),
-        "gap": gap.describe(),
-        "outer": (outer or geometry.default_outer(params.r_out)).describe(),
-        "fibers": fibers,
-        "n_cells": int(run.problem.mesh.triangles.shape[0]),
-        "n_nodes": int(run.problem.points.shape[0]),
-        "closure_time": run.closure_time,
-        "onset_time": run.onset_time,
-        "n_steps": run.n_steps,
-        "n_rejected": run.n_rejected,
-        "wall_time_s": _time.perf_counter() - wall,
-        "border_tension": float(run.problem.border_tension),
-        "fiber_law": "tension-only" if run.problem.tension_only else "paper",
-    }
-    if run.failure:
-        attrs["breakdown"] = run.failure
-    return build_dataset_2d(run, params, attrs)
-
-
-def _progress_tracker(progress, t_end):
-    if progress is True:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(
-            total=float(t_end),
-            unit="h",
-            desc="simulate2d",
-            disable=None,
-            mininterval=0.2,
-            bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} h [{elapsed}<{remaining}]",
-        )
-
-        def tracker(t: float, radius: float) -> None:
-            bar.update(min(t, float(t_end)) - bar.n)
-            bar.set_postfix_str(f"R_eq={radius:.0f} um", refresh=False)
-
-        return bar, tracker
-    return None, (progress or None)
+    run_options = dict(gap=gap, outer=outer, fibers=fibers, on_breakdown=on_breakdown, **options)
+    if resolution is not None:
+        run_options["resolution"] = resolution
+    started = _time.perf_counter()
+    opts = base.check_options(solver, run_options)
+    targets = base.output_times(t_end, output_times, dt_output)
+    stepper = solver.start(params, float(t_end), opts)
+    with base.progress_tracker(progress, t_end, desc="simulate2d") as tracker:
+        raw = base.run_stepper(stepper, targets, float(t_end), tracker)
+    attrs = base.dataset_attrs(solver, opts, t_end, raw, _time.perf_counter() - started)
+    attrs["solver"] = "fem2d"
+    if stepper.failure:
+        attrs["breakdown"] = stepper.failure
+    return solver.fields(params, raw, attrs)
