@@ -26,6 +26,7 @@ from woundflow.io.datasets import load_dataset
 pytest.importorskip("bokeh", reason="the explorer needs Bokeh: pip install 'woundflow[explorer]'")
 sync_api = pytest.importorskip("playwright.sync_api", reason="browser tests need Playwright: pip install playwright")
 
+from woundflow.explorer import view2d  # noqa: E402
 from woundflow.explorer.model import DT_OUTPUT  # noqa: E402
 
 CHROMIUM = os.environ.get("WOUNDFLOW_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
@@ -39,7 +40,8 @@ PARAMS_PATTERN = re.compile(r"(\w+)=([-+0-9.eE]+)")
 def data_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("browser") / "layers.csv"
     synthesize(wf.preset("control-fiber", beta=0.025), np.arange(0.0, 25.0, 2.0), noise=1.0, seed=5).to_csv(
-        path, index=False)
+        path, index=False
+    )
     return path
 
 
@@ -51,10 +53,11 @@ def server(data_file):
     the same server, 5 s less start-up (imports and the compiled kernel are shared);
     test_explorer.py checks the command line's wiring.
     """
-    running = wf.explore("control-fiber", data=data_file).start_in_background()
+    app = wf.explore("control-fiber", data=data_file)
+    running = app.start_in_background()
     with urllib.request.urlopen(running.url, timeout=30) as response:
         source = response.read().decode()
-    yield running.url, source
+    yield running.url, source, app
     running.stop()
 
 
@@ -75,18 +78,24 @@ def page(browser, server):
     page = context.new_page()
     foreign = []
     host = server[0].rstrip("/")
-    page.on("request", lambda request: None if request.url.startswith((host, host.replace("http", "ws"), "blob:",
-                                                                         "data:")) else foreign.append(request.url))
+    page.on(
+        "request",
+        lambda request: (
+            None
+            if request.url.startswith((host, host.replace("http", "ws"), "blob:", "data:"))
+            else foreign.append(request.url)
+        ),
+    )
     page.foreign_requests = foreign
     yield page
     context.close()
 
 
-def _screenshot(page, name: str, tmp_path: Path) -> Path:
+def _screenshot(page, name: str, tmp_path: Path, full_page: bool = False) -> Path:
     folder = Path(os.environ.get("WOUNDFLOW_SCREENSHOTS", tmp_path))
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{name}.png"
-    page.screenshot(path=str(path))
+    page.screenshot(path=str(path), full_page=full_page)
     assert path.stat().st_size > 10_000
     return path
 
@@ -119,7 +128,7 @@ def _press(page, slider: str, key: str, times: int = 1) -> None:
 
 
 def test_page_is_woundflow_and_served_offline(server, page, tmp_path):
-    url, source = server
+    url, source, _ = server
     scripts = re.findall(r"<script[^>]+src=\"([^\"]+)\"", source)
     assert scripts and all(s.startswith("/static/") for s in scripts), scripts
     assert "cdn." not in source
@@ -136,6 +145,10 @@ def test_moving_a_slider_shows_the_closure_time_of_simulate(server, page, tmp_pa
     _press(page, "beta", "ArrowRight", 2)
     after, seconds = _wait_for_change(page, ".wf-closure", before)
     shown = _shown_params(page)
+    if shown["beta"] != pytest.approx(0.032, abs=1e-12):
+        # the two presses fell into two debounce windows (a loaded machine): wait for the second redraw
+        _wait_for_change(page, ".wf-params", page.locator(".wf-params").inner_text())
+        shown, after = _shown_params(page), page.locator(".wf-closure").inner_text()
     assert shown["beta"] == pytest.approx(0.032, abs=1e-12)
     ds = wf.simulate(wf.Params(**shown), 48.0, dt_output=DT_OUTPUT)
     assert after == f"{ds.attrs['closure_time']:.2f}"
@@ -151,8 +164,26 @@ def test_error_shown_is_woundflow_fit_error(server, page, data_file, tmp_path):
     shown = _shown_params(page)
     fixed = [f"--set={k}={shown[k]!r}" for k in ("zeta", "eta", "k_h", "gamma", "r_out")]
     out = tmp_path / "fit"
-    assert main(["fit", str(data_file), "--base", "control-fiber", f"--param=beta={shown['beta']!r}", *fixed,
-                 "--no-refine", "--no-figures", "--workers", "1", "--no-progress", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "fit",
+                str(data_file),
+                "--base",
+                "control-fiber",
+                f"--param=beta={shown['beta']!r}",
+                *fixed,
+                "--no-refine",
+                "--no-figures",
+                "--workers",
+                "1",
+                "--no-progress",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     import json
 
     fitted = json.loads((out / "fit.json").read_text())["grid_best"]["error"]
@@ -195,6 +226,23 @@ def test_downloads(server, page, tmp_path):
     config = tomllib.loads(files["toml"].read_text())  # `simulate --config` reads it: test_explorer.py
     assert config["params"]["beta"] == 0.02 and config["params"]["eta"] == wf.PRESETS["reference"]["eta"]
     assert f"{load_dataset(files['nc']).attrs['closure_time']:.2f}" == f"{closure:.2f}"
+
+
+@pytest.mark.skipif(not view2d.AVAILABLE, reason="the 2D view needs the 2d extra: pip install 'woundflow[2d]'")
+def test_2d_view_on_demand_with_progress(server, page, tmp_path):
+    # The page's run is the run of simulate2d: test_explorer.py. Here: it is computed on demand,
+    # its progress shows, and the page shows its result.
+    _open(page, server[0] + "?preset=control-nofiber&t_end=2")
+    session = server[2].pages[-1]
+    assert session.view2d.run is None
+    page.locator(".bk-btn:text-is('compute 2D view')").click()
+    page.locator(".wf-progress-2d").wait_for(timeout=10_000)  # the progress indicator
+    page.locator(".wf-done-2d").wait_for(timeout=120_000)
+    shown = float(page.locator(".wf-radius-2d").inner_text())
+    ds = session.view2d.run.ds
+    assert ds["time"].values[-1] == 2.0
+    assert f"{ds['equivalent_radius'].values[-1]:.1f}" == f"{shown:.1f}"
+    _screenshot(page, "explorer-2d", tmp_path, full_page=True)
 
 
 _LABELS = {"toml": "params TOML", "nc": "run NetCDF"}

@@ -10,7 +10,7 @@ Wei, Jiang et al. (`eq:radial_system`, `eq:bc`). Typical use::
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+__version__ = "0.1.0"  # the only place the version is written (pyproject.toml reads it)
 
 from woundflow.errors import DataFileError, ParameterError, SolverError, WoundflowError
 from woundflow.params import PARAMETER_NAMES, PRESETS, Params, preset
@@ -23,6 +23,9 @@ _LAZY = {
     "decay_distances": "woundflow.analysis.layers",
     "simulate2d": "woundflow.solvers.twod",
     "explore": "woundflow.explorer",
+    "fit": "woundflow.fitting.api",
+    "sample_posterior": "woundflow.fitting.sampling",
+    "sobol_indices": "woundflow.sensitivity",
 }
 
 
@@ -40,6 +43,9 @@ __all__ = [
     "layers",
     "decay_distances",
     "explore",
+    "fit",
+    "sample_posterior",
+    "sobol_indices",
     "Params",
     "preset",
     "PRESETS",

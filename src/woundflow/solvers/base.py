@@ -53,6 +53,8 @@ import xarray as xr
 
 from woundflow.errors import ParameterError
 from woundflow.params import Params
+from woundflow.solvers.state import check_state, kernel_failure
+from woundflow.validation import MAX_ELEMENTS, MAX_OUTPUT_FRAMES, check_number, check_size
 
 __all__ = [
     "RawRun",
@@ -72,12 +74,15 @@ __all__ = [
     "run",
     "simulate",
     "COMMON_OPTIONS",
+    "Frame",
 ]
 
 #: Options every method takes (handled here, not by the method).
 COMMON_OPTIONS = ("output_times", "dt_output", "progress")
 
 ProgressCallback = Callable[[float, float], None]
+#: One recorded state: (r, v, f_er, f_eth) at the material points X.
+Frame = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
 
 class RawRun(NamedTuple):
@@ -101,6 +106,7 @@ class RawRun(NamedTuple):
     n_steps: int
     n_rejected: int = 0  # rejected adaptive steps (Lagrangian)
     max_equilibrium_residual: float = math.nan  # drift of the differentiated equilibrium (Eulerian)
+    spatial_error_estimate: float = math.nan  # estimated relative error of R(t), closure (controlled runs)
 
 
 class Stepper(abc.ABC):
@@ -111,6 +117,11 @@ class Stepper(abc.ABC):
     """
 
     X: np.ndarray
+
+    #: Whether :func:`integrate` checks the state after each interval
+    #: (:func:`woundflow.solvers.state.check_state`); off for linearized models, whose
+    #: small-deformation fields may leave the nonlinear model's range by design.
+    state_checks: ClassVar[bool] = True
 
     @property
     @abc.abstractmethod
@@ -131,11 +142,11 @@ class Stepper(abc.ABC):
         """
 
     @abc.abstractmethod
-    def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def frame(self) -> Frame:
         """Fields ``(r, v, f_er, f_eth)`` at the material points :attr:`X` now."""
 
     @abc.abstractmethod
-    def outcomes(self) -> dict[str, float]:
+    def outcomes(self) -> dict[str, Any]:
         """``closure_time``, ``onset_time``, ``onset_X``, ``onset_radius``, ``n_steps``, and any
         other field of :class:`RawRun` the method reports (``n_rejected``, ``max_equilibrium_residual``)."""
 
@@ -229,14 +240,15 @@ def output_times(
         ParameterError: ``t_end`` not finite and > 0, ``dt_output`` not > 0, or ``times`` not
             finite, >= 0, strictly increasing and <= ``t_end``.
     """
-    if not (t_end > 0) or not math.isfinite(t_end):
-        raise ParameterError(f"t_end must be a finite time > 0 h, got {t_end!r}")
+    t_end = check_number(t_end, "t_end", minimum=0.0, lo_open=True, unit="h")
     if times is None:
-        if not (dt_output > 0):
-            raise ParameterError(f"dt_output must be > 0 h, got {dt_output!r}")
+        dt_output = check_number(dt_output, "dt_output", minimum=0.0, lo_open=True, unit="h")
+        check_size(t_end / dt_output + 1.0, "output frames", MAX_OUTPUT_FRAMES,
+                   f"t_end / dt_output = {t_end:g} h / {dt_output:g} h")
         n_out = int(math.floor(t_end / dt_output + 1e-9))
         grid = np.arange(n_out + 1) * dt_output
         return np.append(grid, t_end) if n_out * dt_output < t_end - 1e-9 else grid
+    check_size(float(np.size(times)), "output frames", MAX_OUTPUT_FRAMES, f"output_times ({np.size(times)} values)")
     out = np.asarray(times, dtype=float).ravel()
     if out.size and (np.any(~np.isfinite(out)) or out[0] < 0 or np.any(np.diff(out) <= 0)):
         raise ParameterError("output_times must be finite, >= 0 h and strictly increasing")
@@ -304,11 +316,21 @@ def integrate(
         stops.append(float(t_end))
     recorded = set(targets.tolist())
     closed = False
+    params = getattr(stepper, "params", None)
+    previous = (stepper.t, stepper.R, math.nan)
     for t_target in stops:
-        closed = stepper.advance(float(t_target))
+        try:
+            closed = stepper.advance(float(t_target))
+        except ArithmeticError as exc:  # numba raises ZeroDivisionError where numpy would give inf
+            raise kernel_failure(exc, stepper.t, stepper.R, params) from None
+        frame = stepper.frame()
+        if params is not None and stepper.state_checks:  # a collapsed or degenerate state is an error
+            check_state(params, stepper.t, frame[0], {"f_er": frame[2], "f_eth": frame[3]}, previous,
+                        float(frame[1][0]))
+            previous = (stepper.t, stepper.R, float(frame[1][0]))
         if closed or t_target in recorded:
             stamps.append(stepper.t)
-            frames.append(stepper.frame())
+            frames.append(frame)
         if progress is not None:
             progress(float(stepper.t), float(stepper.R))
         if closed:
@@ -369,8 +391,16 @@ def _run(
 ) -> tuple[RawRun, dict[str, Any]]:
     if not isinstance(params, Params):
         raise ParameterError(f"params must be a woundflow.Params, got {type(params).__name__}")
-    opts = check_options(solver, options)
     targets = output_times(t_end, times, dt_output)
+    controlled = getattr(solver, "controlled", None)
+    if controlled is not None and options.get("n_cells") is None:  # spatial error control (issue 17)
+        with progress_tracker(progress, t_end, desc=solver.name) as tracker:
+            return controlled(params, float(t_end), targets, tracker, options)
+    opts = check_options(solver, options)
+    for name in ("n_cells", "n_points"):  # every frame holds a value per node, for each field
+        if isinstance(opts.get(name), int):
+            check_size(float(targets.size + 1) * (opts[name] + 1), "values per field", MAX_ELEMENTS,
+                       f"{targets.size + 1} output frames x {opts[name] + 1} nodes ({name})")
     stepper = solver.start(params, float(t_end), opts)
     with progress_tracker(progress, t_end, desc=solver.name) as tracker:
         return run_stepper(stepper, targets, float(t_end), tracker), opts
@@ -387,6 +417,7 @@ def dataset_attrs(
     attrs["n_rejected"] = int(raw.n_rejected)
     if not math.isnan(raw.max_equilibrium_residual):
         attrs["max_equilibrium_residual"] = float(raw.max_equilibrium_residual)
+    attrs["spatial_error_estimate"] = float(raw.spatial_error_estimate)  # NaN on a fixed mesh
     attrs["wall_time_s"] = float(wall_time_s)
     return attrs
 

@@ -20,6 +20,7 @@ from woundflow.params import Params
 from woundflow.solvers import base
 from woundflow.solvers import kernel as _kernel
 from woundflow.solvers.base import RawRun, SolverMethod, Stepper, register_method
+from woundflow.validation import check_integer, check_number
 
 __all__ = [
     "RawRun", "run", "simulate_lagrangian", "material_mesh", "get_kernel", "DEFAULTS", "Lagrangian",
@@ -166,7 +167,7 @@ class LagrangianStepper(Stepper):
         f_er, f_eth = _nodal_stretches(self.r, self.X, self.y[:n_el], self.y[n_el:], self.params)
         return self.r.copy(), self.v.copy(), f_er, f_eth
 
-    def outcomes(self) -> dict[str, float]:
+    def outcomes(self) -> dict[str, Any]:
         s = self.scalars
         return {
             "closure_time": float(s[_kernel.CLOSURE_TIME]) if self.closed else math.nan,
@@ -193,8 +194,11 @@ class Lagrangian(SolverMethod):
         if options["backend"] not in ("numba", "numpy"):
             raise ParameterError(f"unknown backend {options['backend']!r}; choose 'numba' or 'numpy'")
         for name in ("dt_max", "dt_initial", "newton_tol"):
-            if not (options[name] > 0):
-                raise ParameterError(f"{name} must be > 0, got {options[name]!r}")
+            check_number(options[name], name, minimum=0.0, lo_open=True)
+        check_number(options["tol"], "tol", maximum=1.0)
+        check_number(options["grading"], "grading", minimum=1.0)
+        for name, least in (("n_cells", 4), ("newton_iter", 1), ("max_steps", 1)):
+            options[name] = check_integer(options[name], name, minimum=least)
         return options
 
     def start(self, params: Params, t_end: float, options: dict[str, Any]) -> LagrangianStepper:
@@ -204,7 +208,26 @@ class Lagrangian(SolverMethod):
         return {
             "scheme": options["scheme"], "backend": options["backend"], "n_cells": int(options["n_cells"]),
             "grading": float(options["grading"]), "tol": float(options["tol"]),
+            "adaptive_mesh": int(options.get("adaptive_mesh", 0)),
+            "space_tol": float(options.get("space_tol", math.nan)),
         }
+
+    def controlled(self, params: Params, t_end: float, targets: np.ndarray, progress: Any,
+                   options: dict[str, Any]) -> tuple[RawRun, dict[str, Any]]:
+        """A run without ``n_cells``: the mesh is controlled to ``space_tol`` (:mod:`woundflow.solvers.adaptivity`).
+
+        Returns:
+            The run on the finest mesh used and the settings it ran with.
+        """
+        from woundflow.solvers import adaptivity
+
+        space = {k: options[k] for k in options if k in adaptivity.ADAPTIVE_DEFAULTS}
+        rest = {k: v for k, v in options.items() if k not in space and k != "n_cells"}
+        opts = base.check_options(self, rest)
+        raw = adaptivity.run_controlled(run, params, t_end, targets, progress=progress, **rest, **space)
+        opts.update(n_cells=raw.X.size - 1, grading=rest.get("grading", adaptivity.ADAPTIVE_GRADING), adaptive_mesh=1,
+                    space_tol={**adaptivity.ADAPTIVE_DEFAULTS, **space}["space_tol"])
+        return raw, opts
 
 
 def run(params: Params, t_end: float = 48.0, **options: Any) -> RawRun:
@@ -214,10 +237,15 @@ def run(params: Params, t_end: float = 48.0, **options: Any) -> RawRun:
     (default every ``dt_output``; ``[]`` records only the closure frame), ``dt_output``,
     ``progress`` and the numerical settings of :data:`DEFAULTS` (``n_cells``, ``grading``,
     ``tol`` (<= 0 for fixed steps of ``dt_max``), ``scheme`` (``bs3``/``dopri5``), ``backend``...).
+    Without ``n_cells`` the mesh is controlled: reruns on refined meshes until the estimated
+    relative spatial error of R(t) and of the closure time is below ``space_tol`` (with
+    ``base_cells``, ``max_cells``; :mod:`woundflow.solvers.adaptivity`), reported as
+    ``spatial_error_estimate``; ``n_cells=N`` is a fixed mesh of N cells (estimate NaN).
 
     Raises:
         ParameterError: Bad option or output times.
-        SolverError: The equilibrium or the time stepping failed; says when and why.
+        SolverError: The equilibrium or the time stepping failed, or the spatial error
+            estimate stayed above ``space_tol`` up to ``max_cells``; says when and why.
     """
     return base.run("lagrangian", params, t_end, **options)
 
