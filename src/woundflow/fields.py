@@ -18,7 +18,12 @@ that all solvers return the same layout:
 ``dvz_dz``         out-of-plane strain rate 2 gamma - dv/dr - v/r (1/h)
 ``dissipation``    sigma : Gamma_D >= 0 (`eq:GammaD2`)
 ``energy_density`` W(F_e) of `eq:W` per unit volume
+``ellipticity_margin``       2D ellipticity of the velocity problem (:mod:`woundflow.wellposedness`)
+``border_stability_margin``  complementing condition at the front (time only)
 =================  ============================================================
+
+The attributes ``ellipticity_loss_time`` (and ``ellipticity_loss_X``) and
+``border_instability_time`` (NaN when never) give the first times the margins reach 0.
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
-from woundflow import constitutive
+from woundflow import constitutive, wellposedness
 from woundflow.params import Params
 
 __all__ = ["build_dataset", "derivative_along", "integrate_from_outer", "VARIABLE_UNITS"]
@@ -60,6 +65,8 @@ VARIABLE_UNITS: dict[str, tuple[str, str]] = {
     "dvz_dz": ("h-1", "out-of-plane strain rate 2 gamma - dv/dr - v/r"),
     "dissipation": ("h-1", "rearrangement power sigma : Gamma_D / mu"),
     "energy_density": ("1", "elastic energy per unit volume W(F_e) / mu"),
+    "ellipticity_margin": ("1", "min over directions n of det Q(n) / det Q(n) at F_e = I (<= 0: not elliptic)"),
+    "border_stability_margin": ("1", "complementing-condition determinant at the front / its value at F_e = I"),
 }
 
 
@@ -128,7 +135,7 @@ def build_dataset(
     p = params
     time = np.asarray(time, dtype=float)
     X = np.asarray(X, dtype=float)
-    sigma_rr, sigma_thth = constitutive.stresses(f_er, f_eth, p.mu, p.eta, p.k_h)
+    sigma_rr, sigma_thth = constitutive.stresses(f_er, f_eth, p.mu, p.eta, p.k_h, p.tension_only)
     gamma_dr, gamma_dth = constitutive.rearrangement_rates(sigma_rr, sigma_thth, p.beta, p.zeta)
     dv_dr = derivative_along(v, r)
     v_over_r = v / r
@@ -161,12 +168,15 @@ def build_dataset(
         "thickness": np.exp(2.0 * p.gamma * time)[:, None] / (stretch_r * stretch_theta),
         "dvz_dz": 2.0 * p.gamma - areal,
         "dissipation": constitutive.dissipation(sigma_rr, sigma_thth, gamma_dr, gamma_dth),
-        "energy_density": constitutive.strain_energy_density(f_er, f_eth, p.mu, p.eta, p.k_h),
+        "energy_density": constitutive.strain_energy_density(f_er, f_eth, p.mu, p.eta, p.k_h, p.tension_only),
     }
+    interior, border = wellposedness.radial_margins(f_er, f_eth, r[:, 0], p)
+    data["ellipticity_margin"] = interior
+    data["border_stability_margin"] = border
     variables = {}
     for name, values in data.items():
         unit, meaning = VARIABLE_UNITS[name]
-        dims = ("time",) if name == "R" else ("time", "X")
+        dims = ("time",) if name in ("R", "border_stability_margin") else ("time", "X")
         variables[name] = (dims, np.asarray(values, dtype=float), {"units": unit, "long_name": meaning})
     ds = xr.Dataset(
         variables,
@@ -181,6 +191,7 @@ def build_dataset(
     from woundflow import __version__
 
     ds.attrs.update(p.as_attrs())
+    ds.attrs.update(wellposedness.loss_attributes(time, X, interior, border))
     ds.attrs["woundflow_version"] = __version__
     if attrs:
         ds.attrs.update(attrs)

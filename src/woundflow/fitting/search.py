@@ -27,8 +27,8 @@ from woundflow.fitting.uncertainty import ProfileResult, parameter_uncertainty, 
 from woundflow.io.layers import implausible_layer_data
 from woundflow.params import Params
 from woundflow.sweeps.engine import run_points
+from woundflow.sweeps.grid import MODEL_PARAMETERS, OPTIONAL_PARAMETERS, full_points, grid_table, params_dict, parse_values
 from woundflow.sweeps.outcomes import check_solver_options
-from woundflow.sweeps.grid import MODEL_PARAMETERS, full_points, grid_table, params_dict, parse_values
 from woundflow.validation import check_number
 
 __all__ = [
@@ -150,8 +150,16 @@ def _refine(objective: LayerObjective, base: dict[str, float], free: list[str],
     return best.params, math.sqrt(best.chi2), best.nfev
 
 
-def _entry(params: Mapping[str, float], error: float) -> dict[str, Any]:
-    return {"params": {n: float(params[n]) for n in MODEL_PARAMETERS if n in params}, "error": float(error)}
+def _entry(params: Mapping[str, Any], error: float) -> dict[str, Any]:
+    values: dict[str, Any] = {n: float(params[n]) for n in MODEL_PARAMETERS if n in params}
+    # The regularizations (fiber_law, border_tension) and closure_radius, where a point sets them.
+    for name in OPTIONAL_PARAMETERS:
+        value = params[name] if name in params else None
+        if isinstance(value, str):
+            values[name] = value
+        elif value is not None and math.isfinite(float(value)):
+            values[name] = float(value)
+    return {"params": values, "error": float(error)}
 
 
 def fit(

@@ -90,7 +90,8 @@ def _nodal_stretches(
     Inelastic stretches are recovered from the element midpoints to second order. At
     the front node f_er is the root of sigma_rr(f_er, f_eth) = 0: the traction-free
     condition (`eq:bc`) that the discrete solution satisfies weakly, imposed on the
-    recovered field so that the reported front stress is the boundary condition itself.
+    recovered field so that the reported front stress is the boundary condition itself
+    (sigma_rr = tau / R with a border tension tau).
     """
     from woundflow.constitutive import stress_tangent, stresses
     from woundflow.fields import derivative_along
@@ -99,15 +100,37 @@ def _nodal_stretches(
     f_eth = r / X * np.exp(-_nodal_from_elements(b, X))
     p = params
     front_r, front_th = f_er[..., 0].copy(), f_eth[..., 0]
+    front_traction = p.border_tension / r[..., 0]
     for _ in range(50):
-        s_rr, _ = stresses(front_r, front_th, p.mu, p.eta, p.k_h)
-        slope = stress_tangent(front_r, front_th, p.mu, p.eta, p.k_h)[0]
-        step = s_rr / slope
+        s_rr, _ = stresses(front_r, front_th, p.mu, p.eta, p.k_h, p.tension_only)
+        slope = stress_tangent(front_r, front_th, p.mu, p.eta, p.k_h, p.tension_only)[0]
+        step = (s_rr - front_traction) / slope
         front_r = np.maximum(front_r - step, 0.5 * front_r)
         if np.all(np.abs(step) <= 1e-13 * front_r):
             break
     f_er[..., 0] = front_r
     return f_er, f_eth
+
+
+def elastic_equilibrium(params: Params, n_cells: int = 800, grading: float = 16.0) -> tuple[np.ndarray, np.ndarray]:
+    """The elastic equilibrium before any growth (G = I): nodes X and radii r(X).
+
+    Only a border tension loads it (sigma_rr(R) = tau / R); without one r = X.
+
+    Raises:
+        SolverError: Newton's method did not converge.
+    """
+    p = params
+    fns = get_kernel("numba")
+    X = material_mesh(p, n_cells, grading)
+    zeros = np.zeros(X.shape[0] - 1)
+    r, converged, size = fns.solve_equilibrium(
+        X.copy(), X, zeros, zeros, p.mu, p.eta, p.k_h, p.tension_only, p.border_tension, 1e-10, 60
+    )
+    if not converged:
+        raise SolverError(f"no initial equilibrium with border_tension = {p.border_tension:g} mu um "
+                          f"(Newton's last correction {size:.3g} um)")
+    return X, r
 
 
 class LagrangianStepper(Stepper):
@@ -125,9 +148,18 @@ class LagrangianStepper(Stepper):
         self.y = np.zeros(2 * n_el)
         self.r = self.X.copy()
         a, b = self.y[:n_el], self.y[n_el:]
-        a0, b0 = self.fns.rates(self.r, self.X, a, b, p.gamma, p.beta, p.zeta, p.mu, p.eta, p.k_h)
+        self.material = material = (p.mu, p.eta, p.k_h, p.tension_only)
+        if p.border_tension > 0.0:
+            # The line tension loads the border at once: start from the elastic equilibrium with it.
+            self.r, converged, size = self.fns.solve_equilibrium(
+                self.r, self.X, a, b, *material, p.border_tension, options["newton_tol"], options["newton_iter"]
+            )
+            if not converged:
+                raise SolverError(f"no initial equilibrium with border_tension = {p.border_tension:g} mu um "
+                                  f"(Newton's last correction {size:.3g} um)")
+        a0, b0 = self.fns.rates(self.r, self.X, a, b, p.gamma, p.beta, p.zeta, *material)
         self.k_first = np.concatenate((a0, b0))
-        self.v = self.fns.velocity(self.r, self.X, a, b, a0, b0, p.mu, p.eta, p.k_h)
+        self.v = self.fns.velocity(self.r, self.X, a, b, a0, b0, *material)
         self.scalars = scalars = np.full(_kernel.N_SCALARS, np.nan)
         scalars[[_kernel.T, _kernel.DT, _kernel.N_STEPS, _kernel.N_REJECTED]] = 0.0, options["dt_initial"], 0.0, 0.0
         areal0, where_X, where_r = self.fns.areal_minimum(self.r, self.v, self.X)
@@ -149,7 +181,7 @@ class LagrangianStepper(Stepper):
         p, opts, tab = self.params, self.opts, self.tableau
         status = self.fns.advance(
             self.y, self.r, self.k_first, self.v, self.scalars, float(t_target), self.X, tab.a, tab.b, tab.e, tab.c,
-            tab.error_order, p.gamma, p.beta, p.zeta, p.mu, p.eta, p.k_h, p.closure_radius_um,
+            tab.error_order, p.gamma, p.beta, p.zeta, *self.material, p.border_tension, p.closure_radius_um,
             float(opts["tol"]), float(self.dt_fixed), float(opts["dt_max"]), float(opts["newton_tol"]),
             int(opts["newton_iter"]), float(opts["max_steps"]),
         )

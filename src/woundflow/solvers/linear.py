@@ -271,7 +271,7 @@ def isotropic_solution(
     """Closed-form linear solution for eta = 0 or k_H = 1/2 (see the module docstring).
 
     Args:
-        params: Model parameters (isotropic plane).
+        params: Model parameters (isotropic plane, no border tension).
         t_end: Final time (h).
         X: Reference radii (um); default 201 points from r0 to r_out.
         output_times: Output times (h); default every ``dt_output``.
@@ -280,8 +280,40 @@ def isotropic_solution(
     Returns:
         Dataset (time, X) with R, r, v, f_er = 1 + e_r, f_eth = 1 + e_th, stresses, u.
     """
+    _check_closed_form(params)
     raw = base.run_stepper(ClosedFormStepper(params, X), base.output_times(t_end, output_times, dt_output), t_end)
     return linear_dataset(params, raw, {"solver": "linear", "scheme": "closed-form"})
+
+
+def _check_closed_form(params: Params) -> None:
+    """The closed form has a traction-free front and linear fibers.
+
+    Raises:
+        ParameterError: A border tension or tension-only fibers.
+    """
+    _check_linearizable(params)
+    if params.border_tension > 0.0:
+        raise ParameterError("the closed form has a traction-free front; with border_tension > 0 use scheme='fe'")
+
+
+def _closed_form_applies(params: Params, scheme: str) -> bool:
+    return scheme == "closed-form" or (scheme == "auto" and is_isotropic(params) and params.border_tension == 0.0)
+
+
+def _check_linearizable(params: Params) -> None:
+    """The linear model needs a stress that is linear in the strain near F_e = I.
+
+    Raises:
+        ParameterError: Tension-only fibers (eta > 0): eta/4 <I_k - 1>_+^2 has no second
+            derivative at F_e = I (the linearized fiber is bimodular), so there is no
+            linear model; the nonlinear solvers honour that law.
+    """
+    if params.tension_only and params.eta > 0.0:
+        raise ParameterError(
+            "the linear model has no tension-only fibers: eta/4 <I_k - 1>_+^2 is not twice differentiable at "
+            "F_e = I (fibers stiffen only in tension, a bimodular response); use fiber_law='paper', eta = 0, "
+            "or a nonlinear method (lagrangian, eulerian)"
+        )
 
 
 class _FEModel:
@@ -311,20 +343,30 @@ class _FEModel:
         self.M = np.kron(rearrangement_matrix(p), np.eye(ne))
         self.W = np.concatenate((rc * h, rc * h))
         self.K = B.T @ (self.W[:, None] * (self.C @ B))
-        self.G = B.T @ (self.W[:, None] * self.C)  # K u = G g
+        self.G = B.T @ (self.W[:, None] * self.C)  # K u = G g + load
+        # The border tension's load on the front node: the weak form's boundary term
+        # -r0 sigma_rr(r0) w(r0) with sigma_rr(r0) = tau / r0 (small deformation: R = r0).
+        self.load = np.zeros(nn)
+        self.load[0] = -p.border_tension
         self.ne, self.nn = ne, nn
 
     def operators(self, held_front: bool):
-        """(U, u_front_lift) with u = U g + lift * u_front for the given front condition."""
+        """(U, lift, u_load) with u = U g + lift * u_front + u_load for the given front condition.
+
+        ``u_load`` is the displacement by the border tension (zero with a held front).
+        """
         free = np.arange(1 if held_front else 0, self.nn - 1)
         U = np.zeros((self.nn, 2 * self.ne))
         lu = lu_factor(self.K[np.ix_(free, free)])
         U[free] = lu_solve(lu, self.G[free])
         lift = np.zeros(self.nn)
+        u_load = np.zeros(self.nn)
         if held_front:
             lift[0] = 1.0
             lift[free] = lu_solve(lu, -self.K[free, 0])
-        return U, lift
+        else:
+            u_load[free] = lu_solve(lu, self.load[free])
+        return U, lift, u_load
 
     def stress(self, u: np.ndarray, g: np.ndarray) -> np.ndarray:
         return self.C @ (self.B @ u - g)
@@ -353,6 +395,7 @@ class FEStepper(Stepper):
     state_checks = False  # linearized fields (R may pass 0): not the nonlinear model's states
 
     def __init__(self, params: Params, n_cells: int, grading: float, phases: list[tuple[float, float, bool]]):
+        _check_linearizable(params)
         self.params = params
         self.fe = _FEModel(params, n_cells, grading)
         self.X = self.fe.X
@@ -366,10 +409,10 @@ class FEStepper(Stepper):
         fe, ne2 = self.fe, 2 * self.fe.ne
         _, gamma, held = self.phases[index]
         self.phase = index
-        self.U, self.lift = fe.operators(held)
-        # g_dot = A g + c, with u = U g + lift u_front
+        self.U, self.lift, self.u_load = fe.operators(held)
+        # g_dot = A g + c, with u = U g + lift u_front + u_load (u_load: the border tension's)
         S_op = fe.C @ (fe.B @ self.U - np.eye(ne2))
-        s_lift = fe.C @ (fe.B @ self.lift) * self.u_front
+        s_lift = fe.C @ (fe.B @ (self.lift * self.u_front + self.u_load))
         self.A = fe.M @ S_op
         self.c = fe.M @ s_lift + gamma * np.ones(ne2)
         self.aug = np.zeros((ne2 + 1, ne2 + 1))
@@ -391,20 +434,23 @@ class FEStepper(Stepper):
 
     @property
     def R(self) -> float:
-        return float(self.X[0] + (self.U @ self.g + self.lift * self.u_front)[0])
+        return float(self.X[0] + self._displacement()[0])
+
+    def _displacement(self) -> np.ndarray:
+        return self.U @ self.g + self.lift * self.u_front + self.u_load
 
     def advance(self, t_target: float) -> bool:
         # A frame at a phase start still belongs to the phase before (its velocity included).
         while self.phase + 1 < len(self.phases) and self.phases[self.phase + 1][0] < t_target - 1e-12:
             self._evolve(self.phases[self.phase + 1][0])
-            self.u_front = float((self.U @ self.g + self.lift * self.u_front)[0])
+            self.u_front = float(self._displacement()[0])
             self._enter_phase(self.phase + 1)
         self._evolve(t_target)
         return False  # linear theory has no closure
 
     def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         fe, X = self.fe, self.X
-        u = self.U @ self.g + self.lift * self.u_front
+        u = self._displacement()
         v = self.U @ (self.A @ self.g + self.c)
         e = np.linalg.solve(elastic_moduli(self.params), fe.stress(u, self.g).reshape(2, -1))
         return X + u, v, 1.0 + _to_nodes(e[0], X), 1.0 + _to_nodes(e[1], X)
@@ -448,12 +494,13 @@ class Linear(SolverMethod):
         return {**options, "n_cells": int(options["n_cells"]), "grading": float(options["grading"])}
 
     def start(self, params: Params, t_end: float, options: dict[str, Any]) -> Stepper:
-        if options["scheme"] == "closed-form" or (options["scheme"] == "auto" and is_isotropic(params)):
+        if _closed_form_applies(params, options["scheme"]):
+            _check_closed_form(params)
             return ClosedFormStepper(params)
         return FEStepper(params, options["n_cells"], options["grading"], [(0.0, params.gamma, False)])
 
     def fields(self, params: Params, raw: base.RawRun, attrs: dict[str, Any]) -> xr.Dataset:
-        closed_form = attrs["scheme"] == "closed-form" or (attrs["scheme"] == "auto" and is_isotropic(params))
+        closed_form = _closed_form_applies(params, attrs["scheme"])
         return linear_dataset(params, raw, {**attrs, "scheme": "closed-form" if closed_form else "fe"})
 
 
@@ -474,8 +521,10 @@ def simulate_linear(
     Args:
         params: Model parameters.
         t_end: Final time (h). Linear theory has no closure: R(t) = r0 + u(r0, t).
-        method: ``"closed-form"`` (eta = 0 or k_H = 1/2 only), ``"fe"`` (finite
-            elements, any parameters) or ``"auto"`` (closed form when it applies).
+        method: ``"closed-form"`` (eta = 0 or k_H = 1/2, no border tension), ``"fe"`` (finite
+            elements, any parameters; a border tension loads the front node) or ``"auto"``
+            (closed form when it applies). Tension-only fibers have no linearization
+            (ParameterError).
         n_cells, grading: FE mesh (elements, largest/smallest element ratio).
         output_times, dt_output: Output times (h), default every ``dt_output``.
 

@@ -23,6 +23,7 @@ from woundflow.params import Params
 from woundflow.sweeps.executors import Chunk, make_executor
 from woundflow.sweeps.grid import (
     MODEL_PARAMETERS,
+    OPTIONAL_PARAMETERS,
     check_points_table,
     full_points,
     grid_table,
@@ -71,6 +72,11 @@ def _chunks(items: Sequence[tuple[str, dict]], size: int) -> list[Chunk]:
     return [list(items[i:i + size]) for i in range(0, len(items), size)]
 
 
+def _column_default(name: str) -> Any:
+    default = OPTIONAL_PARAMETERS.get(name)
+    return math.nan if default is None else default
+
+
 def results_table(points: Sequence[Mapping[str, float]], records: Mapping[str, Mapping[str, Any]],
                   keys: Sequence[str] | None = None) -> pd.DataFrame:
     """The final table: one row per point, parameters, outcomes, ``status``, ``message``.
@@ -78,8 +84,8 @@ def results_table(points: Sequence[Mapping[str, float]], records: Mapping[str, M
     Points without a record (the sweep was stopped) have status ``missing``.
     """
     keys = [point_key(p) for p in points] if keys is None else keys
-    param_columns = [n for n in MODEL_PARAMETERS] + (
-        ["closure_radius"] if any("closure_radius" in p for p in points) else [])
+    param_columns = [n for n in MODEL_PARAMETERS] + [
+        name for name in OPTIONAL_PARAMETERS if any(name in p for p in points)]
     outcome_columns: list[str] = []
     for rec in records.values():
         for name in rec["outcomes"]:
@@ -89,7 +95,8 @@ def results_table(points: Sequence[Mapping[str, float]], records: Mapping[str, M
     for index, (key, point) in enumerate(zip(keys, points)):
         rec = records.get(key)
         row: dict[str, Any] = {"point": index}
-        row.update({n: point.get(n, math.nan) for n in param_columns})
+        # A point omits an optional parameter at its default (border_tension 0, fiber_law "paper").
+        row.update({n: point.get(n, _column_default(n)) for n in param_columns})
         outcomes = rec["outcomes"] if rec else {}
         row.update({n: outcomes.get(n, math.nan) for n in outcome_columns})
         row["status"] = rec["status"] if rec else "missing"
