@@ -54,8 +54,10 @@ def regularized(resolution: float, tau: float) -> None:
         t2, t1 = ds.attrs["closure_time"], radial.attrs["closure_time"]
         both = wf.layers(ds).merge(wf.layers(radial), on=["layer", "time"], suffixes=("_2d", "_1d"))
         dv = float(np.abs(both.velocity_2d - both.velocity_1d).max())
-        print(f"{name:<17}{t2:>11.3f}{t1:>9.3f}{100 * (t2 / t1 - 1):>8.3f}{dv:>17.3f}{wall:>8.1f}"
-              + (f"  {ds.attrs['breakdown']}" if "breakdown" in ds.attrs else ""))
+        print(
+            f"{name:<17}{t2:>11.3f}{t1:>9.3f}{100 * (t2 / t1 - 1):>8.3f}{dv:>17.3f}{wall:>8.1f}"
+            + (f"  {ds.attrs['breakdown']}" if "breakdown" in ds.attrs else "")
+        )
 
 
 def timing(resolution: float, tau: float) -> None:
@@ -66,9 +68,11 @@ def timing(resolution: float, tau: float) -> None:
     start = time.perf_counter()
     ds = wf.simulate2d(p, "circle", t_end=60.0, resolution=resolution)
     wall = time.perf_counter() - start
-    print(f"part 3: regularized control-fiber to closure ({ds.attrs['closure_time']:.3f} h, radial "
-          f"{radial.attrs['closure_time']:.3f} h): 2D {wall:.1f} s ({ds.attrs['n_cells']} P2 triangles, "
-          f"{ds.attrs['n_steps']} steps), radial {radial_wall:.2f} s, ratio {wall / radial_wall:.0f}")
+    print(
+        f"part 3: regularized control-fiber to closure ({ds.attrs['closure_time']:.3f} h, radial "
+        f"{radial.attrs['closure_time']:.3f} h): 2D {wall:.1f} s ({ds.attrs['n_cells']} P2 triangles, "
+        f"{ds.attrs['n_steps']} steps), radial {radial_wall:.2f} s, ratio {wall / radial_wall:.0f}"
+    )
 
 
 def main() -> None:

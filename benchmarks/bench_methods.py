@@ -48,15 +48,24 @@ def main(argv=None) -> None:
     R_ref, v_ref = R2 + (R2 - R1) / 3.0, v2 + (v2 - v1) / 3.0
     run_lagrangian(p, 1.0, output_times=[])  # warm-up: load the numba caches
     run_eulerian(p, 1.0, output_times=[])
-    rows = [("lagrangian", n, lambda n=n: run_lagrangian(p, args.t_end, n_cells=n, output_times=times)) for n in (24, 48, 96, 192, 384)]
-    rows += [("eulerian", n, lambda n=n: run_eulerian(p, args.t_end, n_points=n + 1, output_times=times)) for n in (50, 100, 200, 400)]
+    rows = [
+        ("lagrangian", n, lambda n=n: run_lagrangian(p, args.t_end, n_cells=n, output_times=times))
+        for n in (24, 48, 96, 192, 384)
+    ]
+    rows += [
+        ("eulerian", n, lambda n=n: run_eulerian(p, args.t_end, n_points=n + 1, output_times=times))
+        for n in (50, 100, 200, 400)
+    ]
     results = []
     for method, n, fn in rows:
         raw, wall = _best_of(fn, repeats=5)
         R, v = _quantities(raw, p)
         results.append((method, n, np.max(np.abs(R - R_ref)), np.max(np.abs(v - v_ref)), wall))
     base = next(r[4] for r in results if r[0] == "lagrangian" and r[1] == 48)
-    print(f"preset {args.preset}, 0..{args.t_end:g} h; wall ratios against the Lagrangian solver at 48 cells ({base * 1e3:.2f} ms)")
+    print(
+        f"preset {args.preset}, 0..{args.t_end:g} h; wall ratios against the Lagrangian solver at 48 cells "
+        f"({base * 1e3:.2f} ms)"
+    )
     print(f"{'method':<11} {'cells':>6} {'err R (um)':>11} {'err v (um/h)':>13} {'wall / L48':>11}")
     for method, n, err_r, err_v, wall in results:
         print(f"{method:<11} {n:>6d} {err_r:>11.3g} {err_v:>13.3g} {wall / base:>11.2f}")

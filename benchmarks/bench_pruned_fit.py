@@ -42,8 +42,20 @@ from woundflow.sweeps import full_points, grid_table, run_points
 CASES: dict[str, list[str]] = {
     "control-fiber": ["--preset", "control-fiber"],  # on the fiber grid
     "treated-fiber": ["--preset", "treated-fiber"],  # on the fiber grid (gamma at the control range's upper end)
-    "off-grid": ["--preset", "control-fiber", "--set", "beta=0.032", "--set", "zeta=0.012", "--set", "eta=47",
-                 "--set", "k_h=0.55", "--set", "gamma=0.017"],
+    "off-grid": [
+        "--preset",
+        "control-fiber",
+        "--set",
+        "beta=0.032",
+        "--set",
+        "zeta=0.012",
+        "--set",
+        "eta=47",
+        "--set",
+        "k_h=0.55",
+        "--set",
+        "gamma=0.017",
+    ],
     "control-nofiber": ["--preset", "control-nofiber"],
 }
 TOP = 20
@@ -52,8 +64,11 @@ TOP = 20
 def synth(case: str, out: Path, seed: int) -> Path:
     path = out / f"{case}.csv"
     cli = [sys.executable, "-c", "from woundflow.cli import main; main()"]
-    subprocess.run([*cli, "synth", *CASES[case], "--noise", "1", "--seed", str(seed), "--times", "0:24:1",
-                    "--out", str(path)], check=True, capture_output=True)
+    subprocess.run(
+        [*cli, "synth", *CASES[case], "--noise", "1", "--seed", str(seed), "--times", "0:24:1", "--out", str(path)],
+        check=True,
+        capture_output=True,
+    )
     return path
 
 
@@ -68,13 +83,30 @@ def timed_fit(observations, grid_name: str, out: Path, workers: int, exhaustive:
     base = preset("control-fiber").replace(**fixed)
     shutil.rmtree(out, ignore_errors=True)
     start = time.perf_counter()
-    result = fit(observations, base, axes, out, exhaustive=exhaustive, workers=workers, progress=False,
-                 figures=False, name=grid_name)
+    result = fit(
+        observations,
+        base,
+        axes,
+        out,
+        exhaustive=exhaustive,
+        workers=workers,
+        progress=False,
+        figures=False,
+        name=grid_name,
+    )
     total = time.perf_counter() - start
     search = result.summary["search"]
-    return {"total_s": total, "grid_s": search["elapsed_s"], "hours": search["simulated_hours"],
-            "top": top(result.grid), "best": result.grid_best, "refined": result.refined_best["error"],
-            "n": len(result.grid), "pruned": search.get("n_pruned", 0), "rounds": len(search.get("rounds", []))}
+    return {
+        "total_s": total,
+        "grid_s": search["elapsed_s"],
+        "hours": search["simulated_hours"],
+        "top": top(result.grid),
+        "best": result.grid_best,
+        "refined": result.refined_best["error"],
+        "n": len(result.grid),
+        "pruned": search.get("n_pruned", 0),
+        "rounds": len(search.get("rounds", [])),
+    }
 
 
 def weighted_case(observations, grid_name: str, out: Path, workers: int) -> tuple[str, bool]:
@@ -89,33 +121,42 @@ def weighted_case(observations, grid_name: str, out: Path, workers: int) -> tupl
     full = run_points(points, out / "exhaustive", objective, workers=workers, progress=False).table
     full_s = time.perf_counter() - start
     start = time.perf_counter()
-    found = pruned_search(points, [len(v) for v in axes.values()], out / "pruned", objective, workers=workers,
-                          progress=False)
+    found = pruned_search(
+        points, [len(v) for v in axes.values()], out / "pruned", objective, workers=workers, progress=False
+    )
     pruned_s = time.perf_counter() - start
     same = top(full) == top(found.table)
     saved = 1 - found.table["simulated_time"].sum() / full["simulated_time"].sum()
-    return (f"{grid_name:<22} weighted (sem)   {len(points):>6} grid only: exhaustive {full_s:.1f} s, pruned "
-            f"{pruned_s:.1f} s, x{full_s / pruned_s:.1f}, hours saved {saved:.1%}, same top-20: "
-            f"{'yes' if same else 'NO'}"), same
+    return (
+        f"{grid_name:<22} weighted (sem)   {len(points):>6} grid only: exhaustive {full_s:.1f} s, pruned "
+        f"{pruned_s:.1f} s, x{full_s / pruned_s:.1f}, hours saved {saved:.1%}, same top-20: "
+        f"{'yes' if same else 'NO'}"
+    ), same
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--grids", default="paper-fiber-control,paper-nofiber-control")
-    parser.add_argument("--cases", default="control-fiber,treated-fiber,off-grid",
-                        help=f"comma-separated, of {', '.join(CASES)}")
+    parser.add_argument(
+        "--cases", default="control-fiber,treated-fiber,off-grid", help=f"comma-separated, of {', '.join(CASES)}"
+    )
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--weighted", default="", help="grids to also search with a weighted (sem) error "
-                                                          "(grid search only, first data set)")
+    parser.add_argument(
+        "--weighted",
+        default="",
+        help="grids to also search with a weighted (sem) error (grid search only, first data set)",
+    )
     parser.add_argument("--keep", type=Path, default=None, help="folder to keep the fits in (default: temporary)")
     args = parser.parse_args()
     get_kernel("numba")  # compiled (or loaded from the cache) once, before any timing
     root = args.keep or Path(tempfile.mkdtemp(prefix="bench_pruned_"))
     root.mkdir(parents=True, exist_ok=True)
     print(f"{os.cpu_count()} cores, {args.workers} workers; data: noise 1 um/h, times 0:24:1 h, 10 layers")
-    header = (f"{'grid':<22} {'data':<16} {'points':>6} {'exh grid s':>10} {'exh fit s':>9} {'pr grid s':>9} "
-              f"{'pr fit s':>8} {'grid x':>6} {'fit x':>6} {'hours saved':>11} {'ms/pt exh':>9} {'ms/pt pr':>8} "
-              f"{'pruned':>7} {'rounds':>6} same")
+    header = (
+        f"{'grid':<22} {'data':<16} {'points':>6} {'exh grid s':>10} {'exh fit s':>9} {'pr grid s':>9} "
+        f"{'pr fit s':>8} {'grid x':>6} {'fit x':>6} {'hours saved':>11} {'ms/pt exh':>9} {'ms/pt pr':>8} "
+        f"{'pruned':>7} {'rounds':>6} same"
+    )
     print(header)
     failures = 0
     for seed, case in enumerate(args.cases.split(","), start=1):
@@ -127,11 +168,14 @@ def main() -> None:
             pruned = timed_fit(observations, grid_name, root / tag / "pruned", args.workers, False)
             same = full["best"] == pruned["best"] and full["top"] == pruned["top"]
             failures += not same
-            print(f"{grid_name:<22} {case:<16} {full['n']:>6} {full['grid_s']:>10.1f} {full['total_s']:>9.1f} "
-                  f"{pruned['grid_s']:>9.1f} {pruned['total_s']:>8.1f} {full['grid_s'] / pruned['grid_s']:>6.1f} "
-                  f"{full['total_s'] / pruned['total_s']:>6.1f} {1 - pruned['hours'] / full['hours']:>11.1%} "
-                  f"{1e3 * full['grid_s'] / full['n']:>9.2f} {1e3 * pruned['grid_s'] / pruned['n']:>8.2f} "
-                  f"{pruned['pruned']:>7} {pruned['rounds']:>6} {'yes' if same else 'NO'}", flush=True)
+            print(
+                f"{grid_name:<22} {case:<16} {full['n']:>6} {full['grid_s']:>10.1f} {full['total_s']:>9.1f} "
+                f"{pruned['grid_s']:>9.1f} {pruned['total_s']:>8.1f} {full['grid_s'] / pruned['grid_s']:>6.1f} "
+                f"{full['total_s'] / pruned['total_s']:>6.1f} {1 - pruned['hours'] / full['hours']:>11.1%} "
+                f"{1e3 * full['grid_s'] / full['n']:>9.2f} {1e3 * pruned['grid_s'] / pruned['n']:>8.2f} "
+                f"{pruned['pruned']:>7} {pruned['rounds']:>6} {'yes' if same else 'NO'}",
+                flush=True,
+            )
     first = LayerObservations.read(root / f"{args.cases.split(',')[0]}.csv")
     for grid_name in filter(None, args.weighted.split(",")):
         line, same = weighted_case(first, grid_name, root / f"weighted-{grid_name}", args.workers)

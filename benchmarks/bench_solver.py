@@ -42,15 +42,21 @@ def main() -> None:
     fine = run(p, 80.0, output_times=times, n_cells=4 * DEFAULTS["n_cells"], tol=1e-10)
     default = run(p, 80.0, output_times=times)
     rel = np.abs(default.r[:, 0] - fine.r[:, 0]) / fine.r[:, 0]
-    print(f"preset {args.preset}: default n_cells={DEFAULTS['n_cells']}, scheme={DEFAULTS['scheme']}, tol={DEFAULTS['tol']:g}")
+    print(
+        f"preset {args.preset}: default n_cells={DEFAULTS['n_cells']}, scheme={DEFAULTS['scheme']}, "
+        f"tol={DEFAULTS['tol']:g}"
+    )
     print(f"steps to closure: {raw.n_steps} accepted, {raw.n_rejected} rejected; closure at {raw.closure_time:.4f} h")
     print(f"numba kernel: median {numba_s * 1e3:.2f} ms per simulation to closure ({args.repeat} runs)")
     print(f"numpy kernel: median {numpy_s * 1e3:.2f} ms per simulation to closure")
     print(f"speed-up numba / numpy (same scheme, same process): {numpy_s / numba_s:.1f}x")
     print(f"max |R - R_ref| / R_ref over t = 0..{times[-1]:.0f} h (every 0.5 h): {rel.max():.2e}")
     print(f"max |R - R_ref| / r0: {np.abs(default.r[:, 0] - fine.r[:, 0]).max() / p.r0:.2e}")
-    print(f"closure time error vs refined ({4 * DEFAULTS['n_cells']} cells): "
-          f"{default.closure_time - fine.closure_time:+.4f} h ({abs(default.closure_time / fine.closure_time - 1):.2e} relative)")
+    print(
+        f"closure time error vs refined ({4 * DEFAULTS['n_cells']} cells): "
+        f"{default.closure_time - fine.closure_time:+.4f} h "
+        f"({abs(default.closure_time / fine.closure_time - 1):.2e} relative)"
+    )
     print(f"numpy and numba closure times differ by {abs(raw_np.closure_time - raw.closure_time):.2e} h")
 
 

@@ -50,8 +50,11 @@ def timed(label: str, points: list[dict], objective: LayerObjective, root: Path,
     elapsed = time.perf_counter() - start
     assert result.n_computed == len(points), result
     rate = len(points) / elapsed
-    print(f"{label:<28} {len(points):>6} pts  {elapsed:8.2f} s  {rate:8.1f} pts/s  "
-          f"full grid {FULL_GRID / rate / 60:6.1f} min  (failed {result.n_failed})", flush=True)
+    print(
+        f"{label:<28} {len(points):>6} pts  {elapsed:8.2f} s  {rate:8.1f} pts/s  "
+        f"full grid {FULL_GRID / rate / 60:6.1f} min  (failed {result.n_failed})",
+        flush=True,
+    )
     return rate
 
 
@@ -78,8 +81,12 @@ def main() -> None:
             from distributed import Client, LocalCluster
 
             start = time.perf_counter()
-            with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                              dashboard_address=None) as cluster, Client(cluster) as client:
+            with (
+                LocalCluster(
+                    n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+                ) as cluster,
+                Client(cluster) as client,
+            ):
                 client.run(lambda: objective(dict(points[0])))  # warm the workers' numba cache
                 print(f"  (LocalCluster start and warm-up {time.perf_counter() - start:.1f} s, not counted)")
                 dask = timed("dask LocalCluster 2 workers", points, objective, root, client=client)

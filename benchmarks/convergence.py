@@ -31,20 +31,26 @@ def main() -> None:
     for name in args.presets:
         p = wf.preset(name)
         ref = run(p, 30.0, output_times=TIMES, n_cells=384, tol=1e-9)
-        eR, ev, etc = [], [], []
+        eR, ev, _etc = [], [], []
         for n in (24, 48, 96, 192):
             raw = run(p, 30.0, output_times=TIMES, n_cells=n, tol=1e-9)
             eR.append(np.abs(raw.r[1:, 0] - ref.r[1:, 0]).max())
             ev.append(np.abs(raw.v[1:, 0] - ref.v[1:, 0]).max())
         print(f"{name}: space  R errors {np.array2string(np.array(eR), precision=2)} orders {np.round(orders(eR), 2)}")
-        print(f"{name}: space  v_front errors {np.array2string(np.array(ev), precision=2)} orders {np.round(orders(ev), 2)}")
+        print(
+            f"{name}: space  v_front errors {np.array2string(np.array(ev), precision=2)} "
+            f"orders {np.round(orders(ev), 2)}"
+        )
         tref = run(p, 20.0, output_times=TIMES, tol=1e-11, scheme="dopri5")
         for scheme in ("bs3", "dopri5"):
             et = []
             for dt in (0.4, 0.2, 0.1, 0.05):
                 raw = run(p, 20.0, output_times=TIMES, tol=0.0, dt_max=dt, scheme=scheme)
                 et.append(np.abs(raw.r[1:, 0] - tref.r[1:, 0]).max())
-            print(f"{name}: time {scheme:6s} R errors {np.array2string(np.array(et), precision=2)} orders {np.round(orders(et), 2)}")
+            print(
+                f"{name}: time {scheme:6s} R errors {np.array2string(np.array(et), precision=2)} "
+                f"orders {np.round(orders(et), 2)}"
+            )
 
 
 if __name__ == "__main__":

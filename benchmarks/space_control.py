@@ -43,12 +43,21 @@ def draw_points(n: int, seed: int) -> list[dict[str, float]]:
     points = []
     for i in range(n):
         if i % 2 == 0:
-            point = dict(beta=rng.choice(grid_values(0, 0.05, 0.005)), zeta=rng.choice(grid_values(0, 0.05, 0.005)),
-                         eta=rng.choice(grid_values(10, 100, 10)), k_h=rng.choice(grid_values(0.3, 0.7, 0.1)),
-                         gamma=rng.choice(grid_values(0.012, 0.028, 0.002)))
+            point = dict(
+                beta=rng.choice(grid_values(0, 0.05, 0.005)),
+                zeta=rng.choice(grid_values(0, 0.05, 0.005)),
+                eta=rng.choice(grid_values(10, 100, 10)),
+                k_h=rng.choice(grid_values(0.3, 0.7, 0.1)),
+                gamma=rng.choice(grid_values(0.012, 0.028, 0.002)),
+            )
         else:
-            point = dict(beta=rng.choice(grid_values(0, 0.05, 0.005)), zeta=rng.choice(grid_values(0, 0.02, 0.005)),
-                         eta=0.0, k_h=0.5, gamma=rng.choice(grid_values(0.022, 0.036, 0.002)))
+            point = dict(
+                beta=rng.choice(grid_values(0, 0.05, 0.005)),
+                zeta=rng.choice(grid_values(0, 0.02, 0.005)),
+                eta=0.0,
+                k_h=0.5,
+                gamma=rng.choice(grid_values(0.022, 0.036, 0.002)),
+            )
         points.append({k: float(v) for k, v in point.items()})
     return points
 
@@ -64,8 +73,13 @@ def _timed(function, *args, **kwargs):
 
 
 def _summary(raw) -> dict:
-    return dict(closure=raw.closure_time, R=raw.r[:, 0].tolist(), time=raw.time.tolist(),
-                n_cells=int(raw.X.size - 1), estimate=raw.spatial_error_estimate)
+    return dict(
+        closure=raw.closure_time,
+        R=raw.r[:, 0].tolist(),
+        time=raw.time.tolist(),
+        n_cells=int(raw.X.size - 1),
+        estimate=raw.spatial_error_estimate,
+    )
 
 
 def _warm_up() -> None:
@@ -115,9 +129,20 @@ def _as_raw(summary: dict):
 
     R = np.asarray(summary["R"], float)
     r = R[:, None] if R.size else np.zeros((0, 1))
-    return RawRun(time=np.asarray(summary["time"], float), X=np.zeros(summary["n_cells"] + 1), r=r, v=r, f_er=r,
-                  f_eth=r, closure_time=summary["closure"], onset_time=math.nan, onset_X=math.nan,
-                  onset_radius=math.nan, n_steps=0, spatial_error_estimate=summary["estimate"])
+    return RawRun(
+        time=np.asarray(summary["time"], float),
+        X=np.zeros(summary["n_cells"] + 1),
+        r=r,
+        v=r,
+        f_er=r,
+        f_eth=r,
+        closure_time=summary["closure"],
+        onset_time=math.nan,
+        onset_X=math.nan,
+        onset_radius=math.nan,
+        n_steps=0,
+        spatial_error_estimate=summary["estimate"],
+    )
 
 
 def true_errors(run: dict, reference: dict) -> tuple[float, float]:
@@ -131,8 +156,10 @@ def _quantiles(values) -> str:
     values = np.asarray(values, float)
     if not values.size:
         return "(none)"
-    return (f"median {np.median(values):.2e}  99% {np.quantile(values, 0.99):.2e}  max {values.max():.2e}  "
-            f"(n = {values.size})")
+    return (
+        f"median {np.median(values):.2e}  99% {np.quantile(values, 0.99):.2e}  max {values.max():.2e}  "
+        f"(n = {values.size})"
+    )
 
 
 def report(path: Path) -> None:
@@ -141,8 +168,10 @@ def report(path: Path) -> None:
     consistent = [r for r in records if "failure" not in r["reference"] and "failure" not in r["controlled"]]
     ref_failed = [r for r in records if "failure" in r["reference"]]
     ctl_failed = [r for r in records if "failure" in r["controlled"]]
-    print(f"reference failed (SolverError) at {len(ref_failed)}, controlled at {len(ctl_failed)}; "
-          f"both at {sum('failure' in r['controlled'] for r in ref_failed)}")
+    print(
+        f"reference failed (SolverError) at {len(ref_failed)}, controlled at {len(ctl_failed)}; "
+        f"both at {sum('failure' in r['controlled'] for r in ref_failed)}"
+    )
     for r in ctl_failed:
         if "failure" not in r["reference"]:
             print("  controlled failed, reference did not:", r["params"], r["controlled"]["failure"][:160])
@@ -157,25 +186,34 @@ def report(path: Path) -> None:
         print(f"{name:10s} share of points above 0.5 %: {np.mean(errors.max(axis=1) > 5e-3):.4f}")
     errors = np.array([max(true_errors(r["controlled"], r["reference"])) for r in consistent])
     estimates = np.array([r["controlled"]["estimate"] for r in consistent])
-    checks = [max(true_errors(r["ref768"], r["reference"])) for r in records
-              if "ref768" in r and "failure" not in r["ref768"] and "failure" not in r["reference"]]
+    checks = [
+        max(true_errors(r["ref768"], r["reference"]))
+        for r in records
+        if "ref768" in r and "failure" not in r["ref768"] and "failure" not in r["reference"]
+    ]
     print(f"reference's own error (768 vs 1536 cells, the 1536 error is about a quarter): {_quantiles(checks)}")
     floor = 1e-4
     meaningful = errors > floor
     effectivity = estimates[meaningful] / errors[meaningful]
-    print(f"effectivity (estimate / true error) where the true error > {floor:g}: {_quantiles(effectivity)}; "
-          f"min {effectivity.min():.2f}; share in [0.5, 3]: {np.mean((effectivity >= 0.5) & (effectivity <= 3)):.3f}")
-    print(f"  where the true error <= {floor:g} (reference error comparable): "
-          f"estimates {_quantiles(estimates[~meaningful])}")
+    print(
+        f"effectivity (estimate / true error) where the true error > {floor:g}: {_quantiles(effectivity)}; "
+        f"min {effectivity.min():.2f}; share in [0.5, 3]: {np.mean((effectivity >= 0.5) & (effectivity <= 3)):.3f}"
+    )
+    print(
+        f"  where the true error <= {floor:g} (reference error comparable): "
+        f"estimates {_quantiles(estimates[~meaningful])}"
+    )
     cells = np.array([r["controlled"]["n_cells"] for r in consistent])
     values, counts = np.unique(cells, return_counts=True)
     print("meshes of the accepted runs:", ", ".join(f"{v}: {c}" for v, c in zip(values, counts, strict=True)))
     today = np.array([r["wall_today"] for r in records])
     controlled = np.array([r["wall_controlled"] for r in records])
-    print(f"mean wall time: today's fixed mesh {today.mean() * 1e3:.1f} ms, "
-          f"controlled {controlled.mean() * 1e3:.1f} ms, "
-          f"ratio {controlled.mean() / today.mean():.2f} (same processes, interleaved; median of the per-point "
-          f"ratios {np.median(controlled / today):.2f})")
+    print(
+        f"mean wall time: today's fixed mesh {today.mean() * 1e3:.1f} ms, "
+        f"controlled {controlled.mean() * 1e3:.1f} ms, "
+        f"ratio {controlled.mean() / today.mean():.2f} (same processes, interleaved; median of the per-point "
+        f"ratios {np.median(controlled / today):.2f})"
+    )
 
 
 def cost(n_points: int, seed: int, repeats: int) -> None:
@@ -189,13 +227,15 @@ def cost(n_points: int, seed: int, repeats: int) -> None:
         params = wf.Params(**point)
         run(params, 1.0, output_times=[], n_cells=8)  # the first run of a point is slower: not timed
         for _ in range(repeats):
-            for name in (("today", "controlled") if index % 2 else ("controlled", "today")):
+            for name in ("today", "controlled") if index % 2 else ("controlled", "today"):
                 start = time.process_time()
                 _timed(run, params, T_END, output_times=[], **(TODAY if name == "today" else {}))
                 totals[name] += time.process_time() - start
     n = n_points * repeats
-    print(f"{n_points} points x {repeats}: mean CPU time today's fixed mesh {totals['today'] / n * 1e3:.1f} ms, "
-          f"controlled {totals['controlled'] / n * 1e3:.1f} ms, ratio {totals['controlled'] / totals['today']:.2f}")
+    print(
+        f"{n_points} points x {repeats}: mean CPU time today's fixed mesh {totals['today'] / n * 1e3:.1f} ms, "
+        f"controlled {totals['controlled'] / n * 1e3:.1f} ms, ratio {totals['controlled'] / totals['today']:.2f}"
+    )
 
 
 def main() -> None:

@@ -46,8 +46,9 @@ def border_holds(params: wf.Params, dt: float = 0.1) -> tuple[bool, float]:
     F = np.zeros((raw.time.size, 2, 2))
     F[:, 0, 0], F[:, 1, 1] = raw.f_er[:, 0], raw.f_eth[:, 0]
     k = 2.0 / raw.r[:, 0]
-    margin = border_stability_margin(F, structure_tensor(params.k_h), params.mu, params.eta, params.tension_only,
-                                     params.border_tension * k)
+    margin = border_stability_margin(
+        F, structure_tensor(params.k_h), params.mu, params.eta, params.tension_only, params.border_tension * k
+    )
     t_loss, _ = first_loss(raw.time, margin)
     return math.isnan(t_loss), float(np.nanmin(margin))
 
@@ -78,8 +79,10 @@ def outcomes(params: wf.Params) -> dict[str, float]:
     front = layers[layers["layer"] == 1]
     closure = float(ds.attrs["closure_time"])
     horizon = closure if math.isfinite(closure) else float(ds.time[-1])
-    out = {k: float(ds.attrs[k]) for k in ("closure_time", "onset_time", "onset_radius",
-                                            "ellipticity_loss_time", "border_instability_time")}
+    out = {
+        k: float(ds.attrs[k])
+        for k in ("closure_time", "onset_time", "onset_radius", "ellipticity_loss_time", "border_instability_time")
+    }
     for fraction in (0.25, 0.5, 0.75):
         t = fraction * horizon
         out[f"front_velocity_{int(100 * fraction)}"] = float(np.interp(t, front["time"], front["velocity"]))
@@ -100,8 +103,11 @@ def main() -> None:
             for n in (96, 192):
                 r = loss_times(name, n)
                 report["loss_times"].setdefault(name, {})[n] = r
-                print(f"{name:<17} {n:>6}   {r['ellipticity_loss_time']:8.3f} {r['ellipticity_loss_X']:7.0f}"
-                      f"        {r['border_instability_time']:8.3f}      {r['closure_time']:8.3f}", flush=True)
+                print(
+                    f"{name:<17} {n:>6}   {r['ellipticity_loss_time']:8.3f} {r['ellipticity_loss_X']:7.0f}"
+                    f"        {r['border_instability_time']:8.3f}      {r['closure_time']:8.3f}",
+                    flush=True,
+                )
     print("\npreset            fiber law      tau* (mu um)")
     for name in names:
         for law in ("paper", "tension-only"):
@@ -111,17 +117,22 @@ def main() -> None:
     print("\npreset            model                        closure  onset   v_front at 25/50/75 % (um/h)")
     for name in names:
         tau = report["tau_star"][name]["tension-only"]
-        variants = {"paper": {}, "tension-only": {"fiber_law": "tension-only"},
-                    f"tension-only, tau*={tau:.3g}": {"fiber_law": "tension-only", "border_tension": tau}}
+        variants = {
+            "paper": {},
+            "tension-only": {"fiber_law": "tension-only"},
+            f"tension-only, tau*={tau:.3g}": {"fiber_law": "tension-only", "border_tension": tau},
+        }
         for label, changes in variants.items():
             r = outcomes(wf.preset(name, **changes))
             report["outcomes"].setdefault(name, {})[label] = r
             if "failed" in r:
                 print(f"{name:<17} {label:<28} failed: {r['failed']}")
                 continue
-            print(f"{name:<17} {label:<28} {r['closure_time']:7.2f} {r['onset_time']:6.2f}   "
-                  f"{r['front_velocity_25']:6.1f} {r['front_velocity_50']:6.1f} {r['front_velocity_75']:6.1f}",
-                  flush=True)
+            print(
+                f"{name:<17} {label:<28} {r['closure_time']:7.2f} {r['onset_time']:6.2f}   "
+                f"{r['front_velocity_25']:6.1f} {r['front_velocity_50']:6.1f} {r['front_velocity_75']:6.1f}",
+                flush=True,
+            )
     if args.json:
         with open(args.json, "w") as handle:
             json.dump(report, handle, indent=1)

@@ -22,8 +22,11 @@ import numpy as np
 import woundflow as wf
 from woundflow.fitting import LayerObservations, fit, synthesize
 
-AXES = {"beta": (0.0, 0.01, 0.02, 0.03, 0.04, 0.05), "eta": (0.0, 10.0, 25.0, 50.0),
-        "gamma": (0.016, 0.02, 0.024, 0.028, 0.032)}
+AXES = {
+    "beta": (0.0, 0.01, 0.02, 0.03, 0.04, 0.05),
+    "eta": (0.0, 10.0, 25.0, 50.0),
+    "gamma": (0.016, 0.02, 0.024, 0.028, 0.032),
+}
 #: The regularized model also fits the border tension (mu um).
 TENSION_AXIS = {"border_tension": (0.0, 100.0, 300.0)}
 
@@ -46,8 +49,16 @@ def main() -> None:
     report = {}
     for label, (changes, axes) in models.items():
         base = truth.replace(**changes)
-        result = fit(observations, base, axes, out_root / label.replace(" ", "").replace(",", "_"),
-                     figures=False, progress=False, n_starts=2, max_nfev=30)
+        result = fit(
+            observations,
+            base,
+            axes,
+            out_root / label.replace(" ", "").replace(",", "_"),
+            figures=False,
+            progress=False,
+            n_starts=2,
+            max_nfev=30,
+        )
         best = result.refined_best
         shift = {n: best["params"].get(n, 0.0) - getattr(truth, n) for n in axes}
         report[label] = {"best": best["params"], "error": best["error"], "shift": shift}

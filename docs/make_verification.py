@@ -26,9 +26,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import woundflow as wf  # noqa: E402
-from woundflow.solvers import linear  # noqa: E402
 from woundflow.analysis.material_points import layer_model_points, sample_at_material_points  # noqa: E402
 from woundflow.solvers import eulerian as eu  # noqa: E402
+from woundflow.solvers import linear  # noqa: E402
 from woundflow.solvers.lagrangian import run as run_lagrangian  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "figures" / "verification"
@@ -74,10 +74,10 @@ def space_study(p, ref, quick: bool) -> dict:
     run_lagrangian(p, 1.0, output_times=[])  # compile / load the numba cache first
     res = {"eulerian": [], "lagrangian": []}
     for n in e_pts:
-        raw, wall = timed(lambda: eu.run_eulerian(p, T_COMPARE, n_points=n, output_times=TIMES), repeats=5)
+        raw, wall = timed(lambda n=n: eu.run_eulerian(p, T_COMPARE, n_points=n, output_times=TIMES), repeats=5)
         res["eulerian"].append((n - 1, *errors(quantities(raw, p), ref), wall))
     for n in l_cells:
-        raw, wall = timed(lambda: run_lagrangian(p, T_COMPARE, n_cells=n, output_times=TIMES), repeats=5)
+        raw, wall = timed(lambda n=n: run_lagrangian(p, T_COMPARE, n_cells=n, output_times=TIMES), repeats=5)
         res["lagrangian"].append((n, *errors(quantities(raw, p), ref), wall))
     # and the time-converged Lagrangian (tight tolerance) for the pure space order
     res["lagrangian_tight"] = []
@@ -167,10 +167,17 @@ def plot_all(space: dict, tstudy: dict, gam: dict, relax: dict, drift: dict, num
     OUT.mkdir(parents=True, exist_ok=True)
     # 1. convergence in space
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
-    for ax, col, label in zip(axes, (1, 2), ("max |R - R_ref| (um), t <= 30 h", "max |v - v_ref| at the 10 layers (um/h)")):
+    for ax, col, label in zip(
+        axes, (1, 2), ("max |R - R_ref| (um), t <= 30 h", "max |v - v_ref| at the 10 layers (um/h)"), strict=False
+    ):
         for key, style in (("eulerian", "o-"), ("lagrangian_tight", "s-")):
             arr = np.array(space[key])
-            ax.loglog(arr[:, 0], arr[:, col], style, label=f"{key.split('_')[0]} (order {numbers['space_order'][key][col - 1]:.2f})")
+            ax.loglog(
+                arr[:, 0],
+                arr[:, col],
+                style,
+                label=f"{key.split('_')[0]} (order {numbers['space_order'][key][col - 1]:.2f})",
+            )
         n = np.array(space["eulerian"])[:, 0]
         ax.loglog(n, np.array(space["eulerian"])[0, col] * (n / n[0]) ** -2.0, "k:", label="slope -2")
         ax.set_xlabel("cells")
@@ -227,12 +234,23 @@ def plot_all(space: dict, tstudy: dict, gam: dict, relax: dict, drift: dict, num
     fig, ax = plt.subplots(figsize=(5.4, 3.8))
     for key, d in relax.items():
         name, mode = key.split("|")
-        ax.semilogy(d["t"], np.abs(d["ratio"]), "-" if mode == "held" else "--", label=f"{name}, front {mode} (fit {d['fit']:.1f} h)")
+        ax.semilogy(
+            d["t"],
+            np.abs(d["ratio"]),
+            "-" if mode == "held" else "--",
+            label=f"{name}, front {mode} (fit {d['fit']:.1f} h)",
+        )
     for name in ("reference", "control-nofiber", "control-fiber"):
         d = relax[f"{name}|held"]
         t = np.array(d["t"])
         ax.semilogy(t, np.exp(-t / d["tau"]), "k:", lw=1)
-        ax.annotate(f"exp(-t/tau), tau = {d['tau']:.1f} h", (t[-1], math.exp(-t[-1] / d["tau"])), fontsize=7, ha="right", va="bottom")
+        ax.annotate(
+            f"exp(-t/tau), tau = {d['tau']:.1f} h",
+            (t[-1], math.exp(-t[-1] / d["tau"])),
+            fontsize=7,
+            ha="right",
+            va="bottom",
+        )
     ax.set_xlabel("time since gamma = 0 (h)")
     ax.set_ylabel("sigma_dev(front) / value at switch")
     ax.legend(fontsize=7)
@@ -303,7 +321,12 @@ def main(argv: list[str] | None = None) -> None:
     plot_all(space, tstudy, gam, relax, drift, numbers)
     numbers["wall_s_total"] = time.perf_counter() - t0
     (OUT / "numbers.json").write_text(json.dumps(numbers, indent=1))
-    print(json.dumps({k: numbers[k] for k in ("space_order", "time_order", "gamma_slope", "cost_at_equal_error", "drift_max")}, indent=1))
+    print(
+        json.dumps(
+            {k: numbers[k] for k in ("space_order", "time_order", "gamma_slope", "cost_at_equal_error", "drift_max")},
+            indent=1,
+        )
+    )
     print(f"figures written to {OUT}")
 
 

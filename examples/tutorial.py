@@ -47,6 +47,8 @@ import pandas as pd
 import woundflow as wf
 from woundflow import plots
 from woundflow.cli import main as woundflow_cli
+from woundflow.experiments import piv as piv_tools
+from woundflow.experiments import tracks as track_tools
 from woundflow.io import save_dataset
 
 work = Path(os.environ.get("WOUNDFLOW_TUTORIAL_DIR") or tempfile.mkdtemp(prefix="woundflow-tutorial-"))
@@ -65,10 +67,42 @@ truth = wf.preset("treated-fiber", beta=0.015)
 flow = wf.simulate(truth, t_end=12.0, dt_output=0.5)
 flow_file = save_dataset(flow, work / "truth.nc")
 
-assert woundflow_cli(["synth-tracks", str(flow_file), "--format", "trackmate-csv", "--n-cells", "1500",
-                      "--noise", "1.0", "--seed", "1", "--out", str(work / "spots.csv")]) == 0
-assert woundflow_cli(["synth-piv", str(flow_file), "--format", "pivlab", "--spacing", "100", "--noise", "0.5",
-                      "--out", str(work / "pivlab")]) == 0
+assert (
+    woundflow_cli(
+        [
+            "synth-tracks",
+            str(flow_file),
+            "--format",
+            "trackmate-csv",
+            "--n-cells",
+            "1500",
+            "--noise",
+            "1.0",
+            "--seed",
+            "1",
+            "--out",
+            str(work / "spots.csv"),
+        ]
+    )
+    == 0
+)
+assert (
+    woundflow_cli(
+        [
+            "synth-piv",
+            str(flow_file),
+            "--format",
+            "pivlab",
+            "--spacing",
+            "100",
+            "--noise",
+            "0.5",
+            "--out",
+            str(work / "pivlab"),
+        ]
+    )
+    == 0
+)
 print(sorted(p.name for p in (work / "pivlab").iterdir())[:3], "...")
 
 # %% [markdown]
@@ -79,8 +113,6 @@ print(sorted(p.name for p in (work / "pivlab").iterdir())[:3], "...")
 # PIVlab, OpenPIV and CSV fields (velocities `vx`, `vy` in um/h on a grid).
 
 # %%
-from woundflow.experiments import piv as piv_tools
-from woundflow.experiments import tracks as track_tools
 
 spots = track_tools.read_tracks(work / "spots.csv")
 print(spots.head())
@@ -114,9 +146,27 @@ print(rings["areal_rate"].isel(time=-1).to_series().dropna().head())
 # `woundflow fit layers.csv --base treated-fiber --param beta=... --param gamma=... --out fit`.
 
 # %%
-assert woundflow_cli(["fit", str(work / "layers.csv"), "--base", "treated-fiber",
-                      "--param", "beta=0.005:0.025:0.005", "--param", "gamma=0.020:0.028:0.004",
-                      "--workers", "1", "--no-progress", "--no-figures", "--out", str(work / "fit")]) == 0
+assert (
+    woundflow_cli(
+        [
+            "fit",
+            str(work / "layers.csv"),
+            "--base",
+            "treated-fiber",
+            "--param",
+            "beta=0.005:0.025:0.005",
+            "--param",
+            "gamma=0.020:0.028:0.004",
+            "--workers",
+            "1",
+            "--no-progress",
+            "--no-figures",
+            "--out",
+            str(work / "fit"),
+        ]
+    )
+    == 0
+)
 summary = json.loads((work / "fit" / "fit.json").read_text())
 best = summary["refined_best"]["params"]
 errors = (summary.get("uncertainty") or {}).get("standard_errors", {})
@@ -147,7 +197,26 @@ print(run.attrs["onset_time"], "h: onset of the front constriction")
 # (here a coarse 3 x 3 slice to 60 h; `woundflow map --paper` draws the paper's).
 
 # %%
-assert woundflow_cli(["map", "--base", "treated-fiber", "--x", "beta=0:0.02:0.01", "--y", "eta=10:30:10",
-                      "--t-end", "60", "--workers", "1", "--no-progress", "--out", str(work / "map")]) == 0
+assert (
+    woundflow_cli(
+        [
+            "map",
+            "--base",
+            "treated-fiber",
+            "--x",
+            "beta=0:0.02:0.01",
+            "--y",
+            "eta=10:30:10",
+            "--t-end",
+            "60",
+            "--workers",
+            "1",
+            "--no-progress",
+            "--out",
+            str(work / "map"),
+        ]
+    )
+    == 0
+)
 table = pd.read_csv(work / "map" / "results.csv")
 print(table[["beta", "eta", "closure_time", "onset_time"]].round(2))

@@ -63,7 +63,8 @@ def test_relative_differences_of_R_and_closure():
 def test_field_difference_sees_what_cancels_in_R():
     X_coarse, X_fine = np.array([850.0, 1275.0, 1700.0]), np.array([850.0, 1062.5, 1275.0, 1487.5, 1700.0])
     coarse = _fake_run([0.0, 1.0], [850.0, 400.0], math.nan)._replace(
-        X=X_coarse, r=np.array([X_coarse, [400.0, 1000.0, 1700.0]]))
+        X=X_coarse, r=np.array([X_coarse, [400.0, 1000.0, 1700.0]])
+    )
     fine_r = np.array([X_fine, [400.0, 800.0, 1010.0, 1400.0, 1700.0]])
     fine = coarse._replace(X=X_fine, r=fine_r)
     # Same R(t); the middle node (shared by both meshes) differs by 10 um, relative to R = 400 um.

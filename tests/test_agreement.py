@@ -194,9 +194,7 @@ def _breakdown_time(run) -> float:
     return math.nan
 
 
-def assert_agreement_where_solutions_exist(
-    params, t_end: float = 48.0, n_euler: int = 101, n_lagr: int = 48
-) -> None:
+def assert_agreement_where_solutions_exist(params, t_end: float = 48.0, n_euler: int = 101, n_lagr: int = 48) -> None:
     """Both methods agree, unless the model solution breaks down (then the point is skipped).
 
     At extreme points (no fluidity, stiff fibers, k_H near 0.6, in compression) the front
@@ -218,7 +216,10 @@ def assert_agreement_where_solutions_exist(
 def test_both_methods_report_the_breakdown():
     p = wf.Params(beta=0.0, zeta=0.0, eta=79.0, k_h=0.625, gamma=0.015625)
     t_e = [_breakdown_time(lambda n=n: run_eulerian(p, 48.0, n_points=n, output_times=[])) for n in (101, 201, 401)]
-    t_l = [_breakdown_time(lambda n=n: run_lagrangian(p, 48.0, n_cells=n, tol=L_TOL, output_times=[])) for n in (48, 96, 192)]
+    t_l = [
+        _breakdown_time(lambda n=n: run_lagrangian(p, 48.0, n_cells=n, tol=L_TOL, output_times=[]))
+        for n in (48, 96, 192)
+    ]
     assert np.all(np.isfinite(t_e)) and np.all(np.isfinite(t_l)), (t_e, t_l)
     # a singularity, not a smooth solution: the detected times spread (measured E 35.4 to
     # 35.8 h, L 35.5 to 36.4 h); the check is that both stop there instead of answering.

@@ -53,8 +53,22 @@ def test_figures_with_overrides_and_measured_data(tmp_path, monkeypatch):
     data_path = tmp_path / "measured.csv"
     measured.to_csv(data_path, index=False)
     out = tmp_path / "figs"
-    code = main(["figures", "--preset", "reference", "--set", "beta=0.02", "--out", str(out),
-                 "--format", "pdf", "--data", str(data_path), "--no-progress"])
+    code = main(
+        [
+            "figures",
+            "--preset",
+            "reference",
+            "--set",
+            "beta=0.02",
+            "--out",
+            str(out),
+            "--format",
+            "pdf",
+            "--data",
+            str(data_path),
+            "--no-progress",
+        ]
+    )
     assert code == 0
     index = assert_index_matches_files(out)
     stems = {name.rsplit(".", 1)[0] for name in index["file"]}
@@ -73,8 +87,10 @@ def test_paper_set_with_a_subset_of_figures(tmp_path, monkeypatch, capsys):
     code = main(["figures", "--paper", "--out", str(out), "--format", "png", "--data", f"control={data_path}"])
     assert code == 0
     index = assert_index_matches_files(out)
-    assert set(index.loc[~index["figure"].isin(["table", "dataset"]), "file"]) == {"Fig1c-decay-distances.png",
-                                                                                   "Fig7-kH.png"}
+    assert set(index.loc[~index["figure"].isin(["table", "dataset"]), "file"]) == {
+        "Fig1c-decay-distances.png",
+        "Fig7-kH.png",
+    }
     assert len(index[index["figure"] == "table"]) == 2 * len(paper.PAPER_RUNS)
     assert len(index[index["figure"] == "dataset"]) == len(paper.PAPER_RUNS)
     err = capsys.readouterr().err
@@ -105,8 +121,7 @@ def test_bad_input_is_one_clear_error(tmp_path, capsys, args, message):
 def test_bad_data_file_names_file_row_and_column(tmp_path, capsys):
     bad = tmp_path / "bad.csv"
     bad.write_text("layer,time,velocity,radius\n1,0,10,900\n2,-1,8,950\n")
-    code = main(["figures", "--preset", "reference", "--out", str(tmp_path / "o"), "--data", str(bad),
-                 "--no-progress"])
+    code = main(["figures", "--preset", "reference", "--out", str(tmp_path / "o"), "--data", str(bad), "--no-progress"])
     assert code == 2
     err = capsys.readouterr().err
     assert "bad.csv" in err and "row 2" in err and "'time'" in err

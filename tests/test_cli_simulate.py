@@ -8,8 +8,22 @@ from woundflow.io import load_dataset
 
 def test_simulate_writes_dataset_and_figure(tmp_path, capsys):
     out, fig = tmp_path / "run.nc", tmp_path / "run.png"
-    code = main(["simulate", "--preset", "treated-fiber", "--set", "beta=0.02", "--t-end", "12",
-                 "--out", str(out), "--plot", str(fig), "--no-progress"])
+    code = main(
+        [
+            "simulate",
+            "--preset",
+            "treated-fiber",
+            "--set",
+            "beta=0.02",
+            "--t-end",
+            "12",
+            "--out",
+            str(out),
+            "--plot",
+            str(fig),
+            "--no-progress",
+        ]
+    )
     assert code == 0
     text = capsys.readouterr().out
     assert "closure time" in text and "constriction onset" in text and "front velocity" in text
@@ -89,14 +103,52 @@ def test_help_prints_bracketed_words_as_written(capsys):
 
 def test_simulate_from_fit_runs_the_best_fit(tmp_path):
     data = tmp_path / "data.csv"
-    assert main(["synth", "--preset", "treated-fiber", "--set", "beta=0.02", "--set", "r_out=1500",
-                 "--times", "1:8:1", "--out", str(data)]) == 0
+    assert (
+        main(
+            [
+                "synth",
+                "--preset",
+                "treated-fiber",
+                "--set",
+                "beta=0.02",
+                "--set",
+                "r_out=1500",
+                "--times",
+                "1:8:1",
+                "--out",
+                str(data),
+            ]
+        )
+        == 0
+    )
     fit_dir = tmp_path / "fit"
-    assert main(["fit", str(data), "--base", "treated-fiber", "--set", "r_out=1500", "--param", "beta=0.01,0.02,0.03",
-                 "--no-refine", "--no-figures", "--workers", "1", "--no-progress", "--out", str(fit_dir)]) == 0
+    assert (
+        main(
+            [
+                "fit",
+                str(data),
+                "--base",
+                "treated-fiber",
+                "--set",
+                "r_out=1500",
+                "--param",
+                "beta=0.01,0.02,0.03",
+                "--no-refine",
+                "--no-figures",
+                "--workers",
+                "1",
+                "--no-progress",
+                "--out",
+                str(fit_dir),
+            ]
+        )
+        == 0
+    )
     out = tmp_path / "best.nc"
-    assert main(["simulate", "--from-fit", str(fit_dir / "fit.json"), "--t-end", "2", "--out", str(out),
-                 "--no-progress"]) == 0
+    assert (
+        main(["simulate", "--from-fit", str(fit_dir / "fit.json"), "--t-end", "2", "--out", str(out), "--no-progress"])
+        == 0
+    )
     ds = load_dataset(out)
     assert ds.attrs["beta"] == 0.02 and ds.attrs["r_out"] == 1500.0 and ds.attrs["eta"] == 20.0
 

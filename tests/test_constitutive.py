@@ -72,7 +72,7 @@ def test_tangent_matches_finite_differences(f_er, f_eth, mu, eta, k_h):
         (plus_t[1] - minus_t[1]) / (2 * h),
     )
     scale = 1 + max(abs(x) for x in fd)
-    for exact, approx in zip(tangent, fd):
+    for exact, approx in zip(tangent, fd, strict=False):
         assert exact == pytest.approx(approx, abs=1e-5 * scale)
 
 

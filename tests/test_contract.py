@@ -94,8 +94,14 @@ def test_empty_output_times_keep_only_the_closure_frame():
 
 def test_progress_callback_sees_every_output_interval():
     seen = []
-    wf.simulate(wf.preset("reference"), 3.0, method="eulerian", n_points=41, dt_output=1.0,
-                progress=lambda t, R: seen.append((t, R)))
+    wf.simulate(
+        wf.preset("reference"),
+        3.0,
+        method="eulerian",
+        n_points=41,
+        dt_output=1.0,
+        progress=lambda t, R: seen.append((t, R)),
+    )
     assert [t for t, _ in seen] == [1.0, 2.0, 3.0]
     assert all(R < wf.preset("reference").r0 for _, R in seen)
 

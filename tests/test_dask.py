@@ -22,8 +22,9 @@ def cluster():
 
     # One retry of a task whose worker died: a crashing point is failed quickly.
     with dask.config.set({"distributed.scheduler.allowed-failures": 1}):
-        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                      dashboard_address=None, silence_logs=40) as local:
+        with distributed.LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None, silence_logs=40
+        ) as local:
             with distributed.Client(local) as client:
                 yield local, client
 
@@ -45,8 +46,15 @@ def test_killed_worker_mid_sweep_loses_nothing(cluster, tmp_path):
             os.kill(pid, signal.SIGKILL)
             killed.append(pid)
 
-    result = run_points(points, tmp_path / "dask", StandInOutcomes(delay=0.02), client=client, chunk_size=5,
-                        progress=False, on_records=kill_one_worker)
+    result = run_points(
+        points,
+        tmp_path / "dask",
+        StandInOutcomes(delay=0.02),
+        client=client,
+        chunk_size=5,
+        progress=False,
+        on_records=kill_one_worker,
+    )
     assert killed and killed[0] not in client.run(os.getpid).values()  # it did die (and was replaced)
     assert result.n_computed == len(points) and (result.table["status"] == "done").all()
     reference = run_points(points, tmp_path / "serial", StandInOutcomes(), workers=1, progress=False).table
@@ -60,15 +68,16 @@ def test_point_killing_its_workers_is_failed_and_the_rest_completes(cluster, tmp
     local, client = cluster
     every = _points()
     points = every[:10] + every[25:27] + every[40:50]  # two points with beta = 0.005
-    result = run_points(points, tmp_path, StandInOutcomes(crash_beta=0.005), client=client, chunk_size=4,
-                        progress=False)
+    result = run_points(
+        points, tmp_path, StandInOutcomes(crash_beta=0.005), client=client, chunk_size=4, progress=False
+    )
     table = result.table
     crashed = table["beta"] == 0.005
     assert crashed.sum() == 2
     assert (table.loc[crashed, "status"] == "failed").all()
     assert table.loc[crashed, "message"].str.contains("KilledWorker").all()
     assert (table.loc[~crashed, "status"] == "done").all()
-    expected = [StandInOutcomes()(p)["closure_time"] for p, bad in zip(points, crashed) if not bad]
+    expected = [StandInOutcomes()(p)["closure_time"] for p, bad in zip(points, crashed, strict=False) if not bad]
     np.testing.assert_array_equal(table.loc[~crashed, "closure_time"], expected)
 
 
@@ -76,12 +85,23 @@ def test_cli_sweep_on_a_scheduler_address_matches_local(cluster, tmp_path):
     from woundflow.cli import main
 
     local, client = cluster
-    args = ["sweep", "--base", "reference", "--param", "beta=0,0.03", "--param", "eta=0,50", "--t-end", "60",
-            "--no-progress"]
+    args = [
+        "sweep",
+        "--base",
+        "reference",
+        "--param",
+        "beta=0,0.03",
+        "--param",
+        "eta=0,50",
+        "--t-end",
+        "60",
+        "--no-progress",
+    ]
     assert main([*args, "--scheduler", local.scheduler_address, "--out", str(tmp_path / "dask")]) == 0
     assert main([*args, "--workers", "1", "--out", str(tmp_path / "here")]) == 0
-    pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "dask" / "results.csv"),
-                                  pd.read_csv(tmp_path / "here" / "results.csv"))
+    pd.testing.assert_frame_equal(
+        pd.read_csv(tmp_path / "dask" / "results.csv"), pd.read_csv(tmp_path / "here" / "results.csv")
+    )
 
 
 def test_unreachable_scheduler_is_a_clear_error():

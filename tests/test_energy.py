@@ -16,7 +16,7 @@ def budgets():
 
 def test_energy_balance_closes_and_converges(budgets):
     errors, planar = [], []
-    for n, e in budgets.items():
+    for _n, e in budgets.items():
         change = (e["elastic_energy"] - e["elastic_energy"][0]).values
         errors.append(np.abs(change - e["energy_from_rates"].values).max() / np.abs(change).max())
         planar.append(np.abs(e["planar_stress_power"] / e["planar_stress_power_scale"]).values[1:].max())

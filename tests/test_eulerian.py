@@ -15,10 +15,10 @@ import pytest
 
 import woundflow as wf
 from woundflow import constitutive
-from woundflow.solvers import linear
 from woundflow.errors import ParameterError, SolverError
 from woundflow.fields import VARIABLE_UNITS
 from woundflow.solvers import eulerian as eu
+from woundflow.solvers import linear
 
 
 def observed_order(errors: list[float], ratio: float = 2.0) -> np.ndarray:
@@ -74,7 +74,7 @@ def test_discrete_constraint_is_differentiated_exactly():
     eps = 1e-5
 
     def shifted(sign):
-        return eu.EulerianState(*(x + sign * eps * dx for x, dx in zip(state, k[:4])))
+        return eu.EulerianState(*(x + sign * eps * dx for x, dx in zip(state, k[:4], strict=False)))
 
     d_res = (eu.equilibrium_residual(p, shifted(+1)) - eu.equilibrium_residual(p, shifted(-1))) / (2 * eps)
     res = eu.equilibrium_residual(p, state)
@@ -206,8 +206,10 @@ def test_space_order_on_all_presets(name):
     p = wf.preset(name)
     times = np.arange(0.0, 24.01, 2.0)
     runs = [eu.run_eulerian(p, 24.0, n_points=n, output_times=times) for n in (51, 101, 201, 401, 801)]
-    q = [np.concatenate((r.r[:, 0], sample_at_material_points(r.X, r.v, layer_model_points(p.r0)).ravel())) for r in runs]
-    diffs = [np.max(np.abs(a - b)) for a, b in zip(q[:-1], q[1:])]
+    q = [
+        np.concatenate((r.r[:, 0], sample_at_material_points(r.X, r.v, layer_model_points(p.r0)).ravel())) for r in runs
+    ]
+    diffs = [np.max(np.abs(a - b)) for a, b in zip(q[:-1], q[1:], strict=False)]
     orders = observed_order(diffs)
     assert np.all(orders[-2:] > 1.8), (diffs, orders)
 

@@ -57,9 +57,25 @@ def test_mask_stacks_on_disk_and_the_border_command(tmp_path):
     masks = read_mask_stack(path)
     assert masks.shape == (3, 300, 320) and masks.dtype == bool
     from woundflow import cli
+
     out = tmp_path / "border.csv"
-    assert cli.main(["border", str(path), "--pixel-size", "0.5", "--frame-interval", "0.25", "--out", str(out),
-                     "--plot", str(tmp_path / "border.png")]) == 0
+    assert (
+        cli.main(
+            [
+                "border",
+                str(path),
+                "--pixel-size",
+                "0.5",
+                "--frame-interval",
+                "0.25",
+                "--out",
+                str(out),
+                "--plot",
+                str(tmp_path / "border.png"),
+            ]
+        )
+        == 0
+    )
     table = pd.read_csv(out)
     np.testing.assert_allclose(table["equivalent_radius"], 0.5 * np.array(radii), rtol=0.01)
     np.testing.assert_allclose(table["time"], [0.0, 0.25, 0.5])

@@ -22,8 +22,14 @@ def _assert_linear_field(rates: xr.Dataset) -> None:
     valid = np.isfinite(rates["vx"].to_numpy())
     assert valid.sum() >= 11
     assert np.isfinite(rates["D_xx"].to_numpy()).sum() >= valid.sum() - 2  # masked neighbours only
-    for name, value in (("D_xx", D_XX), ("D_yy", D_YY), ("D_xy", D_XY), ("areal_rate", D_XX + D_YY),
-                        ("iso_rate", (D_XX + D_YY) / 2), ("ext_rate", np.hypot((D_XX - D_YY) / 2, D_XY))):
+    for name, value in (
+        ("D_xx", D_XX),
+        ("D_yy", D_YY),
+        ("D_xy", D_XY),
+        ("areal_rate", D_XX + D_YY),
+        ("iso_rate", (D_XX + D_YY) / 2),
+        ("ext_rate", np.hypot((D_XX - D_YY) / 2, D_XY)),
+    ):
         values = rates[name].to_numpy()
         np.testing.assert_allclose(values[np.isfinite(values)], value, rtol=1e-6, err_msg=name)
     angle = np.degrees(0.5 * np.arctan2(2 * D_XY, D_XX - D_YY))
@@ -68,8 +74,19 @@ def _pivlab_grid():
 
 def test_pivlab_mat_single_frame_and_session_export(tmp_path):
     x, y, u, v = _pivlab_grid()
-    savemat(tmp_path / "frame.mat", {"x": x, "y": y, "u": u, "v": v, "typevector": np.ones_like(u),
-                                     "calxy": 1.0, "caluv": 1.0, "info": "units are px respectively px/frame"})
+    savemat(
+        tmp_path / "frame.mat",
+        {
+            "x": x,
+            "y": y,
+            "u": u,
+            "v": v,
+            "typevector": np.ones_like(u),
+            "calxy": 1.0,
+            "caluv": 1.0,
+            "info": "units are px respectively px/frame",
+        },
+    )
     frames = pv.read_piv(tmp_path / "frame.mat", pixel_size=PIXEL, frame_interval=DT)
     _assert_linear_field(pv.strain_rates(frames))
     n = 3
@@ -82,13 +99,20 @@ def test_pivlab_mat_single_frame_and_session_export(tmp_path):
 
     typevector = np.ones_like(u)
     typevector[1, 2] = 0
-    savemat(tmp_path / "session.mat", {
-        "x": cells([x] * n), "y": cells([y] * n),
-        "u_original": cells([u * 0] * n), "v_original": cells([v * 0] * n),
-        "u_filtered": cells([u * (k + 1) for k in range(n)]), "v_filtered": cells([v * (k + 1) for k in range(n)]),
-        "typevector_filtered": cells([typevector] * n),
-        "units": np.array([["px", "px/frame"]], dtype=object), "calxy": 1.0,
-    })
+    savemat(
+        tmp_path / "session.mat",
+        {
+            "x": cells([x] * n),
+            "y": cells([y] * n),
+            "u_original": cells([u * 0] * n),
+            "v_original": cells([v * 0] * n),
+            "u_filtered": cells([u * (k + 1) for k in range(n)]),
+            "v_filtered": cells([v * (k + 1) for k in range(n)]),
+            "typevector_filtered": cells([typevector] * n),
+            "units": np.array([["px", "px/frame"]], dtype=object),
+            "calxy": 1.0,
+        },
+    )
     piv = pv.read_piv(tmp_path / "session.mat", pixel_size=PIXEL, frame_interval=DT, t0=2.0)
     np.testing.assert_allclose(piv["time"], [2.0, 2.25, 2.5])
     rates = pv.strain_rates(piv)
@@ -138,8 +162,12 @@ def test_azimuthal_averages_of_analytic_radial_and_rotating_flows():
     axis = np.arange(-400.0, 405.0, 10.0)
     rho = np.hypot(*np.meshgrid(axis, axis)).ravel()
     edges = np.arange(0.0, rho.max() + 20.0, 20.0)
-    exact = np.array([np.mean(b / rho[(rho >= lo) & (rho < lo + 20.0) & (rho >= 100.0)]) if lo >= 100.0 else np.nan
-                      for lo in edges[:-1]])
+    exact = np.array(
+        [
+            np.mean(b / rho[(rho >= lo) & (rho < lo + 20.0) & (rho >= 100.0)]) if lo >= 100.0 else np.nan
+            for lo in edges[:-1]
+        ]
+    )
     np.testing.assert_allclose(prof["v_r"].to_numpy()[0][inner], exact[inner], rtol=1e-12)
 
 
@@ -166,9 +194,26 @@ def test_bad_piv_data_is_a_clear_error(tmp_path):
 
 def test_piv_command_writes_rates_profiles_and_figures(tmp_path):
     from woundflow import cli
+
     out = tmp_path / "out"
-    code = cli.main(["piv", str(DATA / "pivlab_px_0001.txt"), str(DATA / "pivlab_px_0001.txt"), "--pixel-size", "2",
-                     "--frame-interval", "0.25", "--center", "80,64", "--dr", "40", "--out", str(out), "--plot"])
+    code = cli.main(
+        [
+            "piv",
+            str(DATA / "pivlab_px_0001.txt"),
+            str(DATA / "pivlab_px_0001.txt"),
+            "--pixel-size",
+            "2",
+            "--frame-interval",
+            "0.25",
+            "--center",
+            "80,64",
+            "--dr",
+            "40",
+            "--out",
+            str(out),
+            "--plot",
+        ]
+    )
     assert code == 0
     with xr.open_dataset(out / "strain_rates.nc", engine="h5netcdf") as rates:
         np.testing.assert_allclose(rates["D_xy"], D_XY, rtol=1e-6)

@@ -9,12 +9,12 @@ import pandas as pd
 import pytest
 
 import woundflow as wf
+from woundflow import cli
 from woundflow.analysis.material_points import layer_model_points
 from woundflow.experiments import piv as pv
 from woundflow.experiments import synthetic as sy
 from woundflow.experiments import tracks as tr
 from woundflow.io.datasets import save_dataset
-from woundflow import cli
 from woundflow.io.layers import read_layer_table
 
 # the prescribed test flow of synthetic.kinematic_dataset (treated-fiber geometry)
@@ -132,8 +132,10 @@ def test_synthetic_piv_reproduces_the_areal_rate_profile(flow):
     at_radius = sy.model_profile(flow, "areal_rate", prof["radius_mean"].to_numpy(), prof["time"].to_numpy())
     np.testing.assert_allclose(prof["areal_rate"].to_numpy()[inside], at_radius[inside], atol=0.01 * scale)
     # the model's extension: (D_rr - D_thth)/2 = (dv/dr - v/r)/2
-    radial_ext = 0.5 * (sy.model_profile(flow, "dv_dr", prof["radius_mean"].to_numpy(), prof["time"].to_numpy())
-                        - sy.model_profile(flow, "v_over_r", prof["radius_mean"].to_numpy(), prof["time"].to_numpy()))
+    radial_ext = 0.5 * (
+        sy.model_profile(flow, "dv_dr", prof["radius_mean"].to_numpy(), prof["time"].to_numpy())
+        - sy.model_profile(flow, "v_over_r", prof["radius_mean"].to_numpy(), prof["time"].to_numpy())
+    )
     np.testing.assert_allclose(prof["radial_extension"].to_numpy()[inside], radial_ext[inside], atol=0.01 * scale)
 
 
@@ -150,6 +152,7 @@ def test_noisy_synthetic_piv_stays_within_the_noise(flow):
 
 def test_synthetic_commands_feed_the_analysis_commands(flow, tmp_path):
     from woundflow import cli
+
     sim = save_dataset(flow.isel(time=slice(0, 13)), tmp_path / "flow.nc")
     tracks = tmp_path / "tracks.csv"
     assert cli.main(["synth-tracks", str(sim), "--out", str(tracks), "--n-cells", "600", "--noise", "0"]) == 0
@@ -170,8 +173,23 @@ def test_synthetic_commands_feed_the_analysis_commands(flow, tmp_path):
     direct = sy.synthetic_piv(flow.isel(time=slice(0, 13)), spacing=50.0, noise=0.5, seed=0)
     np.testing.assert_allclose(read_back["vx"], direct["vx"], rtol=1e-6, atol=1e-9)
     openpiv = tmp_path / "openpiv"
-    assert cli.main(["synth-piv", str(sim), "--out", str(openpiv), "--format", "openpiv", "--spacing", "50",
-                     "--pixel-size", "2"]) == 0
+    assert (
+        cli.main(
+            [
+                "synth-piv",
+                str(sim),
+                "--out",
+                str(openpiv),
+                "--format",
+                "openpiv",
+                "--spacing",
+                "50",
+                "--pixel-size",
+                "2",
+            ]
+        )
+        == 0
+    )
     read_back = pv.read_piv(sorted(openpiv.glob("*.txt")), "openpiv", pixel_size=2.0, frame_interval=0.5)
     np.testing.assert_allclose(read_back["vy"], direct["vy"], rtol=1e-5, atol=1e-6)
 
@@ -195,8 +213,15 @@ def test_end_to_end_on_the_solver(tmp_path):
     assert np.nanmax(np.abs(prof["areal_rate"].to_numpy() - model_rate)[inside]) < 0.05 * scale
 
 
-@pytest.mark.parametrize("format, extra", [("csv", []), ("trackmate-csv", []), ("trackmate-xml", []),
-                                           ("trackpy", ["--pixel-size", "0.65", "--frame-interval", "0.5"])])
+@pytest.mark.parametrize(
+    "format, extra",
+    [
+        ("csv", []),
+        ("trackmate-csv", []),
+        ("trackmate-xml", []),
+        ("trackpy", ["--pixel-size", "0.65", "--frame-interval", "0.5"]),
+    ],
+)
 def test_synthetic_tracks_in_every_format_read_back_to_the_same_layers(tmp_path, format, extra):
     sim = tmp_path / "sim.nc"
     assert cli.main(["simulate", "-p", "treated-fiber", "--t-end", "4", "--out", str(sim), "--no-progress"]) == 0
@@ -205,12 +230,32 @@ def test_synthetic_tracks_in_every_format_read_back_to_the_same_layers(tmp_path,
         suffix = ".xml" if fmt == "trackmate-xml" else ".csv"
         tracks = tmp_path / f"tracks-{fmt}{suffix}"
         pixel = ["--pixel-size", "0.65"] if fmt == "trackpy" else []
-        assert cli.main(["synth-tracks", str(sim), "--format", fmt, *pixel, "--n-cells", "300", "--noise", "0.5",
-                         "--out", str(tracks)]) == 0
+        assert (
+            cli.main(
+                [
+                    "synth-tracks",
+                    str(sim),
+                    "--format",
+                    fmt,
+                    *pixel,
+                    "--n-cells",
+                    "300",
+                    "--noise",
+                    "0.5",
+                    "--out",
+                    str(tracks),
+                ]
+            )
+            == 0
+        )
         out = tmp_path / f"layers-{fmt}.csv"
         read_extra = extra if fmt == format else []
-        assert cli.main(["tracks", str(tracks), *read_extra, "--center", "1700,1700", "--radius", "850",
-                         "--out", str(out)]) == 0
+        assert (
+            cli.main(
+                ["tracks", str(tracks), *read_extra, "--center", "1700,1700", "--radius", "850", "--out", str(out)]
+            )
+            == 0
+        )
         layers[fmt] = read_layer_table(out)
     np.testing.assert_allclose(layers[format]["velocity"], layers["csv"]["velocity"], rtol=1e-5, atol=1e-4)
     np.testing.assert_array_equal(layers[format]["n_cells"], layers["csv"]["n_cells"])

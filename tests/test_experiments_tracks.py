@@ -148,7 +148,9 @@ def test_partial_data_is_reported_not_averaged():
 
 def test_late_tracks_and_tracks_in_the_gap_are_reported():
     t = np.arange(4) * 0.5
-    frames = [pd.DataFrame({"track_id": k, "t": t, "x": 100.0 + r0 - t, "y": 100.0}) for k, r0 in enumerate((55, 58, 61))]
+    frames = [
+        pd.DataFrame({"track_id": k, "t": t, "x": 100.0 + r0 - t, "y": 100.0}) for k, r0 in enumerate((55, 58, 61))
+    ]
     late = pd.DataFrame({"track_id": 9, "t": t[1:], "x": 157.0 - t[1:], "y": 100.0})
     inside = pd.DataFrame({"track_id": 10, "t": t, "x": 120.0, "y": 100.0})
     spots = pd.concat(frames + [late, inside], ignore_index=True)
@@ -204,9 +206,28 @@ def test_tracks_command_writes_a_table_that_fit_reads(tmp_path):
     from woundflow import cli
 
     out = tmp_path / "layers.csv"
-    code = cli.main(["tracks", str(DATA / "trackmate_spots_v7.csv"), "--center", "100,100", "--radius", "50",
-                     "--n-layers", "2", "--layer-width", "20", "--min-cells", "1", "--condition", "control",
-                     "--out", str(out), "--plot", str(tmp_path / "layers.png")])
+    code = cli.main(
+        [
+            "tracks",
+            str(DATA / "trackmate_spots_v7.csv"),
+            "--center",
+            "100,100",
+            "--radius",
+            "50",
+            "--n-layers",
+            "2",
+            "--layer-width",
+            "20",
+            "--min-cells",
+            "1",
+            "--condition",
+            "control",
+            "--out",
+            str(out),
+            "--plot",
+            str(tmp_path / "layers.png"),
+        ]
+    )
     assert code == 0
     table = read_layer_table(out)
     np.testing.assert_allclose(table.loc[table["layer"] == 1, "velocity"], 5.0, rtol=1e-5)
@@ -214,13 +235,42 @@ def test_tracks_command_writes_a_table_that_fit_reads(tmp_path):
     assert (tmp_path / "layers.png").stat().st_size > 0
     rows, cols = np.mgrid[0:400, 0:400]  # 0.5 um pixels: gap of radius 50 um at (100, 100) um
     tifffile.imwrite(tmp_path / "first.tif", (((cols - 200) ** 2 + (rows - 200) ** 2) <= 100**2).astype(np.uint8) * 255)
-    code = cli.main(["tracks", str(DATA / "trackmate_model.xml"), "--mask", str(tmp_path / "first.tif"),
-                     "--n-layers", "2", "--layer-width", "20", "--min-cells", "1", "--out", str(out)])
+    code = cli.main(
+        [
+            "tracks",
+            str(DATA / "trackmate_model.xml"),
+            "--mask",
+            str(tmp_path / "first.tif"),
+            "--n-layers",
+            "2",
+            "--layer-width",
+            "20",
+            "--min-cells",
+            "1",
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 0  # the mask's pixel size comes from the XML's ImageData (0.5 um)
     np.testing.assert_allclose(read_layer_table(out).query("layer == 1")["velocity"], [5.0, 5.0, 6.0, 6.0], rtol=1e-3)
     # a calibrated CSV gives no pixel size for the mask; --pixel-size would rescale the positions
-    assert cli.main(["tracks", str(DATA / "tracks_plain.csv"), "--mask", str(tmp_path / "first.tif"),
-                     "--out", str(out)]) == 2
-    assert cli.main(["tracks", str(DATA / "trackmate_spots_v7.csv"), "--mask", str(tmp_path / "first.tif"),
-                     "--pixel-size", "0.5", "--out", str(out)]) == 2
+    assert (
+        cli.main(["tracks", str(DATA / "tracks_plain.csv"), "--mask", str(tmp_path / "first.tif"), "--out", str(out)])
+        == 2
+    )
+    assert (
+        cli.main(
+            [
+                "tracks",
+                str(DATA / "trackmate_spots_v7.csv"),
+                "--mask",
+                str(tmp_path / "first.tif"),
+                "--pixel-size",
+                "0.5",
+                "--out",
+                str(out),
+            ]
+        )
+        == 2
+    )
     assert cli.main(["tracks", str(DATA / "tracks_plain.csv"), "--out", str(out)]) == 2

@@ -12,8 +12,15 @@ import pytest
 import woundflow as wf
 from woundflow.cli import main
 from woundflow.errors import DataFileError, ParameterError
-from woundflow.fitting import (LayerObjective, LayerObservations, fit, information_criteria,
-                               paper_grid, simulated_layer_velocities, synthesize)
+from woundflow.fitting import (
+    LayerObjective,
+    LayerObservations,
+    fit,
+    information_criteria,
+    paper_grid,
+    simulated_layer_velocities,
+    synthesize,
+)
 from woundflow.sweeps import params_dict, parse_axes
 
 TIMES = np.arange(0.0, 24.0 + 1e-9, 2.0)
@@ -46,8 +53,16 @@ def test_layer_velocities_converge_under_refinement():
 def test_zero_noise_grid_containing_the_truth_recovers_it_exactly(truth_data, tmp_path):
     obs = LayerObservations.from_table(truth_data)
     axes = parse_axes(["beta=0.02:0.04:0.005", "eta=40,50,60", "gamma=0.014:0.018:0.002"])
-    result = fit(obs, wf.preset("reference", zeta=0.015, k_h=0.6), axes, tmp_path, workers=2, progress=False,
-                 n_starts=2, exhaustive=True)
+    result = fit(
+        obs,
+        wf.preset("reference", zeta=0.015, k_h=0.6),
+        axes,
+        tmp_path,
+        workers=2,
+        progress=False,
+        n_starts=2,
+        exhaustive=True,
+    )
     truth = params_dict(wf.preset("control-fiber"))
     assert result.grid_best["error"] == 0.0 and result.grid_best["params"] == truth
     assert result.refined_best["error"] == 0.0 and result.refined_best["params"] == truth
@@ -65,8 +80,7 @@ def test_noisy_fit_refines_to_within_a_quarter_grid_step_of_an_off_grid_truth(tm
     truth = wf.preset("control-fiber", beta=0.032, gamma=0.017, eta=47.0)
     obs = LayerObservations.from_table(synthesize(truth, TIMES, noise=1.0, seed=1))
     axes = parse_axes(["beta=0.02:0.04:0.005", "gamma=0.012:0.022:0.002", "eta=30:70:10"])
-    result = fit(obs, wf.preset("control-fiber"), axes, tmp_path, workers=1, progress=False, figures=False,
-                 n_starts=2)
+    result = fit(obs, wf.preset("control-fiber"), axes, tmp_path, workers=1, progress=False, figures=False, n_starts=2)
     refined, grid = result.refined_best, result.grid_best
     for name, step in (("beta", 0.005), ("gamma", 0.002), ("eta", 10.0)):
         assert abs(refined["params"][name] - getattr(truth, name)) < 0.25 * step, name
@@ -110,10 +124,16 @@ def test_information_criteria_formula():
 
 
 def test_paper_grids_have_the_papers_sizes():
-    sizes = {name: math.prod(len(v) for v in paper_grid(name)[1].values()) for name in
-             ("paper-fiber-control", "paper-fiber-treated", "paper-nofiber-control", "paper-nofiber-treated")}
-    assert sizes == {"paper-fiber-control": 42_350, "paper-fiber-treated": 30_250,
-                     "paper-nofiber-control": 275, "paper-nofiber-treated": 385}
+    sizes = {
+        name: math.prod(len(v) for v in paper_grid(name)[1].values())
+        for name in ("paper-fiber-control", "paper-fiber-treated", "paper-nofiber-control", "paper-nofiber-treated")
+    }
+    assert sizes == {
+        "paper-fiber-control": 42_350,
+        "paper-fiber-treated": 30_250,
+        "paper-nofiber-control": 275,
+        "paper-nofiber-treated": 385,
+    }
     assert paper_grid("paper-nofiber-control")[0]["eta"] == 0.0
     with pytest.raises(ParameterError, match="unknown grid"):
         paper_grid("paper")
@@ -135,10 +155,32 @@ def test_cli_synth_fit_and_model_comparison(tmp_path, capsys):
     table = pd.read_csv(data)
     assert set(table["layer"]) == set(range(1, 11)) and set(table["time"]) == set(np.arange(0, 25, 3.0))
     out = tmp_path / "cmp"
-    args = ["fit", str(data), "--grid", "paper-fiber-control", "--grid", "paper-nofiber-control",
-            "--param", "beta=0.025,0.03", "--param", "zeta=0.01,0.015", "--param", "eta=50",
-            "--param", "k_h=0.6", "--param", "gamma=0.016,0.024", "--starts", "1", "--workers", "2",
-            "--no-figures", "--no-progress", "--out", str(out)]
+    args = [
+        "fit",
+        str(data),
+        "--grid",
+        "paper-fiber-control",
+        "--grid",
+        "paper-nofiber-control",
+        "--param",
+        "beta=0.025,0.03",
+        "--param",
+        "zeta=0.01,0.015",
+        "--param",
+        "eta=50",
+        "--param",
+        "k_h=0.6",
+        "--param",
+        "gamma=0.016,0.024",
+        "--starts",
+        "1",
+        "--workers",
+        "2",
+        "--no-figures",
+        "--no-progress",
+        "--out",
+        str(out),
+    ]
     assert main(args) == 0
     comparison = pd.read_csv(out / "comparison.csv").set_index("model")
     fiber, nofiber = comparison.loc["paper-fiber-control"], comparison.loc["paper-nofiber-control"]
@@ -159,8 +201,23 @@ def test_paper_nofiber_grid_recovers_the_papers_control_values(tmp_path, capsys)
     data = tmp_path / "control.csv"
     assert main(["synth", "--preset", "control-nofiber", "--times", "0:24:2", "--out", str(data)]) == 0
     out = tmp_path / "fit"
-    assert main(["fit", str(data), "--grid", "paper-nofiber-control", "--starts", "1", "--no-figures",
-                 "--no-progress", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "fit",
+                str(data),
+                "--grid",
+                "paper-nofiber-control",
+                "--starts",
+                "1",
+                "--no-figures",
+                "--no-progress",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     summary = json.loads((out / "fit.json").read_text())
     assert summary["grid_best"]["error"] == 0.0 and summary["n_grid_points"] == 275
     assert summary["grid_best"]["params"] == params_dict(wf.preset("control-nofiber"))
@@ -172,8 +229,10 @@ def test_paper_fiber_grid_recovers_the_papers_control_values(tmp_path):
     data = tmp_path / "control.csv"
     assert main(["synth", "--preset", "control-fiber", "--times", "0:24:1", "--out", str(data)]) == 0
     out = tmp_path / "fit"
-    assert main(["fit", str(data), "--grid", "paper-fiber-control", "--starts", "1", "--no-progress",
-                 "--out", str(out)]) == 0
+    assert (
+        main(["fit", str(data), "--grid", "paper-fiber-control", "--starts", "1", "--no-progress", "--out", str(out)])
+        == 0
+    )
     summary = json.loads((out / "fit.json").read_text())
     assert summary["grid_best"]["error"] == 0.0 and summary["n_grid_points"] == 42_350
     assert summary["grid_best"]["params"] == params_dict(wf.preset("control-fiber"))
@@ -198,21 +257,23 @@ def test_standard_errors_match_the_scatter_of_refits():
         objective = LayerObjective(obs)
         base = params_dict(truth)
 
-        def residual(z):
-            return objective.residuals({**base, **dict(zip(free, z * scale))})
+        def residual(z, objective=objective, base=base):
+            return objective.residuals({**base, **dict(zip(free, z * scale, strict=False))})
 
         z = least_squares(residual, x_true / scale, diff_step=1e-4, xtol=1e-10, ftol=1e-12).x
         estimates.append(z * scale)
         if seed < 5:
-            fitted = {**base, **dict(zip(free, z * scale))}
-            reported.append([parameter_uncertainty(objective, fitted, free, bounds)["standard_errors"][n] for n in free])
+            fitted = {**base, **dict(zip(free, z * scale, strict=False))}
+            reported.append(
+                [parameter_uncertainty(objective, fitted, free, bounds)["standard_errors"][n] for n in free]
+            )
     empirical = np.std(np.array(estimates), axis=0, ddof=1)
     ratio = empirical / np.mean(np.array(reported), axis=0)
-    print("empirical SD / reported SE:", dict(zip(free, ratio.round(3))))
-    assert np.all((ratio > 0.6) & (ratio < 1.6)), dict(zip(free, ratio))
+    print("empirical SD / reported SE:", dict(zip(free, ratio.round(3), strict=False)))
+    assert np.all((ratio > 0.6) & (ratio < 1.6)), dict(zip(free, ratio, strict=False))
     # Unbiased to within the standard error of the mean.
     bias = np.abs(np.mean(np.array(estimates), axis=0) - x_true)
-    assert np.all(bias < 3 * empirical / np.sqrt(30)), dict(zip(free, bias))
+    assert np.all(bias < 3 * empirical / np.sqrt(30)), dict(zip(free, bias, strict=False))
 
 
 def test_fit_json_reports_uncertainty(tmp_path):

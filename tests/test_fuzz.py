@@ -22,16 +22,36 @@ from woundflow.cli import main
 from woundflow.errors import WoundflowError
 
 #: Numbers a user might type: typos, limits, non-numbers and sensible values.
-_NUMBERS = ["0", "-1", "-0.5", "1e-9", "1e-300", "0.5", "2", "6", "1e6", "1e9", "1e300", "nan", "inf", "-inf",
-            "abc", "", "1,5", "0x10", "True"]
+_NUMBERS = [
+    "0",
+    "-1",
+    "-0.5",
+    "1e-9",
+    "1e-300",
+    "0.5",
+    "2",
+    "6",
+    "1e6",
+    "1e9",
+    "1e300",
+    "nan",
+    "inf",
+    "-inf",
+    "abc",
+    "",
+    "1,5",
+    "0x10",
+    "True",
+]
 _PARAMETERS = ["beta", "zeta", "eta", "k_h", "gamma", "mu", "r0", "r_out", "closure_radius"]
 
 #: Examples per table-reader test; the environment variable asks for a longer, random run.
 _TABLE_EXAMPLES = int(os.environ.get("WOUNDFLOW_FUZZ_EXAMPLES", "40"))
 _RANDOM = "WOUNDFLOW_FUZZ_EXAMPLES" in os.environ
 
-_FAST = settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture],
-                 derandomize=True)
+_FAST = settings(
+    max_examples=12, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture], derandomize=True
+)
 
 
 def _check_cli(capsys, code: int, elapsed: float) -> tuple[str, str]:
@@ -48,16 +68,34 @@ def _check_cli(capsys, code: int, elapsed: float) -> tuple[str, str]:
 
 
 @_FAST
-@given(t_end=st.sampled_from(_NUMBERS[:13] + ["abc"]), dt_output=st.sampled_from(_NUMBERS[:13]),
-       name=st.sampled_from(_PARAMETERS), value=st.sampled_from(_NUMBERS))
+@given(
+    t_end=st.sampled_from(_NUMBERS[:13] + ["abc"]),
+    dt_output=st.sampled_from(_NUMBERS[:13]),
+    name=st.sampled_from(_PARAMETERS),
+    value=st.sampled_from(_NUMBERS),
+)
 def test_simulate_numeric_options(t_end, dt_output, name, value, tmp_path, capsys):
     config = tmp_path / "fast.toml"
     config.write_text('preset = "reference"\n[solver]\nn_cells = 16\ntol = 1e-4\nmax_steps = 5000\n')
     out = tmp_path / "run.nc"
     out.unlink(missing_ok=True)
     start = time.perf_counter()
-    code = main(["simulate", "-c", str(config), "--t-end", t_end, "--dt-output", dt_output, "--set",
-                 f"{name}={value}", "--out", str(out), "--no-progress"])
+    code = main(
+        [
+            "simulate",
+            "-c",
+            str(config),
+            "--t-end",
+            t_end,
+            "--dt-output",
+            dt_output,
+            "--set",
+            f"{name}={value}",
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
     _check_cli(capsys, code, time.perf_counter() - start)
     if code == 0:
         from woundflow.io import load_dataset
@@ -68,12 +106,26 @@ def test_simulate_numeric_options(t_end, dt_output, name, value, tmp_path, capsy
 
 
 @_FAST
-@given(option=st.sampled_from(["--n-cells", "--tol", "--max-steps", "--t-end", "--chunk-size", "--workers"]),
-       value=st.sampled_from(_NUMBERS))
+@given(
+    option=st.sampled_from(["--n-cells", "--tol", "--max-steps", "--t-end", "--chunk-size", "--workers"]),
+    value=st.sampled_from(_NUMBERS),
+)
 def test_sweep_numeric_options(option, value, tmp_path, capsys):
     out = tmp_path / f"s{abs(hash((option, value)))}"
-    base = ["sweep", "--out", str(out), "--param", "gamma=0.02", "--t-end", "6", "--n-cells", "16", "-j", "1",
-            "--no-progress"]
+    base = [
+        "sweep",
+        "--out",
+        str(out),
+        "--param",
+        "gamma=0.02",
+        "--t-end",
+        "6",
+        "--n-cells",
+        "16",
+        "-j",
+        "1",
+        "--no-progress",
+    ]
     args = list(base)
     if option in args:  # replace the default value
         args[args.index(option) + 1] = value
@@ -98,8 +150,11 @@ def _table_text(header: list[str], rows: list[list[str]], delimiter: str, bom: b
 
 def _tables(columns: list[str]):
     cell = st.sampled_from(_CELLS)
-    header = st.one_of(st.just(columns), st.permutations(columns),
-                       st.lists(st.sampled_from(columns + ["extra"]), max_size=len(columns) + 1, unique=True))
+    header = st.one_of(
+        st.just(columns),
+        st.permutations(columns),
+        st.lists(st.sampled_from(columns + ["extra"]), max_size=len(columns) + 1, unique=True),
+    )
 
     @st.composite
     def build(draw):
@@ -120,8 +175,12 @@ def _read_or_refuse(reader, path):
     return result
 
 
-@settings(max_examples=_TABLE_EXAMPLES, deadline=2000, suppress_health_check=[HealthCheck.function_scoped_fixture],
-          derandomize=not _RANDOM)
+@settings(
+    max_examples=_TABLE_EXAMPLES,
+    deadline=2000,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+    derandomize=not _RANDOM,
+)
 @given(text=_tables(["layer", "time", "velocity", "radius"]))
 def test_layer_table_reader(text, tmp_path):
     from woundflow.io.layers import read_layer_table
@@ -134,8 +193,12 @@ def test_layer_table_reader(text, tmp_path):
         assert np.all(np.isfinite(values)) and np.all(np.abs(values) <= 1e9)
 
 
-@settings(max_examples=_TABLE_EXAMPLES, deadline=2000, suppress_health_check=[HealthCheck.function_scoped_fixture],
-          derandomize=not _RANDOM)
+@settings(
+    max_examples=_TABLE_EXAMPLES,
+    deadline=2000,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+    derandomize=not _RANDOM,
+)
 @given(text=_tables(["track_id", "t", "x", "y"]))
 def test_track_reader(text, tmp_path):
     from woundflow.experiments.tracks import read_tracks, validate_tracks
@@ -147,8 +210,12 @@ def test_track_reader(text, tmp_path):
         assert np.all(np.isfinite(table[["t", "x", "y"]].to_numpy(float)))
 
 
-@settings(max_examples=_TABLE_EXAMPLES, deadline=2000, suppress_health_check=[HealthCheck.function_scoped_fixture],
-          derandomize=not _RANDOM)
+@settings(
+    max_examples=_TABLE_EXAMPLES,
+    deadline=2000,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+    derandomize=not _RANDOM,
+)
 @given(text=_tables(["time", "x", "y", "u", "v"]))
 def test_piv_reader(text, tmp_path):
     from woundflow.experiments.piv import read_piv
@@ -163,8 +230,12 @@ def test_piv_reader(text, tmp_path):
         assert np.all(np.isfinite(ds["x"].values)) and np.all(np.isfinite(ds["y"].values))
 
 
-@settings(max_examples=_TABLE_EXAMPLES, deadline=2000, suppress_health_check=[HealthCheck.function_scoped_fixture],
-          derandomize=not _RANDOM)
+@settings(
+    max_examples=_TABLE_EXAMPLES,
+    deadline=2000,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+    derandomize=not _RANDOM,
+)
 @given(text=_tables(["gamma", "beta", "eta"]))
 def test_points_reader(text, tmp_path):
     import woundflow as wf
@@ -175,8 +246,8 @@ def test_points_reader(text, tmp_path):
     path.write_text(text, encoding="utf-8")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # duplicate rows warn: an allowed answer
-        points = _read_or_refuse(lambda p: full_points(wf.preset("reference"), check_points_table(read_csv_file(p))),
-                                 path)
+        points = _read_or_refuse(
+            lambda p: full_points(wf.preset("reference"), check_points_table(read_csv_file(p))), path
+        )
     if points is not None:
         assert all(math.isfinite(v) for point in points for v in point.values())
-

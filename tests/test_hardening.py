@@ -37,12 +37,45 @@ def data(tmp_path_factory) -> Path:
     work = tmp_path_factory.mktemp("hardening")
     steps = [
         ["synth", "--preset", "reference", "--times", "0:24:2", "--n-cells", "32", "--out", str(work / "layers.csv")],
-        ["synth-tracks", "--preset", "reference", "--t-end", "12", "--n-cells", "200",
-         "--out", str(work / "tracks.csv")],
-        ["synth-piv", "--preset", "reference", "--t-end", "8", "--dt-output", "4", "--spacing", "100",
-         "--out", str(work / "piv.csv")],
-        ["synth-piv", "--preset", "reference", "--t-end", "8", "--dt-output", "4", "--spacing", "100",
-         "--format", "pivlab", "--out", str(work / "pivlab")],
+        [
+            "synth-tracks",
+            "--preset",
+            "reference",
+            "--t-end",
+            "12",
+            "--n-cells",
+            "200",
+            "--out",
+            str(work / "tracks.csv"),
+        ],
+        [
+            "synth-piv",
+            "--preset",
+            "reference",
+            "--t-end",
+            "8",
+            "--dt-output",
+            "4",
+            "--spacing",
+            "100",
+            "--out",
+            str(work / "piv.csv"),
+        ],
+        [
+            "synth-piv",
+            "--preset",
+            "reference",
+            "--t-end",
+            "8",
+            "--dt-output",
+            "4",
+            "--spacing",
+            "100",
+            "--format",
+            "pivlab",
+            "--out",
+            str(work / "pivlab"),
+        ],
     ]
     for args in steps:
         assert main(args) == 0
@@ -69,16 +102,17 @@ def _edit_csv(source: Path, target: Path, column: str, row: int, value: str) -> 
         (["sweep", "--out", "{tmp}/s", "--param", "gamma=0.02", "--tol", "nan"], "tol must be a finite number"),
         (["piv", "{data}/pivlab/PIVlab_0001.txt", "--frame-interval", "0", "--out", "{tmp}/p"], "--frame-interval"),
         (["piv", "{data}/pivlab/PIVlab_0001.txt", "--frame-interval", "-1", "--out", "{tmp}/p"], "--frame-interval"),
-        (["piv", "{data}/piv.csv", "--center", "1700,1700", "--dr", "1e-6", "--out", "{tmp}/p"],
-         "rings; the limit is"),
+        (["piv", "{data}/piv.csv", "--center", "1700,1700", "--dr", "1e-6", "--out", "{tmp}/p"], "rings; the limit is"),
         (["piv", "{data}/piv.csv", "--out", "{data}/piv.csv"], "is a file; piv writes a folder"),
     ],
     ids=lambda v: " ".join(v) if isinstance(v, list) else None,
 )
 def test_bad_numbers_are_one_line_naming_the_limit(args, pattern, data, tmp_path, capsys):
     start = time.perf_counter()
-    code = main([a.format(data=data, tmp=tmp_path) for a in args] + (["--no-progress"] if args[0] in (
-        "simulate", "sweep") else []))
+    code = main(
+        [a.format(data=data, tmp=tmp_path) for a in args]
+        + (["--no-progress"] if args[0] in ("simulate", "sweep") else [])
+    )
     assert pattern in _one_line(capsys, code)
     assert time.perf_counter() - start < 20  # refused up front, not after allocating or computing
 
@@ -125,22 +159,43 @@ def test_validate_layer_table_accepts_a_mapping():
 @pytest.mark.parametrize(
     "make, args, pattern",
     [
-        (lambda d, t: _edit_csv(d / "piv.csv", t / "bad.csv", "u", 0, "1e300"), ["piv", "{f}", "--out", "{tmp}/p"],
-         "column 'u': 1e+300 has an absurd magnitude"),
-        (lambda d, t: _edit_csv(d / "piv.csv", t / "bad.csv", "u", 0, "fast"), ["piv", "{f}", "--out", "{tmp}/p"],
-         "column 'u': 'fast' is not a number"),
-        (lambda d, t: _duplicate_piv_row(d / "piv.csv", t / "bad.csv"), ["piv", "{f}", "--out", "{tmp}/p"],
-         "appears more than once"),
+        (
+            lambda d, t: _edit_csv(d / "piv.csv", t / "bad.csv", "u", 0, "1e300"),
+            ["piv", "{f}", "--out", "{tmp}/p"],
+            "column 'u': 1e+300 has an absurd magnitude",
+        ),
+        (
+            lambda d, t: _edit_csv(d / "piv.csv", t / "bad.csv", "u", 0, "fast"),
+            ["piv", "{f}", "--out", "{tmp}/p"],
+            "column 'u': 'fast' is not a number",
+        ),
+        (
+            lambda d, t: _duplicate_piv_row(d / "piv.csv", t / "bad.csv"),
+            ["piv", "{f}", "--out", "{tmp}/p"],
+            "appears more than once",
+        ),
         (lambda d, t: _write(t / "bad.csv", ""), ["piv", "{f}", "--out", "{tmp}/p"], "empty file"),
-        (lambda d, t: _tabs_under_comma(d / "piv.csv", t / "bad.csv"), ["piv", "{f}", "--format", "csv",
-                                                                           "--out", "{tmp}/p"], "another delimiter"),
-        (lambda d, t: _write(t / "bad.csv", "gamma\n"), ["sweep", "--points", "{f}", "--out", "{tmp}/s"],
-         "no points"),
-        (lambda d, t: _write(t / "bad.csv", "gamma\n0.02\nfast\n"), ["sweep", "--points", "{f}", "--out", "{tmp}/s"],
-         "bad.csv: row 2, column 'gamma': 'fast' is not a number"),
+        (
+            lambda d, t: _tabs_under_comma(d / "piv.csv", t / "bad.csv"),
+            ["piv", "{f}", "--format", "csv", "--out", "{tmp}/p"],
+            "another delimiter",
+        ),
+        (lambda d, t: _write(t / "bad.csv", "gamma\n"), ["sweep", "--points", "{f}", "--out", "{tmp}/s"], "no points"),
+        (
+            lambda d, t: _write(t / "bad.csv", "gamma\n0.02\nfast\n"),
+            ["sweep", "--points", "{f}", "--out", "{tmp}/s"],
+            "bad.csv: row 2, column 'gamma': 'fast' is not a number",
+        ),
     ],
-    ids=["piv u=1e300", "piv u=fast", "piv duplicate point", "piv empty", "piv tabs", "points header only",
-         "points non-numeric"],
+    ids=[
+        "piv u=1e300",
+        "piv u=fast",
+        "piv duplicate point",
+        "piv empty",
+        "piv tabs",
+        "points header only",
+        "points non-numeric",
+    ],
 )
 def test_bad_tables_are_one_line_naming_file_row_column(make, args, pattern, data, tmp_path, capsys):
     path = make(data, tmp_path)
@@ -188,8 +243,22 @@ def test_bom_and_semicolons_are_read_like_commas(tmp_path):
 
 def test_sweep_points_duplicates_warn(tmp_path, capsys):
     points = _write(tmp_path / "p.csv", "gamma\n0.02\n0.02\n")
-    code = main(["sweep", "--points", str(points), "--t-end", "4", "--n-cells", "16", "-j", "1",
-                 "--out", str(tmp_path / "s"), "--no-progress"])
+    code = main(
+        [
+            "sweep",
+            "--points",
+            str(points),
+            "--t-end",
+            "4",
+            "--n-cells",
+            "16",
+            "-j",
+            "1",
+            "--out",
+            str(tmp_path / "s"),
+            "--no-progress",
+        ]
+    )
     assert code == 0
     err = capsys.readouterr().err
     assert "woundflow: warning: " in err and "1 duplicate row(s) (row 2)" in err
@@ -198,8 +267,10 @@ def test_sweep_points_duplicates_warn(tmp_path, capsys):
 # --------------------------------------------------------------------------- solver state
 @pytest.mark.parametrize(
     "gamma, pattern",
-    [(-0.5, r"failed at t = \S+ h .*the tissue collapsed onto r_out"),
-     (1e6, r"failed at t = 0 h .*the state degenerated \(ZeroDivisionError")],
+    [
+        (-0.5, r"failed at t = \S+ h .*the tissue collapsed onto r_out"),
+        (1e6, r"failed at t = 0 h .*the state degenerated \(ZeroDivisionError"),
+    ],
 )
 def test_collapse_and_kernel_failures_are_solver_errors(gamma, pattern):
     with pytest.raises(SolverError, match=pattern):
@@ -236,8 +307,9 @@ def test_state_checks_refuse_degenerate_stretches_and_jumps():
 
 
 def test_failing_sweep_says_why_and_exits_2(tmp_path, capsys):
-    code = main(["sweep", "--out", str(tmp_path / "s"), "--param", "gamma=1e6", "--t-end", "4", "-j", "1",
-                 "--no-progress"])
+    code = main(
+        ["sweep", "--out", str(tmp_path / "s"), "--param", "gamma=1e6", "--t-end", "4", "-j", "1", "--no-progress"]
+    )
     line = _one_line(capsys, code)
     assert "every one of the 1 point(s) failed" in line and "ZeroDivisionError in the solver kernel" in line
 
@@ -338,8 +410,23 @@ def test_two_sweeps_at_once_compute_each_point_once(tmp_path):
     import subprocess
     import sys
 
-    args = [sys.executable, "-m", "woundflow", "sweep", "--out", str(tmp_path / "s"), "--param",
-            "gamma=0.02,0.021,0.022", "--t-end", "12", "--n-cells", "16", "-j", "1", "--no-progress"]
+    args = [
+        sys.executable,
+        "-m",
+        "woundflow",
+        "sweep",
+        "--out",
+        str(tmp_path / "s"),
+        "--param",
+        "gamma=0.02,0.021,0.022",
+        "--t-end",
+        "12",
+        "--n-cells",
+        "16",
+        "-j",
+        "1",
+        "--no-progress",
+    ]
     procs = [subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
     outputs = [p.communicate(timeout=120) for p in procs]
     codes = sorted(p.returncode for p in procs)
@@ -378,7 +465,6 @@ def test_scheduler_that_never_answers_is_bounded(tmp_path):
     assert time.perf_counter() - start < 10
 
 
-
 # --------------------------------------------------------------------------- tracks
 _TRACKS = ["--center", "1700,1700", "--radius", "850"]
 
@@ -393,15 +479,26 @@ _TRACKS = ["--center", "1700,1700", "--radius", "850"]
     ids=["x=1e300", "window 999", "max-start-delay -3"],
 )
 def test_bad_tracks_input_names_the_option_or_cell(edit, extra, pattern, data, tmp_path, capsys):
-    path = data / "tracks.csv" if edit is None else _edit_csv(data / "tracks.csv", tmp_path / "t.csv", edit[0], 0,
-                                                             edit[1])
+    path = (
+        data / "tracks.csv" if edit is None else _edit_csv(data / "tracks.csv", tmp_path / "t.csv", edit[0], 0, edit[1])
+    )
     code = main(["tracks", str(path), *_TRACKS, *extra, "--out", str(tmp_path / "l.csv")])
     assert pattern in _one_line(capsys, code)
 
 
 def test_tracks_center_must_be_finite(data, tmp_path, capsys):
-    code = main(["tracks", str(data / "tracks.csv"), "--center", "nan,1700", "--radius", "850",
-                 "--out", str(tmp_path / "l.csv")])
+    code = main(
+        [
+            "tracks",
+            str(data / "tracks.csv"),
+            "--center",
+            "nan,1700",
+            "--radius",
+            "850",
+            "--out",
+            str(tmp_path / "l.csv"),
+        ]
+    )
     assert "the gap center --center" in _one_line(capsys, code)
 
 
@@ -430,9 +527,11 @@ def _transformed(data: Path, tmp_path: Path, column: str | None, factor: float =
 
 @pytest.mark.parametrize(
     "column, factor, pattern",
-    [("velocity", -1.0, "100% of the velocities are negative"),
-     ("time", 60.0, "are they in minutes?"),
-     ("velocity", 1000.0, "are the velocities in nm/h or um/min?")],
+    [
+        ("velocity", -1.0, "100% of the velocities are negative"),
+        ("time", 60.0, "are they in minutes?"),
+        ("velocity", 1000.0, "are the velocities in nm/h or um/min?"),
+    ],
     ids=["outward sign", "minutes", "nm/h"],
 )
 def test_implausible_fit_data_are_refused_unless_overridden(column, factor, pattern, data, tmp_path, capsys):
@@ -445,9 +544,11 @@ def test_implausible_fit_data_are_refused_unless_overridden(column, factor, patt
 
 @pytest.mark.parametrize(
     "layer, thickness, pattern",
-    [(25, "50", "25 layers of 50 um from r0 = 850 um reach 2100 um, beyond r_out = 1700 um"),
-     (None, "0", "layer thickness (--layer-thickness) must be a finite number in (0, inf) um"),
-     (None, "-50", "layer thickness (--layer-thickness) must be a finite number in (0, inf) um")],
+    [
+        (25, "50", "25 layers of 50 um from r0 = 850 um reach 2100 um, beyond r_out = 1700 um"),
+        (None, "0", "layer thickness (--layer-thickness) must be a finite number in (0, inf) um"),
+        (None, "-50", "layer thickness (--layer-thickness) must be a finite number in (0, inf) um"),
+    ],
     ids=["layers beyond r_out", "thickness 0", "thickness -50"],
 )
 def test_fit_layer_options_are_checked_before_any_point(layer, thickness, pattern, data, tmp_path, capsys):
@@ -458,8 +559,23 @@ def test_fit_layer_options_are_checked_before_any_point(layer, thickness, patter
 
 
 def test_fit_with_every_point_failing_says_why(data, tmp_path, capsys):
-    code = main(["fit", str(data / "layers.csv"), "--out", str(tmp_path / "f"), "--param", "gamma=1e6",
-                 "--no-refine", "--no-figures", "--n-cells", "16", "-j", "1", "--no-progress"])
+    code = main(
+        [
+            "fit",
+            str(data / "layers.csv"),
+            "--out",
+            str(tmp_path / "f"),
+            "--param",
+            "gamma=1e6",
+            "--no-refine",
+            "--no-figures",
+            "--n-cells",
+            "16",
+            "-j",
+            "1",
+            "--no-progress",
+        ]
+    )
     line = _one_line(capsys, code)
     assert "no grid point gave a finite error (1 of 1 failed" in line and "ZeroDivisionError" in line
 

@@ -7,7 +7,6 @@ import sys
 from pathlib import Path
 
 import matplotlib
-import numpy as np
 import pytest
 
 import woundflow as wf
@@ -29,8 +28,9 @@ def cf_check(path: Path) -> tuple[int, list[str]]:
     pytest.importorskip("cfchecker", reason="pip install cfchecker (in the test extra)")
     code = "import sys; from cfchecker.cfchecks import main; sys.argv = ['cfchecks'] + sys.argv[1:]; main()"
     args = ["-s", TABLES / "standard-names.xml", "-a", TABLES / "area-types.xml", "-r", TABLES / "region-names.xml"]
-    proc = subprocess.run([sys.executable, "-c", code, *map(str, args), str(path)], capture_output=True, text=True,
-                          timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-c", code, *map(str, args), str(path)], capture_output=True, text=True, timeout=120
+    )
     found = re.search(r"ERRORS detected: (\d+)", proc.stdout)
     assert found, proc.stdout + proc.stderr
     return int(found.group(1)), [line for line in proc.stdout.splitlines() if line.startswith("WARN:")]
@@ -75,8 +75,27 @@ def test_simulation_file_passes_the_cf_checker(run, tmp_path):
 
 @cf_checker
 def test_map_file_passes_the_cf_checker(tmp_path):
-    assert main(["map", "--base", "reference", "--x", "beta=0.01,0.02", "--y", "eta=20,30", "--t-end", "4",
-                 "--workers", "1", "--no-progress", "--out", str(tmp_path / "m")]) == 0
+    assert (
+        main(
+            [
+                "map",
+                "--base",
+                "reference",
+                "--x",
+                "beta=0.01,0.02",
+                "--y",
+                "eta=20,30",
+                "--t-end",
+                "4",
+                "--workers",
+                "1",
+                "--no-progress",
+                "--out",
+                str(tmp_path / "m"),
+            ]
+        )
+        == 0
+    )
     path = tmp_path / "m" / "map.nc"
     ds = load_dataset(path)
     for name in ("beta", "eta"):

@@ -99,24 +99,61 @@ def control_fiber():
 def test_dataset_layout(control_fiber):
     ds = control_fiber
     expected = {
-        "R", "r", "v", "f_er", "f_eth", "f_ez", "sigma_rr", "sigma_thth", "sigma_iso", "sigma_dev",
-        "dv_dr", "v_over_r", "areal_rate", "gamma_Dr", "gamma_Dth", "gamma_er", "gamma_eth",
-        "v_g", "v_e", "v_D", "thickness", "dvz_dz",
+        "R",
+        "r",
+        "v",
+        "f_er",
+        "f_eth",
+        "f_ez",
+        "sigma_rr",
+        "sigma_thth",
+        "sigma_iso",
+        "sigma_dev",
+        "dv_dr",
+        "v_over_r",
+        "areal_rate",
+        "gamma_Dr",
+        "gamma_Dth",
+        "gamma_er",
+        "gamma_eth",
+        "v_g",
+        "v_e",
+        "v_D",
+        "thickness",
+        "dvz_dz",
     }
     assert expected <= set(ds.variables)
     # no n_cells: the mesh is controlled, its estimated spatial error meets space_tol
     assert ds.sizes["X"] == ds.attrs["n_cells"] + 1 and ds["time"].values[0] == 0.0
     assert ds.attrs["adaptive_mesh"] == 1 and 0 < ds.attrs["spatial_error_estimate"] <= ds.attrs["space_tol"]
     assert ds["X"].values[0] == 850.0 and ds["X"].values[-1] == 1700.0
-    for key in ("beta", "zeta", "eta", "k_h", "gamma", "mu", "r0", "r_out", "closure_radius", "solver",
-                "n_cells", "woundflow_version", "closure_time", "onset_time", "onset_X", "onset_radius"):
+    for key in (
+        "beta",
+        "zeta",
+        "eta",
+        "k_h",
+        "gamma",
+        "mu",
+        "r0",
+        "r_out",
+        "closure_radius",
+        "solver",
+        "n_cells",
+        "woundflow_version",
+        "closure_time",
+        "onset_time",
+        "onset_X",
+        "onset_radius",
+    ):
         assert key in ds.attrs
     # The run stops at closure and its last frame is the closure time.
     assert ds["time"].values[-1] == pytest.approx(ds.attrs["closure_time"])
     assert ds["R"].values[-1] == pytest.approx(ds.attrs["closure_radius"], rel=1e-6)
     assert np.all(np.isfinite(ds.to_array().values))
     # The first frame is the instantaneous elastic response.
-    np.testing.assert_allclose(ds["v"].isel(time=0), initial_velocity(wf.preset("control-fiber"), ds.X), rtol=0, atol=2e-3)
+    np.testing.assert_allclose(
+        ds["v"].isel(time=0), initial_velocity(wf.preset("control-fiber"), ds.X), rtol=0, atol=2e-3
+    )
 
 
 def test_invariants(control_fiber):
@@ -173,7 +210,9 @@ def test_paper_qualitative_trends():
     for name in ("control-fiber", "treated-fiber", "reference"):
         assert outcome[name].onset_X - 850.0 < 50.0
         # ... and before the no-fiber fits show any.
-        assert outcome[name].onset_time < min(outcome["control-nofiber"].onset_time, outcome["treated-nofiber"].onset_time)
+        assert outcome[name].onset_time < min(
+            outcome["control-nofiber"].onset_time, outcome["treated-nofiber"].onset_time
+        )
     # More thickness fluidity closes slower (section 3.5).
     closure = [run(wf.preset("reference", zeta=z), 80.0, output_times=[]).closure_time for z in (0.0, 0.015, 0.03)]
     assert closure[0] < closure[1] < closure[2]

@@ -144,8 +144,7 @@ def table_from_profile(speed_of_distance, n_layers=10, width=50.0, times=(0.0, 2
         front = 900.0 - 5.0 * t
         for i in range(1, n_layers + 1):
             d = (i - 1) * width * (1.0 + 0.01 * t)  # uneven in time: layers compress
-            rows.append({"layer": i, "time": t, "radius": front + d,
-                         "velocity": (1 + 0.1 * t) * speed_of_distance(d)})
+            rows.append({"layer": i, "time": t, "radius": front + d, "velocity": (1 + 0.1 * t) * speed_of_distance(d)})
     return pd.DataFrame(rows)
 
 
@@ -180,8 +179,9 @@ def test_decay_distances_per_condition_and_nan_when_not_reached():
     b = table_from_profile(lambda d: 25.0 * np.exp(-d / 150.0)).assign(condition="treated")
     out = decay_distances(pd.concat([a, b]), interpolation="log")
     assert list(out["condition"].unique()) == ["control", "treated"]
-    ratio = (out[out.condition == "treated"]["distance"].to_numpy()
-             / out[out.condition == "control"]["distance"].to_numpy())
+    ratio = (
+        out[out.condition == "treated"]["distance"].to_numpy() / out[out.condition == "control"]["distance"].to_numpy()
+    )
     np.testing.assert_allclose(ratio, 3.0, rtol=1e-12)
     flat = table_from_profile(lambda d: 25.0 - 0.001 * d)
     assert decay_distances(flat)["distance"].isna().all()

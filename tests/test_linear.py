@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 
 import woundflow as wf
 from woundflow import constitutive
-from woundflow.solvers import linear
 from woundflow.analysis.material_points import sample_at_material_points
 from woundflow.errors import ParameterError
 from woundflow.solvers import eulerian as eu
+from woundflow.solvers import linear
 
 
 def test_moduli_are_the_tangent_of_the_nonlinear_stress_at_identity():

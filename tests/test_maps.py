@@ -48,8 +48,22 @@ def test_paper_slices_are_those_of_section_3_5():
 
 def test_cli_map_and_errors(tmp_path, capsys):
     out = tmp_path / "m"
-    args = ["map", "--base", "reference", "--x", "beta=0:0.02:0.01", "--y", "k_h=0.4,0.5", "--t-end", "120",
-            "--workers", "1", "--no-progress", "--out", str(out)]
+    args = [
+        "map",
+        "--base",
+        "reference",
+        "--x",
+        "beta=0:0.02:0.01",
+        "--y",
+        "k_h=0.4,0.5",
+        "--t-end",
+        "120",
+        "--workers",
+        "1",
+        "--no-progress",
+        "--out",
+        str(out),
+    ]
     assert main(args) == 0
     assert (out / "map.png").stat().st_size > 0 and (out / "results.csv").exists()
     ds = xr.open_dataset(out / "map.nc", engine="h5netcdf")
@@ -71,12 +85,19 @@ def test_cli_paper_maps(tmp_path):
 
 
 def test_map_figure_hatches_missing_outcomes_and_frames_the_base(tmp_path):
-    ds = parameter_map(wf.preset("reference"), ("beta", [0.0, 0.01, 0.02]), ("eta", [0.0, 30.0]), tmp_path,
-                       t_end=40.0, workers=1, progress=False)
+    ds = parameter_map(
+        wf.preset("reference"),
+        ("beta", [0.0, 0.01, 0.02]),
+        ("eta", [0.0, 30.0]),
+        tmp_path,
+        t_end=40.0,
+        workers=1,
+        progress=False,
+    )
     fig = plot_map(ds)
     heatmaps = [ax for ax in fig.axes if ax.get_title()]
     assert [ax.get_xlabel() for ax in heatmaps] == [r"planar fluidity $\beta$ (1/($\mu$ h))"] * 3
-    for ax, name in zip(heatmaps, ("closure_time", "onset_time", "onset_ratio")):
+    for ax, name in zip(heatmaps, ("closure_time", "onset_time", "onset_ratio"), strict=False):
         hatched = [p for p in ax.patches if p.get_gid() == "missing"]
         assert len(hatched) == int((~np.isfinite(ds[name].to_numpy())).sum())
         assert [p for p in ax.patches if p.get_gid() == "base-frame"]  # beta = 0.01 of the base is on the axis

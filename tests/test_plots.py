@@ -55,8 +55,13 @@ def data_axes(fig):
 
 
 def lines_with_data(ax):
-    return [ln for ln in ax.lines if ln.get_gid() != "zero-line"
-            and np.isfinite(np.asarray(ln.get_ydata(), float)).any() and len(ln.get_xdata()) > 1]
+    return [
+        ln
+        for ln in ax.lines
+        if ln.get_gid() != "zero-line"
+        and np.isfinite(np.asarray(ln.get_ydata(), float)).any()
+        and len(ln.get_xdata()) > 1
+    ]
 
 
 def meshes(ax):
@@ -133,8 +138,9 @@ def test_decay_distance_comparison_sim_and_exp(runs):
     for ax in axes:
         assert len(lines_with_data(ax)) == 6  # 3 fractions, Sim and Exp
     legend = fig.legends[0]
-    assert {t.get_text() for t in legend.get_texts()} == {f"{k} {f}" for k in ("Sim", "Exp")
-                                                         for f in ("1/2", "1/3", "1/4")}
+    assert {t.get_text() for t in legend.get_texts()} == {
+        f"{k} {f}" for k in ("Sim", "Exp") for f in ("1/2", "1/3", "1/4")
+    }
     # the longer decay length gives the longer distances
     sim_half = [ax.lines[0].get_ydata() for ax in axes]
     assert np.all(sim_half[1] > sim_half[0])
@@ -259,8 +265,19 @@ def test_inputs_are_checked():
 
 def test_paper_catalogue_is_complete():
     labels = {spec.paper.split(" (")[0] for spec in PAPER_FIGURES}
-    for paper_label in ("Fig1 c", "Fig3", "Fig3S", "Fig4", "Fig4S", "Fig5", "FigS5", "Fig7-ref", "Fig7-beta",
-                        "Fig7-eta", "Fig7-kH"):
+    for paper_label in (
+        "Fig1 c",
+        "Fig3",
+        "Fig3S",
+        "Fig4",
+        "Fig4S",
+        "Fig5",
+        "FigS5",
+        "Fig7-ref",
+        "Fig7-beta",
+        "Fig7-eta",
+        "Fig7-kH",
+    ):
         assert paper_label in labels
     for spec in PAPER_FIGURES:
         assert set(spec.runs) <= set(PAPER_RUNS)
@@ -303,9 +320,10 @@ def test_decay_distances_of_the_runs_own_layers_coincide_with_it(solved):
     sim = [ln for ln in ax.lines if ln.get_linestyle() != "None"]
     exp = _markers(ax)
     assert len(sim) == len(exp) == 3
-    for line, marks in zip(sim, exp):
-        np.testing.assert_allclose(marks.get_ydata(), np.interp(marks.get_xdata(), line.get_xdata(), line.get_ydata()),
-                                   rtol=1e-9)
+    for line, marks in zip(sim, exp, strict=False):
+        np.testing.assert_allclose(
+            marks.get_ydata(), np.interp(marks.get_xdata(), line.get_xdata(), line.get_ydata()), rtol=1e-9
+        )
 
 
 def test_layer_kinematics_of_the_runs_own_layers_coincide_with_it(solved):
@@ -313,9 +331,10 @@ def test_layer_kinematics_of_the_runs_own_layers_coincide_with_it(solved):
     fig = plots.layer_kinematics(solved, data=data)
     for ax in data_axes(fig):
         sim = [ln for ln in ax.lines if ln.get_linestyle() != "None"]
-        for line, marks in zip(sim, _markers(ax)):
-            np.testing.assert_allclose(marks.get_ydata(),
-                                       np.interp(marks.get_xdata(), line.get_xdata(), line.get_ydata()), rtol=1e-9)
+        for line, marks in zip(sim, _markers(ax), strict=False):
+            np.testing.assert_allclose(
+                marks.get_ydata(), np.interp(marks.get_xdata(), line.get_xdata(), line.get_ydata()), rtol=1e-9
+            )
 
 
 def test_velocity_profile_markers_lie_on_the_profile_at_their_own_time(solved):
@@ -326,10 +345,13 @@ def test_velocity_profile_markers_lie_on_the_profile_at_their_own_time(solved):
     sim = [ln for ln in ax.lines if ln.get_linestyle() != "None" and ln.get_gid() != "zero-line"]
     marks = _markers(ax)
     assert len(marks) == 2  # 18 h has no data within the tolerance: no markers drawn there
-    for line, mark in zip(sim, marks):
+    for line, mark in zip(sim, marks, strict=False):
         order = np.argsort(line.get_xdata())
-        np.testing.assert_allclose(mark.get_ydata(), np.interp(mark.get_xdata(), np.asarray(line.get_xdata())[order],
-                                                               np.asarray(line.get_ydata())[order]), rtol=2e-3)
+        np.testing.assert_allclose(
+            mark.get_ydata(),
+            np.interp(mark.get_xdata(), np.asarray(line.get_xdata())[order], np.asarray(line.get_ydata())[order]),
+            rtol=2e-3,
+        )
     assert any("no data within" in t.get_text() for t in ax.texts)
 
 
@@ -339,7 +361,7 @@ def test_two_runs_share_one_colour_scale_per_variable(runs, draw):
     meshes = [c for ax in fig.get_axes() for c in ax.collections if isinstance(c, QuadMesh)]
     assert len(meshes) % 2 == 0
     half = len(meshes) // 2  # the first run's panels, then the second's, in the same order
-    for first, second in zip(meshes[:half], meshes[half:]):
+    for first, second in zip(meshes[:half], meshes[half:], strict=False):
         assert first.get_clim() == second.get_clim()
 
 
@@ -365,5 +387,5 @@ def test_overview_figure_has_a_legend_and_no_overlapping_labels(solved):
     assert any(t.startswith("not closed by 18 h") for t in legend_texts)  # 18 h is before closure
     boxes = [ax.yaxis.label.get_window_extent(renderer) for ax in axes if ax.get_ylabel()]
     for i, a in enumerate(boxes):
-        for b in boxes[i + 1:]:
+        for b in boxes[i + 1 :]:
             assert not a.overlaps(b)

@@ -56,13 +56,15 @@ def test_strain_maps_of_two_conditions_share_scales_and_colour_bars_match_the_ma
     images = [im for ax in fig.axes for im in ax.images]
     assert len(images) == 4
     assert images[0].get_clim() == images[2].get_clim() and images[1].get_clim() == images[3].get_clim()
-    assert [ax.get_title() for ax in fig.axes if ax.images][:2] == ["control: isotropic rate",
-                                                                    "control: extension-contraction"]
+    assert [ax.get_title() for ax in fig.axes if ax.images][:2] == [
+        "control: isotropic rate",
+        "control: extension-contraction",
+    ]
     fig.canvas.draw()
     maps = [ax for ax in fig.axes if ax.images]
     bars = [ax for ax in fig.axes if not ax.images]
     renderer = fig.canvas.get_renderer()
-    for image_axis, bar_axis in zip(maps, bars):  # the drawn map (aspect equal) and its colour bar
+    for image_axis, bar_axis in zip(maps, bars, strict=False):  # the drawn map (aspect equal) and its colour bar
         map_height = image_axis.get_window_extent(renderer).height
         # never taller than its map (the extension triangles lie beyond the bar's own axes)
         assert 0.75 * map_height <= bar_axis.get_window_extent(renderer).height <= 1.02 * map_height

@@ -78,8 +78,10 @@ def test_bounded_error_is_a_lower_bound_and_the_exact_error_when_not_pruned(obje
 
 def test_pruned_search_equals_exhaustive_including_ties(objective, tmp_path):
     """eta = 0: k_h has no effect, so every error appears twice (exact ties); an odd k cuts a tie."""
-    points, shape = _grid(["beta=0:0.04:0.01", "zeta=0,0.015,0.03", "gamma=0.014:0.02:0.002", "k_h=0.3,0.6"],
-                          wf.preset("control-fiber", eta=0.0))
+    points, shape = _grid(
+        ["beta=0:0.04:0.01", "zeta=0,0.015,0.03", "gamma=0.014:0.02:0.002", "k_h=0.3,0.6"],
+        wf.preset("control-fiber", eta=0.0),
+    )
     exhaustive = run_points(points, tmp_path / "all", objective, workers=1, progress=False).table
     errors = exhaustive["error"].to_numpy()
     assert np.array_equal(errors[0::2], errors[1::2])  # the ties
@@ -96,11 +98,17 @@ def test_pruned_search_equals_exhaustive_including_ties(objective, tmp_path):
 
 def test_pruned_search_equals_exhaustive_with_failed_points(tmp_path):
     """beta = zeta = 0, eta = 70 or 90, k_h = 0.7: gamma >= 0.018 loses ellipticity before 24 h."""
-    data = synthesize(wf.preset("control-fiber", beta=0.0, zeta=0.0, eta=90.0, k_h=0.7, gamma=0.016), TIMES,
-                      noise=1.0, seed=5, n_cells=N_CELLS)
+    data = synthesize(
+        wf.preset("control-fiber", beta=0.0, zeta=0.0, eta=90.0, k_h=0.7, gamma=0.016),
+        TIMES,
+        noise=1.0,
+        seed=5,
+        n_cells=N_CELLS,
+    )
     objective = LayerObjective(LayerObservations.from_table(data), n_cells=N_CELLS)
-    points, shape = _grid(["beta=0,0.005", "eta=70,90", "gamma=0.014:0.024:0.002"],
-                          wf.preset("control-fiber", zeta=0.0, k_h=0.7))
+    points, shape = _grid(
+        ["beta=0,0.005", "eta=70,90", "gamma=0.014:0.024:0.002"], wf.preset("control-fiber", zeta=0.0, k_h=0.7)
+    )
     exhaustive = run_points(points, tmp_path / "all", objective, workers=2, progress=False).table
     failed = exhaustive["status"] == "failed"
     assert failed.sum() >= 2 and exhaustive["message"][failed].str.contains("ellipticity").all()
@@ -132,8 +140,9 @@ class _Interrupt(Exception):
 
 
 def test_interrupted_pruned_search_resumes_to_the_uninterrupted_table(objective, tmp_path):
-    points, shape = _grid(["beta=0:0.04:0.01", "zeta=0,0.015,0.03", "eta=30,60", "gamma=0.014:0.02:0.002"],
-                          wf.preset("control-fiber"))
+    points, shape = _grid(
+        ["beta=0:0.04:0.01", "zeta=0,0.015,0.03", "eta=30,60", "gamma=0.014:0.02:0.002"], wf.preset("control-fiber")
+    )
     whole = pruned_search(points, shape, tmp_path / "whole", objective, top_k=4, workers=1, progress=False)
     for stop_after in (1, 4, 9):  # chunks of records before the interruption (rounds 0, 1, later)
         seen = []
@@ -145,8 +154,9 @@ def test_interrupted_pruned_search_resumes_to_the_uninterrupted_table(objective,
 
         out = tmp_path / f"cut{stop_after}"
         with pytest.raises(_Interrupt):
-            pruned_search(points, shape, out, objective, top_k=4, workers=1, progress=False, chunk_size=3,
-                          on_records=interrupt)
+            pruned_search(
+                points, shape, out, objective, top_k=4, workers=1, progress=False, chunk_size=3, on_records=interrupt
+            )
         resumed = pruned_search(points, shape, out, objective, top_k=4, workers=1, progress=False)
         pd.testing.assert_frame_equal(resumed.table, whole.table)
         timing = [{**r, "elapsed_s": 0.0} for r in resumed.rounds]
@@ -171,10 +181,33 @@ def test_kill_9_mid_pruned_fit_then_resume_gives_the_uninterrupted_grid(objectiv
     data = tmp_path / "data.csv"
     objective.observations.table().to_csv(data, index=False)
     ranges = ["beta=0:0.05:0.01", "gamma=0.012:0.022:0.002", "eta=20:80:30"]
-    fit(LayerObservations.read(data), wf.preset("control-fiber"), parse_axes(ranges), tmp_path / "whole",
-        n_cells=N_CELLS, refine=False, figures=False, workers=2, progress=False, top_k=5)
-    args = [str(data), *[f"--param={r}" for r in ranges], "--base", "control-fiber", "--n-cells", str(N_CELLS),
-            "--no-refine", "--no-figures", "--no-progress", "--workers", "2", "--top-k", "5"]
+    fit(
+        LayerObservations.read(data),
+        wf.preset("control-fiber"),
+        parse_axes(ranges),
+        tmp_path / "whole",
+        n_cells=N_CELLS,
+        refine=False,
+        figures=False,
+        workers=2,
+        progress=False,
+        top_k=5,
+    )
+    args = [
+        str(data),
+        *[f"--param={r}" for r in ranges],
+        "--base",
+        "control-fiber",
+        "--n-cells",
+        str(N_CELLS),
+        "--no-refine",
+        "--no-figures",
+        "--no-progress",
+        "--workers",
+        "2",
+        "--top-k",
+        "5",
+    ]
     killed = tmp_path / "killed"
     cli = [sys.executable, "-c", "from woundflow.cli import main; main()", "fit", *args, "--out", str(killed)]
     proc = subprocess.Popen(cli, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
@@ -201,8 +234,9 @@ def test_weighted_grid_error_is_chi_and_its_pruned_search_is_exact(objective, tm
     params = params_dict(wf.preset("control-fiber", beta=0.02))
     chi = math.sqrt(np.sum((weighted.residuals(params) / table["velocity_sem"].to_numpy()) ** 2))
     assert weighted(params)["error"] == pytest.approx(chi, rel=1e-12)
-    points, shape = _grid(["beta=0:0.04:0.01", "zeta=0,0.015,0.03", "gamma=0.014:0.02:0.002"],
-                          wf.preset("control-fiber"))
+    points, shape = _grid(
+        ["beta=0:0.04:0.01", "zeta=0,0.015,0.03", "gamma=0.014:0.02:0.002"], wf.preset("control-fiber")
+    )
     exhaustive = run_points(points, tmp_path / "all", weighted, workers=1, progress=False).table
     pruned = pruned_search(points, shape, tmp_path / "pruned", weighted, top_k=4, workers=1, progress=False)
     pd.testing.assert_frame_equal(_top(pruned.table, 4), _top(exhaustive, 4))

@@ -36,7 +36,8 @@ def test_stress_hand_values_of_both_fiber_laws():
     s_rr, s_tt = constitutive.stresses(0.9, 0.9, 1.0, 20.0, 0.5, True)
     assert s_rr == pytest.approx(0.81 - 1.0 / 0.6561, rel=1e-14) and s_tt == s_rr
     assert constitutive.strain_energy_density(0.9, 0.9, 1.0, 20.0, 0.5, True) == pytest.approx(
-        0.5 * (1.62 + 1.0 / 0.6561 - 3.0), rel=1e-14)
+        0.5 * (1.62 + 1.0 / 0.6561 - 3.0), rel=1e-14
+    )
 
 
 @pytest.mark.parametrize("tension_only", [False, True])
@@ -52,10 +53,12 @@ def test_tangent_and_stress_are_derivatives(tension_only):
     h = 1e-6
     W = constitutive.strain_energy_density
     s_rr, s_tt = constitutive.stresses(f_er, f_eth, *args)
-    np.testing.assert_allclose(f_er * (W(f_er + h, f_eth, *args) - W(f_er - h, f_eth, *args)) / (2 * h), s_rr,
-                               rtol=1e-6, atol=1e-7)
-    np.testing.assert_allclose(f_eth * (W(f_er, f_eth + h, *args) - W(f_er, f_eth - h, *args)) / (2 * h), s_tt,
-                               rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(
+        f_er * (W(f_er + h, f_eth, *args) - W(f_er - h, f_eth, *args)) / (2 * h), s_rr, rtol=1e-6, atol=1e-7
+    )
+    np.testing.assert_allclose(
+        f_eth * (W(f_er, f_eth + h, *args) - W(f_er, f_eth - h, *args)) / (2 * h), s_tt, rtol=1e-6, atol=1e-7
+    )
     tangent = constitutive.stress_tangent(f_er, f_eth, *args)
     plus_er, minus_er = constitutive.stresses(f_er + h, f_eth, *args), constitutive.stresses(f_er - h, f_eth, *args)
     plus_th, minus_th = constitutive.stresses(f_er, f_eth + h, *args), constitutive.stresses(f_er, f_eth - h, *args)
@@ -73,8 +76,22 @@ def test_parameters_are_validated_and_set_from_the_command_line(tmp_path):
     with pytest.raises(ParameterError, match=r"border_tension \(line tension of the gap border\) must be in \[0"):
         wf.preset("reference", border_tension=-1.0)
     out = tmp_path / "run.nc"
-    code = main(["simulate", "--preset", "control-nofiber", "--set", "fiber_law=tension-only", "--set",
-                 "border_tension=5", "--t-end", "2", "--out", str(out), "--no-progress"])
+    code = main(
+        [
+            "simulate",
+            "--preset",
+            "control-nofiber",
+            "--set",
+            "fiber_law=tension-only",
+            "--set",
+            "border_tension=5",
+            "--t-end",
+            "2",
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
     assert code == 0
     ds = load_dataset(out)
     assert ds.attrs["fiber_law"] == "tension-only" and ds.attrs["border_tension"] == 5.0
@@ -118,10 +135,13 @@ def test_linear_border_load_matches_the_nonlinear_model_at_small_strain():
         simulate_linear(p.replace(fiber_law="tension-only"), 4.0)
 
 
-@pytest.mark.parametrize("name, changes", [
-    ("control-fiber", dict(fiber_law="tension-only")),
-    ("reference", dict(border_tension=20.0)),
-])
+@pytest.mark.parametrize(
+    "name, changes",
+    [
+        ("control-fiber", dict(fiber_law="tension-only")),
+        ("reference", dict(border_tension=20.0)),
+    ],
+)
 def test_methods_agree_at_regularized_presets(name, changes):
     # The same derived tolerances as the presets (tests/test_agreement.py). Both
     # regularizations at once are not compared here: with tau > 0 much of the tissue sits
@@ -140,8 +160,17 @@ def test_a_fit_over_the_border_tension_refines_from_tau_zero(tmp_path):
 
     truth = wf.preset("control-nofiber", r0=400.0, r_out=800.0)
     observations = LayerObservations.from_table(synthesize(truth, [2.0, 4.0], n_layers=3), "synthetic")
-    result = fit(observations, truth, {"border_tension": (0.0, 20.0)}, tmp_path, figures=False, progress=False,
-                 n_starts=1, max_nfev=5, n_cells=24)
+    result = fit(
+        observations,
+        truth,
+        {"border_tension": (0.0, 20.0)},
+        tmp_path,
+        figures=False,
+        progress=False,
+        n_starts=1,
+        max_nfev=5,
+        n_cells=24,
+    )
     assert list(result.grid["border_tension"]) == [0.0, 20.0]
     # (5 residual evaluations: the refinement stays within a tiny fraction of the 20 mu um step)
     assert result.refined_best["params"]["border_tension"] == pytest.approx(0.0, abs=1e-2)

@@ -15,9 +15,14 @@ from woundflow.sweeps.store import STORE_NAME, ResultStore, SweepSpecError
 
 
 def _record(i: int, status: str = "done") -> dict:
-    return {"key": f"k{i}", "params": {"beta": i / 1000, "eta": 10.0 * i}, "status": status,
-            "message": "" if status == "done" else f"boom {i}",
-            "outcomes": {"closure_time": 1.0 / 3.0 + i, "onset_time": math.nan}, "elapsed": 0.1}
+    return {
+        "key": f"k{i}",
+        "params": {"beta": i / 1000, "eta": 10.0 * i},
+        "status": status,
+        "message": "" if status == "done" else f"boom {i}",
+        "outcomes": {"closure_time": 1.0 / 3.0 + i, "onset_time": math.nan},
+        "elapsed": 0.1,
+    }
 
 
 def test_round_trip_is_exact(tmp_path):

@@ -17,8 +17,16 @@ import pytest
 from woundflow import preset
 from woundflow.cli import main
 from woundflow.errors import ParameterError
-from woundflow.sweeps import (LocalExecutor, full_points, grid_table, parse_axes, parse_values, point_key,
-                              run_points, sweep)
+from woundflow.sweeps import (
+    LocalExecutor,
+    full_points,
+    grid_table,
+    parse_axes,
+    parse_values,
+    point_key,
+    run_points,
+    sweep,
+)
 from woundflow.testing import StandInOutcomes
 
 
@@ -33,11 +41,18 @@ def test_range_includes_stop_and_gives_exact_decimals():
     assert parse_values("0:1:0.3") == (0.0, 0.3, 0.6, 0.9)  # stop not on the grid: not passed
 
 
-@pytest.mark.parametrize("text, message", [
-    ("beta=0:1:0", "step must not be 0"), ("beta=0:1", "START:STOP:STEP"), ("beta=1:0:0.1", "does not go"),
-    ("beta=a,b", "not a number"), ("nope=1,2", "unknown parameter"), ("beta", "expected NAME="),
-    ("beta=1,1", "repeated value"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("beta=0:1:0", "step must not be 0"),
+        ("beta=0:1", "START:STOP:STEP"),
+        ("beta=1:0:0.1", "does not go"),
+        ("beta=a,b", "not a number"),
+        ("nope=1,2", "unknown parameter"),
+        ("beta", "expected NAME="),
+        ("beta=1,1", "repeated value"),
+    ],
+)
 def test_bad_specifications_are_clear_errors(text, message):
     with pytest.raises(ParameterError, match=message):
         parse_axes([text])
@@ -84,8 +99,14 @@ def test_resume_computes_only_the_missing_points(tmp_path):
     first = run_points(points[:25], tmp_path, function, workers=1, progress=False)
     assert first.n_computed == 25
     seen = []
-    second = run_points(points, tmp_path, function, workers=1, progress=False,
-                        on_records=lambda recs: seen.extend(r["key"] for r in recs))
+    second = run_points(
+        points,
+        tmp_path,
+        function,
+        workers=1,
+        progress=False,
+        on_records=lambda recs: seen.extend(r["key"] for r in recs),
+    )
     assert second.n_cached == 25 and second.n_computed == len(points) - 25
     assert set(seen) == {point_key(p) for p in points[25:]}
     fresh = run_points(points, tmp_path / "fresh", function, workers=1, progress=False)
@@ -102,21 +123,23 @@ def test_failing_point_is_recorded_and_the_sweep_goes_on(tmp_path):
     assert (result.table.loc[result.table["beta"] != 0.02, "status"] == "done").all()
     again = run_points(points, tmp_path, StandInOutcomes(fail_beta=0.02), workers=1, progress=False)
     assert again.n_computed == 0  # failed points are results too
-    retried = run_points(points, tmp_path, StandInOutcomes(fail_beta=0.02), workers=1, progress=False,
-                         retry_failed=True)
+    retried = run_points(
+        points, tmp_path, StandInOutcomes(fail_beta=0.02), workers=1, progress=False, retry_failed=True
+    )
     assert retried.n_computed == 6
 
 
 def test_worker_process_death_is_survived(tmp_path):
     """Points that kill their worker are failed after two losses; all others complete."""
     points = _points(n_beta=6, n_eta=4)
-    result = run_points(points, tmp_path, StandInOutcomes(crash_beta=0.01), executor=LocalExecutor(2),
-                        chunk_size=3, progress=False)
+    result = run_points(
+        points, tmp_path, StandInOutcomes(crash_beta=0.01), executor=LocalExecutor(2), chunk_size=3, progress=False
+    )
     table = result.table
     crashed = table["beta"] == 0.01
     assert (table.loc[crashed, "status"] == "failed").all()
     assert table.loc[crashed, "message"].str.contains("worker process died").all()
-    expected = pd.DataFrame(_expected([p for p, c in zip(points, crashed) if not c], StandInOutcomes()))
+    expected = pd.DataFrame(_expected([p for p, c in zip(points, crashed, strict=False) if not c], StandInOutcomes()))
     np.testing.assert_array_equal(table.loc[~crashed, expected.columns].to_numpy(), expected.to_numpy())
 
 
@@ -124,8 +147,15 @@ def test_real_solver_sweep_matches_direct_runs_and_marks_solver_failures(tmp_pat
     from woundflow.solvers.lagrangian import run
 
     base = preset("reference")
-    result = sweep(base, tmp_path, axes={"zeta": (0.0, 0.015, 20.0), "beta": (0.0, 0.03)}, t_end=60.0,
-                   max_steps=300, workers=1, progress=False)
+    result = sweep(
+        base,
+        tmp_path,
+        axes={"zeta": (0.0, 0.015, 20.0), "beta": (0.0, 0.03)},
+        t_end=60.0,
+        max_steps=300,
+        workers=1,
+        progress=False,
+    )
     table = result.table
     bad = table["zeta"] == 20.0
     assert (table.loc[bad, "status"] == "failed").all()
@@ -142,8 +172,20 @@ def test_real_solver_sweep_matches_direct_runs_and_marks_solver_failures(tmp_pat
 # ---------------------------------------------------------------------------------- CLI
 def test_cli_sweep_and_clear_errors(tmp_path, capsys):
     out = tmp_path / "s"
-    common = ["sweep", "--base", "reference", "--param", "beta=0:0.02:0.01", "--param", "eta=10,50",
-              "--workers", "1", "--no-progress", "--out", str(out)]
+    common = [
+        "sweep",
+        "--base",
+        "reference",
+        "--param",
+        "beta=0:0.02:0.01",
+        "--param",
+        "eta=10,50",
+        "--workers",
+        "1",
+        "--no-progress",
+        "--out",
+        str(out),
+    ]
     args = [*common, "--t-end", "60"]
     assert main(args) == 0
     table = pd.read_csv(out / "results.csv")
@@ -186,10 +228,22 @@ def test_kill_9_mid_sweep_then_resume_gives_the_uninterrupted_table(tmp_path):
     grid = ["--param", "beta=0:0.05:0.005", "--param", "eta=0:100:10", "--param", "gamma=0.016,0.022"]
     n_points = 11 * 11 * 2
     out = tmp_path / "killed"
-    args = ["sweep", "--base", "reference", *grid, "--t-end", "48", "--workers", "2", "--chunk-size", "4",
-            "--no-progress", "--out", str(out)]
-    proc = subprocess.Popen(_cli(*args), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            start_new_session=True)
+    args = [
+        "sweep",
+        "--base",
+        "reference",
+        *grid,
+        "--t-end",
+        "48",
+        "--workers",
+        "2",
+        "--chunk-size",
+        "4",
+        "--no-progress",
+        "--out",
+        str(out),
+    ]
+    proc = subprocess.Popen(_cli(*args), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
     try:
         deadline = time.monotonic() + 120
         while _stored(out / "results.sqlite") < 40 and proc.poll() is None and time.monotonic() < deadline:
@@ -217,8 +271,24 @@ def test_cli_points_file_and_progress_bar(tmp_path, capsys):
     points = tmp_path / "points.csv"
     pd.DataFrame({"beta": [0.0, 0.03], "eta": [25.0, 50.0]}).to_csv(points, index=False)
     out = tmp_path / "p"
-    assert main(["sweep", "--points", str(points), "--base", "reference", "--t-end", "60", "--workers", "1",
-                 "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                "--points",
+                str(points),
+                "--base",
+                "reference",
+                "--t-end",
+                "60",
+                "--workers",
+                "1",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     bar = capsys.readouterr().err
     assert "2/2" in bar and "failed=0" in bar and "<00:00" in bar  # done/total, failed, time left
     table = pd.read_csv(out / "results.csv")

@@ -13,8 +13,9 @@ def test_tutorial_notebook_executes(tmp_path, monkeypatch):
     monkeypatch.setenv("WOUNDFLOW_TUTORIAL_DIR", str(tmp_path))
     monkeypatch.setenv("MPLBACKEND", "Agg")
     notebook = jupytext.read(TUTORIAL)
-    nbclient.NotebookClient(notebook, timeout=600, kernel_name="python3", resources={"metadata": {"path": tmp_path}}
-                            ).execute()
+    nbclient.NotebookClient(
+        notebook, timeout=600, kernel_name="python3", resources={"metadata": {"path": tmp_path}}
+    ).execute()
     outputs = "".join(out.get("text", "") for cell in notebook.cells for out in cell.get("outputs", []))
     # the fit finds the truth it was made from (treated-fiber with beta = 0.015)
     assert "beta: 0.01" in outputs and "(truth 0.015)" in outputs

@@ -123,11 +123,11 @@ def test_border_determinant_vanishes_where_the_stroh_tractions_align(eta, k_h):
     angles = np.array([stroh_traction_angle(wp.incremental_moduli(F[j], H, 1.0, eta)) for j in range(path.size)])
     for i in crossings:
         # The tractions align (angle ~ 0) at the sign change: a minimum at i or i + 1.
-        window = angles[max(i - 3, 0):i + 5]
+        window = angles[max(i - 3, 0) : i + 5]
         assert min(angles[i], angles[i + 1]) == pytest.approx(window.min()) and window.min() < 0.05 * window.max()
     away = np.ones(path.size, bool)
     for i in crossings:
-        away[max(i - 10, 0):i + 12] = False
+        away[max(i - 10, 0) : i + 12] = False
     assert np.all(angles[away] > 0.01 * angles.max())  # no alignment the closed form misses
 
 

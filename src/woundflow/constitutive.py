@@ -197,8 +197,9 @@ def strain_energy_density_tensor(fe, h, mu, eta, tension_only=False):
 
     a, b, c, d = fe[..., 0, 0], fe[..., 0, 1], fe[..., 1, 0], fe[..., 1, 1]
     h11, h12, h22 = h[..., 0, 0], h[..., 0, 1], h[..., 1, 1]
-    stretch = (a * (a * h11 + b * h12) + b * (a * h12 + b * h22) + c * (c * h11 + d * h12) + d * (c * h12 + d * h22)
-               - 1.0)
+    stretch = (
+        a * (a * h11 + b * h12) + b * (a * h12 + b * h22) + c * (c * h11 + d * h12) + d * (c * h12 + d * h22) - 1.0
+    )
     if tension_only:
         stretch = np.maximum(stretch, 0.0)
     det = a * d - b * c

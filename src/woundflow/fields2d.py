@@ -135,8 +135,9 @@ def _cell_fields(
     return out
 
 
-def energy_terms(problem: fem2d.Problem, t: float, x: np.ndarray, v: np.ndarray, g: np.ndarray,
-                 sigma: np.ndarray) -> dict[str, float]:
+def energy_terms(
+    problem: fem2d.Problem, t: float, x: np.ndarray, v: np.ndarray, g: np.ndarray, sigma: np.ndarray
+) -> dict[str, float]:
     """Elastic energy and the power terms of `eq:Ewdynamic` in 2D, per unit initial thickness.
 
     The 3D volume of a material element grows only by growth (J_e = 1): h dA = h0 dA0 exp(2 gamma t),
@@ -161,8 +162,9 @@ def energy_terms(problem: fem2d.Problem, t: float, x: np.ndarray, v: np.ndarray,
         "growth_energy_power": scale * 2 * p.gamma * np.sum(w * density),
         "planar_stress_power": float(np.sum(w * power * fem2d.det2(f))),
     }
-    out["energy_rate"] = (out["deformation_power"] - out["growth_stress_power"] - out["dissipation_power"]
-                          + out["growth_energy_power"])
+    out["energy_rate"] = (
+        out["deformation_power"] - out["growth_stress_power"] - out["dissipation_power"] + out["growth_energy_power"]
+    )
     return {k: float(val) for k, val in out.items()}
 
 

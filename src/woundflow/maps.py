@@ -12,9 +12,10 @@ red, as in `Fig6`.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 import xarray as xr
@@ -58,8 +59,9 @@ class MapSlice:
 #: beta 0.01, eta 25, k_h 0.5). The paper does not list the map ranges; these cover
 #: the fitted ranges of appendix `Sec.Fitting` and the k_h values of `Fig7-kH`.
 PAPER_MAPS: tuple[MapSlice, ...] = (
-    MapSlice("beta-eta", ("beta", parse_values("0:0.05:0.005")), ("eta", parse_values("0:100:10")),
-             overrides={"k_h": 0.5}),
+    MapSlice(
+        "beta-eta", ("beta", parse_values("0:0.05:0.005")), ("eta", parse_values("0:100:10")), overrides={"k_h": 0.5}
+    ),
     MapSlice("beta-k_h", ("beta", parse_values("0:0.05:0.005")), ("k_h", parse_values("0.2:0.8:0.1"))),
     MapSlice("zeta", ("zeta", parse_values("0:0.05:0.005"))),
 )
@@ -103,8 +105,11 @@ def parameter_map(
     for name, label in OUTCOMES.items():
         values = table[name].to_numpy(float) if name in table else np.full(len(table), np.nan)
         data[name] = (dims, values.reshape(shape), {"long_name": label, "units": "h" if "time" in name else "1"})
-    data["failed"] = (dims, (table["status"] == "failed").to_numpy().astype("int8").reshape(shape),
-                      {"long_name": "simulation failed"})
+    data["failed"] = (
+        dims,
+        (table["status"] == "failed").to_numpy().astype("int8").reshape(shape),
+        {"long_name": "simulation failed"},
+    )
     ds = xr.Dataset(data, coords=coords)
     # The swept parameters are coordinates; their base values (framed in the figure) are kept as
     # base_NAME, so that no global attribute bears a coordinate's name.
@@ -116,15 +121,17 @@ def parameter_map(
     return ds
 
 
-def paper_maps(out_dir: str | Path, *, t_end: float = 120.0, figures: bool = True,
-               **options: Any) -> dict[str, xr.Dataset]:
+def paper_maps(
+    out_dir: str | Path, *, t_end: float = 120.0, figures: bool = True, **options: Any
+) -> dict[str, xr.Dataset]:
     """Run the slices of :data:`PAPER_MAPS` into ``out_dir/NAME`` (with ``map.png``)."""
     out_dir = Path(out_dir)
     maps = {}
     for item in PAPER_MAPS:
         base = preset(item.base, **item.overrides)
-        ds = parameter_map(base, item.x, item.y, out_dir / item.name, t_end=t_end,
-                           description=f"map {item.name}", **options)
+        ds = parameter_map(
+            base, item.x, item.y, out_dir / item.name, t_end=t_end, description=f"map {item.name}", **options
+        )
         if figures:
             from woundflow.plots.maps import save_map_figure
 

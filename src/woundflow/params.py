@@ -16,7 +16,6 @@ __all__ = ["Params", "ParameterError", "preset", "PRESETS", "PARAMETER_NAMES", "
 
 from woundflow.errors import ParameterError
 
-
 #: (lower, upper, lower-inclusive, upper-inclusive, unit, meaning) of every field.
 _RANGES: dict[str, tuple[float, float, bool, bool, str, str]] = {
     "beta": (0.0, math.inf, True, False, "1/(mu h)", "planar (intercalation) fluidity"),
@@ -112,11 +111,9 @@ class Params(BaseModel):
         return value
 
     @model_validator(mode="after")
-    def _geometry(self) -> "Params":
+    def _geometry(self) -> Params:
         if self.r_out <= self.r0:
-            raise ParameterError(
-                f"r_out (outer boundary) must be greater than r0 = {self.r0:g} um, got {self.r_out:g}"
-            )
+            raise ParameterError(f"r_out (outer boundary) must be greater than r0 = {self.r0:g} um, got {self.r_out:g}")
         if self.closure_radius is not None and not (0.0 < self.closure_radius < self.r0):
             raise ParameterError(
                 f"closure_radius must be in (0, r0) = (0, {self.r0:g}) um, got {self.closure_radius:g}"
@@ -146,7 +143,7 @@ class Params(BaseModel):
         rate = 2.0 * self.mu * (self.beta + self.zeta)
         return math.inf if rate == 0.0 else 1.0 / rate
 
-    def replace(self, **changes: Any) -> "Params":
+    def replace(self, **changes: Any) -> Params:
         """Return a validated copy with some values changed."""
         return Params(**{**self.model_dump(), **changes})
 
@@ -204,9 +201,7 @@ def preset(name: str, **changes: Any) -> Params:
         raise ParameterError(f"unknown preset {name!r}; choose one of {', '.join(PRESETS)}")
     unknown = set(changes) - set(PARAMETER_NAMES)
     if unknown:
-        raise ParameterError(
-            f"unknown parameter(s) {', '.join(sorted(unknown))}; known: {', '.join(PARAMETER_NAMES)}"
-        )
+        raise ParameterError(f"unknown parameter(s) {', '.join(sorted(unknown))}; known: {', '.join(PARAMETER_NAMES)}")
     return Params(**{**PRESETS[name], **changes})
 
 

@@ -75,9 +75,9 @@ def check_integer(value: Any, name: str, *, minimum: int | None = None, maximum:
     rule = f"an integer in {_interval(minimum, maximum, False, False)}"
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ParameterError(f"{name} must be {rule}, got {value!r} ({type(value).__name__})")
-    if not math.isfinite(float(value)) or float(value) != int(value):
+    if not math.isfinite(float(value)) or not float(value).is_integer():
         raise ParameterError(f"{name} must be {rule}, got {value!r}")
-    number = int(value)
+    number = int(float(value))
     if (minimum is not None and number < minimum) or (maximum is not None and number > maximum):
         raise ParameterError(f"{name} must be {rule}, got {value!r}")
     return number

@@ -134,8 +134,7 @@ def _reference_moduli(H, mu, eta, tension_only):
     return incremental_moduli(np.broadcast_to(np.eye(2), H.shape), H, mu, eta, tension_only)
 
 
-def ellipticity_margin(F, H, mu: float, eta: float, tension_only: bool = False,
-                       return_direction: bool = False):
+def ellipticity_margin(F, H, mu: float, eta: float, tension_only: bool = False, return_direction: bool = False):
     """min over unit n of det Q(n) / det Q_I(n), Q_I the acoustic tensor at F_e = I.
 
     1 at rest; <= 0 where the velocity problem is not elliptic (a shear band of direction n
@@ -173,8 +172,16 @@ def ellipticity_margin(F, H, mu: float, eta: float, tension_only: bool = False,
 
 def _orthotropic_entries(A):
     """Entries of A (normal = axis 0, tangent = axis 1) used by the complementing condition."""
-    return (A[..., 0, 0, 0, 0], A[..., 1, 1, 1, 1], A[..., 0, 0, 1, 1], A[..., 1, 1, 0, 0],
-            A[..., 0, 1, 0, 1], A[..., 1, 0, 1, 0], A[..., 0, 1, 1, 0], A[..., 1, 0, 0, 1])
+    return (
+        A[..., 0, 0, 0, 0],
+        A[..., 1, 1, 1, 1],
+        A[..., 0, 0, 1, 1],
+        A[..., 1, 1, 0, 0],
+        A[..., 0, 1, 0, 1],
+        A[..., 1, 0, 1, 0],
+        A[..., 0, 1, 1, 0],
+        A[..., 1, 0, 0, 1],
+    )
 
 
 def border_determinant(A, tension_k=0.0) -> np.ndarray:
@@ -291,13 +298,20 @@ def stability_warning(attrs) -> str | None:
     t_interior = attrs.get("ellipticity_loss_time", float("nan"))
     t_border = attrs.get("border_instability_time", float("nan"))
     if np.isfinite(t_interior):
-        parts.append(f"ellipticity lost at t = {t_interior:.2f} h, X = {attrs.get('ellipticity_loss_X'):.0f} um "
-                     "(the 2D velocity problem admits shear bands)")
+        parts.append(
+            f"ellipticity lost at t = {t_interior:.2f} h, X = {attrs.get('ellipticity_loss_X'):.0f} um "
+            "(the 2D velocity problem admits shear bands)"
+        )
     if np.isfinite(t_border):
-        parts.append(f"the border's complementing condition fails at t = {t_border:.2f} h "
-                     "(a surface instability: short border undulations grow)")
+        parts.append(
+            f"the border's complementing condition fails at t = {t_border:.2f} h "
+            "(a surface instability: short border undulations grow)"
+        )
     if not parts:
         return None
     first = np.nanmin([t_interior, t_border])
-    return (f"the radial solution is not 2D-stable after t = {first:.2f} h: " + "; ".join(parts)
-            + " (see docs/well-posedness.md; fiber_law='tension-only' and border_tension regularize)")
+    return (
+        f"the radial solution is not 2D-stable after t = {first:.2f} h: "
+        + "; ".join(parts)
+        + " (see docs/well-posedness.md; fiber_law='tension-only' and border_tension regularize)"
+    )

@@ -57,10 +57,14 @@ def energy_budget(ds: xr.Dataset) -> xr.Dataset:
         "dissipation_power": _area_integral(h * ds["dissipation"].values, r),
         "growth_energy_power": _area_integral(h * 2.0 * gamma * W, r),
         "planar_stress_power": _area_integral(stress_power, r),
-        "planar_stress_power_scale": _area_integral(np.abs(s_rr * ds["dv_dr"].values) + np.abs(s_tt * ds["v_over_r"].values), r),
+        "planar_stress_power_scale": _area_integral(
+            np.abs(s_rr * ds["dv_dr"].values) + np.abs(s_tt * ds["v_over_r"].values), r
+        ),
     }
     rate = (
-        terms["deformation_power"] - terms["growth_stress_power"] - terms["dissipation_power"]
+        terms["deformation_power"]
+        - terms["growth_stress_power"]
+        - terms["dissipation_power"]
         + terms["growth_energy_power"]
     )
     terms["energy_rate"] = rate

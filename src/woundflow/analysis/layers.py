@@ -41,8 +41,10 @@ _SIMULATION_VARIABLES = ("r", "v")
 
 def _require_variables(ds: xr.Dataset, names: Sequence[str]) -> None:
     if not isinstance(ds, xr.Dataset):
-        raise ParameterError(f"expected a simulation Dataset (woundflow.simulate(params)), got {type(ds).__name__}"
-                             + ("; simulate the parameters first" if type(ds).__name__ == "Params" else ""))
+        raise ParameterError(
+            f"expected a simulation Dataset (woundflow.simulate(params)), got {type(ds).__name__}"
+            + ("; simulate the parameters first" if type(ds).__name__ == "Params" else "")
+        )
     missing = [name for name in names if name not in ds.variables]
     if missing:
         raise ParameterError(
@@ -80,8 +82,8 @@ def layers(
         (layer, time), with columns ``layer``, ``time`` (h), ``radius`` (current radius of the
         model point, um), ``velocity`` (inward, -v, um/h), ``v_g``, ``v_e``, ``v_D`` (the
         growth, elastic and fluidic sub-flows, inward like ``velocity``, so that
-        velocity = v_g + v_e + v_D; left out when the Dataset has no sub-flows), ``initial_radius`` (X of the model point, um) and
-        optionally ``condition``.
+        velocity = v_g + v_e + v_D; left out when the Dataset has no sub-flows), ``initial_radius``
+        (X of the model point, um) and optionally ``condition``.
 
     Raises:
         ParameterError: The Dataset is not a simulation Dataset, or the layers reach
@@ -106,8 +108,7 @@ def layers(
     # kinematic field may not).
     names = _SIMULATION_VARIABLES + tuple(name for name in SUBFLOW_COLUMNS if name in ds.variables)
     sampled = {
-        name: sample_at_material_points(X_nodes, ds[name].transpose("time", "X").values, points)
-        for name in names
+        name: sample_at_material_points(X_nodes, ds[name].transpose("time", "X").values, points) for name in names
     }
     n_times = time.size
     columns: dict[str, np.ndarray] = {
@@ -204,15 +205,16 @@ def _distances_from_profiles(
 ) -> pd.DataFrame:
     """Decay distances of inward-speed profiles (nt, n) ordered from the border outward."""
     rows = []
-    for t, position, speed in zip(time, positions, speeds):
+    for t, position, speed in zip(time, positions, speeds, strict=False):
         border_speed = float(speed[0])
         for fraction in fractions:
             if border_speed > 0 and np.all(np.isfinite(speed)):
                 distance = crossing(position, speed, fraction * border_speed) - position[0]
             else:
                 distance = np.nan
-            rows.append((float(t), float(fraction), fraction_label(fraction), distance,
-                         border_speed, float(position[0])))
+            rows.append(
+                (float(t), float(fraction), fraction_label(fraction), distance, border_speed, float(position[0]))
+            )
     return pd.DataFrame(
         rows,
         columns=["time", "fraction", "fraction_label", "distance", "border_velocity", "border_radius"],
@@ -264,9 +266,7 @@ def decay_distances(
         table = _distances_from_profiles(time, positions, speeds, fractions, _first_crossing_spline)
         return _sorted(table)
     if not isinstance(data, pd.DataFrame):
-        raise ParameterError(
-            f"decay_distances takes a simulation Dataset or a layer table, got {type(data).__name__}"
-        )
+        raise ParameterError(f"decay_distances takes a simulation Dataset or a layer table, got {type(data).__name__}")
     crossings = {"linear": _first_crossing_linear, "log": _first_crossing_log}
     if interpolation not in crossings:
         raise ParameterError(f"interpolation must be 'linear' or 'log', got {interpolation!r}")

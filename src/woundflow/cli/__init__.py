@@ -13,17 +13,17 @@ from pathlib import Path
 
 import typer
 
-from woundflow.cli.app import app
-from woundflow.errors import WoundflowError
+from woundflow.cli import experiments as _experiments  # noqa: F401,E402
+from woundflow.cli import explore as _explore  # noqa: F401,E402
+from woundflow.cli import figures as _figures  # noqa: F401,E402
+from woundflow.cli import inference as _inference  # noqa: F401,E402
 
 # Importing a command module registers its commands on ``app``.
 from woundflow.cli import simulate as _simulate  # noqa: F401,E402
-from woundflow.cli import figures as _figures  # noqa: F401,E402
-from woundflow.cli import sweeps as _sweeps  # noqa: F401,E402
-from woundflow.cli import experiments as _experiments  # noqa: F401,E402
-from woundflow.cli import inference as _inference  # noqa: F401,E402
 from woundflow.cli import simulate2d as _simulate2d  # noqa: F401,E402
-from woundflow.cli import explore as _explore  # noqa: F401,E402
+from woundflow.cli import sweeps as _sweeps  # noqa: F401,E402
+from woundflow.cli.app import app
+from woundflow.errors import WoundflowError
 
 __all__ = ["app", "main"]
 
@@ -72,9 +72,11 @@ def _bug_report(exc: BaseException) -> str:
 
     frames = traceback.extract_tb(exc.__traceback__)
     where = f" at {Path(frames[-1].filename).name}:{frames[-1].lineno}" if frames else ""
-    return (f"woundflow: internal error (a bug; please report it with the command line): "
-            f"{type(exc).__name__}{where}: {_one_line(exc)} "
-            f"[woundflow {__version__}, python {platform.python_version()}; WOUNDFLOW_TRACEBACK=1 shows the traceback]")
+    return (
+        f"woundflow: internal error (a bug; please report it with the command line): "
+        f"{type(exc).__name__}{where}: {_one_line(exc)} "
+        f"[woundflow {__version__}, python {platform.python_version()}; WOUNDFLOW_TRACEBACK=1 shows the traceback]"
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -102,8 +104,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"woundflow: error: {_one_line(exc)}", file=sys.stderr)
         code = 2
     except MemoryError:
-        print("woundflow: error: out of memory (reduce the resolution, the number of output frames or of points)",
-              file=sys.stderr)
+        print(
+            "woundflow: error: out of memory (reduce the resolution, the number of output frames or of points)",
+            file=sys.stderr,
+        )
         code = 2
     except Exception as exc:  # noqa: BLE001 - anything else is a bug: one line to report, not a traceback
         if os.environ.get("WOUNDFLOW_TRACEBACK"):

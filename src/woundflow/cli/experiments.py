@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
-from typing import Optional
 
 import numpy as np
 import typer
@@ -19,13 +18,13 @@ from woundflow.errors import ParameterError
 __all__: list[str] = []
 
 
-def _center(text: Optional[str]) -> Optional[tuple[float, float]]:
+def _center(text: str | None) -> tuple[float, float] | None:
     from woundflow.experiments._units import parse_center
 
     return None if text is None else parse_center(text)
 
 
-def _load_simulation(simulation: Optional[Path], preset_name: Optional[str], t_end: float, dt_output: float):
+def _load_simulation(simulation: Path | None, preset_name: str | None, t_end: float, dt_output: float):
     import woundflow as wf
     from woundflow.io.datasets import load_dataset
 
@@ -42,21 +41,28 @@ def _load_simulation(simulation: Optional[Path], preset_name: Optional[str], t_e
 def tracks_command(
     file: Path = typer.Argument(..., help="Tracks: TrackMate spots CSV or XML, trackpy CSV, or CSV track_id,t,x,y."),
     out: Path = typer.Option(..., "--out", "-o", help="Layer table CSV to write (what `woundflow fit` reads)."),
-    format: Optional[str] = typer.Option(None, "--format", "-f", help="trackmate, trackpy or csv (default: detect)."),
-    pixel_size: Optional[float] = typer.Option(None, "--pixel-size", help="um per pixel, for files in pixels."),
-    frame_interval: Optional[float] = typer.Option(None, "--frame-interval", help="h per frame, for files in frames."),
-    center: Optional[str] = typer.Option(None, "--center", help="Gap center X,Y in um."),
-    radius: Optional[float] = typer.Option(None, "--radius", help="Initial gap radius in um."),
-    mask: Optional[Path] = typer.Option(None, "--mask", help="TIFF mask of the first frame (gap nonzero): center and radius."),
-    mask_pixel_size: Optional[float] = typer.Option(
-        None, "--mask-pixel-size", help="um per mask pixel (default: --pixel-size, or the TrackMate XML's pixel width)."),
+    format: str | None = typer.Option(None, "--format", "-f", help="trackmate, trackpy or csv (default: detect)."),
+    pixel_size: float | None = typer.Option(None, "--pixel-size", help="um per pixel, for files in pixels."),
+    frame_interval: float | None = typer.Option(None, "--frame-interval", help="h per frame, for files in frames."),
+    center: str | None = typer.Option(None, "--center", help="Gap center X,Y in um."),
+    radius: float | None = typer.Option(None, "--radius", help="Initial gap radius in um."),
+    mask: Path | None = typer.Option(
+        None, "--mask", help="TIFF mask of the first frame (gap nonzero): center and radius."
+    ),
+    mask_pixel_size: float | None = typer.Option(
+        None, "--mask-pixel-size", help="um per mask pixel (default: --pixel-size, or the TrackMate XML's pixel width)."
+    ),
     n_layers: int = typer.Option(10, "--n-layers", help="Number of concentric layers."),
     layer_width: float = typer.Option(50.0, "--layer-width", help="Layer width in um."),
-    window: int = typer.Option(3, "--window", help="Frames of the velocity window (odd, >= 3; 3 = central difference)."),
+    window: int = typer.Option(
+        3, "--window", help="Frames of the velocity window (odd, >= 3; 3 = central difference)."
+    ),
     min_cells: int = typer.Option(5, "--min-cells", help="Leave out (and report) layer-times with fewer cells."),
-    max_start_delay: int = typer.Option(0, "--max-start-delay", help="Assign tracks starting up to this many frames late."),
-    condition: Optional[str] = typer.Option(None, "--condition", help="Value of a condition column (e.g. control)."),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="Figure of the layers (Fig1 a,b and Fig1S c)."),
+    max_start_delay: int = typer.Option(
+        0, "--max-start-delay", help="Assign tracks starting up to this many frames late."
+    ),
+    condition: str | None = typer.Option(None, "--condition", help="Value of a condition column (e.g. control)."),
+    plot: Path | None = typer.Option(None, "--plot", help="Figure of the layers (Fig1 a,b and Fig1S c)."),
 ) -> None:
     """Cell tracks -> per-layer radius, inward velocity, cell count and deviation angle."""
     from woundflow.experiments import tracks as tr
@@ -79,14 +85,24 @@ def tracks_command(
         gap_center, gap_radius = _center(center), radius
     with warnings.catch_warnings():  # the report is printed below, once
         warnings.simplefilter("ignore", tr.PartialDataWarning)
-        table = tr.tracks_to_layers(spots, gap_center, gap_radius, n_layers=n_layers, layer_width=layer_width,
-                                    window=window, min_cells=min_cells, max_start_delay=max_start_delay,
-                                    condition=condition)
+        table = tr.tracks_to_layers(
+            spots,
+            gap_center,
+            gap_radius,
+            n_layers=n_layers,
+            layer_width=layer_width,
+            window=window,
+            min_cells=min_cells,
+            max_start_delay=max_start_delay,
+            condition=condition,
+        )
     for line in table.attrs.get("report", []):
         typer.echo(f"woundflow: warning: {line}", err=True)
     write_layer_table(table, out)
-    typer.echo(f"{table.attrs['n_tracks_used']} of {table.attrs['n_tracks']} tracks in {n_layers} layers; "
-               f"{len(table)} rows -> {out}")
+    typer.echo(
+        f"{table.attrs['n_tracks_used']} of {table.attrs['n_tracks']} tracks in {n_layers} layers; "
+        f"{len(table)} rows -> {out}"
+    )
     if plot is not None:
         import matplotlib.pyplot as plt
 
@@ -98,18 +114,25 @@ def tracks_command(
 
 @app.command("piv")
 def piv_command(
-    files: list[Path] = typer.Argument(..., help="PIV files, one per frame in time order (PIVlab txt/MAT, OpenPIV txt, CSV)."),
+    files: list[Path] = typer.Argument(
+        ..., help="PIV files, one per frame in time order (PIVlab txt/MAT, OpenPIV txt, CSV)."
+    ),
     out: Path = typer.Option(..., "--out", "-o", help="Folder for strain_rates.nc, azimuthal.csv and figures."),
-    format: Optional[str] = typer.Option(None, "--format", "-f", help="pivlab, pivlab-mat, openpiv or csv (default: detect)."),
-    pixel_size: Optional[float] = typer.Option(None, "--pixel-size", help="um per pixel, for files in px."),
-    frame_interval: Optional[float] = typer.Option(None, "--frame-interval", help="h between frames (and within a pair)."),
+    format: str | None = typer.Option(
+        None, "--format", "-f", help="pivlab, pivlab-mat, openpiv or csv (default: detect)."
+    ),
+    pixel_size: float | None = typer.Option(None, "--pixel-size", help="um per pixel, for files in px."),
+    frame_interval: float | None = typer.Option(None, "--frame-interval", help="h between frames (and within a pair)."),
     t0: float = typer.Option(0.0, "--t0", help="Time of the first frame (h)."),
-    units: str = typer.Option("px", "--units", help="Units of OpenPIV files: px (px, px/frame), m (m, m/s) or um (um, um/h)."),
-    center: Optional[str] = typer.Option(None, "--center", help="Gap center X,Y in um, for the azimuthal averages."),
-    dr: Optional[float] = typer.Option(None, "--dr", help="Ring width in um (default 2 grid spacings)."),
+    units: str = typer.Option(
+        "px", "--units", help="Units of OpenPIV files: px (px, px/frame), m (m, m/s) or um (um, um/h)."
+    ),
+    center: str | None = typer.Option(None, "--center", help="Gap center X,Y in um, for the azimuthal averages."),
+    dr: float | None = typer.Option(None, "--dr", help="Ring width in um (default 2 grid spacings)."),
     plot: bool = typer.Option(False, "--plot", help="Also write the Fig2 maps and the azimuthal profiles."),
-    times: Optional[str] = typer.Option(None, "--times", help="With --plot: map times in h, e.g. 4,12,24 "
-                                        "(default: every frame)."),
+    times: str | None = typer.Option(
+        None, "--times", help="With --plot: map times in h, e.g. 4,12,24 (default: every frame)."
+    ),
 ) -> None:
     """PIV velocity fields -> strain rates D = sym(grad v), invariants and azimuthal averages."""
     from woundflow.experiments import piv as pv
@@ -129,7 +152,9 @@ def piv_command(
         rates.attrs["center_x"], rates.attrs["center_y"] = (float(c) for c in gap_center)
     out.mkdir(parents=True, exist_ok=True)
     save_dataset(rates, out / "strain_rates.nc")
-    typer.echo(f"{rates.sizes['time']} frame(s) on a {rates.sizes['y']} x {rates.sizes['x']} grid -> {out / 'strain_rates.nc'}")
+    typer.echo(
+        f"{rates.sizes['time']} frame(s) on a {rates.sizes['y']} x {rates.sizes['x']} grid -> {out / 'strain_rates.nc'}"
+    )
     if profiles is not None:
         profiles.to_dataframe().reset_index().to_csv(out / "azimuthal.csv", index=False, float_format="%.6g")
         typer.echo(f"azimuthal averages -> {out / 'azimuthal.csv'}")
@@ -137,7 +162,7 @@ def piv_command(
         _piv_figures(rates, profiles, out, map_times)
 
 
-def _map_times(text: Optional[str]) -> Optional[list[float]]:
+def _map_times(text: str | None) -> list[float] | None:
     if text is None:
         return None
     try:
@@ -149,7 +174,7 @@ def _map_times(text: Optional[str]) -> Optional[list[float]]:
     return values
 
 
-def _piv_figures(rates, profiles, out: Path, times: Optional[list[float]]) -> None:
+def _piv_figures(rates, profiles, out: Path, times: list[float] | None) -> None:
     """The Fig2 maps (one file per time, names that sort by time) and the azimuthal profiles."""
     import matplotlib.pyplot as plt
     from tqdm import tqdm
@@ -157,8 +182,9 @@ def _piv_figures(rates, profiles, out: Path, times: Optional[list[float]]) -> No
     from woundflow.plots.experiments import plot_azimuthal, plot_strain_maps
 
     frame_times = rates["time"].to_numpy()
-    chosen = frame_times if times is None else sorted({float(frame_times[np.abs(frame_times - t).argmin()])
-                                                       for t in times})
+    chosen = (
+        frame_times if times is None else sorted({float(frame_times[np.abs(frame_times - t).argmin()]) for t in times})
+    )
     width = len(f"{max(abs(float(t)) for t in chosen):.2f}")
     for t in tqdm(chosen, desc="Fig2 maps", unit="map", leave=True):
         plt.close(plot_strain_maps(rates, float(t), out / f"fig2_t{float(t):0{width}.2f}h.png"))
@@ -175,21 +201,28 @@ def border_command(
     out: Path = typer.Option(..., "--out", "-o", help="CSV of area, radius, circularity per frame."),
     t0: float = typer.Option(0.0, "--t0", help="Time of the first frame (h)."),
     closure_fraction: float = typer.Option(0.05, "--closure-fraction", help="Closed when R <= this x R(first frame)."),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="Figure of radius and circularity (Fig1S b)."),
+    plot: Path | None = typer.Option(None, "--plot", help="Figure of radius and circularity (Fig1S b)."),
 ) -> None:
     """Gap masks -> area, equivalent radius, circularity and closure time over time."""
     from woundflow.experiments.border import border_metrics, read_mask_stack
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        table = border_metrics(read_mask_stack(masks), pixel_size, frame_interval, t0=t0,
-                               closure_fraction=closure_fraction, source=str(masks))
+        table = border_metrics(
+            read_mask_stack(masks),
+            pixel_size,
+            frame_interval,
+            t0=t0,
+            closure_fraction=closure_fraction,
+            source=str(masks),
+        )
     for item in caught:
         typer.echo(f"woundflow: warning: {item.message}", err=True)
     table.to_csv(out, index=False, float_format="%.6g")
     closure = table.attrs["closure_time"]
-    typer.echo(f"{len(table)} frames -> {out}; closure time "
-               + (f"{closure:g} h" if closure == closure else "not reached"))
+    typer.echo(
+        f"{len(table)} frames -> {out}; closure time " + (f"{closure:g} h" if closure == closure else "not reached")
+    )
     if plot is not None:
         import matplotlib.pyplot as plt
 
@@ -201,18 +234,25 @@ def border_command(
 
 @app.command("synth-tracks")
 def synth_tracks_command(
-    simulation: Optional[Path] = typer.Argument(None, help="Simulation netCDF (`woundflow simulate --out`)."),
+    simulation: Path | None = typer.Argument(None, help="Simulation netCDF (`woundflow simulate --out`)."),
     out: Path = typer.Option(..., "--out", "-o", help="Track file to write."),
-    format: str = typer.Option("csv", "--format", "-f", help="csv (track_id, frame, t, x, y in um, h), "
-                               "trackmate-csv, trackmate-xml (micron, s) or trackpy (pixels, frames)."),
+    format: str = typer.Option(
+        "csv",
+        "--format",
+        "-f",
+        help="csv (track_id, frame, t, x, y in um, h), "
+        "trackmate-csv, trackmate-xml (micron, s) or trackpy (pixels, frames).",
+    ),
     pixel_size: float = typer.Option(1.0, "--pixel-size", help="um per pixel, for trackpy files."),
-    preset_name: Optional[str] = typer.Option(None, "--preset", "-p", help="Simulate this preset instead of reading a file."),
+    preset_name: str | None = typer.Option(
+        None, "--preset", "-p", help="Simulate this preset instead of reading a file."
+    ),
     t_end: float = typer.Option(RECORDING_T_END, "--t-end", help="With --preset: length of the recording (h)."),
     dt_output: float = typer.Option(0.5, "--dt-output", help="With --preset: frame interval (h)."),
     n_cells: int = typer.Option(2000, "--n-cells", help="Number of tracked cells."),
     noise: float = typer.Option(1.0, "--noise", help="Positional noise (um, standard deviation in x and y)."),
     rotation: float = typer.Option(0.0, "--rotation", help="Rigid rotation added to the flow (rad/h)."),
-    center: Optional[str] = typer.Option(None, "--center", help="Gap center X,Y in um (default r_out,r_out)."),
+    center: str | None = typer.Option(None, "--center", help="Gap center X,Y in um (default r_out,r_out)."),
     n_layers: int = typer.Option(10, "--n-layers", help="Layers seeded with cells."),
     layer_width: float = typer.Option(50.0, "--layer-width", help="Layer width in um."),
     seed: int = typer.Option(0, "--seed", help="Random seed."),
@@ -222,30 +262,44 @@ def synth_tracks_command(
     from woundflow.experiments.track_writers import TRACK_WRITE_FORMATS, write_tracks
 
     if format not in TRACK_WRITE_FORMATS:
-        raise ParameterError(f"--format: unknown track format {format!r}; choose one of {', '.join(TRACK_WRITE_FORMATS)}")
+        raise ParameterError(
+            f"--format: unknown track format {format!r}; choose one of {', '.join(TRACK_WRITE_FORMATS)}"
+        )
     ds = _load_simulation(simulation, preset_name, t_end, dt_output)
-    tracks = synthetic_tracks(ds, n_cells=n_cells, noise=noise, rotation=rotation, center=_center(center),
-                              n_layers=n_layers, layer_width=layer_width, seed=seed)
+    tracks = synthetic_tracks(
+        ds,
+        n_cells=n_cells,
+        noise=noise,
+        rotation=rotation,
+        center=_center(center),
+        n_layers=n_layers,
+        layer_width=layer_width,
+        seed=seed,
+    )
     write_tracks(tracks, out, format, pixel_size=pixel_size)
     cx, cy = tracks.attrs["center"]
     frame_interval = float(tracks.groupby("frame")["t"].first().diff().median())
     units = f" --pixel-size {pixel_size:g} --frame-interval {frame_interval:g}" if format == "trackpy" else ""
-    typer.echo(f"{n_cells} tracks x {tracks['frame'].nunique()} frames -> {out}; analyse with "
-               f"`woundflow tracks {out}{units} --center {cx:g},{cy:g} --radius {tracks.attrs['gap_radius']:g} "
-               "--out layers.csv`")
+    typer.echo(
+        f"{n_cells} tracks x {tracks['frame'].nunique()} frames -> {out}; analyse with "
+        f"`woundflow tracks {out}{units} --center {cx:g},{cy:g} --radius {tracks.attrs['gap_radius']:g} "
+        "--out layers.csv`"
+    )
 
 
 @app.command("synth-piv")
 def synth_piv_command(
-    simulation: Optional[Path] = typer.Argument(None, help="Simulation netCDF (`woundflow simulate --out`)."),
+    simulation: Path | None = typer.Argument(None, help="Simulation netCDF (`woundflow simulate --out`)."),
     out: Path = typer.Option(..., "--out", "-o", help="CSV file (format csv) or folder (pivlab, openpiv)."),
     format: str = typer.Option("csv", "--format", "-f", help="csv, pivlab (calibrated txt) or openpiv (px txt)."),
-    preset_name: Optional[str] = typer.Option(None, "--preset", "-p", help="Simulate this preset instead of reading a file."),
+    preset_name: str | None = typer.Option(
+        None, "--preset", "-p", help="Simulate this preset instead of reading a file."
+    ),
     t_end: float = typer.Option(RECORDING_T_END, "--t-end", help="With --preset: length of the recording (h)."),
     dt_output: float = typer.Option(4.0, "--dt-output", help="With --preset: frame interval (h)."),
     spacing: float = typer.Option(25.0, "--spacing", help="PIV grid spacing (um)."),
     noise: float = typer.Option(0.5, "--noise", help="Velocity noise (um/h, standard deviation of u and v)."),
-    center: Optional[str] = typer.Option(None, "--center", help="Gap center X,Y in um (default r_out,r_out)."),
+    center: str | None = typer.Option(None, "--center", help="Gap center X,Y in um (default r_out,r_out)."),
     pixel_size: float = typer.Option(1.0, "--pixel-size", help="For --format openpiv: um per pixel."),
     seed: int = typer.Option(0, "--seed", help="Random seed."),
 ) -> None:
@@ -263,9 +317,13 @@ def synth_piv_command(
     elif format == "openpiv":
         times = fields["time"].to_numpy()
         interval = float(times[1] - times[0]) if times.size > 1 else 1.0
-        written = f"{len(pv.write_openpiv_txt(fields, out, pixel_size=pixel_size, frame_interval=interval))} " \
-                  f"OpenPIV files in {out} (px, px/frame; --pixel-size {pixel_size:g} --frame-interval {interval:g})"
+        written = (
+            f"{len(pv.write_openpiv_txt(fields, out, pixel_size=pixel_size, frame_interval=interval))} "
+            f"OpenPIV files in {out} (px, px/frame; --pixel-size {pixel_size:g} --frame-interval {interval:g})"
+        )
     else:
         raise ParameterError(f"unknown synthetic PIV format {format!r}; choose csv, pivlab or openpiv")
-    typer.echo(f"{fields.sizes['time']} frame(s), center ({fields.attrs['center_x']:g}, "
-               f"{fields.attrs['center_y']:g}) um -> {written}")
+    typer.echo(
+        f"{fields.sizes['time']} frame(s), center ({fields.attrs['center_x']:g}, "
+        f"{fields.attrs['center_y']:g}) um -> {written}"
+    )

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -14,7 +13,7 @@ from woundflow.params import PRESETS, parse_assignment, preset
 __all__ = ["figures_command", "parse_data_options"]
 
 
-def parse_data_options(values: list[str], conditions: tuple[str, ...] | None) -> dict[str, "object"]:
+def parse_data_options(values: list[str], conditions: tuple[str, ...] | None) -> dict[str, object]:
     """Read ``--data [CONDITION=]FILE.csv`` options into layer tables keyed by condition.
 
     Args:
@@ -39,8 +38,9 @@ def parse_data_options(values: list[str], conditions: tuple[str, ...] | None) ->
             tables["run"] = read_layer_table(Path(path))
             continue
         if condition not in conditions:
-            raise ParameterError(f"--data {text!r}: expected CONDITION=FILE with CONDITION one of "
-                                 f"{', '.join(conditions)}")
+            raise ParameterError(
+                f"--data {text!r}: expected CONDITION=FILE with CONDITION one of {', '.join(conditions)}"
+            )
         tables[condition] = read_layer_table(Path(path))
     return tables
 
@@ -48,15 +48,20 @@ def parse_data_options(values: list[str], conditions: tuple[str, ...] | None) ->
 @app.command("figures")
 def figures_command(
     out: Path = typer.Option(..., "--out", "-o", help="Output folder (created)."),
-    preset_name: Optional[str] = typer.Option(None, "--preset", "-p",
-                                              help=f"Draw the figure set of one run: {', '.join(PRESETS)}."),
+    preset_name: str | None = typer.Option(
+        None, "--preset", "-p", help=f"Draw the figure set of one run: {', '.join(PRESETS)}."
+    ),
     paper: bool = typer.Option(False, "--paper", help="Regenerate every simulation figure of the paper."),
-    assignments: list[str] = typer.Option([], "--set", "-s",
-                                          help="With --preset: override a parameter, e.g. --set beta=0.02."),
+    assignments: list[str] = typer.Option(
+        [], "--set", "-s", help="With --preset: override a parameter, e.g. --set beta=0.02."
+    ),
     formats: list[str] = typer.Option(["pdf", "png"], "--format", "-f", help="pdf, svg or png (repeatable)."),
     t_end: float = typer.Option(RUN_T_END, "--t-end", help="Final time (h) of runs that do not close."),
-    data: list[str] = typer.Option([], "--data", help="Measured layer CSV drawn over the simulations: FILE "
-                                                      "(--preset) or control=FILE / treated=FILE (--paper)."),
+    data: list[str] = typer.Option(
+        [],
+        "--data",
+        help="Measured layer CSV drawn over the simulations: FILE (--preset) or control=FILE / treated=FILE (--paper).",
+    ),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
 ) -> None:
     """Write figures (and layer / decay-distance tables, index.csv) for a run or for the paper."""
@@ -82,6 +87,7 @@ def figures_command(
         tables = parse_data_options(data, None)
         total = 1 + len(SINGLE_RUN_FIGURES)
     with tqdm(total=total, desc="figures", unit="step", disable=not progress, leave=True) as bar:
+
         def step(text: str) -> None:
             bar.set_postfix_str(text, refresh=False)
             bar.update(1)
@@ -89,12 +95,18 @@ def figures_command(
         if paper:
             index = write_paper_figures(out, t_end=t_end, formats=formats, data=tables or None, progress=step)
         else:
-            label = preset_name if not assignments else preset_name + "".join(
-                f"_{a.replace('=', '-')}" for a in assignments)
-            index = write_run_figures(params, out, label=label, t_end=t_end, formats=formats,
-                                      data=tables.get("run"), progress=step)
+            label = (
+                preset_name
+                if not assignments
+                else preset_name + "".join(f"_{a.replace('=', '-')}" for a in assignments)
+            )
+            index = write_run_figures(
+                params, out, label=label, t_end=t_end, formats=formats, data=tables.get("run"), progress=step
+            )
     n_tables = int((index["figure"] == "table").sum())
     n_runs = int((index["figure"] == "dataset").sum())
     n_figures = len(index) - n_tables - n_runs
-    typer.echo(f"wrote {n_figures} figure files, {n_tables} tables and the {n_runs} run Dataset(s) behind them "
-               f"(run-*.nc) to {out} (see index.csv)")
+    typer.echo(
+        f"wrote {n_figures} figure files, {n_tables} tables and the {n_runs} run Dataset(s) behind them "
+        f"(run-*.nc) to {out} (see index.csv)"
+    )

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import tomllib
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any
 
 import typer
 
@@ -33,7 +33,9 @@ def load_config(path: Path) -> dict[str, Any]:
         raise ParameterError(f"{path}: not valid TOML ({exc})") from None
     unknown = set(config) - _CONFIG_KEYS
     if unknown:
-        raise ParameterError(f"{path}: unknown key(s) {', '.join(sorted(unknown))}; known: {', '.join(sorted(_CONFIG_KEYS))}")
+        raise ParameterError(
+            f"{path}: unknown key(s) {', '.join(sorted(unknown))}; known: {', '.join(sorted(_CONFIG_KEYS))}"
+        )
     for table in ("params", "solver"):
         if table in config and not isinstance(config[table], dict):
             raise ParameterError(f"{path}: [{table}] must be a table")
@@ -51,19 +53,24 @@ def fit_parameters(path: Path) -> dict[str, Any]:
     try:
         summary = json.loads(Path(path).read_text())
     except FileNotFoundError:
-        raise ParameterError(f"{path}: no such fit file (give the fit.json that `woundflow fit --out DIR` wrote)") from None
+        raise ParameterError(
+            f"{path}: no such fit file (give the fit.json that `woundflow fit --out DIR` wrote)"
+        ) from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ParameterError(f"{path}: not a JSON fit summary ({exc})") from None
     best = (summary.get("refined_best") or {}).get("params") or (summary.get("grid_best") or {}).get("params")
     if not isinstance(best, dict) or "base_parameters" not in summary:
-        raise ParameterError(f"{path}: no best parameters and base_parameters in it; is it a fit.json of woundflow fit?")
+        raise ParameterError(
+            f"{path}: no best parameters and base_parameters in it; is it a fit.json of woundflow fit?"
+        )
     values = {k: v for k, v in summary["base_parameters"].items() if v is not None}
     values.update(best)
     return values
 
 
-def resolve_params(preset_name: str | None, config: dict[str, Any], assignments: list[str],
-                   from_fit: Path | None = None) -> Params:
+def resolve_params(
+    preset_name: str | None, config: dict[str, Any], assignments: list[str], from_fit: Path | None = None
+) -> Params:
     """Parameters from a preset (or a fit's best), then the config's [params], then ``--set``."""
     base_name = preset_name or config.get("preset")
     if from_fit is not None and base_name:
@@ -114,15 +121,19 @@ def presets_command() -> None:
 
 @app.command("simulate")
 def simulate_command(
-    preset_name: Optional[str] = typer.Option(None, "--preset", "-p", help=f"Base preset: {', '.join(PRESETS)}."),
-    assignments: list[str] = typer.Option([], "--set", "-s", help="Override a parameter, e.g. --set beta=0.02 (repeatable)."),
-    from_fit: Optional[Path] = typer.Option(None, "--from-fit", help="Run the best fit of this fit.json (woundflow fit)."),
-    config: Optional[Path] = typer.Option(None, "--config", "-c", help="TOML file with preset, [params], [solver]; command-line options override it."),
-    t_end: Optional[float] = typer.Option(None, "--t-end", help="Final time in h if not closed before (default 48)."),
-    method: Optional[str] = typer.Option(None, "--method", help="Solver: lagrangian (default) or eulerian."),
-    dt_output: Optional[float] = typer.Option(None, "--dt-output", help="Output interval in h (default 0.5)."),
-    out: Optional[Path] = typer.Option(None, "--out", "-o", help="Write the Dataset to this netCDF file."),
-    plot: Optional[Path] = typer.Option(None, "--plot", help="Write an overview figure (png, pdf, svg)."),
+    preset_name: str | None = typer.Option(None, "--preset", "-p", help=f"Base preset: {', '.join(PRESETS)}."),
+    assignments: list[str] = typer.Option(
+        [], "--set", "-s", help="Override a parameter, e.g. --set beta=0.02 (repeatable)."
+    ),
+    from_fit: Path | None = typer.Option(None, "--from-fit", help="Run the best fit of this fit.json (woundflow fit)."),
+    config: Path | None = typer.Option(
+        None, "--config", "-c", help="TOML file with preset, [params], [solver]; command-line options override it."
+    ),
+    t_end: float | None = typer.Option(None, "--t-end", help="Final time in h if not closed before (default 48)."),
+    method: str | None = typer.Option(None, "--method", help="Solver: lagrangian (default) or eulerian."),
+    dt_output: float | None = typer.Option(None, "--dt-output", help="Output interval in h (default 0.5)."),
+    out: Path | None = typer.Option(None, "--out", "-o", help="Write the Dataset to this netCDF file."),
+    plot: Path | None = typer.Option(None, "--plot", help="Write an overview figure (png, pdf, svg)."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Show a progress bar."),
 ) -> None:
     """Simulate gap closure for a preset (and overrides); print a summary."""
@@ -137,8 +148,12 @@ def simulate_command(
     options = run_options(cfg, {"t_end": t_end, "method": method, "dt_output": dt_output}, source=config)
     final_time = options.pop("t_end", RUN_T_END)  # checked (type and range, naming t_end) by simulate
     ds = simulate(
-        params, final_time, method=options.pop("method", "lagrangian"), dt_output=options.pop("dt_output", 0.5),
-        progress=progress, **options,
+        params,
+        final_time,
+        method=options.pop("method", "lagrangian"),
+        dt_output=options.pop("dt_output", 0.5),
+        progress=progress,
+        **options,
     )
     typer.echo(summary_text(ds))
     warning = stability_warning(ds.attrs)

@@ -8,16 +8,35 @@ __all__ = ["length_factor", "time_factor", "parse_center"]
 
 #: spelling -> factor to micrometres (None: pixels, needs a pixel size)
 _LENGTH_UNITS: dict[str, float | None] = {
-    "um": 1.0, "µm": 1.0, "μm": 1.0, "micron": 1.0, "microns": 1.0, "micrometer": 1.0, "micrometre": 1.0,
-    "nm": 1e-3, "mm": 1e3, "m": 1e6,
-    "px": None, "pixel": None, "pixels": None,
+    "um": 1.0,
+    "µm": 1.0,
+    "μm": 1.0,
+    "micron": 1.0,
+    "microns": 1.0,
+    "micrometer": 1.0,
+    "micrometre": 1.0,
+    "nm": 1e-3,
+    "mm": 1e3,
+    "m": 1e6,
+    "px": None,
+    "pixel": None,
+    "pixels": None,
 }
 #: spelling -> factor to hours (None: frames, needs a frame interval)
 _TIME_UNITS: dict[str, float | None] = {
-    "s": 1.0 / 3600.0, "sec": 1.0 / 3600.0, "second": 1.0 / 3600.0, "seconds": 1.0 / 3600.0,
-    "min": 1.0 / 60.0, "minute": 1.0 / 60.0, "minutes": 1.0 / 60.0,
-    "h": 1.0, "hr": 1.0, "hour": 1.0, "hours": 1.0,
-    "frame": None, "frames": None,
+    "s": 1.0 / 3600.0,
+    "sec": 1.0 / 3600.0,
+    "second": 1.0 / 3600.0,
+    "seconds": 1.0 / 3600.0,
+    "min": 1.0 / 60.0,
+    "minute": 1.0 / 60.0,
+    "minutes": 1.0 / 60.0,
+    "h": 1.0,
+    "hr": 1.0,
+    "hour": 1.0,
+    "hours": 1.0,
+    "frame": None,
+    "frames": None,
 }
 
 

@@ -31,8 +31,15 @@ from scipy import ndimage
 
 from woundflow.errors import DataFileError, ParameterError
 
-__all__ = ["read_mask_stack", "gap_region", "follow_gap", "mask_perimeter", "mask_circularity", "border_metrics",
-           "write_mask_stack"]
+__all__ = [
+    "read_mask_stack",
+    "gap_region",
+    "follow_gap",
+    "mask_perimeter",
+    "mask_circularity",
+    "border_metrics",
+    "write_mask_stack",
+]
 
 
 def read_mask_stack(path: str | Path) -> np.ndarray:
@@ -195,30 +202,43 @@ def border_metrics(
         else:
             cx = cy = perimeter = np.nan
         area = area_px * pixel_size**2
-        rows.append({
-            "frame": k, "time": t0 + k * frame_interval, "area": area,
-            "equivalent_radius": np.sqrt(area / np.pi), "perimeter": perimeter,
-            "circularity": circularity, "center_x": cx, "center_y": cy,
-        })
+        rows.append(
+            {
+                "frame": k,
+                "time": t0 + k * frame_interval,
+                "area": area,
+                "equivalent_radius": np.sqrt(area / np.pi),
+                "perimeter": perimeter,
+                "circularity": circularity,
+                "center_x": cx,
+                "center_y": cy,
+            }
+        )
     if lost is not None:
         warnings.warn(
             f"{source}: the gap is lost in frame {lost} (no gap region there overlaps the gap of frame "
             f"{lost - 1}); it counts as closed from then on, other regions (debris) are not taken for it",
-            UserWarning, stacklevel=2,
+            UserWarning,
+            stacklevel=2,
         )
     table = pd.DataFrame(rows)
     radius0 = table["equivalent_radius"].iloc[0]
     table["closed"] = table["equivalent_radius"] <= closure_fraction * radius0
     closed = np.flatnonzero(table["closed"].to_numpy())
-    table.attrs.update({
-        "closure_time": float(table["time"].iloc[closed[0]]) if closed.size else float("nan"),
-        "closure_fraction": float(closure_fraction), "pixel_size": float(pixel_size),
-        "frame_interval": float(frame_interval), "source": source,
-    })
+    table.attrs.update(
+        {
+            "closure_time": float(table["time"].iloc[closed[0]]) if closed.size else float("nan"),
+            "closure_fraction": float(closure_fraction),
+            "pixel_size": float(pixel_size),
+            "frame_interval": float(frame_interval),
+            "source": source,
+        }
+    )
     if touching:
         warnings.warn(
-            f"{source}: the gap touches the image edge in frame(s) {touching[:5]}{' ...' if len(touching) > 5 else ''}: "
-            f"area and circularity there cover only the visible part",
-            UserWarning, stacklevel=2,
+            f"{source}: the gap touches the image edge in frame(s) {touching[:5]}"
+            f"{' ...' if len(touching) > 5 else ''}: area and circularity there cover only the visible part",
+            UserWarning,
+            stacklevel=2,
         )
     return table

@@ -37,11 +37,10 @@ Coordinates stay those of the file (image files have y pointing down); invariant
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
-import pandas as pd
 import xarray as xr
 
 from woundflow.errors import DataFileError, ParameterError
@@ -102,17 +101,21 @@ def _grid(x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray, source: st
     for name, values in (("x", x), ("y", y), ("u", u), ("v", v)):
         huge = np.flatnonzero(np.abs(np.nan_to_num(values, nan=0.0)) > MAX_MAGNITUDE)
         if huge.size:
-            raise DataFileError(f"{source}: row {int(huge[0]) + 1}, column {name!r}: {values[huge[0]]:g} has an absurd "
-                                f"magnitude (|value| > {MAX_MAGNITUDE:g} after conversion to um and um/h; check the "
-                                f"units) ({huge.size} such row(s))")
+            raise DataFileError(
+                f"{source}: row {int(huge[0]) + 1}, column {name!r}: {values[huge[0]]:g} has an absurd "
+                f"magnitude (|value| > {MAX_MAGNITUDE:g} after conversion to um and um/h; check the "
+                f"units) ({huge.size} such row(s))"
+            )
     xs, ix = _axis(x, "x", source)
     ys, iy = _axis(y, "y", source)
     cell = iy.astype(np.int64) * max(int(xs.size), 1) + ix
     if np.unique(cell).size != cell.size:
         order = np.argsort(cell, kind="stable")
         first_dup = order[1:][np.diff(cell[order]) == 0][0]
-        raise DataFileError(f"{source}: row {int(first_dup) + 1}: grid point (x = {x[first_dup]:g}, y = "
-                            f"{y[first_dup]:g}) appears more than once; a PIV field has one vector per grid point")
+        raise DataFileError(
+            f"{source}: row {int(first_dup) + 1}: grid point (x = {x[first_dup]:g}, y = "
+            f"{y[first_dup]:g}) appears more than once; a PIV field has one vector per grid point"
+        )
     check_size(float(xs.size) * float(ys.size), "grid points", MAX_ELEMENTS, f"{source}: the PIV grid")
     U = np.full((ys.size, xs.size), np.nan)
     V = np.full_like(U, np.nan)
@@ -121,8 +124,9 @@ def _grid(x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray, source: st
     return xs, ys, U, V
 
 
-def _velocity_factor(length_unit: str, time_unit: str, pixel_size: float | None,
-                     frame_interval: float | None, source: str) -> tuple[float, float]:
+def _velocity_factor(
+    length_unit: str, time_unit: str, pixel_size: float | None, frame_interval: float | None, source: str
+) -> tuple[float, float]:
     """(position factor to um, velocity factor to um/h)."""
     to_um = length_factor(length_unit, pixel_size, source)
     per = time_factor(time_unit, frame_interval, source)
@@ -140,8 +144,7 @@ def _split_unit(header: str) -> tuple[str, str]:
 # --------------------------------------------------------------------------- readers
 
 
-def read_pivlab_txt(path: str | Path, *, pixel_size: float | None = None,
-                    frame_interval: float | None = None) -> Frame:
+def read_pivlab_txt(path: str | Path, *, pixel_size: float | None = None, frame_interval: float | None = None) -> Frame:
     """Read one PIVlab ASCII export (x, y in um; u, v in um/h).
 
     Uncalibrated files (``[px]``, ``[px/frame]``) need ``pixel_size`` (um) and
@@ -168,8 +171,11 @@ def read_pivlab_txt(path: str | Path, *, pixel_size: float | None = None,
     if start >= len(lines):
         raise DataFileError(f"{source}: no data rows after the PIVlab header")
     delimiter = "," if "," in lines[start] else ("\t" if "\t" in lines[start] else None)
-    names = ([_split_unit(h) for h in (header.split(delimiter) if delimiter else header.split())]
-             if header else [("x", "px"), ("y", "px"), ("u", "px/frame"), ("v", "px/frame")])
+    names = (
+        [_split_unit(h) for h in (header.split(delimiter) if delimiter else header.split())]
+        if header
+        else [("x", "px"), ("y", "px"), ("u", "px/frame"), ("v", "px/frame")]
+    )
     data = np.genfromtxt(lines[start:], delimiter=delimiter, dtype=float)
     data = np.atleast_2d(data)
     keys = [n.lower() for n, _ in names]
@@ -206,8 +212,9 @@ def _is_numeric_row(line: str) -> bool:
     return True
 
 
-def read_pivlab_mat(path: str | Path, *, pixel_size: float | None = None,
-                    frame_interval: float | None = None) -> list[Frame]:
+def read_pivlab_mat(
+    path: str | Path, *, pixel_size: float | None = None, frame_interval: float | None = None
+) -> list[Frame]:
     """Read a PIVlab MAT export: one frame or all frames (cell arrays); um and um/h.
 
     The filtered fields are used where present (``u_filtered``), else the original ones.
@@ -226,19 +233,33 @@ def read_pivlab_mat(path: str | Path, *, pixel_size: float | None = None,
     if "x" not in mat or "y" not in mat:
         raise DataFileError(f"{source}: no variables x and y (found: {', '.join(names)}); is this a PIVlab export?")
     if "u" in mat and "v" in mat:
-        series = {"x": [mat["x"]], "y": [mat["y"]], "u": [mat["u"]], "v": [mat["v"]],
-                  "type": [mat["typevector"]] if "typevector" in mat else [None]}
+        series = {
+            "x": [mat["x"]],
+            "y": [mat["y"]],
+            "u": [mat["u"]],
+            "v": [mat["v"]],
+            "type": [mat["typevector"]] if "typevector" in mat else [None],
+        }
     else:
         u_key = next((k for k in ("u_filtered", "u_smoothed", "u_original") if k in mat and _has_frames(mat[k])), None)
         if u_key is None:
-            raise DataFileError(f"{source}: no velocity variables u/v, u_filtered or u_original (found: {', '.join(names)})")
+            raise DataFileError(
+                f"{source}: no velocity variables u/v, u_filtered or u_original (found: {', '.join(names)})"
+            )
         v_key = "v" + u_key[1:]
         t_key = "typevector" + u_key[1:].replace("_smoothed", "_filtered")
+
         def cells(key: str) -> list:
             arr = mat[key]
             return [np.asarray(c, dtype=float) for c in arr.ravel()] if arr.dtype == object else [arr]
-        series = {"x": cells("x"), "y": cells("y"), "u": cells(u_key), "v": cells(v_key),
-                  "type": cells(t_key) if t_key in mat else [None] * len(cells(u_key))}
+
+        series = {
+            "x": cells("x"),
+            "y": cells("y"),
+            "u": cells(u_key),
+            "v": cells(v_key),
+            "type": cells(t_key) if t_key in mat else [None] * len(cells(u_key)),
+        }
         if len(series["x"]) == 1 and len(series["u"]) > 1:
             series["x"] = series["x"] * len(series["u"])
             series["y"] = series["y"] * len(series["u"])
@@ -252,15 +273,18 @@ def read_pivlab_mat(path: str | Path, *, pixel_size: float | None = None,
         if u.size == 0:
             raise DataFileError(f"{source}: frame {k + 1} has no vectors (empty cell): was it analysed?")
         if x.shape != u.shape or y.shape != u.shape:
-            raise DataFileError(f"{source}: frame {k + 1}: x, y, u, v have shapes {x.shape}, {y.shape}, {u.shape}, {v.shape}")
+            raise DataFileError(
+                f"{source}: frame {k + 1}: x, y, u, v have shapes {x.shape}, {y.shape}, {u.shape}, {v.shape}"
+            )
         u = u.copy()
         v = v.copy()
         if series["type"][k] is not None and np.size(series["type"][k]) == u.size:
             bad = np.asarray(series["type"][k]).reshape(u.shape) <= 0
             u[bad] = np.nan
             v[bad] = np.nan
-        frames.append(_grid(x.ravel() * to_um, y.ravel() * to_um, u.ravel() * vel, v.ravel() * vel,
-                            f"{source} (frame {k + 1})"))
+        frames.append(
+            _grid(x.ravel() * to_um, y.ravel() * to_um, u.ravel() * vel, v.ravel() * vel, f"{source} (frame {k + 1})")
+        )
     return frames
 
 
@@ -289,8 +313,9 @@ def _mat_units(mat: dict, source: str) -> tuple[str, str]:
     return ("px", "px/frame") if calxy == 1.0 else ("m", "m/s")
 
 
-def read_openpiv_txt(path: str | Path, *, units: str = "px", pixel_size: float | None = None,
-                     frame_interval: float | None = None) -> Frame:
+def read_openpiv_txt(
+    path: str | Path, *, units: str = "px", pixel_size: float | None = None, frame_interval: float | None = None
+) -> Frame:
     """Read an OpenPIV text file (``openpiv.tools.save``); um and um/h.
 
     Args:
@@ -314,8 +339,13 @@ def read_openpiv_txt(path: str | Path, *, units: str = "px", pixel_size: float |
         raise DataFileError(f"{source}: expected 4 to 6 columns (x y u v [flags] mask), got {data.shape[1]}")
     with path.open(encoding="utf-8", errors="replace") as handle:
         first = handle.readline()
-    names = first.lstrip("#").split() if first.startswith("#") else \
-        ["x", "y", "u", "v", "mask"][: data.shape[1]] if data.shape[1] == 5 else ["x", "y", "u", "v", "flags", "mask"]
+    names = (
+        first.lstrip("#").split()
+        if first.startswith("#")
+        else ["x", "y", "u", "v", "mask"][: data.shape[1]]
+        if data.shape[1] == 5
+        else ["x", "y", "u", "v", "flags", "mask"]
+    )
     col = {n: data[:, i] for i, n in enumerate(names[: data.shape[1]])}
     scale = {"px": ("px", "px", "frame"), "m": ("m", "m", "s"), "um": ("um", "um", "h")}
     if units not in scale:
@@ -335,8 +365,9 @@ def read_openpiv_txt(path: str | Path, *, units: str = "px", pixel_size: float |
     return _grid(col["x"] * to_um, col["y"] * to_um, u * vel, v * vel, source)
 
 
-def read_piv_csv(path: str | Path, *, pixel_size: float | None = None,
-                 frame_interval: float | None = None, t0: float = 0.0) -> tuple[np.ndarray, list[Frame]]:
+def read_piv_csv(
+    path: str | Path, *, pixel_size: float | None = None, frame_interval: float | None = None, t0: float = 0.0
+) -> tuple[np.ndarray, list[Frame]]:
     """Read a plain PIV CSV ``x, y, u, v`` (um, um/h) with optional ``time`` (h) or ``frame``.
 
     With ``pixel_size`` and ``frame_interval`` the file is taken in px and px/frame.
@@ -348,8 +379,9 @@ def read_piv_csv(path: str | Path, *, pixel_size: float | None = None,
     source = str(path)
     data = read_csv_file(path)
     data.columns = [str(c).strip().lower() for c in data.columns]
-    require_columns(data, ("x", "y", "u", "v"), source, "a PIV CSV has x, y, u, v (um, um/h) and optionally "
-                                                        "time (h) or frame")
+    require_columns(
+        data, ("x", "y", "u", "v"), source, "a PIV CSV has x, y, u, v (um, um/h) and optionally time (h) or frame"
+    )
     if pixel_size is not None:
         if frame_interval is None:
             raise DataFileError(f"{source}: px/frame velocities need --frame-interval (h) as well as --pixel-size")
@@ -394,8 +426,9 @@ def _detect_format(path: Path) -> str:
         return "openpiv"
     if {"x", "y", "u", "v"} <= {c.strip().lower() for c in first.split(sniff_delimiter(first))}:
         return "csv"
-    raise DataFileError(f"{path}: cannot tell the PIV format from {first.strip()[:80]!r}; pass --format "
-                        f"({', '.join(PIV_FORMATS)})")
+    raise DataFileError(
+        f"{path}: cannot tell the PIV format from {first.strip()[:80]!r}; pass --format ({', '.join(PIV_FORMATS)})"
+    )
 
 
 def piv_dataset(times: Sequence[float], frames: Sequence[Frame], source: str = "PIV") -> xr.Dataset:
@@ -407,14 +440,21 @@ def piv_dataset(times: Sequence[float], frames: Sequence[Frame], source: str = "
     x, y = frames[0][0], frames[0][1]
     for k, (xk, yk, _, _) in enumerate(frames):
         if xk.shape != x.shape or yk.shape != y.shape or not (np.allclose(xk, x) and np.allclose(yk, y)):
-            raise DataFileError(f"{source}: frame {k + 1} is on another grid than frame 1; all frames must share a grid")
+            raise DataFileError(
+                f"{source}: frame {k + 1} is on another grid than frame 1; all frames must share a grid"
+            )
     u = np.stack([f[2] for f in frames])
     v = np.stack([f[3] for f in frames])
     return xr.Dataset(
-        {"vx": (("time", "y", "x"), u, {"units": "um/h", "long_name": "velocity along x"}),
-         "vy": (("time", "y", "x"), v, {"units": "um/h", "long_name": "velocity along y"})},
-        coords={"time": ("time", np.asarray(times, dtype=float), {"units": "h"}),
-                "x": ("x", x, {"units": "um"}), "y": ("y", y, {"units": "um"})},
+        {
+            "vx": (("time", "y", "x"), u, {"units": "um/h", "long_name": "velocity along x"}),
+            "vy": (("time", "y", "x"), v, {"units": "um/h", "long_name": "velocity along y"}),
+        },
+        coords={
+            "time": ("time", np.asarray(times, dtype=float), {"units": "h"}),
+            "x": ("x", x, {"units": "um"}),
+            "y": ("y", y, {"units": "um"}),
+        },
         attrs={"source": source},
     )
 
@@ -430,13 +470,21 @@ def _check_frame_order(paths: Sequence[Path]) -> None:
     known = [(n, p) for n, p in zip(numbers, paths, strict=True) if n is not None]
     for (n0, p0), (n1, p1) in zip(known, known[1:], strict=False):
         if n1 < n0:
-            raise DataFileError(f"{p1}: its header says FRAME: {n1}, but it is given after {p0} (FRAME: {n0}); "
-                                "give the files in time order")
+            raise DataFileError(
+                f"{p1}: its header says FRAME: {n1}, but it is given after {p0} (FRAME: {n0}); "
+                "give the files in time order"
+            )
 
 
-def read_piv(paths: str | Path | Sequence[str | Path], format: str | None = None, *,
-             pixel_size: float | None = None, frame_interval: float | None = None, t0: float = 0.0,
-             units: str = "px") -> xr.Dataset:
+def read_piv(
+    paths: str | Path | Sequence[str | Path],
+    format: str | None = None,
+    *,
+    pixel_size: float | None = None,
+    frame_interval: float | None = None,
+    t0: float = 0.0,
+    units: str = "px",
+) -> xr.Dataset:
     """Read PIV frames from files of one format into a Dataset (time, y, x): u, v in um/h.
 
     Args:
@@ -481,7 +529,9 @@ def read_piv(paths: str | Path | Sequence[str | Path], format: str | None = None
             else:
                 frames.append(read_openpiv_txt(p, units=units, pixel_size=pixel_size, frame_interval=frame_interval))
         if len(frames) > 1 and frame_interval is None:
-            raise DataFileError(f"{paths[0]}: {len(frames)} PIV frames: pass --frame-interval (h) to place them in time")
+            raise DataFileError(
+                f"{paths[0]}: {len(frames)} PIV frames: pass --frame-interval (h) to place them in time"
+            )
         times = [t0 + k * (frame_interval or 0.0) for k in range(len(frames))]
     source = str(paths[0]) if len(paths) == 1 else f"{paths[0]} ... ({len(paths)} files)"
     ds = piv_dataset(times, frames, source)
@@ -535,8 +585,11 @@ def strain_rates(piv: xr.Dataset) -> xr.Dataset:
         "areal_rate": (du_dx + dv_dy, "1/h", "areal strain rate tr D = lambda1 + lambda2"),
         "iso_rate": (0.5 * (du_dx + dv_dy), "1/h", "isotropic rate (lambda1 + lambda2)/2"),
         "ext_rate": (np.hypot(half_diff, dxy), "1/h", "extension-contraction rate (lambda1 - lambda2)/2"),
-        "principal_angle": (np.degrees(0.5 * np.arctan2(2 * dxy, du_dx - dv_dy)), "degree",
-                            "direction of lambda1 (extension) from +x towards +y"),
+        "principal_angle": (
+            np.degrees(0.5 * np.arctan2(2 * dxy, du_dx - dv_dy)),
+            "degree",
+            "direction of lambda1 (extension) from +x towards +y",
+        ),
         "vorticity": (dv_dx - du_dy, "1/h", "vorticity dv/dx - du/dy"),
     }
     for name, (values, unit, meaning) in fields.items():
@@ -544,8 +597,14 @@ def strain_rates(piv: xr.Dataset) -> xr.Dataset:
     return out
 
 
-def azimuthal_average(rates: xr.Dataset, center: tuple[float, float], *, dr: float | None = None,
-                      r_max: float | None = None, min_points: int = 3) -> xr.Dataset:
+def azimuthal_average(
+    rates: xr.Dataset,
+    center: tuple[float, float],
+    *,
+    dr: float | None = None,
+    r_max: float | None = None,
+    min_points: int = 3,
+) -> xr.Dataset:
     """Averages over rings about the gap center (what the model's radial profiles compare with).
 
     Args:
@@ -566,9 +625,12 @@ def azimuthal_average(rates: xr.Dataset, center: tuple[float, float], *, dr: flo
     x = rates["x"].to_numpy()
     y = rates["y"].to_numpy()
     spacing = float(min(abs(x[1] - x[0]), abs(y[1] - y[0])))
-    check_center(center, (x.min() - spacing / 2, x.max() + spacing / 2, y.min() - spacing / 2,
-                          y.max() + spacing / 2), str(rates.attrs.get("source", "PIV")),
-                 hint="e.g. the gap center that `woundflow border` reports for the first mask")
+    check_center(
+        center,
+        (x.min() - spacing / 2, x.max() + spacing / 2, y.min() - spacing / 2, y.max() + spacing / 2),
+        str(rates.attrs.get("source", "PIV")),
+        hint="e.g. the gap center that `woundflow border` reports for the first mask",
+    )
     dr = 2.0 * spacing if dr is None else check_number(dr, "ring width --dr", minimum=0.0, lo_open=True, unit="um")
     X, Y = np.meshgrid(x - center[0], y - center[1])
     rho = np.hypot(X, Y)
@@ -619,8 +681,12 @@ def azimuthal_average(rates: xr.Dataset, center: tuple[float, float], *, dr: flo
     return xr.Dataset(
         data,
         coords={"time": rates["time"], "radius": ("radius", 0.5 * (edges[:-1] + edges[1:]), {"units": "um"})},
-        attrs={"center_x": float(center[0]), "center_y": float(center[1]), "dr": dr,
-               "source": str(rates.attrs.get("source", ""))},
+        attrs={
+            "center_x": float(center[0]),
+            "center_y": float(center[1]),
+            "dr": dr,
+            "source": str(rates.attrs.get("source", "")),
+        },
     )
 
 
@@ -648,16 +714,19 @@ def write_pivlab_txt(piv: xr.Dataset, directory: str | Path, *, stem: str = "PIV
         path = directory / f"{stem}_{k + 1:04d}.txt"
         with path.open("w") as fh:
             fh.write("PIVlab by W.Th. & E.J.S., ASCII chart output - synthetic\n")
-            fh.write(f"FRAME: {k + 1}, filenames: synth_{k + 1:04d}.tif & synth_{k + 2:04d}.tif, conversion "
-                     f"factor xy (px -> m): 1e-06, conversion factor uv (px/frame -> m/s): 1\n")
+            fh.write(
+                f"FRAME: {k + 1}, filenames: synth_{k + 1:04d}.tif & synth_{k + 2:04d}.tif, conversion "
+                f"factor xy (px -> m): 1e-06, conversion factor uv (px/frame -> m/s): 1\n"
+            )
             fh.write("x [m],y [m],u [m/s],v [m/s]\n")
             np.savetxt(fh, np.column_stack([X.ravel(), Y.ravel(), u.ravel(), v.ravel()]), delimiter=",", fmt="%.10g")
         paths.append(path)
     return paths
 
 
-def write_openpiv_txt(piv: xr.Dataset, directory: str | Path, *, pixel_size: float, frame_interval: float,
-                      stem: str = "field_A") -> list[Path]:
+def write_openpiv_txt(
+    piv: xr.Dataset, directory: str | Path, *, pixel_size: float, frame_interval: float, stem: str = "field_A"
+) -> list[Path]:
     """Write one OpenPIV text file per frame in px and px/frame (``# x y u v flags mask``)."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
@@ -667,8 +736,16 @@ def write_openpiv_txt(piv: xr.Dataset, directory: str | Path, *, pixel_size: flo
         u = piv["vx"].to_numpy()[k] * frame_interval / pixel_size
         v = piv["vy"].to_numpy()[k] * frame_interval / pixel_size
         mask = ~np.isfinite(u)
-        table = np.column_stack([X.ravel(), Y.ravel(), np.where(mask, 0.0, u).ravel(),
-                                 np.where(mask, 0.0, v).ravel(), np.zeros(u.size), mask.ravel().astype(float)])
+        table = np.column_stack(
+            [
+                X.ravel(),
+                Y.ravel(),
+                np.where(mask, 0.0, u).ravel(),
+                np.where(mask, 0.0, v).ravel(),
+                np.zeros(u.size),
+                mask.ravel().astype(float),
+            ]
+        )
         path = directory / f"{stem}{k:04d}.txt"
         np.savetxt(path, table, fmt="%.6e", delimiter="\t", header="x\ty\tu\tv\tflags\tmask")
         paths.append(path)

@@ -26,8 +26,14 @@ from woundflow.analysis.material_points import sample_at_material_points
 from woundflow.errors import ParameterError
 from woundflow.validation import check_integer
 
-__all__ = ["synthetic_tracks", "synthetic_piv", "model_profile", "model_layer_velocities", "default_center",
-           "kinematic_dataset"]
+__all__ = [
+    "synthetic_tracks",
+    "synthetic_piv",
+    "model_profile",
+    "model_layer_velocities",
+    "default_center",
+    "kinematic_dataset",
+]
 
 
 def _check_simulation(ds: xr.Dataset) -> None:
@@ -92,19 +98,30 @@ def synthetic_tracks(
     x = cx + r * np.cos(theta) + noise * rng.standard_normal(r.shape)
     y = cy + r * np.sin(theta) + noise * rng.standard_normal(r.shape)
     nt, nc = r.shape
-    table = pd.DataFrame({
-        "track_id": np.tile(np.arange(nc), nt),
-        "frame": np.repeat(np.arange(nt), nc),
-        "t": np.repeat(t, nc),
-        "x": x.ravel(),
-        "y": y.ravel(),
-        "X0": np.tile(X0, nt),
-    }).sort_values(["track_id", "frame"], kind="stable").reset_index(drop=True)
-    table.attrs.update({
-        "center": (float(cx), float(cy)), "gap_radius": float(X[0]),
-        "extent": (0.0, 2 * float(cx), 0.0, 2 * float(cy)), "noise": float(noise), "rotation": float(rotation),
-        "source": "synthetic tracks",
-    })
+    table = (
+        pd.DataFrame(
+            {
+                "track_id": np.tile(np.arange(nc), nt),
+                "frame": np.repeat(np.arange(nt), nc),
+                "t": np.repeat(t, nc),
+                "x": x.ravel(),
+                "y": y.ravel(),
+                "X0": np.tile(X0, nt),
+            }
+        )
+        .sort_values(["track_id", "frame"], kind="stable")
+        .reset_index(drop=True)
+    )
+    table.attrs.update(
+        {
+            "center": (float(cx), float(cy)),
+            "gap_radius": float(X[0]),
+            "extent": (0.0, 2 * float(cx), 0.0, 2 * float(cy)),
+            "noise": float(noise),
+            "rotation": float(rotation),
+            "source": "synthetic tracks",
+        }
+    )
     return table
 
 
@@ -137,7 +154,7 @@ def model_profile(ds: xr.Dataset, variable: str, radius: np.ndarray, times: np.n
     all_t = ds["time"].to_numpy()
     times = all_t if times is None else np.asarray(times, dtype=float)
     index = [int(np.argmin(np.abs(all_t - t))) for t in times]
-    for t, k in zip(times, index):
+    for t, k in zip(times, index, strict=False):
         if abs(all_t[k] - t) > 1e-9 * max(1.0, abs(t)):
             raise ParameterError(f"time {t:g} h is not an output time of the simulation")
     radius = np.broadcast_to(np.asarray(radius, dtype=float), (len(times), np.shape(radius)[-1]))
@@ -254,5 +271,13 @@ def kinematic_dataset(
     if np.any(r[:, 0] <= 0):
         raise ParameterError("the prescribed flow closes the gap before t_end; lower front_speed or t_end")
     ones = np.ones_like(r)
-    return build_dataset(t, X, r, v, ones, ones, p, {"solver": "kinematic test flow", "closure_time": float("nan"),
-                                                     "onset_time": float("nan")})
+    return build_dataset(
+        t,
+        X,
+        r,
+        v,
+        ones,
+        ones,
+        p,
+        {"solver": "kinematic test flow", "closure_time": float("nan"), "onset_time": float("nan")},
+    )

@@ -46,8 +46,10 @@ def write_trackmate_csv(tracks: pd.DataFrame, path: str | Path) -> Path:
         ",,,(quality),(micron),(micron),(micron),(sec),,(micron),",
     ]
     for row in spots.itertuples(index=False):
-        lines.append(f"ID{row.spot_id},{row.spot_id},{row.track_number},1.0,{row.x:.6f},{row.y:.6f},0.0,"
-                     f"{row.t * _SECONDS_PER_HOUR:.3f},{int(row.frame)},5.0,1")
+        lines.append(
+            f"ID{row.spot_id},{row.spot_id},{row.track_number},1.0,{row.x:.6f},{row.y:.6f},0.0,"
+            f"{row.t * _SECONDS_PER_HOUR:.3f},{int(row.frame)},5.0,1"
+        )
     path = Path(path)
     path.write_text("\n".join(lines) + "\n")
     return path
@@ -64,31 +66,46 @@ def write_trackmate_xml(tracks: pd.DataFrame, path: str | Path, *, pixel_size: f
     interval = float(np.median(np.diff(times.to_numpy()))) * _SECONDS_PER_HOUR if len(times) > 1 else 1.0
     # an image that holds every spot (readers check the gap center against it)
     width, height = (int(np.ceil(max(float(spots[c].max()), 0.0) / pixel_size)) + 1 for c in ("x", "y"))
-    out = ['<?xml version="1.0" encoding="UTF-8"?>', '<TrackMate version="7.11.1">',
-           "  <Log>woundflow synth-tracks</Log>", '  <Model spatialunits="micron" timeunits="sec">',
-           "    <FeatureDeclarations/>", f'    <AllSpots nspots="{len(spots)}">']
+    out = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        '<TrackMate version="7.11.1">',
+        "  <Log>woundflow synth-tracks</Log>",
+        '  <Model spatialunits="micron" timeunits="sec">',
+        "    <FeatureDeclarations/>",
+        f'    <AllSpots nspots="{len(spots)}">',
+    ]
     for frame in frames:
         out.append(f'      <SpotsInFrame frame="{int(frame)}">')
         for row in spots[spots["frame"] == frame].itertuples(index=False):
-            out.append(f'        <Spot ID="{row.spot_id}" name="ID{row.spot_id}" QUALITY="1.0" '
-                       f'POSITION_T="{row.t * _SECONDS_PER_HOUR:.3f}" FRAME="{int(row.frame)}" VISIBILITY="1" '
-                       f'POSITION_X="{row.x:.6f}" POSITION_Y="{row.y:.6f}" POSITION_Z="0.0" RADIUS="5.0" />')
+            out.append(
+                f'        <Spot ID="{row.spot_id}" name="ID{row.spot_id}" QUALITY="1.0" '
+                f'POSITION_T="{row.t * _SECONDS_PER_HOUR:.3f}" FRAME="{int(row.frame)}" VISIBILITY="1" '
+                f'POSITION_X="{row.x:.6f}" POSITION_Y="{row.y:.6f}" POSITION_Z="0.0" RADIUS="5.0" />'
+            )
         out.append("      </SpotsInFrame>")
     out += ["    </AllSpots>", "    <AllTracks>"]
     for number, track in spots.groupby("track_number"):
         ids = track["spot_id"].to_numpy()
         name = quoteattr(f"Track_{number}")
-        out.append(f'      <Track name={name} TRACK_ID="{number}" TRACK_INDEX="{number}" NUMBER_SPOTS="{len(ids)}" '
-                   'NUMBER_GAPS="0" NUMBER_SPLITS="0">')
-        for a, b in zip(ids[:-1], ids[1:]):
+        out.append(
+            f'      <Track name={name} TRACK_ID="{number}" TRACK_INDEX="{number}" NUMBER_SPOTS="{len(ids)}" '
+            'NUMBER_GAPS="0" NUMBER_SPLITS="0">'
+        )
+        for a, b in zip(ids[:-1], ids[1:], strict=False):
             out.append(f'        <Edge SPOT_SOURCE_ID="{a}" SPOT_TARGET_ID="{b}" LINK_COST="1.0" />')
         out.append("      </Track>")
     out += ["    </AllTracks>", "    <FilteredTracks>"]
     out += [f'      <TrackID TRACK_ID="{number}" />' for number in sorted(spots["track_number"].unique())]
-    out += ["    </FilteredTracks>", "  </Model>", "  <Settings>",
-            f'    <ImageData filename="synthetic.tif" folder="" width="{width}" height="{height}" nslices="1" '
-            f'nframes="{len(frames)}" pixelwidth="{pixel_size:g}" pixelheight="{pixel_size:g}" voxeldepth="1.0" '
-            f'timeinterval="{interval:g}" />', "  </Settings>", "</TrackMate>"]
+    out += [
+        "    </FilteredTracks>",
+        "  </Model>",
+        "  <Settings>",
+        f'    <ImageData filename="synthetic.tif" folder="" width="{width}" height="{height}" nslices="1" '
+        f'nframes="{len(frames)}" pixelwidth="{pixel_size:g}" pixelheight="{pixel_size:g}" voxeldepth="1.0" '
+        f'timeinterval="{interval:g}" />',
+        "  </Settings>",
+        "</TrackMate>",
+    ]
     path = Path(path)
     path.write_text("\n".join(out) + "\n")
     return path
@@ -99,8 +116,15 @@ def write_trackpy_csv(tracks: pd.DataFrame, path: str | Path, *, pixel_size: flo
     if not pixel_size > 0:
         raise ParameterError(f"pixel_size must be > 0 um per pixel for trackpy files, got {pixel_size!r}")
     spots = _spots(tracks)
-    table = pd.DataFrame({"y": spots["y"] / pixel_size, "x": spots["x"] / pixel_size, "mass": 1.0,
-                          "frame": spots["frame"].astype(int), "particle": spots["track_number"]})
+    table = pd.DataFrame(
+        {
+            "y": spots["y"] / pixel_size,
+            "x": spots["x"] / pixel_size,
+            "mass": 1.0,
+            "frame": spots["frame"].astype(int),
+            "particle": spots["track_number"],
+        }
+    )
     path = Path(path)
     table.to_csv(path, float_format="%.6f")
     return path

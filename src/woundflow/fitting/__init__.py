@@ -8,21 +8,21 @@
 """
 
 from woundflow.fitting.objective import (
-                                         AFTER_CLOSURE_POLICIES,
-                                         LayerObjective,
-                                         LayerObservations,
-                                         LayerSimulation,
-                                         information_criteria,
-                                         simulated_layer_velocities,
-                                         synthesize,
+    AFTER_CLOSURE_POLICIES,
+    LayerObjective,
+    LayerObservations,
+    LayerSimulation,
+    information_criteria,
+    simulated_layer_velocities,
+    synthesize,
 )
 from woundflow.fitting.plots import plot_fit, plot_landscape
 from woundflow.fitting.search import (
-                                         PAPER_GRIDS,
-                                         FitResult,
-                                         compare_fits,
-                                         fit,
-                                         paper_grid,
+    PAPER_GRIDS,
+    FitResult,
+    compare_fits,
+    fit,
+    paper_grid,
 )
 from woundflow.fitting.uncertainty import parameter_uncertainty
 

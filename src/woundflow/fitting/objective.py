@@ -19,9 +19,10 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, NamedTuple, Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -72,8 +73,7 @@ class LayerObservations:
     sem: np.ndarray | None = None
 
     @classmethod
-    def from_table(cls, table: pd.DataFrame, source: str = "data", condition: str | None = None
-                   ) -> "LayerObservations":
+    def from_table(cls, table: pd.DataFrame, source: str = "data", condition: str | None = None) -> LayerObservations:
         """Validate a layer table (CONVENTIONS.md) and keep one condition.
 
         Raises:
@@ -85,21 +85,27 @@ class LayerObservations:
             if condition is not None:
                 table = table[table["condition"].astype(str) == condition]
                 if table.empty:
-                    raise DataFileError(f"{source}: no rows with condition {condition!r}; "
-                                        f"conditions: {', '.join(conditions)}")
+                    raise DataFileError(
+                        f"{source}: no rows with condition {condition!r}; conditions: {', '.join(conditions)}"
+                    )
             elif len(conditions) > 1:
-                raise DataFileError(f"{source}: several conditions ({', '.join(conditions)}); "
-                                    "choose one (--condition)")
+                raise DataFileError(f"{source}: several conditions ({', '.join(conditions)}); choose one (--condition)")
         elif condition is not None:
             raise DataFileError(f"{source}: no 'condition' column to select {condition!r} from")
         if not (table["time"].max() > 0):
             raise DataFileError(f"{source}: every data time is 0 h; need data at t > 0")
         radius = table["radius"].to_numpy(float) if "radius" in table.columns else np.full(len(table), np.nan)
-        return cls(table["layer"].to_numpy(int), table["time"].to_numpy(float),
-                   table["velocity"].to_numpy(float), radius, source, _read_sem(table, source))
+        return cls(
+            table["layer"].to_numpy(int),
+            table["time"].to_numpy(float),
+            table["velocity"].to_numpy(float),
+            radius,
+            source,
+            _read_sem(table, source),
+        )
 
     @classmethod
-    def read(cls, path: str | Path, condition: str | None = None) -> "LayerObservations":
+    def read(cls, path: str | Path, condition: str | None = None) -> LayerObservations:
         """Read a layer CSV (see :func:`woundflow.io.layers.read_layer_table`)."""
         table = read_layer_table(path)
         return cls.from_table(table, str(path), condition)
@@ -149,9 +155,11 @@ def _read_sem(table: pd.DataFrame, source: str) -> np.ndarray | None:
     bad = np.flatnonzero(~(np.isfinite(values) & (values > 0)))
     if bad.size:
         row = int(bad[0])
-        raise DataFileError(f"{source}: row {row + 1} (sorted by layer, time), column {column!r}: a standard "
-                            f"error must be a finite number > 0, got {table[column].iloc[row]!r} ({bad.size} such "
-                            "row(s)); drop the column or fit with --weights none")
+        raise DataFileError(
+            f"{source}: row {row + 1} (sorted by layer, time), column {column!r}: a standard "
+            f"error must be a finite number > 0, got {table[column].iloc[row]!r} ({bad.size} such "
+            "row(s)); drop the column or fit with --weights none"
+        )
     return values
 
 
@@ -229,8 +237,16 @@ def simulated_layer_velocities(
             if with_radius:
                 radii[found] = sample_at_material_points(raw.X, raw.r[rows[found]], X_points)
             gap[found] = raw.r[rows[found], 0]
-    return LayerSimulation(times, X_points, inward, radii, gap, float(raw.closure_time), float(raw.onset_time),
-                           float(raw.spatial_error_estimate))
+    return LayerSimulation(
+        times,
+        X_points,
+        inward,
+        radii,
+        gap,
+        float(raw.closure_time),
+        float(raw.onset_time),
+        float(raw.spatial_error_estimate),
+    )
 
 
 class _ErrorAccumulator:
@@ -293,8 +309,9 @@ class LayerObjective:
 
     def __post_init__(self) -> None:
         if self.after_closure not in AFTER_CLOSURE_POLICIES:
-            raise ParameterError(f"after_closure must be one of {', '.join(AFTER_CLOSURE_POLICIES)}, "
-                                 f"got {self.after_closure!r}")
+            raise ParameterError(
+                f"after_closure must be one of {', '.join(AFTER_CLOSURE_POLICIES)}, got {self.after_closure!r}"
+            )
         times = self.observations.times
         t_index, l_index = np.searchsorted(times, self.observations.time), self.observations.layer - 1
         object.__setattr__(self, "_index", (t_index, l_index))
@@ -304,13 +321,23 @@ class LayerObjective:
             raise DataFileError(f"{self.observations.source}: weights 'sem' need a velocity_sem column")
         velocity = self.observations.velocity
         scale = np.ones_like(velocity) if self.weights == "none" else 1.0 / self.observations.sem
-        object.__setattr__(self, "_blocks", tuple((velocity[t_index == k], l_index[t_index == k], scale[t_index == k])
-                                                  for k in range(times.size)))
+        object.__setattr__(
+            self,
+            "_blocks",
+            tuple((velocity[t_index == k], l_index[t_index == k], scale[t_index == k]) for k in range(times.size)),
+        )
 
     def simulate(self, params: Params, radius: bool = True) -> LayerSimulation:
         """The simulated layers at the data times."""
-        return simulated_layer_velocities(params, self.observations.times, self.observations.n_layers,
-                                          self.thickness, n_cells=self.n_cells, tol=self.tol, radius=radius)
+        return simulated_layer_velocities(
+            params,
+            self.observations.times,
+            self.observations.n_layers,
+            self.thickness,
+            n_cells=self.n_cells,
+            tol=self.tol,
+            radius=radius,
+        )
 
     def residuals_of(self, sim: LayerSimulation) -> tuple[np.ndarray, int]:
         """Residuals v_i^k - v_i(t_k) per observation, and the count after closure."""
@@ -359,20 +386,35 @@ class LayerObjective:
         p = params if isinstance(params, Params) else Params(**params)
         X_points = layer_model_points(p.r0, self.observations.n_layers, self.thickness)
         if X_points.max() > p.r_out:
-            raise ParameterError(f"{self.observations.n_layers} layers of {self.thickness:g} um reach beyond "
-                                 f"r_out = {p.r_out:g} um")
+            raise ParameterError(
+                f"{self.observations.n_layers} layers of {self.thickness:g} um reach beyond r_out = {p.r_out:g} um"
+            )
         # A controlled mesh (n_cells None, issue 17) is chosen from whole runs: no early stop there.
         fixed_mesh = self.n_cells is not None
         hook = _ErrorAccumulator(self._blocks, X_points, float(prune_above) if fixed_mesh else math.inf)
-        raw = run(p, float(times.max()), output_times=times, stop=hook if fixed_mesh else None, stretches=False,
-                  **solver_options(self.n_cells, self.tol))
+        raw = run(
+            p,
+            float(times.max()),
+            output_times=times,
+            stop=hook if fixed_mesh else None,
+            stretches=False,
+            **solver_options(self.n_cells, self.tol),
+        )
         closed = not math.isnan(raw.closure_time)
         nan = math.nan
         if hook.stopped:
             stopped = float(times[hook.n_done - 1])
-            return {"error": nan, "error_lower_bound": math.sqrt(hook.squares), "pruned_at": stopped,
-                    "simulated_time": stopped, "closure_time": nan, "onset_time": nan, "onset_ratio": nan,
-                    "n_after_closure": nan, "spatial_error_estimate": nan}
+            return {
+                "error": nan,
+                "error_lower_bound": math.sqrt(hook.squares),
+                "pruned_at": stopped,
+                "simulated_time": stopped,
+                "closure_time": nan,
+                "onset_time": nan,
+                "onset_ratio": nan,
+                "n_after_closure": nan,
+                "spatial_error_estimate": nan,
+            }
         n_after = 0
         for k in range(hook.n_done, times.size):  # frames the hook did not see, then after the closure
             row = int(np.searchsorted(raw.time, times[k]))
@@ -381,17 +423,29 @@ class LayerObjective:
             else:
                 n_after += hook.add_after_closure()
         error = math.inf if (n_after and self.after_closure == "reject") else math.sqrt(hook.squares)
-        return {"error": error, "error_lower_bound": error, "pruned_at": nan,
-                "simulated_time": float(raw.closure_time) if closed else float(times.max()),
-                "closure_time": float(raw.closure_time), "onset_time": float(raw.onset_time),
-                "onset_ratio": onset_ratio(raw.onset_time, raw.closure_time), "n_after_closure": float(n_after),
-                "spatial_error_estimate": float(raw.spatial_error_estimate)}
+        return {
+            "error": error,
+            "error_lower_bound": error,
+            "pruned_at": nan,
+            "simulated_time": float(raw.closure_time) if closed else float(times.max()),
+            "closure_time": float(raw.closure_time),
+            "onset_time": float(raw.onset_time),
+            "onset_ratio": onset_ratio(raw.onset_time, raw.closure_time),
+            "n_after_closure": float(n_after),
+            "spatial_error_estimate": float(raw.spatial_error_estimate),
+        }
 
     def spec(self) -> dict[str, Any]:
         """What the errors depend on besides the parameters (checked on resume)."""
-        return {"data": self.observations.digest(), "n_observations": len(self.observations),
-                "thickness": self.thickness, "after_closure": self.after_closure,
-                "n_cells": self.n_cells, "tol": self.tol, **({"weights": "sem"} if self.weights == "sem" else {})}
+        return {
+            "data": self.observations.digest(),
+            "n_observations": len(self.observations),
+            "thickness": self.thickness,
+            "after_closure": self.after_closure,
+            "n_cells": self.n_cells,
+            "tol": self.tol,
+            **({"weights": "sem"} if self.weights == "sem" else {}),
+        }
 
 
 def information_criteria(error: float, n_observations: int, n_free: int) -> dict[str, float]:
@@ -441,8 +495,14 @@ def synthesize(
         for k, t in enumerate(times):
             if not np.isfinite(sim.inward[k, layer]):
                 continue
-            rows.append({"layer": layer + 1, "time": float(t), "velocity": float(sim.inward[k, layer]),
-                         "radius": float(sim.radius[k, layer])})
+            rows.append(
+                {
+                    "layer": layer + 1,
+                    "time": float(t),
+                    "velocity": float(sim.inward[k, layer]),
+                    "radius": float(sim.radius[k, layer]),
+                }
+            )
     table = pd.DataFrame(rows)
     if noise > 0:
         table["velocity"] = table["velocity"] + rng.normal(0.0, noise, len(table))

@@ -54,23 +54,23 @@ def plot_landscape(grid: pd.DataFrame, free: Sequence[str]):
     """Error landscape in pairs of parameters: the minimum grid error over the others."""
     import matplotlib.pyplot as plt
 
-    pairs = [(a, b) for i, a in enumerate(free) for b in free[i + 1:]]
+    pairs = [(a, b) for i, a in enumerate(free) for b in free[i + 1 :]]
     ncols = min(4, len(pairs))
     nrows = math.ceil(len(pairs) / ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(4 * ncols, 3.4 * nrows), constrained_layout=True,
-                             squeeze=False)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(4 * ncols, 3.4 * nrows), constrained_layout=True, squeeze=False)
     ok = grid[grid["status"] == "done"].copy()
     ok["error"] = ok["error"].astype(float).replace(np.inf, np.nan)
-    for ax, (a, b) in zip(axes.flat, pairs):
+    for ax, (a, b) in zip(axes.flat, pairs, strict=False):
         table = ok.groupby([b, a])["error"].min().unstack(a)
-        mesh = ax.pcolormesh(table.columns.to_numpy(), table.index.to_numpy(), table.to_numpy(),
-                             shading="nearest", cmap="viridis_r")
+        mesh = ax.pcolormesh(
+            table.columns.to_numpy(), table.index.to_numpy(), table.to_numpy(), shading="nearest", cmap="viridis_r"
+        )
         best = ok.loc[ok["error"].idxmin()] if ok["error"].notna().any() else None
         if best is not None:
             ax.plot(best[a], best[b], "r*", ms=10)
         ax.set(xlabel=a, ylabel=b)
         fig.colorbar(mesh, ax=ax, label="min error (um/h)")
-    for ax in list(axes.flat)[len(pairs):]:
+    for ax in list(axes.flat)[len(pairs) :]:
         ax.set_visible(False)
     return fig
 
@@ -88,8 +88,7 @@ def plot_profiles(profiles):
     names = list(profiles.intervals)
     ncols = min(4, len(names))
     nrows = math.ceil(len(names) / ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(3.8 * ncols, 3.2 * nrows), constrained_layout=True,
-                             squeeze=False)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(3.8 * ncols, 3.2 * nrows), constrained_layout=True, squeeze=False)
     for ax, name in zip(axes.flat, names, strict=False):
         part = profiles.table[profiles.table["parameter"] == name].sort_values("value")
         interval = profiles.intervals[name]
@@ -98,10 +97,14 @@ def plot_profiles(profiles):
         ax.axvspan(interval["lower"], interval["upper"], color="C0", alpha=0.12)
         ax.axvline(interval["estimate"], color="k", lw=0.8)
         flag = "" if interval["identifiable"] else " (not identifiable)"
-        ax.set(xlabel=name, ylabel="2 (nll - nll_min)", title=f"{name}{flag}",
-               ylim=(-0.2, max(2.0 * profiles.threshold, 1.0)))
+        ax.set(
+            xlabel=name,
+            ylabel="2 (nll - nll_min)",
+            title=f"{name}{flag}",
+            ylim=(-0.2, max(2.0 * profiles.threshold, 1.0)),
+        )
     axes.flat[0].legend(fontsize=7)
-    for ax in list(axes.flat)[len(names):]:
+    for ax in list(axes.flat)[len(names) :]:
         ax.set_visible(False)
     return fig
 
@@ -163,7 +166,10 @@ def plot_predictive(bands: pd.DataFrame, observations, title: str | None = None)
         ax.plot(part["time"], part["q50"], color=color, lw=1.2)
         mask = observations.layer == layer
         ax.plot(observations.time[mask], observations.velocity[mask], "o", ms=3, color=color, label=f"L{layer}")
-    ax.set(xlabel="time (h)", ylabel="inward velocity (um/h)",
-           title=title or "posterior: 95 % band of the model (dark), with noise (light)")
+    ax.set(
+        xlabel="time (h)",
+        ylabel="inward velocity (um/h)",
+        title=title or "posterior: 95 % band of the model (dark), with noise (light)",
+    )
     ax.legend(fontsize=7, ncol=2)
     return fig

@@ -211,25 +211,38 @@ def pruned_search(
     owned = executor is None
     executor = executor or make_executor(workers, scheduler, client)
 
-    def run_round(kind: str, indices: Sequence[int], threshold: float) -> None:
+    def run_round(kind: str, indices: Sequence[int] | np.ndarray, threshold: float) -> None:
         number = len(rounds)
         chosen = [points[i] for i in sorted(set(int(i) for i in indices))]
         began = time.perf_counter()
         function = BoundedLayerError(objective, float(threshold), digest)
         size = chunk_size or _chunk_size(len(chosen), executor.n_workers)
         round_dir = folder / f"round-{number:02d}"
-        run_points(chosen, round_dir, function, executor=executor, results_name=None, chunk_size=size,
-                   description=f"{description}: round {number} ({kind})", **options)
+        run_points(
+            chosen,
+            round_dir,
+            function,
+            executor=executor,
+            results_name=None,
+            chunk_size=size,
+            description=f"{description}: round {number} ({kind})",
+            **options,
+        )
         with ResultStore(round_dir / STORE_NAME) as store:
             got = store.records([point_key(p) for p in chosen])
         records.update(got)
-        rounds.append({
-            "round": number, "kind": kind, "points": len(chosen), "threshold": float(threshold),
-            "pruned": sum(_is_pruned(r) for r in got.values()),
-            "failed": sum(r["status"] == "failed" for r in got.values()),
-            "simulated_hours": math.fsum(r["outcomes"].get("simulated_time", 0.0) for r in got.values()),
-            "elapsed_s": time.perf_counter() - began,
-        })
+        rounds.append(
+            {
+                "round": number,
+                "kind": kind,
+                "points": len(chosen),
+                "threshold": float(threshold),
+                "pruned": sum(_is_pruned(r) for r in got.values()),
+                "failed": sum(r["status"] == "failed" for r in got.values()),
+                "simulated_hours": math.fsum(r["outcomes"].get("simulated_time", 0.0) for r in got.values()),
+                "elapsed_s": time.perf_counter() - began,
+            }
+        )
 
     try:
         spread = np.random.default_rng(0).permutation(len(points))
@@ -237,7 +250,7 @@ def pruned_search(
         run_round("seed", spread[:n_seed], math.inf)
         n_spread = len(points) // 64
         if n_spread:
-            run_round("spread", spread[n_seed:n_seed + n_spread], _kth_best(records, order, top_k))
+            run_round("spread", spread[n_seed : n_seed + n_spread], _kth_best(records, order, top_k))
         for _ in range(max_rounds):
             best = [index for _, index in _ranked(records, order)[:top_k]]
             fresh = [i for i in _neighbours(best, shape) if keys[i] not in records]
@@ -249,8 +262,11 @@ def pruned_search(
             run_round("rest", remaining, _kth_best(records, order, top_k))
         while True:  # the certificate: every pruned bound above the final k-th best
             threshold = _kth_best(records, order, top_k)
-            doubtful = [order[key] for key, r in records.items()
-                        if _is_pruned(r) and not float(r["outcomes"]["error_lower_bound"]) > threshold]
+            doubtful = [
+                order[key]
+                for key, r in records.items()
+                if _is_pruned(r) and not float(r["outcomes"]["error_lower_bound"]) > threshold
+            ]
             if not doubtful:
                 break
             run_round("check", doubtful, math.inf)

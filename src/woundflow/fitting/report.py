@@ -36,23 +36,41 @@ def fit_table(summary: Mapping[str, Any]) -> str:
     rows = [("parameter", "grid best", "refined", "std. error", "interval", "identifiable")]
     for name in free:
         interval = intervals.get(name) or {}
-        span = (f"[{_number(interval.get('lower'))}, {_number(interval.get('upper'))}] "
-                f"({_number(100 * float(interval.get('level', 0.95)), 3)} %)") if interval else "-"
+        span = (
+            (
+                f"[{_number(interval.get('lower'))}, {_number(interval.get('upper'))}] "
+                f"({_number(100 * float(interval.get('level', 0.95)), 3)} %)"
+            )
+            if interval
+            else "-"
+        )
         flag = interval.get("identifiable")
         identifiable = "-" if flag is None else ("yes" if flag else "no")
-        rows.append((name, _number(grid.get(name)), _number(refined.get(name)), _number(errors.get(name), 2), span,
-                     identifiable))
+        rows.append(
+            (
+                name,
+                _number(grid.get(name)),
+                _number(refined.get(name)),
+                _number(errors.get(name), 2),
+                span,
+                identifiable,
+            )
+        )
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
-    lines = ["  ".join(cell.ljust(width) for cell, width in zip(row, widths)).rstrip() for row in rows]
+    lines = ["  ".join(cell.ljust(width) for cell, width in zip(row, widths, strict=False)).rstrip() for row in rows]
     lines.insert(1, "  ".join("-" * width for width in widths))
     grid_error = (summary.get("grid_best") or {}).get("error")
     refined_error = (summary.get("refined_best") or {}).get("error")
-    lines.append(f"error (paper's sqrt of the summed squares, um/h): grid {_number(grid_error)}, "
-                 f"refined {_number(refined_error)}")
+    lines.append(
+        f"error (paper's sqrt of the summed squares, um/h): grid {_number(grid_error)}, "
+        f"refined {_number(refined_error)}"
+    )
     likelihood = summary.get("likelihood") or {}
     if likelihood:
-        lines.append(f"likelihood: weights {likelihood.get('weights', '-')}, chi2/dof "
-                     f"{_number(likelihood.get('chi2_per_dof'), 3)} ({likelihood.get('dof', '-')} dof)")
+        lines.append(
+            f"likelihood: weights {likelihood.get('weights', '-')}, chi2/dof "
+            f"{_number(likelihood.get('chi2_per_dof'), 3)} ({likelihood.get('dof', '-')} dof)"
+        )
     return "\n".join(lines)
 
 

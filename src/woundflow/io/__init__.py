@@ -1,5 +1,7 @@
 """Reading and writing the package's data files (CONVENTIONS.md, "Data files")."""
 
+from woundflow.io.datasets import load_dataset, save_dataset
+from woundflow.io.files import read_csv_file
 from woundflow.io.layers import (
     LAYER_COLUMNS,
     DataFileError,
@@ -7,8 +9,6 @@ from woundflow.io.layers import (
     validate_layer_table,
     write_layer_table,
 )
-from woundflow.io.datasets import load_dataset, save_dataset
-from woundflow.io.files import read_csv_file
 
 __all__ = [
     "LAYER_COLUMNS",

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import shlex
 import sys
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import xarray as xr
@@ -17,7 +17,6 @@ import xarray as xr
 __all__ = ["save_dataset", "load_dataset", "cf_attributes", "CF_VERSION"]
 
 CF_VERSION = "CF-1.8"
-
 
 
 def _command_line() -> str:
@@ -45,7 +44,7 @@ def cf_attributes(ds: xr.Dataset, command: str | None = None) -> xr.Dataset:
     from woundflow import __version__
 
     out = ds.copy()
-    stamp = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    stamp = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     line = f"{stamp} woundflow {__version__}: {command or _command_line()}"
     previous = str(out.attrs.get("history", "")).strip()
     out.attrs["Conventions"] = CF_VERSION

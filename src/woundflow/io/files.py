@@ -19,8 +19,15 @@ import pandas as pd
 
 from woundflow.errors import DataFileError
 
-__all__ = ["MAX_MAGNITUDE", "read_csv_file", "sniff_delimiter", "require_columns", "numeric_column",
-           "check_duplicates", "header_text"]
+__all__ = [
+    "MAX_MAGNITUDE",
+    "read_csv_file",
+    "sniff_delimiter",
+    "require_columns",
+    "numeric_column",
+    "check_duplicates",
+    "header_text",
+]
 
 #: Largest magnitude accepted in a numeric cell of a user's table (um, h, um/h, px, frames):
 #: 1e9 um is a kilometre; anything beyond is a unit or export mistake, not a measurement.
@@ -112,8 +119,9 @@ def require_columns(table: pd.DataFrame, columns: Sequence[str], source: str, wh
     """
     missing = [c for c in columns if c not in table.columns]
     if missing:
-        raise DataFileError(f"{source}: missing column(s) {', '.join(missing)} in the header read, "
-                            f"{header_text(table)[:120]!r}; {what}")
+        raise DataFileError(
+            f"{source}: missing column(s) {', '.join(missing)} in the header read, {header_text(table)[:120]!r}; {what}"
+        )
 
 
 def numeric_column(
@@ -148,8 +156,10 @@ def numeric_column(
         (np.isnan(values) & ~blank, "is not a number"),
         (np.isnan(values) & blank & (not allow_nan), "is missing (NaN)"),
         (np.isinf(values), "is not finite"),
-        (np.abs(np.nan_to_num(values, posinf=0.0, neginf=0.0)) > max_abs,
-         f"has an absurd magnitude (|value| > {max_abs:g}{' ' + unit if unit else ''}; check the units)"),
+        (
+            np.abs(np.nan_to_num(values, posinf=0.0, neginf=0.0)) > max_abs,
+            f"has an absurd magnitude (|value| > {max_abs:g}{' ' + unit if unit else ''}; check the units)",
+        ),
     ]
     if minimum is not None:
         problems.append((values < minimum, f"must be >= {minimum:g}{' ' + unit if unit else ''}"))
@@ -159,8 +169,7 @@ def numeric_column(
             row = int(bad[0])
             shown = raw.iloc[row]
             shown = repr(shown) if isinstance(shown, str) else f"{float(shown):g}" if _is_real(shown) else repr(shown)
-            raise DataFileError(f"{source}: row {row + 1}, column {column!r}: {shown} {rule} "
-                                f"({bad.size} such row(s))")
+            raise DataFileError(f"{source}: row {row + 1}, column {column!r}: {shown} {rule} ({bad.size} such row(s))")
     return values
 
 
@@ -180,5 +189,7 @@ def check_duplicates(table: pd.DataFrame, keys: Sequence[str], source: str) -> N
         first = table.iloc[rows[0]][list(keys)]
         same = [int(r) for r in rows if table.iloc[r][list(keys)].equals(first)]
         values = ", ".join(f"{k} = {first[k]!r}" for k in keys)
-        raise DataFileError(f"{source}: rows {same[0] + 1} and {same[1] + 1} are duplicates ({values}); "
-                            f"{int(duplicated.sum())} rows take part in duplicates")
+        raise DataFileError(
+            f"{source}: rows {same[0] + 1} and {same[1] + 1} are duplicates ({values}); "
+            f"{int(duplicated.sum())} rows take part in duplicates"
+        )

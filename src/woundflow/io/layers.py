@@ -12,15 +12,21 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["LAYER_COLUMNS", "OPTIONAL_LAYER_COLUMNS", "DataFileError", "implausible_layer_data", "read_layer_table",
-           "validate_layer_table", "write_layer_table"]
+from woundflow.errors import DataFileError
+from woundflow.io.files import check_duplicates, numeric_column, read_csv_file, require_columns
+
+__all__ = [
+    "LAYER_COLUMNS",
+    "OPTIONAL_LAYER_COLUMNS",
+    "DataFileError",
+    "implausible_layer_data",
+    "read_layer_table",
+    "validate_layer_table",
+    "write_layer_table",
+]
 
 LAYER_COLUMNS: tuple[str, ...] = ("layer", "time", "velocity")
 OPTIONAL_LAYER_COLUMNS: tuple[str, ...] = ("radius", "condition")
-
-
-from woundflow.errors import DataFileError
-from woundflow.io.files import check_duplicates, numeric_column, read_csv_file, require_columns
 
 
 def _where(source: str | None) -> str:
@@ -42,24 +48,35 @@ def validate_layer_table(table: pd.DataFrame, source: str | None = None) -> pd.D
     if isinstance(table, Mapping):
         table = pd.DataFrame(dict(table))
     if not isinstance(table, pd.DataFrame):
-        raise DataFileError(f"{_where(source)}expected a table (pandas DataFrame or a mapping of columns), "
-                            f"got {type(table).__name__}")
+        raise DataFileError(
+            f"{_where(source)}expected a table (pandas DataFrame or a mapping of columns), got {type(table).__name__}"
+        )
     name = source or "layer table"
-    require_columns(table, LAYER_COLUMNS, name, f"a layer table needs {', '.join(LAYER_COLUMNS)} "
-                                                f"(optional: {', '.join(OPTIONAL_LAYER_COLUMNS)})")
+    require_columns(
+        table,
+        LAYER_COLUMNS,
+        name,
+        f"a layer table needs {', '.join(LAYER_COLUMNS)} (optional: {', '.join(OPTIONAL_LAYER_COLUMNS)})",
+    )
     if len(table) == 0:
         raise DataFileError(f"{name}: the layer table has no rows")
     out = table.copy()
-    limits = {"layer": dict(minimum=1.0), "time": dict(minimum=0.0, unit="h"), "velocity": dict(unit="um/h"),
-              "radius": dict(minimum=0.0, unit="um")}
+    limits = {
+        "layer": dict(minimum=1.0),
+        "time": dict(minimum=0.0, unit="h"),
+        "velocity": dict(unit="um/h"),
+        "radius": dict(minimum=0.0, unit="um"),
+    }
     for column, rule in limits.items():
         if column in out.columns:
             out[column] = numeric_column(table, column, name, **rule)
     fractional = np.flatnonzero(out["layer"].to_numpy() != np.round(out["layer"].to_numpy()))
     if fractional.size:
         row = int(fractional[0])
-        raise DataFileError(f"{name}: row {row + 1}, column 'layer': layer must be an integer >= 1 (1 = front), "
-                            f"got {table['layer'].iloc[row]!r}")
+        raise DataFileError(
+            f"{name}: row {row + 1}, column 'layer': layer must be an integer >= 1 (1 = front), "
+            f"got {table['layer'].iloc[row]!r}"
+        )
     out["layer"] = out["layer"].astype(int)
     keys = ["layer", "time"] + (["condition"] if "condition" in out.columns else [])
     check_duplicates(out, keys, name)
@@ -104,12 +121,15 @@ def implausible_layer_data(table: pd.DataFrame) -> list[str]:
     reasons = []
     negative = float(np.mean(velocity < 0))
     if negative > 0.5 and np.median(velocity) < 0:
-        reasons.append(f"{negative:.0%} of the velocities are negative: fit reads inward velocities (positive "
-                       "while the gap closes); flip the sign of an outward (model v) column")
+        reasons.append(
+            f"{negative:.0%} of the velocities are negative: fit reads inward velocities (positive "
+            "while the gap closes); flip the sign of an outward (model v) column"
+        )
     speed = float(np.median(np.abs(velocity)))
     if speed > PLAUSIBLE_SPEED:
-        reasons.append(f"the median speed is {speed:.3g} um/h (closure is tens of um/h): are the velocities in "
-                       "nm/h or um/min?")
+        reasons.append(
+            f"the median speed is {speed:.3g} um/h (closure is tens of um/h): are the velocities in nm/h or um/min?"
+        )
     span = float(time.max() - time.min())
     if span > PLAUSIBLE_SPAN:
         reasons.append(f"the times span {span:.4g} h (closure takes hours to days): are they in minutes?")

@@ -153,8 +153,7 @@ def centred_limits(arrays: Sequence[np.ndarray], quantile: float = 0.02) -> tupl
     return -m, m
 
 
-def space_time_map(ax: Axes, ds: xr.Dataset, values: np.ndarray, vmin: float, vmax: float,
-                   level: float | None = 0.0):
+def space_time_map(ax: Axes, ds: xr.Dataset, values: np.ndarray, vmin: float, vmax: float, level: float | None = 0.0):
     """Draw ``values`` (time, X) over the moving domain (r horizontal, t vertical).
 
     The tissue occupies R(t) <= r <= r_out, so the left edge of the coloured region is
@@ -174,8 +173,7 @@ def space_time_map(ax: Axes, ds: xr.Dataset, values: np.ndarray, vmin: float, vm
         cols = ~np.all(on_level, axis=0)
         zc = z[np.ix_(rows, cols)]
         if rows.sum() > 1 and cols.sum() > 1 and np.nanmin(zc) < level < np.nanmax(zc):
-            ax.contour(r[np.ix_(rows, cols)], t[np.ix_(rows, cols)], zc, levels=[level], colors="k",
-                       linewidths=0.6)
+            ax.contour(r[np.ix_(rows, cols)], t[np.ix_(rows, cols)], zc, levels=[level], colors="k", linewidths=0.6)
     return mesh
 
 
@@ -205,13 +203,14 @@ def profile_time_indices(ds: xr.Dataset, times: Sequence[float] | None = None, n
     return np.unique(np.abs(time[None, :] - times[:, None]).argmin(axis=1))
 
 
-def profile_panel(ax: Axes, ds: xr.Dataset, name: str, indices: np.ndarray, x: str = "r",
-                  sign: float = 1.0, legend: bool = False):
+def profile_panel(
+    ax: Axes, ds: xr.Dataset, name: str, indices: np.ndarray, x: str = "r", sign: float = 1.0, legend: bool = False
+):
     """Profiles of ``name`` against r (or r/R) at the output times ``indices``."""
     xs = field_values(ds, x)
     ys = sign * field_values(ds, name)
     time = np.asarray(ds["time"].values, dtype=float)
-    for color, i in zip(sequence_colors(len(indices)), indices):
+    for color, i in zip(sequence_colors(len(indices)), indices, strict=False):
         ax.plot(xs[i], ys[i], color=color, label=f"t = {time[i]:.1f} h")
     if np.nanmin(ys[indices]) < 0 < np.nanmax(ys[indices]):
         ax.axhline(0.0, color="0.6", linewidth=0.5, zorder=0, gid="zero-line")

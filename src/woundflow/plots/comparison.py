@@ -37,9 +37,11 @@ def _units(ds: xr.Dataset, name: str) -> str:
     return str(ds[name].attrs.get("units", "")) if name in ds.variables else ""
 
 
-def compare_runs(runs: xr.Dataset | Mapping[str, xr.Dataset],
-                 strain_rates: Sequence[str] = STRAIN_RATE_VARIABLES,
-                 state: Sequence[str] = STATE_VARIABLES) -> Figure:
+def compare_runs(
+    runs: xr.Dataset | Mapping[str, xr.Dataset],
+    strain_rates: Sequence[str] = STRAIN_RATE_VARIABLES,
+    state: Sequence[str] = STATE_VARIABLES,
+) -> Figure:
     """Strain-rate decomposition (top) and mechanical state (bottom) of one or more runs.
 
     One row of space-time maps per run, labelled (a), (b), ...; each column is one variable
@@ -65,7 +67,7 @@ def compare_runs(runs: xr.Dataset | Mapping[str, xr.Dataset],
         block_height = 0.85 + 1.45 * len(items)
         fig = new_figure(FULL_WIDTH, 0.25 + block_height * len(blocks))
         subs = np.atleast_1d(fig.subfigures(len(blocks), 1, hspace=0.03)) if len(blocks) > 1 else [fig]
-        for sub, (title, names) in zip(subs, blocks):
+        for sub, (title, names) in zip(subs, blocks, strict=False):
             sub.suptitle(title, fontweight="bold", fontsize=8.5)
             axes = sub.subplots(len(items), n_cols, sharex=True, sharey=True, squeeze=False)
             for col in range(n_cols):
@@ -77,15 +79,16 @@ def compare_runs(runs: xr.Dataset | Mapping[str, xr.Dataset],
                 values = [field_values(ds, name) for _, ds in items]
                 is_rate = _units(items[0][1], name) == "h-1"
                 vmin, vmax = centred_limits(values) if is_rate else robust_limits(values)
-                for row, ((label, ds), z) in enumerate(zip(items, values)):
+                for row, ((_, ds), z) in enumerate(zip(items, values, strict=True)):
                     ax = axes[row, col]
                     mesh = space_time_map(ax, ds, z, vmin, vmax, level=1.0 if name.startswith("f_") else 0.0)
                     if row == 0:
                         ax.set_title(axis_label(name), fontsize=7.5)
                     if row == len(items) - 1:
                         ax.set_xlabel(axis_label("r"))
-                cbar = sub.colorbar(mesh, ax=axes[:, col], location="bottom", extend="both", shrink=0.9,
-                                    pad=0.02, aspect=18)
+                cbar = sub.colorbar(
+                    mesh, ax=axes[:, col], location="bottom", extend="both", shrink=0.9, pad=0.02, aspect=18
+                )
                 cbar.ax.tick_params(labelsize=6)
                 cbar.locator = MaxNLocator(4)
                 cbar.update_ticks()
@@ -95,9 +98,18 @@ def compare_runs(runs: xr.Dataset | Mapping[str, xr.Dataset],
                 axes[row, 0].set_ylabel(f"{prefix}{label}\n{axis_label('time')}")
                 if not np.isfinite(float(ds.attrs.get("closure_time", np.nan))):
                     # the map ends at t_end, not at closure: say so where the eye meets the top edge
-                    axes[row, 0].text(0.97, 0.96, f"not closed by {float(ds['time'][-1]):g} h", transform=axes[row, 0].transAxes,
-                                      ha="right", va="top", fontsize=6.5, color="white",
-                                      bbox={"facecolor": "0.25", "edgecolor": "none", "pad": 1.5}, gid="not-closed")
+                    axes[row, 0].text(
+                        0.97,
+                        0.96,
+                        f"not closed by {float(ds['time'][-1]):g} h",
+                        transform=axes[row, 0].transAxes,
+                        ha="right",
+                        va="top",
+                        fontsize=6.5,
+                        color="white",
+                        bbox={"facecolor": "0.25", "edgecolor": "none", "pad": 1.5},
+                        gid="not-closed",
+                    )
         first = items[0][1]
         if len(items) == 1:
             fig.suptitle(parameter_summary(first), fontsize=8)

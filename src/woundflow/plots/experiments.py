@@ -41,13 +41,19 @@ def plot_layers(table: pd.DataFrame, path: str | Path | None = None) -> Figure:
         fig = new_figure(FULL_WIDTH * 1.3, 2.6)
         axes = fig.subplots(1, 3)
         layers = sorted(table["layer"].unique())
-        for color, layer in zip(sequence_colors(len(layers)), layers):
+        for color, layer in zip(sequence_colors(len(layers)), layers, strict=False):
             rows = table[table["layer"] == layer].sort_values("time")
             axes[0].plot(rows["time"], rows["radius"], color=color, label=f"layer {layer}")
             axes[1].plot(rows["time"], rows["velocity"], color=color)
             if "velocity_sem" in rows:
-                axes[1].fill_between(rows["time"], rows["velocity"] - rows["velocity_sem"],
-                                     rows["velocity"] + rows["velocity_sem"], color=color, alpha=0.25, linewidth=0)
+                axes[1].fill_between(
+                    rows["time"],
+                    rows["velocity"] - rows["velocity_sem"],
+                    rows["velocity"] + rows["velocity_sem"],
+                    color=color,
+                    alpha=0.25,
+                    linewidth=0,
+                )
         axes[0].set(xlabel="t (h)", ylabel="mean radial position (µm)", title="layer position (Fig1 a)")
         axes[1].set(xlabel="t (h)", ylabel="inward velocity (µm/h)", title="layer velocity ± SEM (Fig1 b)")
         axes[0].legend(ncol=2, fontsize="x-small", title="1 = front")
@@ -61,13 +67,24 @@ def plot_layers(table: pd.DataFrame, path: str | Path | None = None) -> Figure:
         twin.set_ylabel("mean deviation angle (°)")
         ax.set_xticks(list(means.index))
         handles = ax.get_legend_handles_labels()[0] + twin.get_legend_handles_labels()[0]
-        ax.legend(handles, [h.get_label() for h in handles], loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2,
-                  fontsize="x-small")  # under the axes: the bars fill both upper corners
+        ax.legend(
+            handles,
+            [h.get_label() for h in handles],
+            loc="upper center",
+            bbox_to_anchor=(0.5, -0.2),
+            ncol=2,
+            fontsize="x-small",
+        )  # under the axes: the bars fill both upper corners
     return _save(fig, path)
 
 
-def plot_strain_maps(rates: xr.Dataset | Mapping[str, xr.Dataset], time: float, path: str | Path | None = None,
-                     *, stride: int | None = None) -> Figure:
+def plot_strain_maps(
+    rates: xr.Dataset | Mapping[str, xr.Dataset],
+    time: float,
+    path: str | Path | None = None,
+    *,
+    stride: int | None = None,
+) -> Figure:
     """`Fig2` maps at one time: isotropic and extension-contraction rates, conditions side by side.
 
     Args:
@@ -100,8 +117,9 @@ def plot_strain_maps(rates: xr.Dataset | Mapping[str, xr.Dataset], time: float, 
             x, y = frame["x"].to_numpy(), frame["y"].to_numpy()
             extent = (x[0], x[-1], y[-1], y[0])
             ax_iso, ax_ext = axes[2 * k], axes[2 * k + 1]
-            iso = ax_iso.imshow(frame["iso_rate"].to_numpy(), extent=extent, cmap=FIELD_CMAP, vmin=-iso_limit,
-                                vmax=iso_limit)
+            iso = ax_iso.imshow(
+                frame["iso_rate"].to_numpy(), extent=extent, cmap=FIELD_CMAP, vmin=-iso_limit, vmax=iso_limit
+            )
             ext_values = frame["ext_rate"].to_numpy()
             ext = ax_ext.imshow(ext_values, extent=extent, cmap="Greys_r", vmin=0.0, vmax=ext_limit)
             step = stride or max(1, len(x) // 25)
@@ -110,14 +128,28 @@ def plot_strain_maps(rates: xr.Dataset | Mapping[str, xr.Dataset], time: float, 
             # a bar of full length (0.9 of the bar spacing) at the colour scale's top
             size = np.clip(ext_values[::step, ::step] / ext_limit, 0.0, 1.0)
             spacing = step * abs(x[1] - x[0])
-            ax_ext.quiver(X, Y, size * np.cos(phi), size * np.sin(phi), headwidth=0, headlength=0, headaxislength=0,
-                          pivot="middle", color="tab:orange", angles="xy", scale_units="xy", scale=1 / (0.9 * spacing),
-                          width=0.006)
+            ax_ext.quiver(
+                X,
+                Y,
+                size * np.cos(phi),
+                size * np.sin(phi),
+                headwidth=0,
+                headlength=0,
+                headaxislength=0,
+                pivot="middle",
+                color="tab:orange",
+                angles="xy",
+                scale_units="xy",
+                scale=1 / (0.9 * spacing),
+                width=0.006,
+            )
             prefix = f"{label}: " if label else ""
             ax_iso.set_title(f"{prefix}isotropic rate", fontsize="small")
             ax_ext.set_title(f"{prefix}extension-contraction", fontsize="small")
-            for ax, image, text, extend in ((ax_iso, iso, r"$(\lambda_1+\lambda_2)/2$ (1/h)", "both"),
-                                            (ax_ext, ext, r"$(\lambda_1-\lambda_2)/2$ (1/h)", "max")):
+            for ax, image, text, extend in (
+                (ax_iso, iso, r"$(\lambda_1+\lambda_2)/2$ (1/h)", "both"),
+                (ax_ext, ext, r"$(\lambda_1-\lambda_2)/2$ (1/h)", "max"),
+            ):
                 ax.set(xlabel="x (µm)")
                 ax.set_aspect("equal")
                 fig.colorbar(image, ax=ax, label=text, fraction=0.046, pad=0.03, extend=extend)  # as tall as the map
@@ -126,8 +158,12 @@ def plot_strain_maps(rates: xr.Dataset | Mapping[str, xr.Dataset], time: float, 
     return _save(fig, path)
 
 
-def plot_azimuthal(profiles: xr.Dataset, path: str | Path | None = None,
-                   model: dict[str, np.ndarray] | None = None, min_points: int = 8) -> Figure:
+def plot_azimuthal(
+    profiles: xr.Dataset,
+    path: str | Path | None = None,
+    model: dict[str, np.ndarray] | None = None,
+    min_points: int = 8,
+) -> Figure:
     """Ring averages of the areal rate and the radial extension vs radius (up to 8 times shown).
 
     Rings with fewer than ``min_points`` valid vectors (the gap, the corners of the field of
@@ -140,11 +176,11 @@ def plot_azimuthal(profiles: xr.Dataset, path: str | Path | None = None,
     with publication_style():
         fig = new_figure(FULL_WIDTH, 2.6)
         axes = fig.subplots(1, 2, sharex=True)
-        for k, color in zip(shown, sequence_colors(shown.size)):
+        for k, color in zip(shown, sequence_colors(shown.size), strict=False):
             keep = counts[k] >= min_points if counts is not None else np.ones(profiles.sizes["radius"], dtype=bool)
             radius = profiles["radius"].to_numpy()
             t = float(profiles["time"][k])
-            for ax, name in zip(axes, ("areal_rate", "radial_extension")):
+            for ax, name in zip(axes, ("areal_rate", "radial_extension"), strict=False):
                 values = np.where(keep, profiles[name][k].to_numpy(), np.nan)
                 ax.plot(radius, values, color=color, label=f"t = {t:g} h" if name == "areal_rate" else None)
                 if model is not None and name in model:

@@ -29,8 +29,9 @@ def check_formats(formats: Sequence[str]) -> tuple[str, ...]:
     formats = tuple(dict.fromkeys(f.lower().lstrip(".") for f in formats))
     bad = [f for f in formats if f not in FIGURE_FORMATS]
     if bad or not formats:
-        raise ParameterError(f"figure format(s) {', '.join(bad) or '(none)'} not supported; choose from "
-                             f"{', '.join(FIGURE_FORMATS)}")
+        raise ParameterError(
+            f"figure format(s) {', '.join(bad) or '(none)'} not supported; choose from {', '.join(FIGURE_FORMATS)}"
+        )
     return formats
 
 
@@ -66,8 +67,7 @@ def _save_svg(fig, path: Path) -> None:
     row, ~100 MB a figure): the shaded maps go in as embedded images, all else stays vector."""
     from woundflow.plots._common import MAP_GID
 
-    shaded = [c for ax in fig.get_axes() for c in ax.collections
-              if c.get_gid() == MAP_GID and not c.get_rasterized()]
+    shaded = [c for ax in fig.get_axes() for c in ax.collections if c.get_gid() == MAP_GID and not c.get_rasterized()]
     for mesh in shaded:
         mesh.set_rasterized(True)
     try:
@@ -135,13 +135,14 @@ def write_run_figures(
     out = _ensure_dir(out)
     ds = wf.simulate(params, t_end=t_end, **dict(simulate_options or {}))
     progress(f"simulated {label}")
-    rows = [{"file": p.name, "figure": "dataset" if p.suffix == ".nc" else "table", "paper_figure": "", "runs": label}
-            for p in _write_tables(out, label, ds)]
+    rows = [
+        {"file": p.name, "figure": "dataset" if p.suffix == ".nc" else "table", "paper_figure": "", "runs": label}
+        for p in _write_tables(out, label, ds)
+    ]
     paper_names = {name: paper for name, _, _, paper in SINGLE_RUN_FIGURES}
     for name, fig in run_figures(ds, label, data=data):
         for path in save_figure(fig, out / f"{label}-{name}", formats):
-            rows.append({"file": path.name, "figure": name, "paper_figure": paper_names.get(name, ""),
-                         "runs": label})
+            rows.append({"file": path.name, "figure": name, "paper_figure": paper_names.get(name, ""), "runs": label})
         progress(name)
     index = pd.DataFrame(rows)
     index.to_csv(out / "index.csv", index=False)
@@ -189,8 +190,14 @@ def write_paper_figures(
         progress(f"simulated {name}")
     for spec, fig in paper_figures(runs, data=data):
         for path in save_figure(fig, out / spec.name, formats):
-            rows.append({"file": path.name, "figure": spec.draw.__name__, "paper_figure": spec.paper,
-                         "runs": " ".join(spec.runs)})
+            rows.append(
+                {
+                    "file": path.name,
+                    "figure": spec.draw.__name__,
+                    "paper_figure": spec.paper,
+                    "runs": " ".join(spec.runs),
+                }
+            )
         progress(spec.name)
     index = pd.DataFrame(rows)
     index.to_csv(out / "index.csv", index=False)

@@ -86,17 +86,16 @@ def strain_rate_maps(runs: xr.Dataset | Mapping[str, xr.Dataset]) -> Figure:
         The Figure.
     """
     items = [(label, as_dataset(ds, "strain_rate_maps")) for label, ds in as_runs(runs)]
-    row_limits = [centred_limits([field_values(ds, n) for _, ds in items for n in names])
-                  for names in STRAIN_RATE_GRID]
+    row_limits = [centred_limits([field_values(ds, n) for _, ds in items for n in names]) for names in STRAIN_RATE_GRID]
     with publication_style():
         fig = new_figure(FULL_WIDTH, 0.3 + 4.6 * len(items))
-        for index, (sub, (label, ds)) in enumerate(zip(run_subfigures(fig, len(items)), items)):
+        for index, (sub, (label, ds)) in enumerate(zip(run_subfigures(fig, len(items)), items, strict=False)):
             _title(sub, label, ds, len(items) > 1, index)
             axes = sub.subplots(3, 3, sharex=True, sharey=True)
             for row, names in enumerate(STRAIN_RATE_GRID):
                 values = [field_values(ds, n) for n in names]
                 vmin, vmax = row_limits[row]
-                for col, (name, z) in enumerate(zip(names, values)):
+                for col, (name, z) in enumerate(zip(names, values, strict=False)):
                     mesh = space_time_map(axes[row, col], ds, z, vmin, vmax)
                     axes[row, col].set_title(axis_label(name), fontsize=7.5)
                 cbar = sub.colorbar(mesh, ax=axes[row, :], extend="both", shrink=0.9, pad=0.01)
@@ -105,13 +104,13 @@ def strain_rate_maps(runs: xr.Dataset | Mapping[str, xr.Dataset]) -> Figure:
             set_map_limits(axes, [ds])
             for col in range(3):
                 axes[-1, col].set_xlabel(axis_label("r"))
-                axes[0, col].annotate(STRAIN_RATE_COLUMNS[col], (0.5, 1.22), xycoords="axes fraction",
-                                      ha="center", fontweight="bold")
+                axes[0, col].annotate(
+                    STRAIN_RATE_COLUMNS[col], (0.5, 1.22), xycoords="axes fraction", ha="center", fontweight="bold"
+                )
     return fig
 
 
-def strain_rate_profiles(runs: xr.Dataset | Mapping[str, xr.Dataset],
-                         times: Sequence[float] | None = None) -> Figure:
+def strain_rate_profiles(runs: xr.Dataset | Mapping[str, xr.Dataset], times: Sequence[float] | None = None) -> Figure:
     """Profiles over r of the strain rates and their parts at chosen times (`Fig4`, `Fig5`).
 
     Same grid as :func:`strain_rate_maps`; one curve per time, panels of a row share y.
@@ -123,8 +122,7 @@ def strain_rate_profiles(runs: xr.Dataset | Mapping[str, xr.Dataset],
     Returns:
         The Figure.
     """
-    return _profile_grid(runs, times, STRAIN_RATE_GRID, STRAIN_RATE_COLUMNS, "strain_rate_profiles",
-                         share_rows=True)
+    return _profile_grid(runs, times, STRAIN_RATE_GRID, STRAIN_RATE_COLUMNS, "strain_rate_profiles", share_rows=True)
 
 
 def mechanical_state_maps(runs: xr.Dataset | Mapping[str, xr.Dataset]) -> Figure:
@@ -145,19 +143,23 @@ def mechanical_state_maps(runs: xr.Dataset | Mapping[str, xr.Dataset]) -> Figure
     """
     items = [(label, as_dataset(ds, "mechanical_state_maps")) for label, ds in as_runs(runs)]
     n_rows, n_cols = len(MECHANICAL_STATE_GRID), len(MECHANICAL_STATE_GRID[0])
-    limits = {name: robust_limits([field_values(ds, name) for _, ds in items])
-              for names in MECHANICAL_STATE_GRID for name in names}
+    limits = {
+        name: robust_limits([field_values(ds, name) for _, ds in items])
+        for names in MECHANICAL_STATE_GRID
+        for name in names
+    }
     with publication_style():
         fig = new_figure(FULL_WIDTH, 0.3 + 3.3 * len(items))
-        for index, (sub, (label, ds)) in enumerate(zip(run_subfigures(fig, len(items)), items)):
+        for index, (sub, (label, ds)) in enumerate(zip(run_subfigures(fig, len(items)), items, strict=False)):
             _title(sub, label, ds, len(items) > 1, index)
             axes = sub.subplots(n_rows, n_cols, sharex=True, sharey=True)
             for row, names in enumerate(MECHANICAL_STATE_GRID):
                 for col, name in enumerate(names):
                     ax = axes[row, col]
                     vmin, vmax = limits[name]
-                    mesh = space_time_map(ax, ds, field_values(ds, name), vmin, vmax,
-                                          level=1.0 if name.startswith("f_") else 0.0)
+                    mesh = space_time_map(
+                        ax, ds, field_values(ds, name), vmin, vmax, level=1.0 if name.startswith("f_") else 0.0
+                    )
                     cbar = sub.colorbar(mesh, ax=ax, extend="both", pad=0.01, aspect=15)
                     cbar.ax.tick_params(labelsize=6)
                     cbar.locator = MaxNLocator(5)
@@ -167,13 +169,15 @@ def mechanical_state_maps(runs: xr.Dataset | Mapping[str, xr.Dataset]) -> Figure
             set_map_limits(axes, [ds])
             for col in range(n_cols):
                 axes[-1, col].set_xlabel(axis_label("r"))
-                axes[0, col].annotate(MECHANICAL_STATE_COLUMNS[col], (0.5, 1.22), xycoords="axes fraction",
-                                      ha="center", fontweight="bold")
+                axes[0, col].annotate(
+                    MECHANICAL_STATE_COLUMNS[col], (0.5, 1.22), xycoords="axes fraction", ha="center", fontweight="bold"
+                )
     return fig
 
 
-def mechanical_state_profiles(runs: xr.Dataset | Mapping[str, xr.Dataset],
-                              times: Sequence[float] | None = None) -> Figure:
+def mechanical_state_profiles(
+    runs: xr.Dataset | Mapping[str, xr.Dataset], times: Sequence[float] | None = None
+) -> Figure:
     """Profiles over r of strains, stresses and their parts at chosen times (`Fig4S`, `FigS5`).
 
     Args:
@@ -183,8 +187,9 @@ def mechanical_state_profiles(runs: xr.Dataset | Mapping[str, xr.Dataset],
     Returns:
         The Figure.
     """
-    return _profile_grid(runs, times, MECHANICAL_STATE_GRID, MECHANICAL_STATE_COLUMNS,
-                         "mechanical_state_profiles", share_rows=False)
+    return _profile_grid(
+        runs, times, MECHANICAL_STATE_GRID, MECHANICAL_STATE_COLUMNS, "mechanical_state_profiles", share_rows=False
+    )
 
 
 def _profile_grid(runs, times, grid, column_titles, what: str, share_rows: bool) -> Figure:
@@ -192,7 +197,7 @@ def _profile_grid(runs, times, grid, column_titles, what: str, share_rows: bool)
     n_rows, n_cols = len(grid), len(grid[0])
     with publication_style():
         fig = new_figure(FULL_WIDTH, 0.5 + 1.45 * n_rows * len(items))
-        for index, (sub, (label, ds)) in enumerate(zip(run_subfigures(fig, len(items)), items)):
+        for index, (sub, (label, ds)) in enumerate(zip(run_subfigures(fig, len(items)), items, strict=False)):
             _title(sub, label, ds, len(items) > 1, index)
             indices = profile_time_indices(ds, times)
             axes = sub.subplots(n_rows, n_cols, sharex=True, sharey="row" if share_rows else False)

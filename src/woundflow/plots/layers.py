@@ -50,8 +50,7 @@ def _plot_layers(ax, table: pd.DataFrame, column: str, style: dict | None = None
         ax.plot(rows["time"], rows[column], color=colors[int(layer) - 1], **options)
 
 
-def layer_velocities(runs: RunData | Mapping[str, RunData], n_layers: int = 10,
-                     thickness: float = 50.0) -> Figure:
+def layer_velocities(runs: RunData | Mapping[str, RunData], n_layers: int = 10, thickness: float = 50.0) -> Figure:
     """Inward velocity of the concentric layers and its sub-flows v_g, v_e, v_D (`Fig3`).
 
     One row per run; columns: total inward velocity, growth v_g, elastic v_e and fluidic
@@ -95,8 +94,9 @@ def layer_velocities(runs: RunData | Mapping[str, RunData], n_layers: int = 10,
     return fig
 
 
-def layer_kinematics(runs: RunData | Mapping[str, RunData], data: RunData | Mapping[str, RunData] | None = None
-                     ) -> Figure:
+def layer_kinematics(
+    runs: RunData | Mapping[str, RunData], data: RunData | Mapping[str, RunData] | None = None
+) -> Figure:
     """Mean radius and inward velocity of each layer over time (`Fig1` a, b; fit of `Sec.Fitting`).
 
     Args:
@@ -124,13 +124,19 @@ def layer_kinematics(runs: RunData | Mapping[str, RunData], data: RunData | Mapp
                 obs = as_layer_table(obs)
                 for col, column in enumerate(("radius", "velocity")):
                     if column in obs.columns:
-                        _plot_layers(axes[row, col], obs, column, {"linestyle": "none", "marker": "o",
-                                                                  "markerfacecolor": "none", "markersize": 2.5})
+                        _plot_layers(
+                            axes[row, col],
+                            obs,
+                            column,
+                            {"linestyle": "none", "marker": "o", "markerfacecolor": "none", "markersize": 2.5},
+                        )
             axes[row, 0].set_ylabel(f"{label}\n{axis_label('radius')}")
             axes[row, 1].set_ylabel(axis_label("velocity"))
             if obs is not None:
-                handles = [Line2D([], [], color="0.2", **line_style),
-                           Line2D([], [], color="0.2", linestyle="none", marker="o", markerfacecolor="none")]
+                handles = [
+                    Line2D([], [], color="0.2", **line_style),
+                    Line2D([], [], color="0.2", linestyle="none", marker="o", markerfacecolor="none"),
+                ]
                 names = ["simulation" if isinstance(run, xr.Dataset) else "layers", "data"]
                 axes[row, 0].legend(handles, names, loc="upper right")
             if row == 0:
@@ -140,8 +146,16 @@ def layer_kinematics(runs: RunData | Mapping[str, RunData], data: RunData | Mapp
         axes[0, 0].set_title("mean layer radius")
         axes[0, 1].set_title("inward layer velocity")
         for index, ax in enumerate(axes.ravel()):  # (a), (b), ... as in the paper's Fig1
-            ax.text(-0.02, 1.02, f"({chr(ord('a') + index)})", transform=ax.transAxes, ha="right", va="bottom",
-                    fontweight="bold", gid="panel-letter")
+            ax.text(
+                -0.02,
+                1.02,
+                f"({chr(ord('a') + index)})",
+                transform=ax.transAxes,
+                ha="right",
+                va="bottom",
+                fontweight="bold",
+                gid="panel-letter",
+            )
     return fig
 
 
@@ -154,13 +168,16 @@ def _matching(items, data) -> dict[str, RunData]:
         return {items[0][0]: data}
     unknown = set(data) - {label for label, _ in items}
     if unknown:
-        raise ParameterError(f"data labels {sorted(unknown)} match no run; runs are {[l for l, _ in items]}")
+        raise ParameterError(f"data labels {sorted(unknown)} match no run; runs are {[name for name, _ in items]}")
     return dict(data)
 
 
-def velocity_profiles(runs: xr.Dataset | Mapping[str, xr.Dataset], times: Sequence[float] | None = None,
-                      data: RunData | Mapping[str, RunData] | None = None,
-                      time_tolerance: float = 0.25) -> Figure:
+def velocity_profiles(
+    runs: xr.Dataset | Mapping[str, xr.Dataset],
+    times: Sequence[float] | None = None,
+    data: RunData | Mapping[str, RunData] | None = None,
+    time_tolerance: float = 0.25,
+) -> Figure:
     """Inward velocity profiles in rescaled r/R(t) (left) and Eulerian r (right) (`Fig3S`).
 
     Args:
@@ -188,7 +205,7 @@ def velocity_profiles(runs: xr.Dataset | Mapping[str, xr.Dataset], times: Sequen
             obs = measured.get(label)
             obs = as_layer_table(obs) if obs is not None else None
             unmatched = []
-            for color, i in zip(colors, indices):
+            for color, i in zip(colors, indices, strict=False):
                 for col, xs in enumerate((r[i] / r[i, 0], r[i])):
                     axes[row, col].plot(xs, u[i], color=color, label=f"t = {time[i]:.1f} h")
                 if obs is not None and "radius" in obs.columns:
@@ -199,11 +216,23 @@ def velocity_profiles(runs: xr.Dataset | Mapping[str, xr.Dataset], times: Sequen
                         continue
                     rows = obs[obs["time"] == nearest]
                     for col, xs in enumerate((rows["radius"] / r[i, 0], rows["radius"])):
-                        axes[row, col].plot(xs, rows["velocity"], linestyle="none", marker="o",
-                                            markerfacecolor="none", color=color, gid="data")
+                        axes[row, col].plot(
+                            xs,
+                            rows["velocity"],
+                            linestyle="none",
+                            marker="o",
+                            markerfacecolor="none",
+                            color=color,
+                            gid="data",
+                        )
             if unmatched:
-                axes[row, 1].annotate(f"no data within {time_tolerance:g} h of t = {', '.join(unmatched)} h",
-                                      (0.02, 0.03), xycoords="axes fraction", fontsize="small", color="0.4")
+                axes[row, 1].annotate(
+                    f"no data within {time_tolerance:g} h of t = {', '.join(unmatched)} h",
+                    (0.02, 0.03),
+                    xycoords="axes fraction",
+                    fontsize="small",
+                    color="0.4",
+                )
             axes[row, 0].set_xscale("log")
             # plain numbers on the log axis: 1, 2, 10 (not 1.0, 10.0)
             axes[row, 0].xaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
@@ -219,10 +248,13 @@ def velocity_profiles(runs: xr.Dataset | Mapping[str, xr.Dataset], times: Sequen
     return fig
 
 
-def decay_distance_comparison(simulations: RunData | Mapping[str, RunData],
-                              data: RunData | Mapping[str, RunData] | None = None,
-                              fractions: Sequence[float] = (1 / 2, 1 / 3, 1 / 4),
-                              interpolation: str = "linear", layer_width: float = 50.0) -> Figure:
+def decay_distance_comparison(
+    simulations: RunData | Mapping[str, RunData],
+    data: RunData | Mapping[str, RunData] | None = None,
+    fractions: Sequence[float] = (1 / 2, 1 / 3, 1 / 4),
+    interpolation: str = "linear",
+    layer_width: float = 50.0,
+) -> Figure:
     """Distances from the border to 1/2, 1/3, 1/4 of the border velocity over time (`Fig1` c).
 
     Simulations are drawn as lines ("Sim"), measured layer tables as markers ("Exp"); one
@@ -249,30 +281,34 @@ def decay_distance_comparison(simulations: RunData | Mapping[str, RunData],
         fig = new_figure(min(FULL_WIDTH, 1.4 + 2.6 * len(items)), 2.4)
         axes = np.atleast_1d(fig.subplots(1, len(items), sharey=True, squeeze=False)[0])
         handles: dict[str, Line2D] = {}
-        for ax, (label, run) in zip(axes, items):
+        for ax, (label, run) in zip(axes, items, strict=False):
             obs = measured.get(label)
             if obs is not None and isinstance(run, xr.Dataset):
                 run = layers(run, n_layers=int(as_layer_table(obs)["layer"].max()), thickness=layer_width)
             sim = decay_distances(run, fractions, interpolation=interpolation)
             for i, (frac, rows) in enumerate(sim.groupby("fraction_label", sort=False)):
                 style = FRACTION_MARKERS.get(frac, {"linestyle": "-"})
-                (line,) = ax.plot(rows["time"], rows["distance"], color=colors[i],
-                                  linestyle=style["linestyle"])
+                (line,) = ax.plot(rows["time"], rows["distance"], color=colors[i], linestyle=style["linestyle"])
                 handles.setdefault(f"Sim {frac}", line)
             if obs is not None:
                 exp = decay_distances(obs, fractions, interpolation=interpolation)
                 for i, (frac, rows) in enumerate(exp.groupby("fraction_label", sort=False)):
                     style = FRACTION_MARKERS.get(frac, {"marker": "o"})
-                    (line,) = ax.plot(rows["time"], rows["distance"], color=colors[i], linestyle="none",
-                                      marker=style["marker"], markerfacecolor="none")
+                    (line,) = ax.plot(
+                        rows["time"],
+                        rows["distance"],
+                        color=colors[i],
+                        linestyle="none",
+                        marker=style["marker"],
+                        markerfacecolor="none",
+                    )
                     handles.setdefault(f"Exp {frac}", line)
             ax.set_title(label)
             ax.set_xlabel(axis_label("time"))
         axes[0].set_ylim(bottom=0.0)
         axes[0].set_ylabel(axis_label("distance"))
         names = sorted(handles, key=lambda n: (-_fraction_value(n.split()[1]), n.split()[0] != "Sim"))
-        fig.legend([handles[n] for n in names], names, loc="outside right upper",
-                   title="fraction of\nborder velocity")
+        fig.legend([handles[n] for n in names], names, loc="outside right upper", title="fraction of\nborder velocity")
     return fig
 
 

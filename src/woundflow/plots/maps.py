@@ -56,8 +56,13 @@ def _cell_sizes(values: np.ndarray) -> np.ndarray:
     """Width of each cell of a (possibly uneven) axis, as pcolormesh's "nearest" shading draws it."""
     if values.size == 1:
         return np.ones(1)
-    edges = np.concatenate([[values[0] - (values[1] - values[0]) / 2], (values[1:] + values[:-1]) / 2,
-                            [values[-1] + (values[-1] - values[-2]) / 2]])
+    edges = np.concatenate(
+        [
+            [values[0] - (values[1] - values[0]) / 2],
+            (values[1:] + values[:-1]) / 2,
+            [values[-1] + (values[-1] - values[-2]) / 2],
+        ]
+    )
     return np.diff(edges)
 
 
@@ -66,9 +71,19 @@ def _heatmap(fig, ax, xs, ys, values, name: str, cmap) -> None:
     fig.colorbar(mesh, ax=ax, label=MAP_OUTCOME_LABELS[name])
     # missing outcomes (not closed, no onset) are hatched cells: distinct from any value of the scale
     widths, heights = _cell_sizes(xs), _cell_sizes(ys)
-    for j, i in zip(*np.nonzero(~np.isfinite(values))):
-        ax.add_patch(Rectangle((xs[i] - widths[i] / 2, ys[j] - heights[j] / 2), widths[i], heights[j],
-                               facecolor="white", edgecolor="0.6", hatch="////", linewidth=0.0, gid="missing"))
+    for j, i in zip(*np.nonzero(~np.isfinite(values)), strict=False):
+        ax.add_patch(
+            Rectangle(
+                (xs[i] - widths[i] / 2, ys[j] - heights[j] / 2),
+                widths[i],
+                heights[j],
+                facecolor="white",
+                edgecolor="0.6",
+                hatch="////",
+                linewidth=0.0,
+                gid="missing",
+            )
+        )
 
 
 def plot_map(ds: xr.Dataset, mark: dict[str, float] | None = None, title: str | None = None) -> Figure:
@@ -95,7 +110,7 @@ def plot_map(ds: xr.Dataset, mark: dict[str, float] | None = None, title: str | 
     with publication_style():
         fig = new_figure(FULL_WIDTH * 1.45, 2.7)
         axes = fig.subplots(1, 3)
-        for ax, name in zip(axes, MAP_OUTCOME_LABELS):
+        for ax, name in zip(axes, MAP_OUTCOME_LABELS, strict=False):
             values = ds[name].to_numpy() if name in ds else np.full(ds[x].shape, np.nan)
             ax.set_xlabel(PARAMETER_LABELS.get(x, x))
             ax.set_title(MAP_OUTCOME_LABELS[name])
@@ -109,12 +124,17 @@ def plot_map(ds: xr.Dataset, mark: dict[str, float] | None = None, title: str | 
             _heatmap(fig, ax, xs, ys, values, name, cmap)
             ax.set_ylabel(PARAMETER_LABELS.get(y, y))
             _frame(ax, xs, ys, mark.get(x), mark.get(y))
-        shown = ", ".join(f"{n} = {ds.attrs[n]:g}" for n in ("beta", "zeta", "eta", "k_h", "gamma")
-                          if n not in (x, y) and n in ds.attrs)
+        shown = ", ".join(
+            f"{n} = {ds.attrs[n]:g}"
+            for n in ("beta", "zeta", "eta", "k_h", "gamma")
+            if n not in (x, y) and n in ds.attrs
+        )
         fig.suptitle(f"{title or 'Fig6'}: {shown}; to t = {ds.attrs.get('t_end', float('nan')):g} h")
         if y is not None:
-            handles = [Patch(facecolor="white", edgecolor="0.55", hatch="////", label="not closed / no onset"),
-                       Patch(facecolor="none", edgecolor="red", label="base parameters")]
+            handles = [
+                Patch(facecolor="white", edgecolor="0.55", hatch="////", label="not closed / no onset"),
+                Patch(facecolor="none", edgecolor="red", label="base parameters"),
+            ]
             fig.legend(handles=handles, loc="outside lower center", ncol=2)
     return fig
 

@@ -39,7 +39,10 @@ def _radius_and_front_velocity(ax, ds: xr.Dataset) -> None:
     twin.tick_params(axis="y", colors="0.3")
     twin.spines["right"].set_visible(True)  # the publication style hides right spines; this axis needs one
     handles, names = [radius, front], ["gap radius R", "front velocity"]
-    marks: tuple[tuple[str, str, Literal["-", ":"]], ...] = (("closure", "closure_time", "-"), ("onset", "onset_time", ":"))
+    marks: tuple[tuple[str, str, Literal["-", ":"]], ...] = (
+        ("closure", "closure_time", "-"),
+        ("onset", "onset_time", ":"),
+    )
     for name, key, style in marks:
         value = float(ds.attrs.get(key, math.nan))
         if math.isfinite(value):

@@ -21,8 +21,16 @@ from matplotlib.figure import Figure
 from woundflow import plots
 from woundflow.params import Params, preset
 
-__all__ = ["RunSpec", "FigureSpec", "PAPER_RUNS", "PAPER_FIGURES", "paper_params", "paper_figures",
-           "run_figures", "SINGLE_RUN_FIGURES"]
+__all__ = [
+    "RunSpec",
+    "FigureSpec",
+    "PAPER_RUNS",
+    "PAPER_FIGURES",
+    "paper_params",
+    "paper_figures",
+    "run_figures",
+    "SINGLE_RUN_FIGURES",
+]
 
 
 @dataclass(frozen=True)
@@ -69,8 +77,7 @@ _NOFIBER = ("control-nofiber", "treated-nofiber")
 
 PAPER_FIGURES: tuple[FigureSpec, ...] = (
     FigureSpec("Fig1c-decay-distances", "Fig1 c", _FIBER, plots.decay_distance_comparison, takes_data=True),
-    FigureSpec("Fig1ab-layer-kinematics", "Fig1 a, b (simulated)", _FIBER, plots.layer_kinematics,
-               takes_data=True),
+    FigureSpec("Fig1ab-layer-kinematics", "Fig1 a, b (simulated)", _FIBER, plots.layer_kinematics, takes_data=True),
     FigureSpec("Fig3-layer-velocities", "Fig3", _FIBER, plots.layer_velocities),
     FigureSpec("Fig3S-velocity-profiles", "Fig3S", _FIBER, plots.velocity_profiles, takes_data=True),
     FigureSpec("Fig4-strain-rate-maps", "Fig4", _FIBER, plots.strain_rate_maps),
@@ -111,8 +118,9 @@ def _condition(run_name: str) -> str:
     return run_name.split("-")[0]
 
 
-def paper_figures(runs: Mapping[str, xr.Dataset], data: Mapping[str, pd.DataFrame] | None = None
-                  ) -> Iterator[tuple[FigureSpec, Figure]]:
+def paper_figures(
+    runs: Mapping[str, xr.Dataset], data: Mapping[str, pd.DataFrame] | None = None
+) -> Iterator[tuple[FigureSpec, Figure]]:
     """Draw every figure of :data:`PAPER_FIGURES`, one at a time (close each after use).
 
     Args:
@@ -130,15 +138,13 @@ def paper_figures(runs: Mapping[str, xr.Dataset], data: Mapping[str, pd.DataFram
         selected = {PAPER_RUNS[name].label: runs[name] for name in spec.runs}
         kwargs = dict(spec.options)
         if spec.takes_data and data:
-            matched = {PAPER_RUNS[name].label: data[_condition(name)]
-                       for name in spec.runs if _condition(name) in data}
+            matched = {PAPER_RUNS[name].label: data[_condition(name)] for name in spec.runs if _condition(name) in data}
             if matched:
                 kwargs["data"] = matched
         yield spec, spec.draw(selected, **kwargs)
 
 
-def run_figures(ds: xr.Dataset, label: str, data: pd.DataFrame | None = None
-                ) -> Iterator[tuple[str, Figure]]:
+def run_figures(ds: xr.Dataset, label: str, data: pd.DataFrame | None = None) -> Iterator[tuple[str, Figure]]:
     """Draw the whole set of figures for one run.
 
     Args:

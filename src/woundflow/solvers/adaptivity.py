@@ -94,8 +94,9 @@ def relative_differences(fine: RawRun, coarse: RawRun, t_end: float) -> tuple[fl
         t_c,fine (0 if neither closed; if only one did, at t_c, the lower bound (t_end - t_c) / t_c).
     """
     # rounded: the kernel hits an output time up to rounding, differently on each mesh
-    times, i_fine, i_coarse = np.intersect1d(np.round(fine.time, 9), np.round(coarse.time, 9), assume_unique=True,
-                                             return_indices=True)
+    times, i_fine, i_coarse = np.intersect1d(
+        np.round(fine.time, 9), np.round(coarse.time, 9), assume_unique=True, return_indices=True
+    )
     before = np.ones(times.shape, bool)
     for run in (fine, coarse):
         if math.isfinite(run.closure_time):
@@ -125,8 +126,9 @@ def field_difference(fine: RawRun, coarse: RawRun) -> float:
     if n_fine % n_coarse or not np.allclose(fine.X[:: n_fine // n_coarse], coarse.X, rtol=1e-12, atol=1e-9):
         return math.nan
     step = n_fine // n_coarse
-    times, i_fine, i_coarse = np.intersect1d(np.round(fine.time, 9), np.round(coarse.time, 9), assume_unique=True,
-                                             return_indices=True)
+    times, i_fine, i_coarse = np.intersect1d(
+        np.round(fine.time, 9), np.round(coarse.time, 9), assume_unique=True, return_indices=True
+    )
     before = np.ones(times.shape, bool)
     for run in (fine, coarse):
         if math.isfinite(run.closure_time):
@@ -229,13 +231,26 @@ def _select_rows(run: RawRun, targets: np.ndarray, estimate: float) -> RawRun:
     keep = np.isclose(run.time[:, None], np.asarray(targets)[None, :], rtol=1e-12, atol=1e-9).any(axis=1)
     if math.isfinite(run.closure_time) and keep.size:
         keep[-1] = True
-    return run._replace(time=run.time[keep], r=run.r[keep], v=run.v[keep], f_er=run.f_er[keep],
-                        f_eth=run.f_eth[keep], spatial_error_estimate=float(estimate))
+    return run._replace(
+        time=run.time[keep],
+        r=run.r[keep],
+        v=run.v[keep],
+        f_er=run.f_er[keep],
+        f_eth=run.f_eth[keep],
+        spatial_error_estimate=float(estimate),
+    )
 
 
 def _recheck_ellipticity(
-    run_fixed: Callable[..., RawRun], params: Params, t_end: float, times: np.ndarray, n_cells: int,
-    report: Callable[[float, float], None] | None, options: dict[str, Any], estimate: float, why: str,
+    run_fixed: Callable[..., RawRun],
+    params: Params,
+    t_end: float,
+    times: np.ndarray,
+    n_cells: int,
+    report: Callable[[float, float], None] | None,
+    options: dict[str, Any],
+    estimate: float,
+    why: str,
 ) -> tuple[RawRun, float, str]:
     """Rerun close to a loss of ellipticity with short steps and outputs every CHECK_INTERVAL_FINE h.
 
@@ -244,8 +259,14 @@ def _recheck_ellipticity(
     the rerun is raised; a loss seen only at the nodes means "refine" (infinite estimate).
     """
     dense = np.union1d(times, np.arange(0.0, t_end + 1e-9, CHECK_INTERVAL_FINE))
-    fine = run_fixed(params, t_end, output_times=dense[dense <= t_end], progress=report, n_cells=n_cells,
-                     **{**options, "dt_max": min(options.get("dt_max", math.inf), MARGIN_DT_MAX)})
+    fine = run_fixed(
+        params,
+        t_end,
+        output_times=dense[dense <= t_end],
+        progress=report,
+        n_cells=n_cells,
+        **{**options, "dt_max": min(options.get("dt_max", math.inf), MARGIN_DT_MAX)},
+    )
     loss = unresolved_ellipticity(fine, params)
     if math.isfinite(loss):
         return fine, math.inf, f"d sigma_rr / d f_er <= 0 at a node at t = {loss:.4g} h, between the element checks"
@@ -306,8 +327,9 @@ def run_controlled(
         else:
             estimate, why = _pair_estimate(fine, coarse, params, t_end, space_tol)
         if estimate <= space_tol and ellipticity_margin_fraction(fine, params) < MARGIN_FRACTION:
-            fine, estimate, why = _recheck_ellipticity(run_fixed, params, t_end, times, n_cells, report, options,
-                                                       estimate, why)
+            fine, estimate, why = _recheck_ellipticity(
+                run_fixed, params, t_end, times, n_cells, report, options, estimate, why
+            )
         if estimate <= space_tol:
             return _select_rows(fine, np.asarray(targets, float), estimate)
         if n_cells >= max_cells:

@@ -238,9 +238,7 @@ def check_options(method: SolverMethod, options: dict[str, Any]) -> dict[str, An
     return method.check({**method.options, **options})
 
 
-def output_times(
-    t_end: float, times: Sequence[float] | np.ndarray | None = None, dt_output: float = 0.5
-) -> np.ndarray:
+def output_times(t_end: float, times: Sequence[float] | np.ndarray | None = None, dt_output: float = 0.5) -> np.ndarray:
     """The output times of a run: ``times`` checked, or every ``dt_output`` from 0 (and ``t_end``).
 
     Raises:
@@ -250,8 +248,12 @@ def output_times(
     t_end = check_number(t_end, "t_end", minimum=0.0, lo_open=True, unit="h")
     if times is None:
         dt_output = check_number(dt_output, "dt_output", minimum=0.0, lo_open=True, unit="h")
-        check_size(t_end / dt_output + 1.0, "output frames", MAX_OUTPUT_FRAMES,
-                   f"t_end / dt_output = {t_end:g} h / {dt_output:g} h")
+        check_size(
+            t_end / dt_output + 1.0,
+            "output frames",
+            MAX_OUTPUT_FRAMES,
+            f"t_end / dt_output = {t_end:g} h / {dt_output:g} h",
+        )
         n_out = int(math.floor(t_end / dt_output + 1e-9))
         grid = np.arange(n_out + 1) * dt_output
         return np.append(grid, t_end) if n_out * dt_output < t_end - 1e-9 else grid
@@ -276,7 +278,11 @@ def progress_tracker(
     from tqdm.auto import tqdm
 
     bar = tqdm(
-        total=float(t_end), unit="h", desc=desc, disable=None, mininterval=0.2,
+        total=float(t_end),
+        unit="h",
+        desc=desc,
+        disable=None,
+        mininterval=0.2,
         bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} h [{elapsed}<{remaining}]",
     )
 
@@ -352,8 +358,9 @@ def integrate(
             raise kernel_failure(exc, stepper.t, stepper.R, params) from None
         frame = stepper.frame()
         if params is not None and stepper.state_checks:  # a collapsed or degenerate state is an error
-            check_state(params, stepper.t, frame[0], {"f_er": frame[2], "f_eth": frame[3]}, previous,
-                        float(frame[1][0]))
+            check_state(
+                params, stepper.t, frame[0], {"f_er": frame[2], "f_eth": frame[3]}, previous, float(frame[1][0])
+            )
             previous = (stepper.t, stepper.R, float(frame[1][0]))
         if closed:
             record(frame, ask=False)  # the closure frame: not an output time
@@ -367,8 +374,12 @@ def integrate(
 
 
 def run_stepper(
-    stepper: Stepper, times: np.ndarray, t_end: float, progress: ProgressCallback | None = None,
-    stop: StopCallback | None = None, stretches: bool = True,
+    stepper: Stepper,
+    times: np.ndarray,
+    t_end: float,
+    progress: ProgressCallback | None = None,
+    stop: StopCallback | None = None,
+    stretches: bool = True,
 ) -> RawRun:
     """:func:`integrate` a stepper and collect its frames and outcomes into a :class:`RawRun`."""
     stamps, frames, _ = integrate(stepper, times, t_end, progress, stop, stretches)
@@ -437,8 +448,12 @@ def _run(
     opts = check_options(solver, options)
     for name in ("n_cells", "n_points"):  # every frame holds a value per node, for each field
         if isinstance(opts.get(name), int):
-            check_size(float(targets.size + 1) * (opts[name] + 1), "values per field", MAX_ELEMENTS,
-                       f"{targets.size + 1} output frames x {opts[name] + 1} nodes ({name})")
+            check_size(
+                float(targets.size + 1) * (opts[name] + 1),
+                "values per field",
+                MAX_ELEMENTS,
+                f"{targets.size + 1} output frames x {opts[name] + 1} nodes ({name})",
+            )
     stepper = solver.start(params, float(t_end), opts)
     with progress_tracker(progress, t_end, desc=solver.name) as tracker:
         return run_stepper(stepper, targets, float(t_end), tracker, stop, stretches), opts

@@ -23,7 +23,13 @@ from woundflow.solvers.base import RawRun, SolverMethod, Stepper, register_metho
 from woundflow.validation import check_integer, check_number
 
 __all__ = [
-    "RawRun", "run", "simulate_lagrangian", "material_mesh", "get_kernel", "DEFAULTS", "Lagrangian",
+    "RawRun",
+    "run",
+    "simulate_lagrangian",
+    "material_mesh",
+    "get_kernel",
+    "DEFAULTS",
+    "Lagrangian",
     "LagrangianStepper",
 ]
 
@@ -128,8 +134,10 @@ def elastic_equilibrium(params: Params, n_cells: int = 800, grading: float = 16.
         X.copy(), X, zeros, zeros, p.mu, p.eta, p.k_h, p.tension_only, p.border_tension, 1e-10, 60
     )
     if not converged:
-        raise SolverError(f"no initial equilibrium with border_tension = {p.border_tension:g} mu um "
-                          f"(Newton's last correction {size:.3g} um)")
+        raise SolverError(
+            f"no initial equilibrium with border_tension = {p.border_tension:g} mu um "
+            f"(Newton's last correction {size:.3g} um)"
+        )
     return X, r
 
 
@@ -155,8 +163,10 @@ class LagrangianStepper(Stepper):
                 self.r, self.X, a, b, *material, p.border_tension, options["newton_tol"], options["newton_iter"]
             )
             if not converged:
-                raise SolverError(f"no initial equilibrium with border_tension = {p.border_tension:g} mu um "
-                                  f"(Newton's last correction {size:.3g} um)")
+                raise SolverError(
+                    f"no initial equilibrium with border_tension = {p.border_tension:g} mu um "
+                    f"(Newton's last correction {size:.3g} um)"
+                )
         a0, b0 = self.fns.rates(self.r, self.X, a, b, p.gamma, p.beta, p.zeta, *material)
         self.k_first = np.concatenate((a0, b0))
         self.v = self.fns.velocity(self.r, self.X, a, b, a0, b0, *material)
@@ -180,10 +190,30 @@ class LagrangianStepper(Stepper):
     def advance(self, t_target: float) -> bool:
         p, opts, tab = self.params, self.opts, self.tableau
         status = self.fns.advance(
-            self.y, self.r, self.k_first, self.v, self.scalars, float(t_target), self.X, tab.a, tab.b, tab.e, tab.c,
-            tab.error_order, p.gamma, p.beta, p.zeta, *self.material, p.border_tension, p.closure_radius_um,
-            float(opts["tol"]), float(self.dt_fixed), float(opts["dt_max"]), float(opts["newton_tol"]),
-            int(opts["newton_iter"]), float(opts["max_steps"]),
+            self.y,
+            self.r,
+            self.k_first,
+            self.v,
+            self.scalars,
+            float(t_target),
+            self.X,
+            tab.a,
+            tab.b,
+            tab.e,
+            tab.c,
+            tab.error_order,
+            p.gamma,
+            p.beta,
+            p.zeta,
+            *self.material,
+            p.border_tension,
+            p.closure_radius_um,
+            float(opts["tol"]),
+            float(self.dt_fixed),
+            float(opts["dt_max"]),
+            float(opts["newton_tol"]),
+            int(opts["newton_iter"]),
+            float(opts["max_steps"]),
         )
         if status not in (_kernel.STATUS_OK, _kernel.STATUS_CLOSED):
             message = _kernel.STATUS_MESSAGES[status].format(value=self.scalars[_kernel.FAIL_VALUE])
@@ -223,9 +253,7 @@ class Lagrangian(SolverMethod):
 
     def check(self, options: dict[str, Any]) -> dict[str, Any]:
         if options["scheme"] not in _kernel.TABLEAUS:
-            raise ParameterError(
-                f"unknown scheme {options['scheme']!r}; choose one of {', '.join(_kernel.TABLEAUS)}"
-            )
+            raise ParameterError(f"unknown scheme {options['scheme']!r}; choose one of {', '.join(_kernel.TABLEAUS)}")
         if options["backend"] not in ("numba", "numpy"):
             raise ParameterError(f"unknown backend {options['backend']!r}; choose 'numba' or 'numpy'")
         for name in ("dt_max", "dt_initial", "newton_tol"):
@@ -241,14 +269,18 @@ class Lagrangian(SolverMethod):
 
     def settings(self, options: dict[str, Any]) -> dict[str, Any]:
         return {
-            "scheme": options["scheme"], "backend": options["backend"], "n_cells": int(options["n_cells"]),
-            "grading": float(options["grading"]), "tol": float(options["tol"]),
+            "scheme": options["scheme"],
+            "backend": options["backend"],
+            "n_cells": int(options["n_cells"]),
+            "grading": float(options["grading"]),
+            "tol": float(options["tol"]),
             "adaptive_mesh": int(options.get("adaptive_mesh", 0)),
             "space_tol": float(options.get("space_tol", math.nan)),
         }
 
-    def controlled(self, params: Params, t_end: float, targets: np.ndarray, progress: Any,
-                   options: dict[str, Any]) -> tuple[RawRun, dict[str, Any]]:
+    def controlled(
+        self, params: Params, t_end: float, targets: np.ndarray, progress: Any, options: dict[str, Any]
+    ) -> tuple[RawRun, dict[str, Any]]:
         """A run without ``n_cells``: the mesh is controlled to ``space_tol`` (:mod:`woundflow.solvers.adaptivity`).
 
         Returns:
@@ -260,8 +292,12 @@ class Lagrangian(SolverMethod):
         rest = {k: v for k, v in options.items() if k not in space and k != "n_cells"}
         opts = base.check_options(self, rest)
         raw = adaptivity.run_controlled(run, params, t_end, targets, progress=progress, **rest, **space)
-        opts.update(n_cells=raw.X.size - 1, grading=rest.get("grading", adaptivity.ADAPTIVE_GRADING), adaptive_mesh=1,
-                    space_tol={**adaptivity.ADAPTIVE_DEFAULTS, **space}["space_tol"])
+        opts.update(
+            n_cells=raw.X.size - 1,
+            grading=rest.get("grading", adaptivity.ADAPTIVE_GRADING),
+            adaptive_mesh=1,
+            space_tol={**adaptivity.ADAPTIVE_DEFAULTS, **space}["space_tol"],
+        )
         return raw, opts
 
 

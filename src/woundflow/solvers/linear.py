@@ -111,7 +111,9 @@ def elastic_velocity(params: Params, r: np.ndarray) -> np.ndarray:
     x = np.asarray(r, dtype=float) / p.r_out
     x0 = p.r0 / p.r_out
     # v0 = gamma r + r_out (a x^n + b x^-n); stress rate of a x^n: (C11 n + C12) a x^(n-1) / 1
-    lhs = np.array([[(C[0, 0] * n + C[0, 1]) * x0 ** (n - 1.0), (C[0, 1] - C[0, 0] * n) * x0 ** (-n - 1.0)], [1.0, 1.0]])
+    lhs = np.array(
+        [[(C[0, 0] * n + C[0, 1]) * x0 ** (n - 1.0), (C[0, 1] - C[0, 0] * n) * x0 ** (-n - 1.0)], [1.0, 1.0]]
+    )
     a, b = np.linalg.solve(lhs, np.array([0.0, -p.gamma]))
     return p.gamma * np.asarray(r, dtype=float) + p.r_out * (a * x**n + b * x ** (-n))
 
@@ -261,8 +263,13 @@ class ClosedFormStepper(Stepper):
         return _NO_OUTCOMES
 
 
-_NO_OUTCOMES: dict[str, Any] = {"closure_time": math.nan, "onset_time": math.nan, "onset_X": math.nan, "onset_radius": math.nan,
-                "n_steps": 0}
+_NO_OUTCOMES: dict[str, Any] = {
+    "closure_time": math.nan,
+    "onset_time": math.nan,
+    "onset_X": math.nan,
+    "onset_radius": math.nan,
+    "n_steps": 0,
+}
 
 
 def isotropic_solution(
@@ -533,8 +540,14 @@ def simulate_linear(
         sigma_thth, sigma_iso, sigma_dev and the displacement u; attrs carry tau.
     """
     return base.simulate(
-        params, t_end, method="linear", scheme=method, n_cells=n_cells, grading=grading,
-        output_times=output_times, dt_output=dt_output,
+        params,
+        t_end,
+        method="linear",
+        scheme=method,
+        n_cells=n_cells,
+        grading=grading,
+        output_times=output_times,
+        dt_output=dt_output,
     )
 
 

@@ -59,9 +59,14 @@ def check_state(
     width = params.r_out - R
     if width < COLLAPSE_FRACTION * (params.r_out - params.r0):
         initial = params.r_out - params.r0
-        raise _fail(t, R, f"the tissue collapsed onto r_out = {params.r_out:g} um (ring width r_out - R = "
-                          f"{width:.3g} um, below {COLLAPSE_FRACTION:.0%} of its initial {initial:g} um; "
-                          "e.g. a negative growth rate gamma shrinks it away)", params)
+        raise _fail(
+            t,
+            R,
+            f"the tissue collapsed onto r_out = {params.r_out:g} um (ring width r_out - R = "
+            f"{width:.3g} um, below {COLLAPSE_FRACTION:.0%} of its initial {initial:g} um; "
+            "e.g. a negative growth rate gamma shrinks it away)",
+            params,
+        )
     lengths = np.diff(r)
     if np.any(lengths <= 0):
         at = int(np.flatnonzero(lengths <= 0)[0])
@@ -72,19 +77,33 @@ def check_state(
         bad = ~np.isfinite(values) | (values < low) | (values > high)
         if np.any(bad):
             worst = values[bad].flat[0]
-            raise _fail(t, R, f"degenerate elastic stretch {name} = {worst:.3g} (outside [{low:g}, {high:g}]; "
-                              "the tissue is crushed or torn)", params)
+            raise _fail(
+                t,
+                R,
+                f"degenerate elastic stretch {name} = {worst:.3g} (outside [{low:g}, {high:g}]; "
+                "the tissue is crushed or torn)",
+                params,
+            )
     if previous is not None:
         t0, R0, v0 = previous
         dt = t - t0
         predicted = JUMP_FACTOR * max(abs(v0), abs(v_front)) * dt + 1e-3 * params.r0
         if dt > 0 and math.isfinite(predicted) and abs(R - R0) > predicted:
-            raise _fail(t, R, f"R jumped from {R0:.6g} um at t = {t0:.4g} h by {R - R0:+.4g} um, more than "
-                              f"{JUMP_FACTOR:g} x what the front velocity ({v0:.3g}, {v_front:.3g} um/h) allows",
-                        params)
+            raise _fail(
+                t,
+                R,
+                f"R jumped from {R0:.6g} um at t = {t0:.4g} h by {R - R0:+.4g} um, more than "
+                f"{JUMP_FACTOR:g} x what the front velocity ({v0:.3g}, {v_front:.3g} um/h) allows",
+                params,
+            )
 
 
 def kernel_failure(exc: ArithmeticError, t: float, R: float, params: Params) -> SolverError:
     """The SolverError for an arithmetic exception inside a kernel (e.g. a division by zero)."""
-    return _fail(t, R, f"the state degenerated ({type(exc).__name__} in the solver kernel: {exc}); the "
-                       f"parameters may be far outside the model's range (gamma = {params.gamma:g} 1/h)", params)
+    return _fail(
+        t,
+        R,
+        f"the state degenerated ({type(exc).__name__} in the solver kernel: {exc}); the "
+        f"parameters may be far outside the model's range (gamma = {params.gamma:g} 1/h)",
+        params,
+    )

@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Callable, Mapping, NamedTuple, Sequence
+from typing import Any, NamedTuple
 
 import pandas as pd
 
@@ -69,7 +70,7 @@ def auto_chunk_size(n_pending: int, n_workers: int) -> int:
 
 
 def _chunks(items: Sequence[tuple[str, dict]], size: int) -> list[Chunk]:
-    return [list(items[i:i + size]) for i in range(0, len(items), size)]
+    return [list(items[i : i + size]) for i in range(0, len(items), size)]
 
 
 def _column_default(name: str) -> Any:
@@ -77,22 +78,24 @@ def _column_default(name: str) -> Any:
     return math.nan if default is None else default
 
 
-def results_table(points: Sequence[Mapping[str, float]], records: Mapping[str, Mapping[str, Any]],
-                  keys: Sequence[str] | None = None) -> pd.DataFrame:
+def results_table(
+    points: Sequence[Mapping[str, float]], records: Mapping[str, Mapping[str, Any]], keys: Sequence[str] | None = None
+) -> pd.DataFrame:
     """The final table: one row per point, parameters, outcomes, ``status``, ``message``.
 
     Points without a record (the sweep was stopped) have status ``missing``.
     """
     keys = [point_key(p) for p in points] if keys is None else keys
     param_columns = [n for n in MODEL_PARAMETERS] + [
-        name for name in OPTIONAL_PARAMETERS if any(name in p for p in points)]
+        name for name in OPTIONAL_PARAMETERS if any(name in p for p in points)
+    ]
     outcome_columns: list[str] = []
     for rec in records.values():
         for name in rec["outcomes"]:
             if name not in outcome_columns:
                 outcome_columns.append(name)
     rows = []
-    for index, (key, point) in enumerate(zip(keys, points)):
+    for index, (key, point) in enumerate(zip(keys, points, strict=False)):
         rec = records.get(key)
         row: dict[str, Any] = {"point": index}
         # A point omits an optional parameter at its default (border_tension 0, fiber_law "paper").
@@ -105,8 +108,9 @@ def results_table(points: Sequence[Mapping[str, float]], records: Mapping[str, M
     return pd.DataFrame(rows, columns=["point", *param_columns, *outcome_columns, "status", "message"])
 
 
-def store_spec(function: Callable[[dict[str, float]], dict[str, Any]],
-               identity: Mapping[str, Any] | None = None) -> dict[str, Any]:
+def store_spec(
+    function: Callable[[dict[str, float]], dict[str, Any]], identity: Mapping[str, Any] | None = None
+) -> dict[str, Any]:
     """Everything a store's points depend on: the point function and its options (solver options,
     data digest), what defines the run (``identity``: base parameters, ``--set``), and the package
     version. A resume must present the same, or the store refuses it."""
@@ -133,7 +137,7 @@ def run_points(
     progress: bool = True,
     description: str = "sweep",
     on_records: Callable[[list[dict[str, Any]]], None] | None = None,
-    results_name: str = RESULTS_NAME,
+    results_name: str | None = RESULTS_NAME,
     identity: Mapping[str, Any] | None = None,
 ) -> SweepResult:
     """Evaluate ``function`` at every point, resuming from the store in ``out_dir``.
@@ -166,7 +170,7 @@ def run_points(
     points = [dict(p) for p in points]
     keys = [point_key(p) for p in points]
     unique: dict[str, dict[str, float]] = {}
-    for key, point in zip(keys, points):
+    for key, point in zip(keys, points, strict=False):
         unique.setdefault(key, point)
     if out_dir.exists() and not out_dir.is_dir():
         raise StoreError(f"{out_dir}: is a file, not a folder; give --out a folder")
@@ -184,10 +188,12 @@ def run_points(
         finished = store.finished_keys(include_failed=not retry_failed)
         pending = [(k, p) for k, p in unique.items() if k not in finished]
         n_cached = len(unique) - len(pending)
-        cached_failed = sum(1 for r in store.records([k for k in unique if k in finished]).values()
-                            if r["status"] == "failed")
-        bar = SweepProgress(len(unique), already=n_cached, failed=cached_failed, enabled=progress,
-                            description=description)
+        cached_failed = sum(
+            1 for r in store.records([k for k in unique if k in finished]).values() if r["status"] == "failed"
+        )
+        bar = SweepProgress(
+            len(unique), already=n_cached, failed=cached_failed, enabled=progress, description=description
+        )
         n_computed = 0
         if pending:
             owned = executor is None
@@ -214,8 +220,7 @@ def run_points(
     if results_name:
         table.to_csv(out_dir / results_name, index=False)
     n_failed = int((table.drop_duplicates("point")["status"] == "failed").sum())
-    return SweepResult(table, out_dir, len(unique), n_cached, n_computed, n_failed,
-                       time.perf_counter() - start)
+    return SweepResult(table, out_dir, len(unique), n_cached, n_computed, n_failed, time.perf_counter() - start)
 
 
 def sweep(
@@ -251,6 +256,7 @@ def sweep(
     result = run_points(full, out_dir, function, identity={"base": params_dict(base)}, **options)
     if result.n_points and result.n_failed == result.n_points:
         first = result.table.loc[result.table["status"] == "failed", "message"].iloc[0]
-        raise SolverError(f"every one of the {result.n_points} point(s) failed (table: {out_dir}/{RESULTS_NAME}); "
-                          f"point 1: {first}")
+        raise SolverError(
+            f"every one of the {result.n_points} point(s) failed (table: {out_dir}/{RESULTS_NAME}); point 1: {first}"
+        )
     return result

@@ -16,7 +16,8 @@ import sys
 import threading
 import time
 import traceback
-from typing import Any, Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
 
 from woundflow.errors import WoundflowError
 
@@ -60,20 +61,24 @@ def evaluate_chunk(function: PointFunction, chunk: Chunk) -> list[dict[str, Any]
             status, message = "done", ""
         except Exception as exc:  # noqa: BLE001 - any failure of one point is recorded
             outcomes, status, message = {}, "failed", _failure_message(exc)
-        records.append({
-            "key": key,
-            "params": params,
-            "status": status,
-            "message": message,
-            "outcomes": {k: (float(v) if v is not None else float("nan")) for k, v in outcomes.items()},
-            "elapsed": time.perf_counter() - start,
-        })
+        records.append(
+            {
+                "key": key,
+                "params": params,
+                "status": status,
+                "message": message,
+                "outcomes": {k: (float(v) if v is not None else float("nan")) for k, v in outcomes.items()},
+                "elapsed": time.perf_counter() - start,
+            }
+        )
     return records
 
 
 def _lost_records(chunk: Chunk, reason: str) -> list[dict[str, Any]]:
-    return [{"key": k, "params": p, "status": "failed", "message": reason, "outcomes": {},
-             "elapsed": None} for k, p in chunk]
+    return [
+        {"key": k, "params": p, "status": "failed", "message": reason, "outcomes": {}, "elapsed": None}
+        for k, p in chunk
+    ]
 
 
 class SerialExecutor:
@@ -115,8 +120,12 @@ def _limit_blas_threads() -> None:
             library = ctypes.CDLL(path)
         except OSError:
             continue
-        for symbol in ("openblas_set_num_threads", "openblas_set_num_threads64_",
-                       "scipy_openblas_set_num_threads", "scipy_openblas_set_num_threads64_"):
+        for symbol in (
+            "openblas_set_num_threads",
+            "openblas_set_num_threads64_",
+            "scipy_openblas_set_num_threads",
+            "scipy_openblas_set_num_threads64_",
+        ):
             setter = getattr(library, symbol, None)
             if setter is not None:
                 setter(1)
@@ -163,8 +172,7 @@ class LocalExecutor:
     def _new_pool(self) -> cf.ProcessPoolExecutor:
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
-        self._pool = cf.ProcessPoolExecutor(self.n_workers, mp_context=_mp_context(),
-                                            initializer=_init_worker)
+        self._pool = cf.ProcessPoolExecutor(self.n_workers, mp_context=_mp_context(), initializer=_init_worker)
         return self._pool
 
     def run(self, function: PointFunction, chunks: Sequence[Chunk]) -> Iterator[list[dict[str, Any]]]:
@@ -293,13 +301,16 @@ class DaskExecutor:
         if client is None:
             problem = _probe_scheduler(address, timeout)
             if problem is not None:
-                raise SweepExecutionError(f"cannot connect to the Dask scheduler at {address} within {timeout:g} s "
-                                          f"(the whole handshake): {problem}")
+                raise SweepExecutionError(
+                    f"cannot connect to the Dask scheduler at {address} within {timeout:g} s "
+                    f"(the whole handshake): {problem}"
+                )
             try:
                 client = Client(address, timeout=f"{timeout}s")
             except (OSError, TimeoutError) as exc:
-                raise SweepExecutionError(f"cannot connect to the Dask scheduler at {address} "
-                                          f"within {timeout:g} s: {exc}") from None
+                raise SweepExecutionError(
+                    f"cannot connect to the Dask scheduler at {address} within {timeout:g} s: {exc}"
+                ) from None
         self.client = client
         info = self.client.scheduler_info()
         threads = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
@@ -312,7 +323,7 @@ class DaskExecutor:
 
         remote_function = self.client.scatter(function, broadcast=True) if _is_large(function) else function
         futures = [self.client.submit(evaluate_chunk, remote_function, chunk, pure=False) for chunk in chunks]
-        chunk_of = {future.key: chunk for future, chunk in zip(futures, chunks)}
+        chunk_of = {future.key: chunk for future, chunk in zip(futures, chunks, strict=False)}
         retries: dict[str, int] = {}
         quarantine: list[Chunk] = []
         try:
@@ -338,8 +349,10 @@ class DaskExecutor:
                     # lost or cancelled without an error of its own (e.g. all workers gone): again
                     retries[future.key] = tries = retries.pop(future.key, 0) + 1
                     if tries > 3:
-                        raise SweepExecutionError(f"Dask task {future.key} was lost {tries} times "
-                                                  f"(status {future.status!r}); resume the sweep later") from None
+                        raise SweepExecutionError(
+                            f"Dask task {future.key} was lost {tries} times "
+                            f"(status {future.status!r}); resume the sweep later"
+                        ) from None
                     again = self.client.submit(evaluate_chunk, remote_function, chunk, pure=False)
                     chunk_of[again.key] = chunk
                     retries[again.key] = tries

@@ -13,8 +13,9 @@ import itertools
 import json
 import math
 import warnings
+from collections.abc import Mapping, Sequence
 from decimal import Decimal, InvalidOperation
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -146,8 +147,12 @@ def check_points_table(table: pd.DataFrame, source: str | None = None) -> pd.Dat
     if duplicated.any():
         rows = ", ".join(str(int(r) + 1) for r in np.flatnonzero(duplicated)[:5])
         more = ", ..." if duplicated.sum() > 5 else ""
-        warnings.warn(f"{source}: {int(duplicated.sum())} duplicate row(s) (row {rows}{more}) repeat an earlier "
-                      "parameter set; each set is computed once", UserWarning, stacklevel=2)
+        warnings.warn(
+            f"{source}: {int(duplicated.sum())} duplicate row(s) (row {rows}{more}) repeat an earlier "
+            "parameter set; each set is computed once",
+            UserWarning,
+            stacklevel=2,
+        )
     return out
 
 
@@ -194,7 +199,10 @@ def params_dict(params: Params) -> dict[str, float | str]:
 
 def point_key(point: Mapping[str, Any]) -> str:
     """Stable key of a parameter set: a hash of its canonical JSON (exact float reprs)."""
-    canonical = {k: (v if isinstance(v, str) else float(v)) for k, v in sorted(point.items()) if v is not None and not
-                 (isinstance(v, float) and math.isnan(v))}
+    canonical = {
+        k: (v if isinstance(v, str) else float(v))
+        for k, v in sorted(point.items())
+        if v is not None and not (isinstance(v, float) and math.isnan(v))
+    }
     text = json.dumps(canonical, sort_keys=True, separators=(",", ":"))
     return hashlib.sha1(text.encode()).hexdigest()[:20]

@@ -67,7 +67,9 @@ class ClosureOutcomes:
     def __call__(self, params: dict[str, float]) -> dict[str, float]:
         from woundflow.solvers.lagrangian import run
 
-        raw = run(Params(**params), self.t_end, output_times=[], **solver_options(self.n_cells, self.tol, self.max_steps))
+        raw = run(
+            Params(**params), self.t_end, output_times=[], **solver_options(self.n_cells, self.tol, self.max_steps)
+        )
         closure, onset = float(raw.closure_time), float(raw.onset_time)
         return {
             "closure_time": closure,
@@ -92,8 +94,7 @@ class ClosureOutcomes:
         check_solver_options(self.t_end, self.n_cells, self.tol, self.max_steps)
 
 
-def check_solver_options(t_end: float, n_cells: int | None, tol: float | None,
-                         max_steps: int | None) -> None:
+def check_solver_options(t_end: float, n_cells: int | None, tol: float | None, max_steps: int | None) -> None:
     """The sweep/fit solver options as the user gave them: ranges and types, with one-line errors.
 
     Raises:

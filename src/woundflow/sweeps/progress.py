@@ -18,18 +18,26 @@ class SweepProgress:
         description: Label on the left of the bar.
     """
 
-    def __init__(self, total: int, already: int = 0, failed: int = 0, enabled: bool = True,
-                 description: str = "sweep") -> None:
+    def __init__(
+        self, total: int, already: int = 0, failed: int = 0, enabled: bool = True, description: str = "sweep"
+    ) -> None:
         self.failed = failed
         self._bar = None
         if enabled:
             from tqdm.auto import tqdm
 
             tqdm.monitor_interval = 0  # no monitor thread: the local executor forks workers
-            self._bar = tqdm(total=total, initial=already, desc=description, unit="pt",
-                             file=sys.stderr, dynamic_ncols=True, smoothing=0.05,
-                             bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
-                                        "[{elapsed}<{remaining}, {rate_fmt}{postfix}]")
+            self._bar = tqdm(
+                total=total,
+                initial=already,
+                desc=description,
+                unit="pt",
+                file=sys.stderr,
+                dynamic_ncols=True,
+                smoothing=0.05,
+                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
+                "[{elapsed}<{remaining}, {rate_fmt}{postfix}]",
+            )
             self._bar.set_postfix_str(f"failed={failed}", refresh=False)
 
     def update(self, done: int, failed: int) -> None:

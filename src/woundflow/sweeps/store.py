@@ -26,8 +26,9 @@ import os
 import socket
 import sqlite3
 import time
+from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import IO, Any
 
 import pandas as pd
 
@@ -63,10 +64,15 @@ class StoreError(WoundflowError, OSError):
 
 def _store_error(path: Path, exc: BaseException) -> StoreError:
     text = " ".join(str(exc).split())
-    if isinstance(exc, sqlite3.DatabaseError) and not isinstance(exc, sqlite3.OperationalError) or \
-            "malformed" in text or "not a database" in text:
-        return StoreError(f"{path}: the results store is damaged ({text}); move it away (or use another --out "
-                          "folder) to start afresh")
+    if (
+        isinstance(exc, sqlite3.DatabaseError)
+        and not isinstance(exc, sqlite3.OperationalError)
+        or "malformed" in text
+        or "not a database" in text
+    ):
+        return StoreError(
+            f"{path}: the results store is damaged ({text}); move it away (or use another --out folder) to start afresh"
+        )
     return StoreError(f"{path}: cannot use the results store ({text}); is the folder writable?")
 
 
@@ -81,7 +87,7 @@ class SweepLock:
 
     def __init__(self, store_path: str | Path) -> None:
         self.path = Path(f"{store_path}.lock")
-        self._handle = None
+        self._handle: IO[str] | None = None
 
     def acquire(self) -> SweepLock:
         """Take the lock or raise StoreError at once (never waits)."""
@@ -99,8 +105,10 @@ class SweepLock:
             handle.seek(0)
             holder = handle.read().strip() or "another process"
             handle.close()
-            raise StoreError(f"{self.path.parent}: another woundflow run ({holder}) is computing this folder "
-                             "now; wait for it to finish and rerun to resume, or use another --out") from None
+            raise StoreError(
+                f"{self.path.parent}: another woundflow run ({holder}) is computing this folder "
+                "now; wait for it to finish and rerun to resume, or use another --out"
+            ) from None
         handle.seek(0)
         handle.truncate()
         handle.write(f"pid {os.getpid()} on {socket.gethostname()}")
@@ -235,9 +243,7 @@ class ResultStore:
 
     def records(self, keys: Sequence[str] | None = None) -> dict[str, dict[str, Any]]:
         """Stored rows as ``{key: {params, status, message, outcomes, elapsed, attempts}}``."""
-        cursor = self._db.execute(
-            "SELECT key, params, status, message, outcomes, elapsed, attempts FROM results"
-        )
+        cursor = self._db.execute("SELECT key, params, status, message, outcomes, elapsed, attempts FROM results")
         wanted = None if keys is None else set(keys)
         out = {}
         for key, params, status, message, outcomes, elapsed, attempts in cursor:
@@ -257,16 +263,24 @@ class ResultStore:
         """Every stored row as a flat table (parameters and outcomes as columns)."""
         rows = []
         for key, rec in self.records().items():
-            rows.append({"key": key, **rec["params"], **rec["outcomes"], "status": rec["status"],
-                         "message": rec["message"], "elapsed_s": rec["elapsed"],
-                         "attempts": rec["attempts"]})
+            rows.append(
+                {
+                    "key": key,
+                    **rec["params"],
+                    **rec["outcomes"],
+                    "status": rec["status"],
+                    "message": rec["message"],
+                    "elapsed_s": rec["elapsed"],
+                    "attempts": rec["attempts"],
+                }
+            )
         return pd.DataFrame(rows)
 
     def close(self) -> None:
         """Close the database connection."""
         self._db.close()
 
-    def __enter__(self) -> "ResultStore":
+    def __enter__(self) -> ResultStore:
         return self
 
     def __exit__(self, *exc: object) -> None:
