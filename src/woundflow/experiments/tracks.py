@@ -162,15 +162,12 @@ def validate_tracks(tracks: pd.DataFrame, source: str = "tracks", *, max_gap: in
     out.attrs["n_long_gaps"] = int(tracks.attrs.get("n_long_gaps", 0) or 0) + int(
         np.sum((seg_codes[1:] == seg_codes[:-1]) & (np.diff(frames) > 1 + max_gap))
     )
-    return out[
-        ["track_id", "segment", "frame", "t", "x", "y"]
-        + [c for c in out.columns if c not in ("track_id", "segment", "frame", "t", "x", "y")]
-    ]
+    return out[["track_id", "segment", "frame", "t", "x", "y"]
+               + [c for c in out.columns if c not in ("track_id", "segment", "frame", "t", "x", "y")]]
 
 
-def _finish(
-    table: pd.DataFrame, source: str, extent: tuple[float, float, float, float] | None, notes: list[str]
-) -> pd.DataFrame:
+def _finish(table: pd.DataFrame, source: str, extent: tuple[float, float, float, float] | None,
+            notes: list[str]) -> pd.DataFrame:
     table.attrs["source"] = source
     table.attrs["extent"] = extent
     table.attrs["notes"] = notes
@@ -197,13 +194,8 @@ def _check_interval(frame: np.ndarray, t_h: np.ndarray, frame_interval: float, s
         )
 
 
-def _times(
-    frame: np.ndarray | None,
-    position_t: np.ndarray | None,
-    time_unit: str | None,
-    frame_interval: float | None,
-    source: str,
-) -> np.ndarray:
+def _times(frame: np.ndarray | None, position_t: np.ndarray | None, time_unit: str | None,
+           frame_interval: float | None, source: str) -> np.ndarray:
     """Times in h from frames and/or calibrated times, checking that they agree."""
     if frame_interval is not None:
         if not frame_interval > 0:
@@ -214,11 +206,8 @@ def _times(
             factor = time_factor(time_unit, frame_interval, source)
             return np.asarray(position_t, dtype=float) * factor
         t = np.asarray(frame, dtype=float) * frame_interval
-        if (
-            position_t is not None
-            and time_unit is not None
-            and time_unit.strip("()[] ").lower() not in ("frame", "frames")
-        ):
+        if position_t is not None and time_unit is not None \
+                and time_unit.strip("()[] ").lower() not in ("frame", "frames"):
             t_file = np.asarray(position_t, dtype=float) * time_factor(time_unit, None, source)
             _check_interval(frame, t_file, frame_interval, source, f"POSITION_T (in {time_unit})")
         return t
@@ -232,9 +221,8 @@ def _times(
 # --------------------------------------------------------------------------- readers
 
 
-def read_trackmate_csv(
-    path: str | Path, *, pixel_size: float | None = None, frame_interval: float | None = None
-) -> pd.DataFrame:
+def read_trackmate_csv(path: str | Path, *, pixel_size: float | None = None,
+                       frame_interval: float | None = None) -> pd.DataFrame:
     """Read a TrackMate spots CSV export (``Spots`` table of the tracks window).
 
     Args:
@@ -296,9 +284,8 @@ def read_trackmate_csv(
         notes.append(f"no units row: positions taken as {space_unit}")
     scale = length_factor(space_unit, pixel_size, source)
     frame = pd.to_numeric(table["FRAME"], errors="coerce").to_numpy() if "FRAME" in table.columns else None
-    position_t = (
-        pd.to_numeric(table["POSITION_T"], errors="coerce").to_numpy() if "POSITION_T" in table.columns else None
-    )
+    position_t = pd.to_numeric(table["POSITION_T"], errors="coerce").to_numpy() \
+        if "POSITION_T" in table.columns else None
     time_unit = units.get("POSITION_T") or None
     if frame is not None and np.isnan(frame).any():
         row = int(np.flatnonzero(np.isnan(frame))[0])
@@ -345,9 +332,8 @@ def _segments_from_edges(spot_frame: dict[int, int], edges: list[tuple[int, int]
     return piece
 
 
-def read_trackmate_xml(
-    path: str | Path, *, pixel_size: float | None = None, frame_interval: float | None = None
-) -> pd.DataFrame:
+def read_trackmate_xml(path: str | Path, *, pixel_size: float | None = None,
+                       frame_interval: float | None = None) -> pd.DataFrame:
     """Read a TrackMate XML file: the full model file or the simple tracks export.
 
     In the model file, a track that divides (or merges) is one cell lineage: all its
@@ -372,10 +358,8 @@ def read_trackmate_xml(
         return _read_trackmate_simple_xml(root, source, pixel_size, frame_interval)
     model = root.find("Model")
     if root.tag != "TrackMate" or model is None:
-        raise DataFileError(
-            f"{source}: not a TrackMate XML file (root <{root.tag}>, expected <TrackMate> "
-            f"with a <Model> or the <Tracks> export)"
-        )
+        raise DataFileError(f"{source}: not a TrackMate XML file (root <{root.tag}>, expected <TrackMate> "
+                            f"with a <Model> or the <Tracks> export)")
     space_unit = model.get("spatialunits", "pixel")
     time_unit = model.get("timeunits", "frame")
     scale = length_factor(space_unit, pixel_size, source)
@@ -383,12 +367,8 @@ def read_trackmate_xml(
     for spot in model.iter("Spot"):
         try:
             sid = int(spot.get("ID"))
-            spots[sid] = (
-                int(float(spot.get("FRAME"))),
-                float(spot.get("POSITION_T", "nan")),
-                float(spot.get("POSITION_X")),
-                float(spot.get("POSITION_Y")),
-            )
+            spots[sid] = (int(float(spot.get("FRAME"))), float(spot.get("POSITION_T", "nan")),
+                          float(spot.get("POSITION_X")), float(spot.get("POSITION_Y")))
         except (TypeError, ValueError):
             raise DataFileError(
                 f"{source}: <Spot ID={spot.get('ID')!r}> lacks a numeric FRAME, POSITION_X or POSITION_Y"
@@ -429,9 +409,8 @@ def read_trackmate_xml(
     return out
 
 
-def _read_trackmate_simple_xml(
-    root: ET.Element, source: str, pixel_size: float | None, frame_interval: float | None
-) -> pd.DataFrame:
+def _read_trackmate_simple_xml(root: ET.Element, source: str, pixel_size: float | None,
+                               frame_interval: float | None) -> pd.DataFrame:
     space_unit = root.get("spaceUnits", "pixel")
     scale = length_factor(space_unit, pixel_size, source)
     file_interval = root.get("frameInterval")
@@ -440,9 +419,8 @@ def _read_trackmate_simple_xml(
     for k, particle in enumerate(root.iter("particle")):
         for det in particle.iter("detection"):
             try:
-                rows.append(
-                    (k, int(round(float(det.get("t")))), float(det.get("x")) * scale, float(det.get("y")) * scale)
-                )
+                rows.append((k, int(round(float(det.get("t")))), float(det.get("x")) * scale,
+                             float(det.get("y")) * scale))
             except (TypeError, ValueError):
                 raise DataFileError(f"{source}: particle {k + 1}: a <detection> lacks numeric t, x or y") from None
     if not rows:
@@ -466,9 +444,8 @@ def _read_trackmate_simple_xml(
     return _finish(table, source, None, [])
 
 
-def read_trackpy(
-    data: pd.DataFrame | str | Path, *, pixel_size: float | None = None, frame_interval: float | None = None
-) -> pd.DataFrame:
+def read_trackpy(data: pd.DataFrame | str | Path, *, pixel_size: float | None = None,
+                 frame_interval: float | None = None) -> pd.DataFrame:
     """Read trackpy output (``trackpy.link`` DataFrame, or a CSV written from one).
 
     trackpy works in pixels and frames, so both the pixel size (um) and the frame
@@ -493,21 +470,18 @@ def read_trackpy(
     scale = length_factor("pixel", pixel_size, source)
     dt = time_factor("frame", frame_interval, source)
     frame = pd.to_numeric(data["frame"], errors="coerce")
-    out = pd.DataFrame(
-        {
-            "track_id": data["particle"].to_numpy(),
-            "frame": frame.to_numpy(),
-            "t": frame.to_numpy(dtype=float) * dt,
-            "x": pd.to_numeric(data["x"], errors="coerce").to_numpy() * scale,
-            "y": pd.to_numeric(data["y"], errors="coerce").to_numpy() * scale,
-        }
-    )
+    out = pd.DataFrame({
+        "track_id": data["particle"].to_numpy(),
+        "frame": frame.to_numpy(),
+        "t": frame.to_numpy(dtype=float) * dt,
+        "x": pd.to_numeric(data["x"], errors="coerce").to_numpy() * scale,
+        "y": pd.to_numeric(data["y"], errors="coerce").to_numpy() * scale,
+    })
     return _finish(out, source, None, [])
 
 
-def read_tracks_csv(
-    path: str | Path, *, pixel_size: float | None = None, frame_interval: float | None = None
-) -> pd.DataFrame:
+def read_tracks_csv(path: str | Path, *, pixel_size: float | None = None,
+                    frame_interval: float | None = None) -> pd.DataFrame:
     """Read a plain CSV ``track_id, t, x, y`` (um and h).
 
     With ``pixel_size`` the positions are taken in pixels; with ``frame_interval`` the
@@ -568,9 +542,8 @@ def _detect_format(path: Path) -> str:
     )
 
 
-def read_tracks(
-    path: str | Path, format: str | None = None, *, pixel_size: float | None = None, frame_interval: float | None = None
-) -> pd.DataFrame:
+def read_tracks(path: str | Path, format: str | None = None, *, pixel_size: float | None = None,
+                frame_interval: float | None = None) -> pd.DataFrame:
     """Read tracks from any supported file (format from the extension/header when None).
 
     Args:
@@ -621,10 +594,8 @@ def track_velocities(tracks: pd.DataFrame, window: int = 3) -> pd.DataFrame:
     seg = pd.factorize(tracks["segment"])[0]
     longest = int(np.bincount(seg).max()) if len(seg) else 0
     if window > max(longest, 3):
-        raise ParameterError(
-            f"--window {window} frames is longer than the longest track ({longest} spots); "
-            f"use an odd window of at most {longest if longest % 2 else longest - 1} frames"
-        )
+        raise ParameterError(f"--window {window} frames is longer than the longest track ({longest} spots); "
+                             f"use an odd window of at most {longest if longest % 2 else longest - 1} frames")
     t = tracks["t"].to_numpy(dtype=float)
     n = len(t)
     index = np.arange(n)
@@ -668,15 +639,8 @@ def track_velocities(tracks: pd.DataFrame, window: int = 3) -> pd.DataFrame:
     return out
 
 
-def assign_layers(
-    tracks: pd.DataFrame,
-    center: tuple[float, float],
-    radius: float,
-    *,
-    n_layers: int = 10,
-    layer_width: float = 50.0,
-    max_start_delay: int = 0,
-) -> pd.DataFrame:
+def assign_layers(tracks: pd.DataFrame, center: tuple[float, float], radius: float, *,
+                  n_layers: int = 10, layer_width: float = 50.0, max_start_delay: int = 0) -> pd.DataFrame:
     """Layer of every track from its initial distance to the gap border.
 
     A track starting at distance d = |x0 - c| - radius from the border belongs to layer
@@ -699,17 +663,10 @@ def assign_layers(
     status[distance >= n_layers * layer_width] = "beyond layers"
     status[start - tracks["frame"].min() > max_start_delay] = "late"
     layer[status != "ok"] = 0
-    return pd.DataFrame(
-        {
-            "track_id": first.index.to_numpy(),
-            "start_frame": start,
-            "x0": first["x"].to_numpy(),
-            "y0": first["y"].to_numpy(),
-            "distance": distance,
-            "layer": layer,
-            "status": status,
-        }
-    )
+    return pd.DataFrame({
+        "track_id": first.index.to_numpy(), "start_frame": start, "x0": first["x"].to_numpy(),
+        "y0": first["y"].to_numpy(), "distance": distance, "layer": layer, "status": status,
+    })
 
 
 def _check_layer_args(radius: float, n_layers: int, layer_width: float) -> None:
@@ -740,12 +697,8 @@ def gap_from_mask(mask: np.ndarray | str | Path, pixel_size: float = 1.0) -> tup
     return center, float(np.sqrt(region.sum() / np.pi)) * pixel_size
 
 
-def check_center(
-    center: tuple[float, float],
-    extent: tuple[float, float, float, float] | None,
-    source: str = "",
-    hint: str = "or estimate it from the first gap mask (--mask)",
-) -> None:
+def check_center(center: tuple[float, float], extent: tuple[float, float, float, float] | None,
+                 source: str = "", hint: str = "or estimate it from the first gap mask (--mask)") -> None:
     """Raise when the gap center lies outside the image extent (xmin, xmax, ymin, ymax) in um.
 
     ``hint`` ends the message: what else the calling command offers to find the center.
@@ -807,21 +760,16 @@ def tracks_to_layers(
         raise ParameterError(f"min_cells must be an integer >= 1, got {min_cells!r}")
     check_center(center, tracks.attrs.get("extent"), source)
     spots = track_velocities(validate_tracks(tracks, source), window)
-    layers = assign_layers(
-        spots, center, radius, n_layers=n_layers, layer_width=layer_width, max_start_delay=max_start_delay
-    )
+    layers = assign_layers(spots, center, radius, n_layers=n_layers, layer_width=layer_width,
+                           max_start_delay=max_start_delay)
     report: list[str] = list(tracks.attrs.get("notes", []) or [])
     if spots.attrs.get("n_long_gaps"):
-        report.append(
-            f"{spots.attrs['n_long_gaps']} gap(s) of more than 2 missing frames inside tracks: the velocity "
-            f"is estimated on each side separately (the cells keep their layer)"
-        )
+        report.append(f"{spots.attrs['n_long_gaps']} gap(s) of more than 2 missing frames inside tracks: the velocity "
+                      f"is estimated on each side separately (the cells keep their layer)")
     counts = layers["status"].value_counts()
-    for status, meaning in (
-        ("late", f"start more than {max_start_delay} frame(s) after the first frame"),
-        ("in gap", "start inside the gap (check the center and radius)"),
-        ("beyond layers", f"start beyond the {n_layers} layers"),
-    ):
+    for status, meaning in (("late", f"start more than {max_start_delay} frame(s) after the first frame"),
+                            ("in gap", "start inside the gap (check the center and radius)"),
+                            ("beyond layers", f"start beyond the {n_layers} layers")):
         if counts.get(status, 0):
             report.append(f"{counts[status]} of {len(layers)} tracks {meaning}: not used")
     n_ok = int(counts.get("ok", 0))
@@ -843,27 +791,17 @@ def tracks_to_layers(
         speed = np.hypot(spots["vx"].to_numpy(), spots["vy"].to_numpy())
         angle = np.degrees(np.arccos(np.clip(inward / speed, -1.0, 1.0)))
     angle[~(speed > 0)] = np.nan
-    work = pd.DataFrame(
-        {
-            "layer": spots["layer"].to_numpy(),
-            "frame": spots["frame"].to_numpy(),
-            "t": spots["t"].to_numpy(),
-            "rho": rho,
-            "inward": inward,
-            "angle": angle,
-        }
-    )
+    work = pd.DataFrame({"layer": spots["layer"].to_numpy(), "frame": spots["frame"].to_numpy(),
+                         "t": spots["t"].to_numpy(), "rho": rho, "inward": inward, "angle": angle})
     grouped = work.groupby(["layer", "frame"], sort=True)
-    table = pd.DataFrame(
-        {
-            "time": grouped["t"].mean(),
-            "velocity": grouped["inward"].mean(),
-            "radius": grouped["rho"].mean(),
-            "n_cells": grouped["inward"].count(),
-            "velocity_sem": grouped["inward"].std() / np.sqrt(grouped["inward"].count()),
-            "deviation_angle": grouped["angle"].mean(),
-        }
-    ).reset_index()
+    table = pd.DataFrame({
+        "time": grouped["t"].mean(),
+        "velocity": grouped["inward"].mean(),
+        "radius": grouped["rho"].mean(),
+        "n_cells": grouped["inward"].count(),
+        "velocity_sem": grouped["inward"].std() / np.sqrt(grouped["inward"].count()),
+        "deviation_angle": grouped["angle"].mean(),
+    }).reset_index()
     for layer in range(1, n_layers + 1):
         if not (layers["layer"] == layer).any():
             report.append(f"layer {layer}: no track starts in it (empty layer)")
@@ -871,34 +809,21 @@ def tracks_to_layers(
     for layer, rows in table[thin].groupby("layer"):
         total = int((table["layer"] == layer).sum())
         times = ", ".join(f"{t:g}" for t in rows["time"].to_numpy()[:6]) + (" ..." if len(rows) > 6 else "")
-        report.append(
-            f"layer {layer}: {len(rows)} of {total} time(s) have fewer than {min_cells} cells "
-            f"(t = {times} h): left out, not averaged"
-        )
+        report.append(f"layer {layer}: {len(rows)} of {total} time(s) have fewer than {min_cells} cells "
+                      f"(t = {times} h): left out, not averaged")
     table = table[~thin].drop(columns="frame")
     if table.empty:
-        raise DataFileError(
-            f"{source}: every (layer, time) has fewer than {min_cells} cells; "
-            f"lower min_cells or use wider layers ({'; '.join(report)})"
-        )
+        raise DataFileError(f"{source}: every (layer, time) has fewer than {min_cells} cells; "
+                            f"lower min_cells or use wider layers ({'; '.join(report)})")
     if condition is not None:
         table["condition"] = condition
     table = validate_layer_table(table, source)
-    table.attrs.update(
-        {
-            "source": source,
-            "center_x": float(center[0]),
-            "center_y": float(center[1]),
-            "gap_radius": float(radius),
-            "n_layers": int(n_layers),
-            "layer_width": float(layer_width),
-            "window": int(window),
-            "min_cells": int(min_cells),
-            "report": report,
-            "n_tracks": int(len(layers)),
-            "n_tracks_used": n_ok,
-        }
-    )
+    table.attrs.update({
+        "source": source, "center_x": float(center[0]), "center_y": float(center[1]),
+        "gap_radius": float(radius), "n_layers": int(n_layers), "layer_width": float(layer_width),
+        "window": int(window), "min_cells": int(min_cells), "report": report,
+        "n_tracks": int(len(layers)), "n_tracks_used": n_ok,
+    })
     for line in report:
         warnings.warn(f"{source}: {line}", PartialDataWarning, stacklevel=2)
     return table
@@ -907,7 +832,5 @@ def tracks_to_layers(
 def layer_summary(table: pd.DataFrame) -> Iterable[str]:
     """Short human-readable lines about a layer table (for the command line)."""
     for layer, rows in table.groupby("layer"):
-        yield (
-            f"layer {layer}: {len(rows)} times, {int(rows['n_cells'].median())} cells (median), "
-            f"velocity {rows['velocity'].min():.3g}..{rows['velocity'].max():.3g} um/h"
-        )
+        yield (f"layer {layer}: {len(rows)} times, {int(rows['n_cells'].median())} cells (median), "
+               f"velocity {rows['velocity'].min():.3g}..{rows['velocity'].max():.3g} um/h")

@@ -120,7 +120,9 @@ def _make_grid(n_points: int, grading: float = 1.0) -> _Grid:
     return _Grid(s, sc, hs, 1.0 + d, -d)
 
 
-def initial_state(params: Params, n_points: int = DEFAULT_N_POINTS, grading: float = DEFAULT_GRADING) -> EulerianState:
+def initial_state(
+    params: Params, n_points: int = DEFAULT_N_POINTS, grading: float = DEFAULT_GRADING
+) -> EulerianState:
     """Initial state: no growth yet (G = I), elastic equilibrium (`eq:bc`).
 
     Without a border tension this is the stress-free f_e = 1, R = r0, y = initial radius.
@@ -394,28 +396,8 @@ def _gradient_compiled(f, x, out):
 
 
 @njit(cache=True)
-def _rhs_compiled(
-    R,
-    f_er,
-    f_eth,
-    y,
-    sc,
-    hs,
-    w0,
-    w1,
-    r_out,
-    mu,
-    eta,
-    k_h,
-    tension_only,
-    border_tension,
-    beta,
-    zeta,
-    gamma,
-    lam,
-    forcing,
-    use_forcing,
-):
+def _rhs_compiled(R, f_er, f_eth, y, sc, hs, w0, w1, r_out, mu, eta, k_h, tension_only, border_tension, beta, zeta,
+                  gamma, lam, forcing, use_forcing):
     """Same contract as ``eulerian._rhs``: (dR/dt, df_er, df_eth, dy, v, residual)."""
     n = sc.shape[0]
     dR = r_out - R
@@ -544,72 +526,12 @@ def _rk4_compiled(
     k1_R, k1_er, k1_eth, k1_y, _, k1_res = k1
     forcing = -lam * k1_res
     h = 0.5 * dt
-    k2 = _rhs_compiled(
-        R + h * k1_R,
-        f_er + h * k1_er,
-        f_eth + h * k1_eth,
-        y + h * k1_y,
-        sc,
-        hs,
-        w0,
-        w1,
-        r_out,
-        mu,
-        eta,
-        k_h,
-        tension_only,
-        border_tension,
-        beta,
-        zeta,
-        gamma,
-        lam,
-        forcing,
-        True,
-    )
-    k3 = _rhs_compiled(
-        R + h * k2[0],
-        f_er + h * k2[1],
-        f_eth + h * k2[2],
-        y + h * k2[3],
-        sc,
-        hs,
-        w0,
-        w1,
-        r_out,
-        mu,
-        eta,
-        k_h,
-        tension_only,
-        border_tension,
-        beta,
-        zeta,
-        gamma,
-        lam,
-        forcing,
-        True,
-    )
-    k4 = _rhs_compiled(
-        R + dt * k3[0],
-        f_er + dt * k3[1],
-        f_eth + dt * k3[2],
-        y + dt * k3[3],
-        sc,
-        hs,
-        w0,
-        w1,
-        r_out,
-        mu,
-        eta,
-        k_h,
-        tension_only,
-        border_tension,
-        beta,
-        zeta,
-        gamma,
-        lam,
-        forcing,
-        True,
-    )
+    k2 = _rhs_compiled(R + h * k1_R, f_er + h * k1_er, f_eth + h * k1_eth, y + h * k1_y, sc, hs, w0, w1, r_out,
+             mu, eta, k_h, tension_only, border_tension, beta, zeta, gamma, lam, forcing, True)
+    k3 = _rhs_compiled(R + h * k2[0], f_er + h * k2[1], f_eth + h * k2[2], y + h * k2[3], sc, hs, w0, w1, r_out,
+             mu, eta, k_h, tension_only, border_tension, beta, zeta, gamma, lam, forcing, True)
+    k4 = _rhs_compiled(R + dt * k3[0], f_er + dt * k3[1], f_eth + dt * k3[2], y + dt * k3[3], sc, hs, w0, w1, r_out,
+             mu, eta, k_h, tension_only, border_tension, beta, zeta, gamma, lam, forcing, True)
     w = dt / 6.0
     return (
         R + w * (k1_R + 2 * k2[0] + 2 * k3[0] + k4[0]),
@@ -736,20 +658,8 @@ class EulerianStepper(Stepper):
         self.X = p.r0 + grid.s * (p.r_out - p.r0)
         self.backend = options["backend"]
         self._args = (
-            grid.sc,
-            grid.hs,
-            grid.w0,
-            grid.w1,
-            p.r_out,
-            p.mu,
-            p.eta,
-            p.k_h,
-            p.tension_only,
-            p.border_tension,
-            p.beta,
-            p.zeta,
-            p.gamma,
-            self.lam,
+            grid.sc, grid.hs, grid.w0, grid.w1, p.r_out, p.mu, p.eta, p.k_h, p.tension_only, p.border_tension,
+            p.beta, p.zeta, p.gamma, self.lam,
         )
         # Steps over the tension-only law's kink leave an equilibrium residual: project it away.
         self._project = p.tension_only and p.eta > 0.0
@@ -785,9 +695,8 @@ class EulerianStepper(Stepper):
             if self.backend == "numpy":
                 new = _rk4_step(self.params, self.grid, st, h, self.lam, self.k1)
             else:
-                new = _checked(
-                    EulerianState(*_rk4_compiled(float(st.R), st.f_er, st.f_eth, st.y, float(h), *self._args, self.k1))
-                )
+                new = _checked(EulerianState(*_rk4_compiled(float(st.R), st.f_er, st.f_eth, st.y, float(h),
+                                                            *self._args, self.k1)))
             return project_equilibrium(self.params, self.grid, new) if self._project else new
         except SolverError as exc:
             raise SolverError(
@@ -921,13 +830,8 @@ class Eulerian(SolverMethod):
 
     name = "eulerian"
     options = {
-        "n_points": DEFAULT_N_POINTS,
-        "dt": DEFAULT_DT,
-        "grading": DEFAULT_GRADING,
-        "drift_rate": None,
-        "backend": "numba",
-        "cfl": 1.0,
-        "n_cells": None,
+        "n_points": DEFAULT_N_POINTS, "dt": DEFAULT_DT, "grading": DEFAULT_GRADING, "drift_rate": None,
+        "backend": "numba", "cfl": 1.0, "n_cells": None,
     }
 
     def check(self, options: dict[str, Any]) -> dict[str, Any]:
@@ -961,13 +865,9 @@ class Eulerian(SolverMethod):
 
     def settings(self, options: dict[str, Any]) -> dict[str, Any]:
         return {
-            "n_points": options["n_points"],
-            "n_cells": options["n_points"] - 1,
-            "dt": float(options["dt"]),
-            "grading": float(options["grading"]),
-            "backend": options["backend"],
-            "drift_rate": float(options["drift_rate"]),
-            "cfl": float(options["cfl"]),
+            "n_points": options["n_points"], "n_cells": options["n_points"] - 1, "dt": float(options["dt"]),
+            "grading": float(options["grading"]), "backend": options["backend"],
+            "drift_rate": float(options["drift_rate"]), "cfl": float(options["cfl"]),
         }
 
 

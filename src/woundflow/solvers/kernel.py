@@ -44,22 +44,8 @@ from woundflow import constitutive
 from woundflow.solvers import base
 
 __all__ = [
-    "Tableau",
-    "TABLEAUS",
-    "STATUS_MESSAGES",
-    "N_SCALARS",
-    "T",
-    "DT",
-    "AREAL_MIN",
-    "ONSET_TIME",
-    "ONSET_X",
-    "ONSET_RADIUS",
-    "CLOSURE_TIME",
-    "N_STEPS",
-    "N_REJECTED",
-    "FAIL_TIME",
-    "FAIL_VALUE",
-    "load_backend",
+    "Tableau", "TABLEAUS", "STATUS_MESSAGES", "N_SCALARS", "T", "DT", "AREAL_MIN", "ONSET_TIME", "ONSET_X",
+    "ONSET_RADIUS", "CLOSURE_TIME", "N_STEPS", "N_REJECTED", "FAIL_TIME", "FAIL_VALUE", "load_backend",
 ]
 
 
@@ -187,7 +173,6 @@ def element_fields(r, X, a, b, mu, eta, k_h, tension_only):
     s_rr, s_tt = stresses(f_er, f_eth, mu, eta, k_h, tension_only)
     return h, r_mid, dr, inv_g_r, inv_g_th, f_er, f_eth, s_rr, s_tt
 
-
 def _residual_jacobian_loops(r, X, a, b, mu, eta, k_h, tension_only, border_tension):
     """Nodal residual (free nodes 0..n-1) of the weak equilibrium and its tridiagonal Jacobian.
 
@@ -264,14 +249,12 @@ def solve_equilibrium(r_guess, X, a, b, mu, eta, k_h, tension_only, border_tensi
             return r, True, size
     return r, False, size
 
-
 @_jit
 def rates(r, X, a, b, gamma, beta, zeta, mu, eta, k_h, tension_only):
     """d(a, b)/dt = gamma + (gamma_Dr, gamma_Dth) at the element stresses."""
     fields = element_fields(r, X, a, b, mu, eta, k_h, tension_only)
     g_dr, g_dth = rearrangement_rates(fields[7], fields[8], beta, zeta)
     return gamma + g_dr, gamma + g_dth
-
 
 @_jit
 def velocity(r, X, a, b, a_dot, b_dot, mu, eta, k_h, tension_only):
@@ -289,7 +272,6 @@ def velocity(r, X, a, b, a_dot, b_dot, mu, eta, k_h, tension_only):
     v = np.zeros(n + 1)
     v[:n] = solve_tridiagonal(lower, diag, upper, -forcing[:n])
     return v
-
 
 @_jit
 def radial_tangent_minimum(r, X, a, b, mu, eta, k_h, tension_only):
@@ -361,7 +343,6 @@ def areal_minimum(r, v, X):
         best, where_X, where_r = back, X[-1], r[-1]
     return best, where_X, where_r
 
-
 @_jit
 def hermite_root(t0, t1, y0, y1, d0, d1, level):
     """Time in [t0, t1] where the cubic Hermite interpolant of y reaches ``level``."""
@@ -380,30 +361,10 @@ def hermite_root(t0, t1, y0, y1, d0, d1, level):
             hi = s
     return t0 + 0.5 * (lo + hi) * dt
 
-
 @_jit
 def rk_step(
-    y,
-    r,
-    v,
-    k_first,
-    dt,
-    X,
-    n_el,
-    A,
-    B,
-    E,
-    C,
-    gamma,
-    beta,
-    zeta,
-    mu,
-    eta,
-    k_h,
-    tension_only,
-    border_tension,
-    newton_tol,
-    newton_iter,
+    y, r, v, k_first, dt, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h, tension_only, border_tension,
+    newton_tol, newton_iter,
 ):
     """One embedded RK step; returns (y_new, r_new, k_last, error vector, code, detail).
 
@@ -425,17 +386,8 @@ def rk_step(
         if not (np.all(r_guess[1:] - r_guess[:-1] > 0.0) and r_guess[0] > 0.0):
             r_guess = r_stage
         r_stage, ok, size = solve_equilibrium(
-            r_guess,
-            X,
-            y_stage[:n_el],
-            y_stage[n_el:],
-            mu,
-            eta,
-            k_h,
-            tension_only,
-            border_tension,
-            newton_tol,
-            newton_iter,
+            r_guess, X, y_stage[:n_el], y_stage[n_el:], mu, eta, k_h, tension_only, border_tension, newton_tol,
+            newton_iter
         )
         if not ok:
             return y, r, k_first, np.zeros(2 * n_el), STEP_NEWTON, size
@@ -455,36 +407,11 @@ def rk_step(
     # FSAL: the last stage is evaluated at y_new (c = 1, a[-1] = b).
     return y_new, r_stage, K[stages - 1].copy(), err, STEP_OK, size
 
-
 @_jit
 def advance(
-    y,
-    r,
-    k_first,
-    v,
-    scalars,
-    t_target,
-    X,
-    A,
-    B,
-    E,
-    C,
-    error_order,
-    gamma,
-    beta,
-    zeta,
-    mu,
-    eta,
-    k_h,
-    tension_only,
-    border_tension,
-    closure_radius,
-    tol,
-    dt_fixed,
-    dt_max,
-    newton_tol,
-    newton_iter,
-    max_steps,
+    y, r, k_first, v, scalars, t_target, X, A, B, E, C, error_order,
+    gamma, beta, zeta, mu, eta, k_h, tension_only, border_tension, closure_radius,
+    tol, dt_fixed, dt_max, newton_tol, newton_iter, max_steps,
 ):
     """Integrate from scalars[T] to t_target, or to closure; updates the state in place.
 
@@ -508,27 +435,8 @@ def advance(
         last = t + dt >= t_target
         h = t_target - t if last else dt
         y_new, r_new, k_new, err, code, detail = rk_step(
-            y,
-            r,
-            v,
-            k_first,
-            h,
-            X,
-            n_el,
-            A,
-            B,
-            E,
-            C,
-            gamma,
-            beta,
-            zeta,
-            mu,
-            eta,
-            k_h,
-            tension_only,
-            border_tension,
-            newton_tol,
-            newton_iter,
+            y, r, v, k_first, h, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h, tension_only, border_tension,
+            newton_tol, newton_iter,
         )
         ok = code == STEP_OK
         if adaptive:
@@ -562,7 +470,9 @@ def advance(
             scalars[FAIL_TIME] = t + h
             scalars[FAIL_VALUE] = crossed
             return STATUS_ELLIPTICITY
-        v_new = velocity(r_new, X, y_new[:n_el], y_new[n_el:], k_new[:n_el], k_new[n_el:], mu, eta, k_h, tension_only)
+        v_new = velocity(
+            r_new, X, y_new[:n_el], y_new[n_el:], k_new[:n_el], k_new[n_el:], mu, eta, k_h, tension_only
+        )
         t_new = t + h
         scalars[N_STEPS] += 1
         # Constriction onset: first time the areal rate turns negative somewhere
@@ -581,33 +491,13 @@ def advance(
             h_close = t_close - t
             if h_close > 0.0:
                 y_c, r_c, k_c, _, code_c, _ = rk_step(
-                    y,
-                    r,
-                    v,
-                    k_first,
-                    h_close,
-                    X,
-                    n_el,
-                    A,
-                    B,
-                    E,
-                    C,
-                    gamma,
-                    beta,
-                    zeta,
-                    mu,
-                    eta,
-                    k_h,
-                    tension_only,
-                    border_tension,
-                    newton_tol,
-                    newton_iter,
+                    y, r, v, k_first, h_close, X, n_el, A, B, E, C, gamma, beta, zeta, mu, eta, k_h, tension_only,
+                    border_tension, newton_tol, newton_iter,
                 )
                 if code_c == STEP_OK:
                     y_new, r_new, k_new = y_c, r_c, k_c
-                    v_new = velocity(
-                        r_new, X, y_new[:n_el], y_new[n_el:], k_new[:n_el], k_new[n_el:], mu, eta, k_h, tension_only
-                    )
+                    v_new = velocity(r_new, X, y_new[:n_el], y_new[n_el:], k_new[:n_el], k_new[n_el:],
+                                     mu, eta, k_h, tension_only)
                     t_new = t_close
             y[:] = y_new
             r[:] = r_new
