@@ -26,7 +26,7 @@ Why the answer is exactly the exhaustive one:
   before it would fail is pruned; neither is ever ranked.
 
 The search runs in rounds, each a resumable sweep on :func:`woundflow.sweeps.run_points`
-(local processes or Dask) with its own store ``OUT/search-GRID-topK/round-NN/results.sqlite``
+(local processes or Dask) with its own store ``OUT/search-topK/round-NN/results.sqlite``
 whose point function carries that round's threshold:
 
 0. ``seed``: a spread-out sample of 4 k points (a fixed pseudo-random order), in full;
@@ -181,8 +181,8 @@ def pruned_search(
         points: Every grid point (full parameter dicts) in grid order, the last axis
             fastest (:func:`~woundflow.sweeps.grid.grid_table`).
         shape: Number of values of each axis (their product is ``len(points)``).
-        out_dir: Output folder; the rounds' stores go to ``out_dir/search-GRID-topK/round-NN`` (GRID: a
-            digest of the points; another grid or k is another search).
+        out_dir: Output folder; the rounds' stores go to ``out_dir/search-topK/round-NN``; another grid or
+            base in the same folder is refused by the stores (their spec holds the grid digest and the run).
         objective: The fit's objective.
         top_k: How many best points must be exact (>= 1).
         workers, scheduler, client, executor: Where the points run (as for ``run_points``).
@@ -205,7 +205,9 @@ def pruned_search(
     keys = [point_key(p) for p in points]
     order = {key: i for i, key in enumerate(keys)}
     digest = grid_digest(keys)
-    folder = Path(out_dir) / f"search-{digest}-top{top_k}"
+    # One folder per top k, not per grid: a different run in the same --out meets the stores of the
+    # first and is refused by their run identity (as an exhaustive fit is), instead of starting afresh.
+    folder = Path(out_dir) / f"search-top{top_k}"
     records: dict[str, dict] = {}
     rounds: list[dict[str, Any]] = []
     owned = executor is None
