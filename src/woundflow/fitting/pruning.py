@@ -205,8 +205,7 @@ def pruned_search(
     keys = [point_key(p) for p in points]
     order = {key: i for i, key in enumerate(keys)}
     digest = grid_digest(keys)
-    # One folder per top k, not per grid: a different run in the same --out meets the stores of the
-    # first and is refused by their run identity (as an exhaustive fit is), instead of starting afresh.
+    # one folder per k, not per grid: another run in the same --out is refused by the stores' identity
     folder = Path(out_dir) / f"search-top{top_k}"
     records: dict[str, dict] = {}
     rounds: list[dict[str, Any]] = []
