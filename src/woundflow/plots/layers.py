@@ -89,8 +89,9 @@ def layer_velocities(runs: RunData | Mapping[str, RunData], n_layers: int = 10, 
                 ax.set_title(titles[col] if row == 0 else "")
                 if row == len(tables) - 1:
                     ax.set_xlabel(axis_label("time"))
-            axes[row, 0].set_ylabel(f"{label}\ninward velocity (µm/h)")
+            axes[row, 0].set_ylabel(_row_label(label, len(tables), "inward velocity (µm/h)"))
         _layer_legend(axes[0, -1], max(int(t["layer"].max()) for _, t in tables))
+        _single_run_title(fig, tables)
     return fig
 
 
@@ -130,7 +131,7 @@ def layer_kinematics(
                             column,
                             {"linestyle": "none", "marker": "o", "markerfacecolor": "none", "markersize": 2.5},
                         )
-            axes[row, 0].set_ylabel(f"{label}\n{axis_label('radius')}")
+            axes[row, 0].set_ylabel(_row_label(label, len(items), axis_label("radius")))
             axes[row, 1].set_ylabel(axis_label("velocity"))
             if obs is not None:
                 handles = [
@@ -156,7 +157,22 @@ def layer_kinematics(
                 fontweight="bold",
                 gid="panel-letter",
             )
+        _single_run_title(fig, items)
     return fig
+
+
+def _row_label(label: str, n_rows: int, quantity: str) -> str:
+    """The y label of a row: the run's name above the quantity, when there are several runs.
+
+    A single run's name (often its parameter summary) goes in the figure title instead
+    (:func:`_single_run_title`): as a y label it would be cut at the figure's edge.
+    """
+    return f"{label}\n{quantity}" if n_rows > 1 else quantity
+
+
+def _single_run_title(fig, items) -> None:
+    if len(items) == 1 and items[0][0]:
+        fig.suptitle(items[0][0])
 
 
 def _matching(items, data) -> dict[str, RunData]:
@@ -239,12 +255,13 @@ def velocity_profiles(
             axes[row, 0].xaxis.set_minor_formatter(FuncFormatter(lambda value, _: ""))
             axes[row, 0].set_xlabel(axis_label("rescaled_r") + " (log scale)")
             axes[row, 1].set_xlabel(axis_label("r"))
-            axes[row, 0].set_ylabel(f"{label}\n{axis_label('velocity')}")
+            axes[row, 0].set_ylabel(_row_label(label, len(items), axis_label("velocity")))
             for ax in axes[row]:
                 ax.axhline(0.0, color="0.6", linewidth=0.5, zorder=0, gid="zero-line")
             axes[row, 1].legend(loc="upper right")
         axes[0, 0].set_title("rescaled coordinate")
         axes[0, 1].set_title("Eulerian coordinate")
+        _single_run_title(fig, items)
     return fig
 
 
