@@ -44,6 +44,16 @@ CASES = (
 )
 
 
+#: 2D mesh of the comparison (``--meshing``): issue 10's body-fitted polar mesh by default ("auto").
+MESHING = {"meshing": "auto"}
+
+
+def mesh_tag(resolution: float) -> str:
+    """The cache-file tag of the 2D mesh: ``h60`` for the old triangle mesh, ``h60_polar`` for the polar one."""
+    kind = MESHING["meshing"]
+    return f"h{resolution:g}" + ("" if kind == "triangle" else f"_{'polar' if kind == 'auto' else kind}")
+
+
 def run_2d(cache: Path, name: str, changes: dict, n: int, eps: float, resolution: float, t_end: float) -> xr.Dataset:
     """The 2D run of a fourier:n=N,eps gap to ``t_end`` or closure (cached), truncated at a breakdown."""
     ds = _run_2d(cache, name, changes, n, eps, resolution, t_end)
@@ -52,13 +62,15 @@ def run_2d(cache: Path, name: str, changes: dict, n: int, eps: float, resolution
 
 def _run_2d(cache: Path, name: str, changes: dict, n: int, eps: float, resolution: float, t_end: float) -> xr.Dataset:
     tag = "-".join(f"{k}={v}" for k, v in sorted(changes.items())) or "paper"
-    path = cache / f"{name}_{tag}_n{n}_eps{eps}_h{resolution:g}_t{t_end:.2f}.nc"
+    mesh = mesh_tag(resolution)
+    path = cache / f"{name}_{tag}_n{n}_eps{eps}_{mesh}_t{t_end:.2f}.nc"
     if path.exists():
         return xr.open_dataset(path).load()
-    for other in sorted(cache.glob(f"{name}_{tag}_n{n}_eps{eps}_h{resolution:g}_t*.nc")):
+    for other in sorted(cache.glob(f"{name}_{tag}_n{n}_eps{eps}_{mesh}_t*.nc")):
         run = xr.open_dataset(other).load()  # a cached run at least as long (or ended by closure/breakdown)
         if float(other.stem.rsplit("_t", 1)[1]) >= t_end - 1e-9:
             return run.sel(time=run.time[run.time <= t_end + 1e-9])
+    started = time.perf_counter()
     ds = wf.simulate2d(
         wf.preset(name, **changes),
         f"fourier:n={n},eps={eps}",
@@ -66,9 +78,11 @@ def _run_2d(cache: Path, name: str, changes: dict, n: int, eps: float, resolutio
         resolution=resolution,
         dt_output=0.25,
         on_breakdown="truncate",
+        meshing=MESHING["meshing"],
     )
     keep = ds[["equivalent_radius", "border_mode_amplitude", "circularity"]]
     keep.attrs = {k: v for k, v in ds.attrs.items() if isinstance(v, (int, float, str))}
+    keep.attrs["wall_seconds"] = time.perf_counter() - started
     cache.mkdir(parents=True, exist_ok=True)
     keep.to_netcdf(path)
     return keep
@@ -179,6 +193,8 @@ def timing(name: str = "control-nofiber", changes: dict | None = None, repeat: i
     load_before = os.getloadavg()
     radial = best(lambda: wf.simulate(p, 120.0))
     base = best(lambda: _linear.sample_base(p, 120.0, *opts))
+    # the base ending its steps at every tension-only kink crossing (the default of the radial solver)
+    base_located = best(lambda: _linear.sample_base(p, 120.0, *opts, kink_events=True))
     one = best(lambda: border_modes(p, [3], fields=False))
     one_old_settings = best(lambda: border_modes(p, [3], fields=False, dt=0.25, radial_tol=1e-7))
     many = best(lambda: border_modes(p, range(2, 65), fields=False), max(1, repeat // 2))
@@ -187,6 +203,8 @@ def timing(name: str = "control-nofiber", changes: dict | None = None, repeat: i
         defaults={k: v for k, v in DEFAULTS.items()},
         radial_simulate_s=radial,
         base_sampling_s=base,
+        base_sampling_kink_events_s=base_located,
+        one_mode_with_kink_events_s=one - base + base_located,
         one_mode_s=one,
         one_mode_ratio=one / radial,
         one_mode_old_settings_s=one_old_settings,
@@ -197,7 +215,8 @@ def timing(name: str = "control-nofiber", changes: dict | None = None, repeat: i
     )
     print(
         f"one mode to closure {one:.4f} s = {one / radial:.2f} x one radial simulation ({radial:.4f} s); "
-        f"base sampling {base:.4f} s; old settings {one_old_settings:.4f} s; 63 modes {many:.3f} s, "
+        f"base sampling {base:.4f} s (with kink events {base_located:.4f} s); "
+        f"old settings {one_old_settings:.4f} s; 63 modes {many:.3f} s, "
         f"{(many - one) / 62:.4f} s per further mode; load {load_before} -> {os.getloadavg()}",
         flush=True,
     )
@@ -214,13 +233,13 @@ def figure(cache: Path, out: Path, resolution: float, cases=CASES, modes=MODES) 
 
     from woundflow.plots.style import sequence_colors
 
-    present = [c for c in cases if any(cache.glob(f"{c[1]}_*n*_eps0.005_h{resolution:g}_*.nc"))]
+    present = [c for c in cases if any(cache.glob(f"{c[1]}_*n*_eps0.005_{mesh_tag(resolution)}_t*.nc"))]
     fig, axes = plt.subplots(1, len(present), figsize=(3.6 * len(present), 3.3), layout="constrained", squeeze=False)
     for ax, (label, name, changes) in zip(axes[0], present, strict=True):
         tag = "-".join(f"{k}={v}" for k, v in sorted(changes.items())) or "paper"
         lin = border_modes(wf.preset(name, **changes), modes, fields=False)
         for color, n in zip(sequence_colors(len(modes)), modes, strict=True):
-            files = sorted(cache.glob(f"{name}_{tag}_n{n}_eps0.005_h{resolution:g}_*.nc"))
+            files = sorted(cache.glob(f"{name}_{tag}_n{n}_eps0.005_{mesh_tag(resolution)}_t*.nc"))
             if not files:
                 continue
             ds = xr.open_dataset(files[0])
@@ -242,13 +261,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--part", default="all", choices=("all", "2d", "order", "timing", "figure"))
     parser.add_argument("--cache", type=Path, default=Path("stability_2d_cache"))
-    parser.add_argument("--resolution", type=float, default=50.0)
+    parser.add_argument("--resolution", type=float, default=60.0, help="2D element size along the border (um).")
+    parser.add_argument("--meshing", default="auto", choices=("auto", "polar", "triangle"), help="2D mesh kind.")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--cases", default="", help="Comma-separated case numbers (0-based) of CASES; default all.")
     parser.add_argument("--modes", default="2,3,4,6")
     parser.add_argument("--linearity", default="2,6", help="Modes whose eps linearity is checked.")
     args = parser.parse_args()
     result: dict = {}
+    MESHING["meshing"] = args.meshing
     if args.part in ("all", "2d"):
         cases = [CASES[int(i)] for i in args.cases.split(",")] if args.cases else CASES
         modes = tuple(int(m) for m in args.modes.split(","))

@@ -104,6 +104,28 @@ def test_a_loss_is_seen_where_eigenvalues_cross_in_pairs():
     assert sol.loss_time[0] == pytest.approx(fine.loss_time[0], abs=1e-3)
 
 
+def test_base_steps_over_the_tension_only_kink_within_its_tolerance():
+    """The mode base does not end steps at kink crossings (kink_events=False): same state, no events."""
+    from woundflow.solvers import base, kernel, lagrangian
+
+    p = wf.preset("treated-fiber", fiber_law="tension-only", border_tension=450.0)
+    over, located = (_linear.sample_base(p, 6.0, 0.5, 60, 100.0, 1e-6, kink_events=k) for k in (False, True))
+    excess = np.array(
+        [
+            kernel.kink_excess(r, np.concatenate((a, b)), over.X, p.k_h)
+            for r, a, b in zip(over.r, over.a, over.b, strict=True)
+        ]
+    )
+    assert np.any(np.diff(np.sign(excess), axis=0) != 0)  # elements cross the kink within the window
+    np.testing.assert_allclose(over.r, located.r, rtol=1e-6)  # measured 6.5e-8
+    np.testing.assert_allclose(np.stack((over.a, over.b)), np.stack((located.a, located.b)), atol=5e-6)  # 6.5e-7
+    stepper = lagrangian.LagrangianStepper(
+        p, base.check_options(base.get_method("lagrangian"), dict(kink_events=False))
+    )
+    stepper.advance(6.0)
+    assert stepper.scalars[kernel.N_KINK_EVENTS] == 0 and stepper.t == pytest.approx(6.0)
+
+
 def test_tension_term_is_the_second_variation_of_the_border_length():
     """tau d2L[dx, dx] / pi = tau (n U + V)^2 / R for x = (R + U cos) e_R + V sin e_Theta (eq. S4)."""
     R, n, U, V = 300.0, 5, 0.7, -0.4

@@ -609,12 +609,14 @@ def _land_on_closure(y, r, v, k_first, t, t_new, new, closure_radius, step_args,
 @_jit
 def advance(
     y, r, k_first, v, scalars, t_target, X, A, B, E, C, error_order, gamma, beta, zeta, mu, eta, k_h, tension_only,
-    border_tension, closure_radius, tol, dt_fixed, dt_max, newton_tol, newton_iter, max_steps,
+    border_tension, closure_radius, tol, dt_fixed, dt_max, newton_tol, newton_iter, max_steps, kink_events=True,
 ):  # fmt: skip
     """Integrate from scalars[T] to t_target, or to closure; updates the state in place.
 
     ``tol > 0``: adaptive steps with the mixed error norm |err| / (tol (1 + |y|));
     otherwise fixed steps ``dt_fixed`` (the last one shortened to land on t_target).
+    ``kink_events``: with tension-only fibers, end steps at kink crossings (:func:`locate_kink`);
+    False steps over them (local error O(h^2) at a crossing, kept to ``tol`` by the step control).
     Returns a status code (STATUS_OK, STATUS_CLOSED or a failure).
     """
     n_el = X.shape[0] - 1
@@ -624,7 +626,7 @@ def advance(
     factor = 1.0
     law = (mu, eta, k_h, tension_only)
     step_args = (X, n_el, A, B, E, C, gamma, beta, zeta, *law, border_tension, newton_tol, newton_iter)
-    kink_events = tension_only and eta > 0.0  # steps end at crossings of I_k = 1 (locate_kink)
+    kink_events = kink_events and tension_only and eta > 0.0  # steps end at crossings of I_k = 1
     while t < t_target - 1e-12 * max(1.0, abs(t_target)):
         if scalars[N_STEPS] >= max_steps:
             return _fail(scalars, t, max_steps, STATUS_MAX_STEPS)
@@ -688,6 +690,7 @@ def advance(
 def advance_to_each(
     y, r, k_first, v, scalars, targets, t_out, R_out, X, A, B, E, C, error_order, gamma, beta, zeta, mu, eta, k_h,
     tension_only, border_tension, closure_radius, tol, dt_fixed, dt_max, newton_tol, newton_iter, max_steps,
+    kink_events=True,
 ):  # fmt: skip
     """:func:`advance` to each of the increasing ``targets`` in turn, in one call (probe times).
 
@@ -700,6 +703,7 @@ def advance_to_each(
         status = advance(
             y, r, k_first, v, scalars, targets[i], X, A, B, E, C, error_order, gamma, beta, zeta, mu, eta, k_h,
             tension_only, border_tension, closure_radius, tol, dt_fixed, dt_max, newton_tol, newton_iter, max_steps,
+            kink_events,
         )  # fmt: skip
         if status != STATUS_OK and status != STATUS_CLOSED:
             return status, i

@@ -46,6 +46,7 @@ DEFAULTS: dict[str, Any] = dict(
     newton_iter=40,
     max_steps=200_000,
     backend="numba",
+    kink_events=True,  # tension-only fibers: end steps at kink crossings (kernel.locate_kink); False steps over them
 )
 
 
@@ -264,6 +265,7 @@ class LagrangianStepper(Stepper):
             float(options["newton_tol"]),
             int(options["newton_iter"]),
             float(options["max_steps"]),
+            bool(options["kink_events"]),
         )
         self._state = (self.y, self.r, self.k_first, self.v, self.scalars)
 
@@ -357,6 +359,8 @@ class Lagrangian(SolverMethod):
             check_number(options[name], name, minimum=0.0, lo_open=True)
         check_number(options["tol"], "tol", maximum=1.0)
         check_number(options["grading"], "grading", minimum=1.0)
+        if not isinstance(options["kink_events"], (bool, np.bool_)):
+            raise ParameterError(f"kink_events must be True or False, got {options['kink_events']!r}")
         for name, least in (("n_cells", 4), ("newton_iter", 1), ("max_steps", 1)):
             options[name] = check_integer(options[name], name, minimum=least)
         return options

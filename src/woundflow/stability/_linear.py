@@ -69,10 +69,16 @@ class BaseState:
     closure_time: float
 
 
-def sample_base(params: Params, t_end: float, dt: float, n_cells: int, grading: float, tol: float) -> BaseState:
+def sample_base(
+    params: Params, t_end: float, dt: float, n_cells: int, grading: float, tol: float, kink_events: bool = False
+) -> BaseState:
     """Run the Lagrangian radial solver and record its state every ``dt / 2`` up to closure or ``t_end``.
 
     The last interval is shortened so that the grid ends exactly at the closure time (minus 1e-9 h).
+    With tension-only fibers the solver steps over the kink crossings by default (``kink_events``
+    False; the error control keeps them to ``tol``): the mode integration (fixed RK4 steps of the
+    tangents, which jump at a crossing) is first order there anyway, and locating the ~400 crossings
+    of the 200-cell base made it 3-10x costlier for a change of the growth below 6e-4 (docs/stability.md).
 
     Raises:
         SolverError: The radial solver failed.
@@ -80,7 +86,7 @@ def sample_base(params: Params, t_end: float, dt: float, n_cells: int, grading: 
     from woundflow.solvers import base, lagrangian
 
     method = base.get_method("lagrangian")
-    opts = base.check_options(method, dict(n_cells=n_cells, grading=grading, tol=tol))
+    opts = base.check_options(method, dict(n_cells=n_cells, grading=grading, tol=tol, kink_events=kink_events))
     stepper = lagrangian.LagrangianStepper(params, opts)
     times, rs, ys = [0.0], [stepper.r.copy()], [stepper.y.copy()]
 
