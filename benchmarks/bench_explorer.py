@@ -15,8 +15,9 @@ BokehJS paints in the next frame). Playwright only polls a boolean the page comp
 50 ms, outside the measured interval (the server runs in a thread of this process: the poll
 must take little of its interpreter). Includes the debounce (``DEBOUNCE_MS``), the websocket,
 the server's redraw and BokehJS's update and paint. Every second press comes 290 ms after the previous
-live redraw, i.e. while that change's controlled run computes in its thread (the live
-redraw's worst case); the others after it has been drawn. Also: key press to the controlled
+live redraw, i.e. while that change's controlled run computes (in its forked process, or in
+its thread for the "thread" path: the live redraw's worst case); the others after it has been
+drawn. Also: key press to the controlled
 run shown, the websocket frames and bytes the browser received for a live redraw, and the
 split of each change on one clock (the page's ``performance.timeOrigin + now()`` and the
 server's ``time.time()``, same machine): key press to the server hearing the change, the
@@ -29,17 +30,19 @@ velocities ``model.layer_velocities``, the paper's error ``LayerObjective``, the
 with the number of Bokeh messages it sends and their bytes (serialized as the server does),
 and the controlled redraw.
 
-**Ratios against the old code path**, in the same process: ``LegacyPage`` below is the page
-of main at 3f963dd (before this change): frames every 0.25 h for the live run too, every
-plot's source and the layer data resent, the resolution written into the R(t) title and
-the time slider's range into the slider, one Bokeh root for the whole page (``--no-legacy``
-skips it).
+**Ratios against the old code paths**, in the same process, end to end: "thread" is this
+page with its controlled run in a thread of the server (main at cf781a9, before the forked
+process of :mod:`woundflow.explorer.worker`); "old" is ``LegacyPage`` below, the page of main
+at 3f963dd: frames every 0.25 h for the live run too, every plot's source and the layer data
+resent, the resolution written into the R(t) title and the time slider's range into the
+slider, one Bokeh root for the whole page, the controlled run in a thread (``--paths`` picks
+the paths, ``--no-legacy`` leaves "old" out). The server-side table compares "new" with "old".
 
 The load average is printed before and after: quote numbers with it. On a quiet machine:
 
     flock /tmp/woundflow-bench.lock python benchmarks/bench_explorer.py
 
-(``--presses 20 --repeat 5`` by default; 3.5 to 8 minutes on the loaded 2-core machine.)
+(``--presses 20 --repeat 5`` by default; 5 to 10 minutes on the loaded 2-core machine.)
 """
 
 from __future__ import annotations
@@ -155,12 +158,28 @@ class TimedPage(_Timed, ExplorerPage):
     fires: list[tuple[float, float]] = []
 
 
+class TimedThreadPage(_Timed, ExplorerPage):
+    """The page of main at cf781a9: the controlled run in a thread of the server."""
+
+    changes: list[float] = []
+    fires: list[tuple[float, float]] = []
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **{**kwargs, "controlled_in": "thread"})
+
+
 class TimedLegacyPage(_Timed, LegacyPage):
     changes: list[float] = []
     fires: list[tuple[float, float]] = []
 
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **{**kwargs, "controlled_in": "thread"})
 
-PATHS = {"new": TimedPage, "old": TimedLegacyPage}
+
+#: The code paths measured end to end: this page (the controlled run in a forked process that a
+#: newer change kills), the same page with the controlled run in a thread (main at cf781a9,
+#: before that change), and the page of main at 3f963dd (LegacyPage, also with the thread).
+PATHS = {"new": TimedPage, "thread": TimedThreadPage, "old": TimedLegacyPage}
 
 
 def _times(function, repeat: int) -> np.ndarray:
@@ -296,7 +315,7 @@ el => {
 
 
 def end_to_end(presses: int, chromium: str, observations_path, path: str) -> dict[str, np.ndarray]:
-    """Key press to the live redraw painted, in Chromium, for one code path ("new" or "old")."""
+    """Key press to the live redraw painted, in Chromium, for one code path (a key of PATHS)."""
     from playwright.sync_api import sync_playwright
 
     page_class = PATHS[path]
@@ -408,6 +427,11 @@ def _report(path: str, r: dict[str, np.ndarray]) -> None:
     )
     print("       split, median/max (ms): " + "; ".join(f"{name} {_cell(ms)}" for name, ms in parts))
     print(
+        "       pressed during a controlled run, split: "
+        + "; ".join(f"{name} {_cell(ms[during])}" for name, ms in parts[:4])
+        + f"; to painted {_cell((live - r['shown'])[during])}"
+    )
+    print(
         f"       websocket messages received per live redraw: median {np.median(r['frames']):.0f} frames, "
         f"{np.median(r['kbytes']):.0f} kB"
     )
@@ -419,19 +443,29 @@ def main() -> None:
     parser.add_argument("--presses", type=int, default=20)
     parser.add_argument("--chromium", default="/usr/bin/chromium")
     parser.add_argument("--no-server-side", action="store_true", help="Only the browser measurement.")
-    parser.add_argument("--no-legacy", action="store_true", help="Without the old code path's ratios.")
+    parser.add_argument("--no-legacy", action="store_true", help="Without the old code path (3f963dd) end to end.")
+    parser.add_argument(
+        "--paths", default="new,thread,old", help="Code paths measured end to end, in this order (see PATHS)."
+    )
     args = parser.parse_args()
     import tempfile
     from pathlib import Path
 
     print(f"load average before: {os.getloadavg()}")
     table = synthesize(wf.preset("control-fiber", beta=0.025), np.arange(0.0, 25.0, 2.0), noise=1.0, seed=5)
-    paths = ["new"] if args.no_legacy else ["new", "old"]
+    paths = [p.strip() for p in args.paths.split(",")]
+    if args.no_legacy:
+        paths = [p for p in paths if p != "old"]
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "layers.csv"
         table.to_csv(path, index=False)
         observations = LayerObservations.read(path)
         wf.simulate(wf.preset("reference"), 10.0)  # JIT warm-up (or cache load)
+        from woundflow.explorer import worker
+
+        runs = worker.shared()  # the page's zygote for forked controlled runs, warm before the first press
+        if runs is not None and not runs.wait_ready(300):
+            raise RuntimeError("the explorer's controlled-run process did not start")
         print(
             f"\nend to end in Chromium, {args.presses} key presses on beta (debounce {DEBOUNCE_MS} ms included), "
             f"live redraw on {model.INTERACTIVE_CELLS} cells:"
@@ -440,11 +474,13 @@ def main() -> None:
         for key in paths:
             results[key] = end_to_end(args.presses, args.chromium, path, key)
             _report(key, results[key])
-        if "old" in results:
-            old, new = results["old"]["live"], results["new"]["live"]
+        for key in [k for k in ("thread", "old") if k in results and "new" in results]:
+            old, new = results[key]["live"], results["new"]["live"]
+            during_old, during_new = old[results[key]["overlapped"]], new[results["new"]["overlapped"]]
             print(
-                f"  old/new: median {np.median(old) / np.median(new):.2f}x, max {old.max() / new.max():.2f}x "
-                f"(load average now {os.getloadavg()[0]:.1f})"
+                f"  {key}/new: median {np.median(old) / np.median(new):.2f}x, max {old.max() / new.max():.2f}x; "
+                f"pressed during a controlled run: median {np.median(during_old) / np.median(during_new):.2f}x, "
+                f"max {during_old.max() / during_new.max():.2f}x (load average now {os.getloadavg()[0]:.1f})"
             )
         if not args.no_server_side:
             server_side(args.repeat, observations, legacy=not args.no_legacy)

@@ -6,6 +6,7 @@ import base64
 import importlib.util
 import json
 import math
+import os
 import re
 import tomllib
 
@@ -252,6 +253,46 @@ def test_a_superseded_run_stops_at_its_next_output_interval():
     with pytest.raises(model.Superseded):
         model.compute(wf.PRESETS["reference"], 48.0, cancelled=cancelled)
     assert len(calls) == 4
+
+
+def _poll(condition, timeout: float) -> float:
+    """Seconds until ``condition()`` holds (every 10 ms); AssertionError after ``timeout``."""
+    import time
+
+    started = time.perf_counter()
+    while not condition():
+        if time.perf_counter() - started > timeout:
+            raise AssertionError(f"not within {timeout} s")
+        time.sleep(0.01)
+    return time.perf_counter() - started
+
+
+def test_a_newer_change_kills_the_forked_controlled_run_at_once(monkeypatch):
+    # What is drawn in the end (the forked run of the last values, equal to wf.simulate's):
+    # test_explorer_browser.py::test_a_press_during_a_controlled_run_..., with a real server.
+    from woundflow.explorer import worker
+
+    if not worker.AVAILABLE or not os.path.exists("/proc/self/task"):
+        pytest.skip("forked controlled runs need os.fork; the check of the children Linux's /proc")
+    runs = worker.ControlledRuns(warm_up=False)  # the page's zygote, without its warm-up run
+    try:
+        monkeypatch.setattr(worker, "shared", lambda: runs)
+        page = ExplorerPage(Document(), "reference", t_end=6.0)  # a served page's background runs
+        delivered: list = []
+        monkeypatch.setattr(page.doc, "add_next_tick_callback", delivered.append)
+        # a run of many seconds (no growth, no closure, 3000 h), killed by the next change
+        page.sliders["gamma"].value = 0.0
+        monkeypatch.setattr(page, "_t_end", lambda: 3000.0)
+        page._settle()
+        assert page._job is not None
+        _poll(lambda: len(runs.children()) == 1, 60.0)
+        page.sliders["gamma"].value = 0.02  # a newer change
+        assert page._job is None
+        _poll(lambda: runs.children() == [], 2.0)
+        assert delivered == []  # nothing of the killed run reaches the page
+    finally:
+        runs.close()
+    assert runs.process.poll() is not None  # the zygote is gone with the page's server
 
 
 def test_explore_command_names_a_bad_preset_and_data_file(tmp_path, capsys):

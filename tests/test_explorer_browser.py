@@ -191,6 +191,31 @@ def test_moving_a_slider_shows_the_live_run_then_the_closure_time_of_simulate(sl
     _screenshot(page, "explorer", tmp_path)
 
 
+def test_a_press_during_a_controlled_run_redraws_and_ends_with_the_controlled_run(server, page):
+    # The controlled run of a change computes in a forked process (woundflow.explorer.worker); a
+    # press made meanwhile kills it: it is never drawn, the press gets its live redraw, and the
+    # page ends with the controlled run of the last values, equal to wf.simulate's.
+    _open(page, server[0])
+    session = server[2].pages[-1]
+    drawn: list[tuple[float, bool]] = []
+    show = session._show
+    session._show = lambda run: (drawn.append((run.values["beta"], run.interactive)), show(run))[1]
+    beta = _shown_params(page)["beta"]
+    _press(page, "beta", "ArrowRight")
+    _wait_for(page, lambda p: session._job is not None, "controlled run started")
+    first = session._job
+    _press(page, "beta", "ArrowRight")  # during the controlled run of beta + 0.001
+    _wait_for(page, lambda p: session._job != first, "controlled run killed")
+    _wait_for(page, _controlled_with(beta=round(beta + 0.002, 12)), "controlled run of the last press")
+    assert (round(beta + 0.001, 12), False) not in drawn  # the killed run never reached the page
+    assert (round(beta + 0.002, 12), True) in drawn  # the live redraw of the press came first
+    assert drawn[-1] == (round(beta + 0.002, 12), False)
+    ds = wf.simulate(wf.Params(**_shown_params(page)), 48.0, dt_output=DT_OUTPUT)
+    assert _resolution(page) == f"converged within space_tol = {ds.attrs['space_tol']:g} ({ds.attrs['n_cells']} cells)"
+    assert page.locator(".wf-closure").inner_text() == f"{ds.attrs['closure_time']:.2f}"
+    assert page.locator(".wf-onset").inner_text() == f"{ds.attrs['onset_time']:.2f}"
+
+
 def test_error_shown_is_woundflow_fit_error(server, page, data_file, tmp_path):
     _open(page, server[0])
     error = float(page.locator(".wf-error").inner_text())

@@ -137,6 +137,9 @@ class Explorer:
         """A Bokeh ``Server`` for the page at ``http://address:port/`` (not started)."""
         from bokeh.server.server import Server
 
+        from woundflow.explorer import worker
+
+        worker.shared()  # the controlled runs' zygote warms up (seconds) while the browser opens the page
         origins = [f"{address}:{port}", f"localhost:{port}", f"127.0.0.1:{port}"]
         return Server({"/": self.application}, port=port, address=address, allow_websocket_origin=origins, num_procs=1)
 

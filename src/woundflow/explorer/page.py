@@ -8,9 +8,13 @@ Two results per parameter change:
    dragged slider redraws continuously at most every :data:`DEBOUNCE_MS` plus one simulation.
 2. **Controlled run.** Once the widgets have rested for :data:`SETTLE_MS` after a live
    redraw, the run at the solver's default (the mesh controlled to ``space_tol``, as
-   ``woundflow simulate`` and ``woundflow fit`` run) is computed in a worker thread and
-   replaces the live one. A newer change stops it at its next output interval
-   (:class:`~woundflow.explorer.model.Superseded`) and its result is never drawn.
+   ``woundflow simulate`` and ``woundflow fit`` run) is computed in a forked process
+   (:mod:`woundflow.explorer.worker`) and replaces the live one. A newer change kills that
+   process at once, so a press made while it computes redraws as fast as any other (it
+   neither waits for it nor shares the server's interpreter with it); its result is never
+   drawn. Where processes cannot be forked (or with ``controlled_in="thread"``) it runs in a
+   worker thread instead, which a newer change stops at its next progress report
+   (:class:`~woundflow.explorer.model.Superseded`).
 
 The status says which of the two is shown (``interactive resolution 48 cells`` or
 ``converged within space_tol = ...``). A failed run leaves the last good curves in place and
@@ -27,6 +31,7 @@ import numpy as np
 
 from woundflow.errors import DataFileError, ParameterError
 from woundflow.explorer import model, view2d
+from woundflow.explorer import worker as _worker
 from woundflow.explorer.model import SLIDERS, ExplorerRun, SliderSpec
 
 __all__ = ["ExplorerPage", "View2D", "DEBOUNCE_MS", "SETTLE_MS", "TITLE"]
@@ -134,8 +139,11 @@ class ExplorerPage:
         overrides: Parameter values replacing the preset's at start (e.g. from the URL).
         t_end: Final time (h).
         settle_ms: Rest before the controlled run replaces a live redraw (ms).
-        threaded: Compute the controlled run in a worker thread (a served page); False
+        threaded: Compute the controlled run in the background (a served page); False
             computes it on the event loop when its timeout fires.
+        controlled_in: Where a background controlled run computes: ``"process"`` (a fork of
+            :func:`woundflow.explorer.worker.shared`'s zygote, killed by a newer change; a
+            thread where forking is not available) or ``"thread"``.
     """
 
     def __init__(
@@ -147,6 +155,7 @@ class ExplorerPage:
         t_end: float = model.DEFAULT_T_END,
         settle_ms: float = SETTLE_MS,
         threaded: bool = True,
+        controlled_in: str = "process",
     ) -> None:
         self.doc = doc
         self.preset_name = preset_name
@@ -155,6 +164,11 @@ class ExplorerPage:
         self._drawn_observations: Any = False  # what data_source holds (False: nothing yet)
         self.settle_ms = float(settle_ms)
         self.threaded = threaded
+        if controlled_in not in ("process", "thread"):
+            raise ParameterError(f"controlled_in must be 'process' or 'thread', got {controlled_in!r}")
+        self.controlled_in = controlled_in
+        #: The forked controlled run under way (its zygote and job number), or None.
+        self._job: tuple[_worker.ControlledRuns, int] | None = None
         #: Counts parameter changes; a controlled run computed for an older count is dropped.
         self.generation = 0
         self.settling = None
@@ -168,6 +182,9 @@ class ExplorerPage:
             doc.add_root(root)
         doc.add_root(self.download_source)  # no plot shows it, yet the browser must have it
         doc.template = _TEMPLATE
+        if threaded and controlled_in == "process":
+            _worker.shared()  # the zygote warms up (seconds, once per server) while the page draws
+            doc.on_session_destroyed(lambda session_context: self._cancel_job())  # a closed tab's run stops
         self.redraw()
 
     # ------------------------------------------------------------------ widgets
@@ -354,6 +371,7 @@ class ExplorerPage:
     # ------------------------------------------------------------------ events
     def _changed(self, attr: str, old: Any, new: Any) -> None:
         self.generation += 1  # a controlled run under way for the old values stops
+        self._cancel_job()
         if self.settling is not None:
             self.doc.remove_timeout_callback(self.settling)
             self.settling = None
@@ -373,8 +391,18 @@ class ExplorerPage:
         if not self.threaded:
             self._controlled(generation, model.compute(values, t_end, observations))
             return
-        import threading
         from functools import partial
+
+        runs = _worker.shared() if self.controlled_in == "process" else None
+        if runs is not None:
+            self._cancel_job()
+
+            def done(run: ExplorerRun | None, error: str | None) -> None:  # on the zygote's reader thread
+                self.doc.add_next_tick_callback(partial(self._controlled_or_failed, generation, run, error))
+
+            self._job = (runs, runs.submit(done, values, t_end, observations))
+            return
+        import threading
 
         def work() -> None:
             try:
@@ -388,6 +416,22 @@ class ExplorerPage:
     def _controlled(self, generation: int, run: ExplorerRun) -> None:
         if generation == self.generation:  # else the sliders moved on while it ran
             self._show(run)
+
+    def _controlled_or_failed(self, generation: int, run: ExplorerRun | None, error: str | None) -> None:
+        if generation != self.generation:
+            return
+        self._job = None
+        if run is not None:
+            self._show(run)
+        else:
+            self._show_message(f"the controlled run failed: {error}")
+
+    def _cancel_job(self) -> None:
+        """Kill the forked controlled run under way, if any (the parameters moved on)."""
+        if self._job is not None:
+            runs, job = self._job
+            runs.cancel(job)
+            self._job = None
 
     def _t_end(self) -> float:
         return float(self.t_end.value or model.DEFAULT_T_END)

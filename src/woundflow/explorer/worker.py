@@ -1,0 +1,273 @@
+"""The explorer's controlled runs in forked processes that a newer slider position kills.
+
+The page's controlled run (the solver's default, the mesh controlled to ``space_tol``,
+:mod:`woundflow.explorer.page`) takes 0.2 to 1.5 s, ten times a live redraw. In a thread of
+the server it had two costs for a press made while it computed: it held the interpreter lock
+half the time, so the live redraw took twice as long, and it could stop only at its next
+progress report, which the error control's reruns do not make (they report only times beyond
+the furthest reported), so it ran on for up to 1.3 s after the press. Here it runs in a
+process of its own and a newer press kills it (``SIGKILL``): it stops at once, wherever it is,
+and never shares the server's interpreter.
+
+A fresh interpreter takes seconds of CPU to import woundflow and load its compiled kernels,
+too much to pay for every killed run. So one *zygote* process, started once per server
+(:func:`shared`), imports everything and runs a short simulation of each kind, then forks a
+child for each run: a fork of the warm zygote starts computing within milliseconds, and
+killing it loses nothing the next run needs. The zygote is single-threaded (it only reads
+jobs and forks), so the fork is safe; the children's results come back through the zygote,
+the only writer on the pipe to the server, so that a killed child never leaves half a
+message there.
+
+Protocol (pickled tuples over two pipes): server to zygote ``("run", job, compute's
+arguments)`` and ``("cancel", job)``; zygote to server ``(0, None, None)`` once warmed up, then
+``(job, run, None)``, or ``(job, None, error text)`` when the child died or raised (a bug:
+compute keeps parameter and solver errors as the run's message).
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import threading
+from collections.abc import Callable
+from typing import Any, cast
+
+__all__ = ["ControlledRuns", "shared", "AVAILABLE"]
+
+#: Forked workers need ``os.fork`` (POSIX); elsewhere the page computes in a thread.
+AVAILABLE = hasattr(os, "fork") and sys.platform != "win32"
+
+#: The job number of the zygote's "warmed up" message (jobs count from 1).
+_READY = 0
+_SINGLE_THREADED = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+class ControlledRuns:
+    """A zygote process and the server side of its pipes: submit runs, cancel them.
+
+    Results arrive on a reader thread, which calls the ``done`` callback given to
+    :meth:`submit` (a page hands them to its Document with ``add_next_tick_callback``).
+
+    Args:
+        warm_up: Run a whole simulation in the zygote before the first fork (a page's runs then
+            start computing at once); False starts faster and leaves each child to load what it
+            needs (tests).
+    """
+
+    def __init__(self, warm_up: bool = True) -> None:
+        from multiprocessing.connection import Connection
+
+        to_zygote_r, to_zygote_w = os.pipe()
+        from_zygote_r, from_zygote_w = os.pipe()
+        env = {**os.environ, **_SINGLE_THREADED}
+        self.process = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "woundflow.explorer.worker",
+                str(to_zygote_r),
+                str(from_zygote_w),
+                str(int(warm_up)),
+            ],
+            pass_fds=(to_zygote_r, from_zygote_w),
+            env=env,
+            stdin=subprocess.DEVNULL,
+            close_fds=True,
+            # its own process group: no Ctrl-C of the terminal reaches it, close() kills it with its children
+            start_new_session=True,
+        )
+        os.close(to_zygote_r)
+        os.close(from_zygote_w)
+        self._send_conn = Connection(to_zygote_w, readable=False)
+        self._recv_conn = Connection(from_zygote_r, writable=False)
+        self._lock = threading.Lock()
+        self._jobs = itertools.count(1)
+        self._waiting: dict[int, Callable[[Any, str | None], None]] = {}
+        self._ready = threading.Event()
+        self._reader = threading.Thread(target=self._read, name="woundflow-explorer-runs", daemon=True)
+        self._reader.start()
+
+    @property
+    def alive(self) -> bool:
+        """True while the zygote runs."""
+        return self.process.poll() is None
+
+    def wait_ready(self, timeout: float | None = None) -> bool:
+        """Wait until the zygote has warmed up (runs submitted before then wait for it too)."""
+        return self._ready.wait(timeout)
+
+    def children(self) -> list[int]:
+        """Process ids of the zygote's children now, i.e. the runs computing (Linux only)."""
+        path = f"/proc/{self.process.pid}/task/{self.process.pid}/children"
+        with open(path) as file:
+            return [int(pid) for pid in file.read().split()]
+
+    def submit(self, done: Callable[[Any, str | None], None], *args: Any, **kwargs: Any) -> int:
+        """Start ``model.compute(*args, **kwargs)`` in a fresh child; returns the job's number.
+
+        ``done(run, None)`` is called from the reader thread with the :class:`ExplorerRun`, or
+        ``done(None, text)`` if the child died or raised; never for a cancelled job.
+        """
+        with self._lock:
+            job = next(self._jobs)
+            self._waiting[job] = done
+            self._send_conn.send(("run", job, args, kwargs))
+        return job
+
+    def cancel(self, job: int) -> None:
+        """Kill the job's child (if it still runs); its result, if already sent, is dropped."""
+        with self._lock:
+            if self._waiting.pop(job, None) is not None:
+                try:
+                    self._send_conn.send(("cancel", job))
+                except OSError:  # the zygote is gone: nothing left to kill
+                    pass
+
+    def close(self) -> None:
+        """Kill the zygote and every child (its process group) at once."""
+        with self._lock:
+            self._waiting.clear()
+            try:
+                self._send_conn.close()
+            except OSError:
+                pass
+        try:
+            os.killpg(self.process.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):  # already gone
+            pass
+        self.process.wait(5)
+
+    def _read(self) -> None:
+        while True:
+            try:
+                job, run, error = pickle.loads(self._recv_conn.recv_bytes())
+            except (EOFError, OSError):
+                return
+            if job == _READY:
+                self._ready.set()
+                continue
+            with self._lock:
+                done = self._waiting.pop(job, None)
+            if done is not None:
+                try:
+                    done(run, error)
+                except Exception:  # e.g. the page's session has closed: the other pages' results still come
+                    import logging
+
+                    logging.getLogger(__name__).exception("explorer: a controlled run's result was not delivered")
+
+
+_shared: ControlledRuns | None = None
+_shared_lock = threading.Lock()
+
+
+def shared() -> ControlledRuns | None:
+    """The process's zygote, started on first use; None where forking is not available."""
+    global _shared
+    if not AVAILABLE:
+        return None
+    with _shared_lock:
+        if _shared is None or not _shared.alive:
+            _shared = ControlledRuns()
+            import atexit
+
+            atexit.register(_shared.close)
+        return _shared
+
+
+# ---------------------------------------------------------------------------------- the zygote
+def _warm_up() -> None:
+    """Import and compile everything a run uses, so that each fork starts computing at once."""
+    import numpy as np
+
+    import woundflow as wf
+    from woundflow.explorer import model
+    from woundflow.fitting import LayerObservations, synthesize
+
+    values = wf.preset("control-fiber").model_dump()
+    # a whole run that closes, with data: every code path a page's run takes (each child would
+    # otherwise load what the warm-up missed again, and lose it when it exits)
+    table = synthesize(wf.preset("control-fiber"), np.arange(0.0, 25.0, 4.0), noise=0.0, seed=0)
+    observations = LayerObservations.from_table(table, "warm-up")
+    model.compute(values, model.DEFAULT_T_END, observations)
+    model.compute(values, model.DEFAULT_T_END, observations, n_cells=model.INTERACTIVE_CELLS)
+
+
+def _child(conn, job: int, args: tuple, kwargs: dict) -> None:
+    """A forked child: compute, send the result to the zygote, exit without cleanup."""
+    try:
+        from woundflow.explorer import model
+
+        message: tuple[int, Any, str | None]
+        try:
+            message = (job, model.compute(*args, **kwargs), None)
+        except BaseException as exc:  # a bug, not a bad parameter: say so in the page
+            message = (job, None, f"{type(exc).__name__}: {exc}")
+        conn.send_bytes(pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL))
+    finally:
+        os._exit(0)
+
+
+def _serve(read_fd: int, write_fd: int, warm_up: bool = True) -> None:
+    """The zygote's loop: fork a child per run, kill it on cancel, forward its result."""
+    import gc
+    from multiprocessing.connection import Connection, Pipe, wait
+
+    server_in = Connection(read_fd, writable=False)
+    server_out = Connection(write_fd, readable=False)
+    if warm_up:
+        _warm_up()
+    gc.collect()
+    gc.freeze()  # the warm objects stay shared with the children (no copy-on-write of their headers)
+    server_out.send_bytes(pickle.dumps((_READY, None, None)))
+    children: dict[Any, tuple[int, int]] = {}  # child's connection -> (job, pid)
+    by_job: dict[int, Any] = {}
+
+    def reap(conn) -> None:
+        job, pid = children.pop(conn)
+        by_job.pop(job, None)
+        conn.close()
+        os.waitpid(pid, 0)
+
+    while True:
+        for ready in wait([server_in, *children]):
+            if ready is server_in:
+                try:
+                    message = server_in.recv()
+                except (EOFError, OSError):  # the server is gone
+                    for conn in list(children):
+                        os.kill(children[conn][1], signal.SIGKILL)
+                        reap(conn)
+                    return
+                if message[0] == "run":
+                    _, job, args, kwargs = message
+                    mine, theirs = Pipe(duplex=False)
+                    pid = os.fork()
+                    if pid == 0:
+                        mine.close()
+                        server_in.close()
+                        server_out.close()
+                        _child(theirs, job, args, kwargs)
+                    theirs.close()
+                    children[mine] = (job, pid)
+                    by_job[job] = mine
+                elif message[0] == "cancel" and message[1] in by_job:
+                    conn = by_job[message[1]]
+                    os.kill(children[conn][1], signal.SIGKILL)
+                    reap(conn)
+            elif ready in children:
+                job = children[ready][0]
+                try:
+                    payload = cast(Connection, ready).recv_bytes()
+                except (EOFError, OSError):
+                    payload = pickle.dumps((job, None, "the controlled run's process died"))
+                reap(ready)
+                server_out.send_bytes(payload)
+
+
+if __name__ == "__main__":
+    _serve(int(sys.argv[1]), int(sys.argv[2]), sys.argv[3] != "0")
