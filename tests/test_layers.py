@@ -95,6 +95,31 @@ def test_derived_subflows_sum_to_velocity_within_discretization_error():
     np.testing.assert_allclose(total, table["velocity"], atol=1e-3 * table["velocity"].abs().max())
 
 
+def test_band_average_is_the_area_weighted_band_mean_of_a_hand_built_field():
+    # average="band": the mean over the band of initial radii weighted by X dX (what the 2D layers and the
+    # tracked cells of a band are), here against a fine trapezoid rule of the exact field.
+    length = 60.0
+    ds = exponential_dataset(length, nx=801)
+    band, point = layers(ds, average="band"), layers(ds)
+    assert list(band.columns) == list(point.columns)
+    np.testing.assert_array_equal(band["initial_radius"], point["initial_radius"])  # = the band's mean X
+    for i in (1, 4, 10):
+        X = np.linspace(R0 + (i - 1) * 50.0, R0 + i * 50.0, 20001)
+        rows = band[band["layer"] == i]
+        for t, velocity, radius in zip(rows["time"], rows["velocity"], rows["radius"], strict=True):
+            r = affine_radius(t, X)
+            mean = np.trapezoid(X * inward_speed(t, r, length), X) / np.trapezoid(X, X)
+            assert velocity == pytest.approx(mean, rel=1e-6)
+            assert radius == pytest.approx(np.trapezoid(X * r, X) / np.trapezoid(X, X), rel=1e-10)
+    # the velocity is convex in X, so the band mean exceeds the value at the mean radius (by 2.9 to 3.6 % here)
+    front = band["layer"] == 1
+    assert np.all(band["velocity"][front].to_numpy() > point["velocity"][front].to_numpy() * 1.02)
+    total = band["v_g"] + band["v_e"] + band["v_D"]
+    np.testing.assert_allclose(total, band["velocity"], atol=1e-3 * band["velocity"].abs().max())
+    with pytest.raises(ParameterError, match="average must be"):
+        layers(ds, average="mean")
+
+
 def test_layers_options_and_errors():
     ds = exponential_dataset(100.0)
     table = layers(ds, n_layers=4, thickness=100.0, condition="control")

@@ -103,7 +103,7 @@ def test_regularized_circle_reproduces_the_radial_solver():
     assert float(ds.equivalent_radius[0]) < p.r0 - 40  # the line tension pulls the border in at t = 0 (47 um)
     error = np.abs(ds.equivalent_radius.values / radial.R.values - 1)
     assert error.max() < 2e-4  # measured 7.6e-5
-    both = wf.layers(ds).merge(wf.layers(radial), on=["layer", "time"], suffixes=("_2d", "_1d"))
+    both = wf.layers(ds).merge(wf.layers(radial, average="band"), on=["layer", "time"], suffixes=("_2d", "_1d"))
     assert len(both) == 30 and np.abs(both.velocity_2d - both.velocity_1d).max() < 0.15  # measured 0.055
     assert ds.border_mode_amplitude.max() < 1e-4
 
@@ -119,35 +119,20 @@ TAU_2D = {
 }
 
 
-def _radial_band_means(radial, n_layers=10, thickness=50.0):
-    """The 2D layers' definition (area-weighted band means of the inward velocity) on a radial Dataset.
-
-    ``wf.layers`` of a radial run samples each band at its mean-radius material point instead; near closure the
-    two differ by up to 1.4 um/h in the front band (control-fiber, tau = 300, 26 h), more than the 2D solver's
-    own error, so the solvers are compared band mean to band mean.
-    """
-    import pandas as pd
-
-    X, rows = radial.X.values, []
-    for k, t in enumerate(radial.time.values):
-        for i in range(n_layers):
-            xs = np.linspace(X[0] + thickness * i, X[0] + thickness * (i + 1), 2001)
-            rows.append((i + 1, float(t), -np.sum(xs * np.interp(xs, X, radial.v.values[k])) / np.sum(xs)))
-    return pd.DataFrame(rows, columns=["layer", "time", "velocity"])
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("name", list(TAU_2D))
 def test_regularized_presets_close_in_2d_and_agree_with_the_radial_solver(name):
     # The issue's full study: every regularized preset runs to closure in 2D (no breakdown) at the default
     # resolution (the polar mesh), closure time within 1 % and the 10 layer velocities within 0.3 um/h of the
-    # radial solver (band means on both sides, see _radial_band_means).
+    # radial solver (band means on both sides: wf.layers(radial) samples the band's mean-radius point instead,
+    # which differs from the band mean by up to 1.4 um/h in the front band near closure).
     p = wf.preset(name, fiber_law="tension-only", border_tension=TAU_2D[name])
     ds = wf.simulate2d(p, "circle", t_end=70.0, dt_output=1.0)
     radial = wf.simulate(p, t_end=70.0, dt_output=1.0, n_cells=1600)
     assert "breakdown" not in ds.attrs and ds.attrs["meshing"] == "polar"
     assert ds.attrs["closure_time"] == pytest.approx(radial.attrs["closure_time"], rel=0.01)
-    both = wf.layers(ds).merge(_radial_band_means(radial), on=["layer", "time"], suffixes=("_2d", "_1d"))
+    reference = wf.layers(radial, average="band")
+    both = wf.layers(ds).merge(reference, on=["layer", "time"], suffixes=("_2d", "_1d"))
     assert len(both) >= 10 * 20 and np.abs(both.velocity_2d - both.velocity_1d).max() < 0.3
 
 
@@ -289,13 +274,19 @@ def test_paper_model_breaks_down_at_the_border_of_control_fiber():
 
 def test_layers_of_a_circle_match_the_radial_layers():
     p = wf.preset("control-nofiber")
-    ds = wf.simulate2d(p, "circle", t_end=2.0, resolution=60, dt_output=1.0)
+    ds = wf.simulate2d(p, "circle", t_end=2.0, resolution=60, radial_cells=12, dt_output=1.0)
     table = wf.layers(ds)
-    radial = wf.layers(wf.simulate(p, t_end=2.0, dt_output=1.0))
+    # like with like: the 2D layers are band means, so the radial layers too (average="band")
+    radial = wf.layers(wf.simulate(p, t_end=2.0, dt_output=1.0), average="band")
     both = table.merge(radial, on=["layer", "time"], suffixes=("_2d", "_1d"))
     assert len(both) == 30
-    assert np.abs(both.velocity_2d - both.velocity_1d).max() < 0.1  # issue: 0.3 um/h; measured 0.02
+    # issue: 0.3 um/h; measured 0.052 (0.016 with 24 radial cells), mostly the 2D bands' quadrature of the cells
+    # that a band edge cuts (1/16 of a cell): the t = 0 mean radii, x = X, are off by up to 1.49 um (0.34 um)
+    assert np.abs(both.velocity_2d - both.velocity_1d).max() < 0.1
+    assert np.abs(both.radius_2d - both.radius_1d).max() < 2.0  # um; measured 1.57
     assert both.deviation_angle.max() < 0.5  # degrees: the flow of a circle is radial
+    with pytest.raises(ParameterError, match="band means"):
+        wf.layers(ds, average="point")
 
 
 def test_cli_simulate2d_writes_netcdf_vtk_and_figure(tmp_path):

@@ -24,7 +24,7 @@ import pandas as pd
 import xarray as xr
 from scipy.interpolate import CubicSpline
 
-from woundflow.analysis.material_points import layer_model_points, sample_at_material_points
+from woundflow.analysis.material_points import layer_model_points, sample_at_material_points, spline_weights
 from woundflow.errors import DataFileError, ParameterError
 from woundflow.io.layers import validate_layer_table
 
@@ -61,13 +61,20 @@ def layers(
     thickness: float = 50.0,
     *,
     condition: str | None = None,
+    average: str | None = None,
 ) -> pd.DataFrame:
     """Kinematics of the paper's concentric layers in a simulation (`Fig3`, `Sec.Fitting`).
 
     Layer i (1 = front) is the band [r0 + (i-1) w, r0 + i w] of initial radii, with r0
-    the initial gap radius (``ds.X[0]``); its model point is the material point at the
-    band's area-weighted mean initial radius. Fields are sampled at the model points
-    with cubic splines in the material coordinate X.
+    the initial gap radius (``ds.X[0]``). With ``average="point"`` (the default for a radial
+    run: the paper's `Sec.Fitting`, what the fits use) its values are those of the model point,
+    the material point at the band's area-weighted mean initial radius, sampled with cubic
+    splines in the material coordinate X. With ``average="band"`` they are the band's means
+    weighted by initial area (X dX), as the tracked cells of a band are averaged
+    (:func:`woundflow.experiments.tracks.tracks_to_layers`) and as the layers of a 2D run are
+    defined (the only definition there): the two differ by up to ~1 um/h in the front band near
+    closure, where the velocity profile is most curved, so compare a 2D run with a radial one by
+    ``average="band"`` on both.
 
     Args:
         ds: A simulation Dataset (:func:`woundflow.simulate`), dims (time, X); a 2D result of
@@ -76,22 +83,28 @@ def layers(
         n_layers: Number of layers (10 in the paper).
         thickness: Layer width w, um (50 in the paper).
         condition: If given, a ``condition`` column with this value is added.
+        average: ``"point"`` (model points) or ``"band"`` (band means), see above; None (default)
+            is ``"point"`` for a radial run and ``"band"`` for a 2D one.
 
     Returns:
         A layer table (passes :func:`woundflow.io.layers.validate_layer_table`), sorted by
         (layer, time), with columns ``layer``, ``time`` (h), ``radius`` (current radius of the
-        model point, um), ``velocity`` (inward, -v, um/h), ``v_g``, ``v_e``, ``v_D`` (the
-        growth, elastic and fluidic sub-flows, inward like ``velocity``, so that
+        model point, or the band's mean current radius, um), ``velocity`` (inward, -v, um/h),
+        ``v_g``, ``v_e``, ``v_D`` (the growth, elastic and fluidic sub-flows, inward like ``velocity``, so that
         velocity = v_g + v_e + v_D; left out when the Dataset has no sub-flows), ``initial_radius``
-        (X of the model point, um) and optionally ``condition``.
+        (X of the model point, which is also the band's mean initial radius, um) and optionally ``condition``.
 
     Raises:
-        ParameterError: The Dataset is not a simulation Dataset, or the layers reach
-            beyond the outer boundary X[-1].
+        ParameterError: The Dataset is not a simulation Dataset, the layers reach
+            beyond the outer boundary X[-1], ``average`` is unknown, or ``"point"`` for a 2D run.
     """
     from woundflow.analysis.layers2d import is_2d_result, layers_2d
 
+    if average not in (None, "point", "band"):
+        raise ParameterError(f"average must be 'point' or 'band', got {average!r}")
     if is_2d_result(ds):  # bands of initial distance from the border (woundflow.analysis.layers2d)
+        if average == "point":
+            raise ParameterError("the layers of a 2D run are band means (average='band'); a radial run gives both")
         return layers_2d(ds, n_layers, thickness, condition=condition)
     _require_variables(ds, _SIMULATION_VARIABLES)
     X_nodes = np.asarray(ds["X"].values, dtype=float)
@@ -107,9 +120,14 @@ def layers(
     # Sub-flows are sampled when present (any solver Dataset has them; a prescribed
     # kinematic field may not).
     names = _SIMULATION_VARIABLES + tuple(name for name in SUBFLOW_COLUMNS if name in ds.variables)
-    sampled = {
-        name: sample_at_material_points(X_nodes, ds[name].transpose("time", "X").values, points) for name in names
-    }
+    if average == "band":
+        sampled = _band_means(
+            X_nodes, {name: ds[name].transpose("time", "X").values for name in names}, r0, points.size, thickness
+        )
+    else:
+        sampled = {
+            name: sample_at_material_points(X_nodes, ds[name].transpose("time", "X").values, points) for name in names
+        }
     n_times = time.size
     columns: dict[str, np.ndarray] = {
         "layer": np.repeat(np.arange(1, points.size + 1), n_times),
@@ -126,6 +144,39 @@ def layers(
     if condition is not None:
         table["condition"] = str(condition)
     return validate_layer_table(table, source="woundflow.layers")
+
+
+#: Gauss-Legendre points per band and per mesh interval of the band means.
+_BAND_GAUSS_POINTS = 4
+
+
+def _band_means(
+    X_nodes: np.ndarray, fields: dict[str, np.ndarray], r0: float, n_layers: int, thickness: float
+) -> dict[str, np.ndarray]:
+    """Means over each band [r0 + i w, r0 + (i + 1) w] weighted by initial area (X dX) of nodal fields (nt, nx).
+
+    The fields' cubic splines in X (those of the point sampling) are integrated by Gauss-Legendre rules on
+    every mesh interval inside the band (cut at the band edges): exact for the piecewise-cubic spline times X
+    up to rounding. Returns arrays (nt, n_layers).
+    """
+    gauss, gauss_weights = np.polynomial.legendre.leggauss(_BAND_GAUSS_POINTS)
+    points, weights, owner = [], [], []
+    for i in range(n_layers):
+        a, b = r0 + i * thickness, r0 + (i + 1) * thickness
+        edges = np.unique(np.concatenate([[a, b], X_nodes[(X_nodes > a) & (X_nodes < b)]]))
+        lo, hi = edges[:-1, None], edges[1:, None]
+        x = 0.5 * (lo + hi) + 0.5 * (hi - lo) * gauss
+        w = 0.5 * (hi - lo) * gauss_weights * x
+        points.append(x.ravel())
+        weights.append(w.ravel() / w.sum())
+        owner.append(np.full(x.size, i))
+    X_points, weight, band = np.concatenate(points), np.concatenate(weights), np.concatenate(owner)
+    W = spline_weights(X_nodes, np.clip(X_points, X_nodes[0], X_nodes[-1]))
+    # (n_layers, n_points) averaging matrix applied to the spline samples
+    A = np.zeros((n_layers, X_points.size))
+    A[band, np.arange(X_points.size)] = weight
+    M = A @ W  # (n_layers, nx)
+    return {name: values @ M.T for name, values in fields.items()}
 
 
 def fraction_label(fraction: float) -> str:
