@@ -3,11 +3,14 @@
 Part 1 (paper's model): each preset run until closure or its first loss of 2D well-posedness; the
 largest relative difference of the equivalent radius from the radial solver's R(t) up to then, and
 the breakdown the 2D run reports.
-Part 2 (regularized model: fiber_law="tension-only", border_tension=TAU): each preset to closure, the
-closure time and the 10 layer velocities against the radial solver with the same regularization.
+Part 2 (regularized model: fiber_law="tension-only", border_tension=TAU[preset], above each preset's tau*):
+each preset to closure, the closure time and the 10 layer velocities against the radial solver with the same
+regularization (band means on both sides: ``woundflow.layers(radial, average="band")``).
 Part 3: wall time of the regularized control-fiber run to closure, and its ratio to the radial solver.
 
-    python benchmarks/bench_2d.py [--resolution 60] [--tau 600] [--parts 1,2,3] [--timing-resolution H]
+    python benchmarks/bench_2d.py [--resolution H] [--tau 300] [--parts 1,2,3] [--timing-resolution H]
+
+(resolutions default to the solver's: the polar mesh's 60 um border cells for a circle).
 """
 
 from __future__ import annotations
@@ -21,13 +24,23 @@ import numpy as np
 import woundflow as wf
 from woundflow.params import Params
 
+#: Border tensions (mu um) of part 2, above the border-mode analysis' tau* (issue 11: 120, 401, 507, 1277,
+#: 254; the critical mode is n = 2), as tests/test_twod.py's slow five-preset test.
+TAU = {
+    "control-fiber": 300.0,
+    "treated-fiber": 480.0,
+    "control-nofiber": 600.0,
+    "treated-nofiber": 1530.0,
+    "reference": 300.0,
+}
+
 
 def _radial(params, t_end, times):
     ds = wf.simulate(params, t_end=t_end, output_times=times)
     return ds
 
 
-def paper_model(resolution: float) -> None:
+def paper_model(resolution: float | None) -> None:
     print("part 1: paper's model, circle, equivalent radius vs radial R(t) up to the first loss")
     print(f"{'preset':<17}{'stops at (h)':>13}{'max |dR|/R':>12}  breakdown")
     for name in wf.PRESETS:
@@ -43,20 +56,22 @@ def paper_model(resolution: float) -> None:
         print(f"{name:<17}{times[-1]:>13.2f}{error:>12.2e}  ({wall:.0f} s) {stop}")
 
 
-def regularized(resolution: float, tau: float) -> None:
-    print(f"part 2: tension-only fibers, border_tension = {tau:g} mu um; closure and layers vs radial")
-    print(f"{'preset':<17}{'closure 2D':>11}{'radial':>9}{'diff %':>8}{'layers max |dv|':>17}{'wall s':>8}")
+def regularized(resolution: float | None) -> None:
+    print("part 2: tension-only fibers, border_tension = TAU[preset]; closure and band-mean layers vs radial")
+    print(f"{'preset':<17}{'tau':>6}{'closure 2D':>11}{'radial':>9}{'diff %':>8}{'layers max |dv|':>17}{'wall s':>8}")
     for name in wf.PRESETS:
+        tau = TAU[name]
         p = wf.preset(name, fiber_law="tension-only", border_tension=tau)
         start = time.perf_counter()
         ds = wf.simulate2d(p, "circle", t_end=60.0, resolution=resolution, dt_output=1.0, on_breakdown="truncate")
         wall = time.perf_counter() - start
-        radial = wf.simulate(p, t_end=60.0, dt_output=1.0)
+        radial = wf.simulate(p, t_end=60.0, dt_output=1.0, n_cells=1600)
         t2, t1 = ds.attrs["closure_time"], radial.attrs["closure_time"]
-        both = wf.layers(ds).merge(wf.layers(radial), on=["layer", "time"], suffixes=("_2d", "_1d"))
+        reference = wf.layers(radial, average="band")
+        both = wf.layers(ds).merge(reference, on=["layer", "time"], suffixes=("_2d", "_1d"))
         dv = float(np.abs(both.velocity_2d - both.velocity_1d).max())
         print(
-            f"{name:<17}{t2:>11.3f}{t1:>9.3f}{100 * (t2 / t1 - 1):>8.3f}{dv:>17.3f}{wall:>8.1f}"
+            f"{name:<17}{tau:>6g}{t2:>11.3f}{t1:>9.3f}{100 * (t2 / t1 - 1):>8.3f}{dv:>17.3f}{wall:>8.1f}"
             + (f"  {ds.attrs['breakdown']}" if "breakdown" in ds.attrs else "")
         )
 
@@ -96,8 +111,8 @@ def timing(resolution: float | None, tau: float) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--resolution", type=float, default=60.0)
-    parser.add_argument("--tau", type=float, default=600.0, help="border tension (mu um) of parts 2 and 3")
+    parser.add_argument("--resolution", type=float, default=None, help="parts 1-2 (default: the solver's)")
+    parser.add_argument("--tau", type=float, default=300.0, help="border tension (mu um) of part 3")
     parser.add_argument(
         "--timing-resolution", type=float, default=None, help="resolution of part 3 (default: the solver's)"
     )
@@ -111,7 +126,7 @@ def main() -> None:
         print("parts 2-3 need Params.fiber_law and Params.border_tension (issue 18)")
         return
     if 2 in parts:
-        regularized(args.resolution, args.tau)
+        regularized(args.resolution)
     if 3 in parts:
         timing(args.timing_resolution, args.tau)
 

@@ -280,10 +280,10 @@ def test_layers_of_a_circle_match_the_radial_layers():
     radial = wf.layers(wf.simulate(p, t_end=2.0, dt_output=1.0), average="band")
     both = table.merge(radial, on=["layer", "time"], suffixes=("_2d", "_1d"))
     assert len(both) == 30
-    # issue: 0.3 um/h; measured 0.052 (0.016 with 24 radial cells), mostly the 2D bands' quadrature of the cells
-    # that a band edge cuts (1/16 of a cell): the t = 0 mean radii, x = X, are off by up to 1.49 um (0.34 um)
-    assert np.abs(both.velocity_2d - both.velocity_1d).max() < 0.1
-    assert np.abs(both.radius_2d - both.radius_1d).max() < 2.0  # um; measured 1.57
+    # issue: 0.3 um/h; measured 0.0025 (against the radial point layers: 0.015). The band quadrature cuts the
+    # sub-triangles along the band edges: before it did, 0.052, and the t = 0 mean radii were off by 1.5 um.
+    assert np.abs(both.velocity_2d - both.velocity_1d).max() < 0.02
+    assert np.abs(both.radius_2d - both.radius_1d).max() < 0.2  # um; measured 0.053
     assert both.deviation_angle.max() < 0.5  # degrees: the flow of a circle is radial
     with pytest.raises(ParameterError, match="band means"):
         wf.layers(ds, average="point")
@@ -376,3 +376,34 @@ def test_a_newton_failure_in_the_closure_step_is_a_solver_error(monkeypatch):
         r"\(equivalent radius 8\d\d\.?\d* um\) re-taken to end at the closure radius 835 um",
     ):
         wf.simulate2d(p, "circle", t_end=2.0, resolution=200, radial_cells=4, dt_output=1.0)
+
+
+@pytest.mark.parametrize("meshing", ["polar-circle", "polar-ellipse", "triangle-polygon"])
+def test_band_quadrature_areas_follow_the_steiner_formula(meshing):
+    # The tissue within distance d of a convex gap of perimeter P has area P d + pi d^2 (Steiner's formula):
+    # each 50 um band's reference area must be the difference. It checks the cut
+    # sub-triangles (band edges followed along the level line) and the curved border (distance from the P2 edges).
+    from woundflow.analysis.layers2d import _band_samples
+
+    outer = geometry.OuterCircle(1700)
+    if meshing == "polar-circle":
+        gap = geometry.Circle(850)
+        mesh = geometry.polar_mesh(gap, outer, n_theta=92, n_radial=12, grading=64)
+    elif meshing == "polar-ellipse":
+        gap = geometry.Ellipse(935, 765, angle=30)
+        mesh = geometry.polar_mesh(gap, outer, n_theta=88, n_radial=12, grading=64)
+    else:
+        angles = 2 * np.pi * np.arange(6) / 6
+        gap = geometry.Polygon(tuple(zip(850 * np.cos(angles), 850 * np.sin(angles), strict=True)))
+        mesh = geometry.mesh_domain(gap.boundary(60), outer.boundary(200), 60, 200)
+    problem = fem2d.build_problem(wf.preset("reference"), mesh, order=2)
+    interpolate, means, areas = _band_samples(problem.points, problem.elements, problem.border, 10, 50.0)
+    border = gap.vertices() if meshing == "triangle-polygon" else gap.boundary(0.05)
+    perimeter = float(np.sum(np.linalg.norm(np.roll(border, -1, axis=0) - border, axis=1)))
+    d = 50.0 * np.arange(11)
+    exact = np.diff(perimeter * d + np.pi * d**2)
+    # measured 5.1e-4 (circle: the level lines taken straight in the 12 um sub-triangles of the outer bands'
+    # 200 um cells), 2.0e-4 (ellipse), 1.8e-5 (hexagon, straight edges)
+    assert np.abs(areas / exact - 1).max() < 1e-3
+    np.testing.assert_allclose(means @ np.ones(means.shape[1]), 1.0, rtol=1e-12)
+    assert interpolate.shape == (means.shape[1], problem.points.shape[0])
