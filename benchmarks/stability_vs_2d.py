@@ -14,8 +14,13 @@ Parts (``--part``, default all):
 - ``timing``: one mode to closure (and 63 modes at once, per mode) against one radial simulation
   in the same process; run under ``flock /tmp/woundflow-bench.lock`` for quotable ratios.
 - ``figure``: the comparison figure for ``docs/verification.md`` (from the cached 2D runs).
+- ``h-order`` (not in ``all``): short 2D runs (2 h) at border element sizes ``--sizes``: the 2D growth's
+  error against the linear one and its measured order in h.
 
-Run: ``python benchmarks/stability_vs_2d.py --part 2d --cache DIR [--resolution 50] [--json out.json]``.
+Run: ``python benchmarks/stability_vs_2d.py --part 2d --cache DIR [--resolution 60] [--mode-resolution 4=30,6=30]
+[--cached-only] [--json out.json]``. The 2D mesh is issue 10's polar mesh (``--meshing auto``; ``triangle``
+for the old unstructured one); its circumferential element size limits modes n >= 4 at h = 60 um
+(the 2D growth converges to the linear one at second order in h, ``docs/verification.md`` section 8).
 """
 
 from __future__ import annotations
@@ -54,13 +59,29 @@ def mesh_tag(resolution: float) -> str:
     return f"h{resolution:g}" + ("" if kind == "triangle" else f"_{'polar' if kind == 'auto' else kind}")
 
 
-def run_2d(cache: Path, name: str, changes: dict, n: int, eps: float, resolution: float, t_end: float) -> xr.Dataset:
-    """The 2D run of a fourier:n=N,eps gap to ``t_end`` or closure (cached), truncated at a breakdown."""
-    ds = _run_2d(cache, name, changes, n, eps, resolution, t_end)
+def run_2d(
+    cache: Path,
+    name: str,
+    changes: dict,
+    n: int,
+    eps: float,
+    resolution: float,
+    t_end: float,
+    cached_only: bool = False,
+) -> xr.Dataset | None:
+    """The 2D run of a fourier:n=N,eps gap to ``t_end`` or closure (cached), truncated at a breakdown.
+
+    With ``cached_only``, None where no cached run is long enough (no 2D run is started).
+    """
+    ds = _run_2d(cache, name, changes, n, eps, resolution, t_end, cached_only)
+    if ds is None:
+        return None
     return ds.isel(time=np.unique(ds.time.values, return_index=True)[1])  # a repeated output time once
 
 
-def _run_2d(cache: Path, name: str, changes: dict, n: int, eps: float, resolution: float, t_end: float) -> xr.Dataset:
+def _run_2d(
+    cache: Path, name: str, changes: dict, n: int, eps: float, resolution: float, t_end: float, cached_only: bool
+) -> xr.Dataset | None:
     tag = "-".join(f"{k}={v}" for k, v in sorted(changes.items())) or "paper"
     mesh = mesh_tag(resolution)
     path = cache / f"{name}_{tag}_n{n}_eps{eps}_{mesh}_t{t_end:.2f}.nc"
@@ -70,6 +91,8 @@ def _run_2d(cache: Path, name: str, changes: dict, n: int, eps: float, resolutio
         run = xr.open_dataset(other).load()  # a cached run at least as long (or ended by closure/breakdown)
         if float(other.stem.rsplit("_t", 1)[1]) >= t_end - 1e-9:
             return run.sel(time=run.time[run.time <= t_end + 1e-9])
+    if cached_only:
+        return None
     started = time.perf_counter()
     ds = wf.simulate2d(
         wf.preset(name, **changes),
@@ -95,15 +118,30 @@ def horizon(p: wf.Params) -> tuple[float, xr.Dataset]:
     return (loss if math.isfinite(loss) else ds.attrs["closure_time"]), ds
 
 
-def compare(cache: Path, resolution: float, cases=CASES, modes=MODES, linearity=(2, 6)) -> list[dict]:
-    """Per case and mode: max |g_2D / g_lin - 1| over 5..80 % of T, and the eps linearity (0.0025 vs 0.005)."""
+def compare(
+    cache: Path,
+    resolution: float,
+    cases=CASES,
+    modes=MODES,
+    linearity=(2, 6),
+    mode_resolution: dict[int, float] | None = None,
+    cached_only: bool = False,
+) -> list[dict]:
+    """Per case and mode: max |g_2D / g_lin - 1| over 5..80 % of T, and the eps linearity (0.0025 vs 0.005).
+
+    ``mode_resolution``: the 2D border element size of given modes (default ``resolution``);
+    ``cached_only``: skip a (case, mode) whose 2D run is not cached instead of running it.
+    """
     rows = []
     for label, name, changes in cases:
         p = wf.preset(name, **changes)
         T, lin = horizon(p)
         t_run = min(0.8 * T + 0.25, T)  # the comparison window ends at 80 % of T
         for n in modes:
-            ds = run_2d(cache, name, changes, n, 0.005, resolution, t_run)
+            h = (mode_resolution or {}).get(n, resolution)
+            ds = run_2d(cache, name, changes, n, 0.005, h, t_run, cached_only)
+            if ds is None:
+                continue
             t = ds.time.values
             window = (t >= 0.05 * T) & (t <= 0.8 * T + 1e-9)
             amp = ds.border_mode_amplitude.sel(mode=n).values
@@ -112,12 +150,14 @@ def compare(cache: Path, resolution: float, cases=CASES, modes=MODES, linearity=
             error = float(np.max(np.abs(g2d[window] / glin[window] - 1.0)))
             by_fraction = {
                 f"to_{int(100 * f)}pct": float(np.max(np.abs(g2d[w] / glin[w] - 1.0)))
-                for f in (0.5, 0.6, 0.7)
+                for f in (0.5, 0.6, 0.7, 0.8)
                 if (w := window & (t <= f * T + 1e-9)).any()
             }
             row = dict(
                 case=label,
                 mode=n,
+                resolution_um=h,
+                meshing=MESHING["meshing"],
                 horizon_h=T,
                 compared_to_h=float(t[window][-1]),
                 max_rel_error=error,
@@ -127,12 +167,47 @@ def compare(cache: Path, resolution: float, cases=CASES, modes=MODES, linearity=
                 closure_2d=float(ds.attrs.get("closure_time", math.nan)),
                 breakdown=ds.attrs.get("breakdown", "")[:100],
             )
-            if n in linearity:
-                half = run_2d(cache, name, changes, n, 0.0025, resolution, t_run)
+            half = run_2d(cache, name, changes, n, 0.0025, h, t_run, cached_only) if n in linearity else None
+            if half is not None:
                 common = np.intersect1d(half.time.values[half.time.values <= 0.8 * T + 1e-9], t[window])
                 a_half = half.border_mode_amplitude.sel(mode=n).sel(time=common).values * 2.0
                 a_full = ds.border_mode_amplitude.sel(mode=n).sel(time=common).values
                 row["eps_linearity"] = float(np.max(np.abs(a_half / a_full - 1.0)))
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    return rows
+
+
+def h_order(cases=CASES, modes=MODES, sizes=(60.0, 40.0, 30.0), t_end: float = 2.0) -> list[dict]:
+    """The 2D growth against the linear one over the first ``t_end`` hours, at border element sizes ``sizes``.
+
+    Short 2D runs (cheap): per case, mode and h, the relative difference of g - 1 (g the relative amplitude
+    (A_n/R)/(A_n/R)(0)) at t = 1 and 2 h, and the measured order in h between successive sizes. The
+    growth rate's error is what accumulates over a long run.
+    """
+    rows = []
+    for label, name, changes in cases:
+        p = wf.preset(name, **changes)
+        lin = border_modes(p, list(modes), t_end=t_end, fields=False)
+        for n in modes:
+            errors = []
+            for h in sizes:
+                ds = wf.simulate2d(
+                    p, f"fourier:n={n},eps=0.005", t_end=t_end, dt_output=1.0, resolution=h, meshing=MESHING["meshing"]
+                )
+                a = ds.border_mode_amplitude.sel(mode=n).values
+                g_lin = lin.relative_growth.sel(mode=n).interp(time=ds.time.values).values
+                errors.append(float(abs((a[-1] / a[0] - 1.0) / (g_lin[-1] - 1.0) - 1.0)))
+            row = dict(
+                case=label,
+                mode=n,
+                sizes_um=list(sizes),
+                error_of_g_minus_1=errors,
+                order=[
+                    math.log(errors[i] / errors[i + 1]) / math.log(sizes[i] / sizes[i + 1])
+                    for i in range(len(sizes) - 1)
+                ],
+            )
             rows.append(row)
             print(json.dumps(row), flush=True)
     return rows
@@ -224,8 +299,13 @@ def timing(name: str = "control-nofiber", changes: dict | None = None, repeat: i
     return out
 
 
-def figure(cache: Path, out: Path, resolution: float, cases=CASES, modes=MODES) -> None:
-    """Relative growth of the 2D runs (markers) against the linear prediction (lines), one panel per case."""
+def figure(
+    cache: Path, out: Path, resolution: float, cases=CASES, modes=MODES, mode_resolution: dict[int, float] | None = None
+) -> None:
+    """Relative growth of the 2D runs (markers) against the linear prediction (lines), one panel per case.
+
+    Per mode the 2D run at ``mode_resolution[n]`` where cached, else at ``resolution``.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -239,7 +319,11 @@ def figure(cache: Path, out: Path, resolution: float, cases=CASES, modes=MODES) 
         tag = "-".join(f"{k}={v}" for k, v in sorted(changes.items())) or "paper"
         lin = border_modes(wf.preset(name, **changes), modes, fields=False)
         for color, n in zip(sequence_colors(len(modes)), modes, strict=True):
-            files = sorted(cache.glob(f"{name}_{tag}_n{n}_eps0.005_{mesh_tag(resolution)}_t*.nc"))
+            h = (mode_resolution or {}).get(n, resolution)
+            files = sorted(cache.glob(f"{name}_{tag}_n{n}_eps0.005_{mesh_tag(h)}_t*.nc"))
+            if not files:
+                h = resolution
+                files = sorted(cache.glob(f"{name}_{tag}_n{n}_eps0.005_{mesh_tag(h)}_t*.nc"))
             if not files:
                 continue
             ds = xr.open_dataset(files[0])
@@ -247,22 +331,27 @@ def figure(cache: Path, out: Path, resolution: float, cases=CASES, modes=MODES) 
             ax.plot(ds.time, amp / amp[0], "o", ms=2.5, color=color)
             end = float(ds.time[-1])
             g = lin.relative_growth.sel(mode=n)
-            ax.plot(g.time[g.time <= end], g[g.time <= end], "-", color=color, label=f"n = {n}")
+            ax.plot(g.time[g.time <= end], g[g.time <= end], "-", color=color, label=f"n = {n} (2D h = {h:g} um)")
         ax.set_yscale("log")
         ax.set_title(label, fontsize=8)
         ax.set_xlabel("time (h)")
         ax.set_ylabel("(A_n / R) / (A_n / R)(0)")
-        ax.legend(fontsize=7, title=f"lines: linear; dots: 2D (h = {resolution:g} um)", title_fontsize=6)
+        ax.legend(fontsize=6, title=f"lines: linear; dots: 2D ({MESHING['meshing']} mesh)", title_fontsize=6)
     fig.savefig(out, dpi=150)
     print(f"figure -> {out}", flush=True)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--part", default="all", choices=("all", "2d", "order", "timing", "figure"))
+    parser.add_argument("--part", default="all", choices=("all", "2d", "order", "timing", "figure", "h-order"))
+    parser.add_argument("--sizes", default="60,40,30", help="2D border element sizes of --part h-order (um).")
     parser.add_argument("--cache", type=Path, default=Path("stability_2d_cache"))
     parser.add_argument("--resolution", type=float, default=60.0, help="2D element size along the border (um).")
     parser.add_argument("--meshing", default="auto", choices=("auto", "polar", "triangle"), help="2D mesh kind.")
+    parser.add_argument(
+        "--mode-resolution", default="", help="Per-mode 2D element size, e.g. 4=30,6=30 (um; others --resolution)."
+    )
+    parser.add_argument("--cached-only", action="store_true", help="Compare only the cached 2D runs (start none).")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--cases", default="", help="Comma-separated case numbers (0-based) of CASES; default all.")
     parser.add_argument("--modes", default="2,3,4,6")
@@ -270,18 +359,21 @@ def main() -> None:
     args = parser.parse_args()
     result: dict = {}
     MESHING["meshing"] = args.meshing
+    per_mode = {int(k): float(v) for k, v in (item.split("=") for item in args.mode_resolution.split(",") if item)}
+    cases = [CASES[int(i)] for i in args.cases.split(",")] if args.cases else CASES
+    modes = tuple(int(m) for m in args.modes.split(","))
+    if args.part == "h-order":
+        result["h_order"] = h_order(cases, modes, tuple(float(h) for h in args.sizes.split(",")))
     if args.part in ("all", "2d"):
-        cases = [CASES[int(i)] for i in args.cases.split(",")] if args.cases else CASES
-        modes = tuple(int(m) for m in args.modes.split(","))
         linearity = tuple(int(m) for m in args.linearity.split(",") if m)
-        result["2d"] = compare(args.cache, args.resolution, cases, modes, linearity)
+        result["2d"] = compare(args.cache, args.resolution, cases, modes, linearity, per_mode, args.cached_only)
     if args.part in ("all", "order"):
         result["order"] = order()
     if args.part in ("all", "timing"):
         # a smooth case closing without a loss, and a tension-only one (the radial base locates kinks)
         result["timing"] = [timing(), timing("reference", dict(fiber_law="tension-only", border_tension=50.0))]
     if args.part in ("all", "figure"):
-        figure(args.cache, Path("docs/figures/stability_vs_2d.png"), args.resolution)
+        figure(args.cache, Path("docs/figures/stability_vs_2d.png"), args.resolution, mode_resolution=per_mode)
     if args.json:
         args.json.write_text(json.dumps(result, indent=1))
 
