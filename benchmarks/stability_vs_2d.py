@@ -167,6 +167,17 @@ def compare(
                 closure_2d=float(ds.attrs.get("closure_time", math.nan)),
                 breakdown=ds.attrs.get("breakdown", "")[:100],
             )
+            coarse = run_2d(cache, name, changes, n, 0.005, 2.0 * h, t_run, cached_only=True)
+            if coarse is not None:
+                # Richardson extrapolation in h (the 2D growth converges at order 2, --part h-order)
+                common = np.intersect1d(coarse.time.values, t[window])
+                g_h = g2d[np.isin(t, common)]
+                a_2h = coarse.border_mode_amplitude.sel(mode=n)
+                g_2h = (a_2h / a_2h.values[0]).sel(time=common).values
+                g_extrapolated = g_h + (g_h - g_2h) / 3.0
+                g_lin = lin.relative_growth.sel(mode=n).interp(time=common).values
+                row["richardson_h_and_2h_max_rel_error"] = float(np.max(np.abs(g_extrapolated / g_lin - 1.0)))
+                row["coarse_2h_max_rel_error"] = float(np.max(np.abs(g_2h / g_lin - 1.0)))
             half = run_2d(cache, name, changes, n, 0.0025, h, t_run, cached_only) if n in linearity else None
             if half is not None:
                 common = np.intersect1d(half.time.values[half.time.values <= 0.8 * T + 1e-9], t[window])
