@@ -324,10 +324,13 @@ def figure(
 
     from woundflow.plots.style import sequence_colors
 
-    present = [c for c in cases if any(cache.glob(f"{c[1]}_*n*_eps0.005_{mesh_tag(resolution)}_t*.nc"))]
+    def tag_of(changes: dict) -> str:
+        return "-".join(f"{k}={v}" for k, v in sorted(changes.items())) or "paper"
+
+    present = [c for c in cases if any(cache.glob(f"{c[1]}_{tag_of(c[2])}_n*_eps0.005_h*{mesh_tag(0)[2:]}_t*.nc"))]
     fig, axes = plt.subplots(1, len(present), figsize=(3.6 * len(present), 3.3), layout="constrained", squeeze=False)
     for ax, (label, name, changes) in zip(axes[0], present, strict=True):
-        tag = "-".join(f"{k}={v}" for k, v in sorted(changes.items())) or "paper"
+        tag = tag_of(changes)
         lin = border_modes(wf.preset(name, **changes), modes, fields=False)
         for color, n in zip(sequence_colors(len(modes)), modes, strict=True):
             h = (mode_resolution or {}).get(n, resolution)
@@ -347,7 +350,7 @@ def figure(
         ax.set_title(label, fontsize=8)
         ax.set_xlabel("time (h)")
         ax.set_ylabel("(A_n / R) / (A_n / R)(0)")
-        ax.legend(fontsize=6, title=f"lines: linear; dots: 2D ({MESHING['meshing']} mesh)", title_fontsize=6)
+        ax.legend(fontsize=6, title=f"lines: linear; dots: 2D ({mesh_tag(0)[3:] or 'triangle'} mesh)", title_fontsize=6)
     fig.savefig(out, dpi=150)
     print(f"figure -> {out}", flush=True)
 
