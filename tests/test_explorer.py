@@ -8,6 +8,7 @@ import json
 import math
 import os
 import re
+import signal
 import tomllib
 
 import numpy as np
@@ -290,6 +291,13 @@ def test_a_newer_change_kills_the_forked_controlled_run_at_once(monkeypatch):
         assert page._job is None
         _poll(lambda: runs.children() == [], 2.0)
         assert delivered == []  # nothing of the killed run reaches the page
+        # the zygote itself dies (it never should): the page says so instead of waiting forever
+        page._settle()
+        _poll(lambda: len(runs.children()) == 1, 60.0)
+        os.killpg(runs.process.pid, signal.SIGKILL)
+        _poll(lambda: len(delivered) == 1, 10.0)
+        delivered[0]()
+        assert "the controlled-run process stopped (exit status -9)" in page.message.text
     finally:
         runs.close()
     assert runs.process.poll() is not None  # the zygote is gone with the page's server

@@ -41,8 +41,8 @@ __all__ = ["ControlledRuns", "shared", "AVAILABLE"]
 #: Forked workers need ``os.fork`` (POSIX); elsewhere the page computes in a thread.
 AVAILABLE = hasattr(os, "fork") and sys.platform != "win32"
 
-#: The job number of the zygote's "warmed up" message (jobs count from 1).
-_READY = 0
+#: The job numbers of the zygote's "warmed up" and "failed" messages (jobs count from 1).
+_READY, _FAILED = 0, -1
 _SINGLE_THREADED = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
@@ -75,7 +75,11 @@ class ControlledRuns:
             ],
             pass_fds=(to_zygote_r, from_zygote_w),
             env=env,
+            # not the server's own streams: a test or a terminal reading them to their end does not wait
+            # for it; what goes wrong in it comes back through the pipe (see _main)
             stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
             close_fds=True,
             # its own process group: no Ctrl-C of the terminal reaches it, close() kills it with its children
             start_new_session=True,
@@ -142,23 +146,38 @@ class ControlledRuns:
         self.process.wait(5)
 
     def _read(self) -> None:
+        failure = None
         while True:
             try:
                 job, run, error = pickle.loads(self._recv_conn.recv_bytes())
             except (EOFError, OSError):
-                return
+                break
             if job == _READY:
                 self._ready.set()
+                continue
+            if job == _FAILED:
+                failure = error
                 continue
             with self._lock:
                 done = self._waiting.pop(job, None)
             if done is not None:
-                try:
-                    done(run, error)
-                except Exception:  # e.g. the page's session has closed: the other pages' results still come
-                    import logging
+                _deliver(done, run, error)
+        # the zygote is gone: the runs still waiting get a message (the next submit starts a new zygote)
+        self.process.wait()
+        with self._lock:
+            waiting, self._waiting = list(self._waiting.values()), {}
+        why = failure or f"exit status {self.process.returncode}"
+        for done in waiting:
+            _deliver(done, None, f"the controlled-run process stopped ({why})")
 
-                    logging.getLogger(__name__).exception("explorer: a controlled run's result was not delivered")
+
+def _deliver(done: Callable[[Any, str | None], None], run: Any, error: str | None) -> None:
+    try:
+        done(run, error)
+    except Exception:  # e.g. the page's session has closed: the other pages' results still come
+        import logging
+
+        logging.getLogger(__name__).exception("explorer: a controlled run's result was not delivered")
 
 
 _shared: ControlledRuns | None = None
@@ -264,10 +283,30 @@ def _serve(read_fd: int, write_fd: int, warm_up: bool = True) -> None:
                 try:
                     payload = cast(Connection, ready).recv_bytes()
                 except (EOFError, OSError):
-                    payload = pickle.dumps((job, None, "the controlled run's process died"))
+                    payload = pickle.dumps((job, None, "the controlled run's child process died"))
                 reap(ready)
                 server_out.send_bytes(payload)
 
 
+def _main(argv: list[str]) -> None:
+    """The zygote's entry point; its children die with it, whatever stops it."""
+    write_fd = int(argv[1])
+    try:
+        _serve(int(argv[0]), write_fd, argv[2] != "0")
+    except (BrokenPipeError, EOFError):  # the server died without closing the pipes
+        pass
+    except BaseException:  # a bug: its traceback to the server (this process has no stderr)
+        import traceback
+        from multiprocessing.connection import Connection
+
+        try:
+            Connection(write_fd, readable=False).send_bytes(pickle.dumps((_FAILED, None, traceback.format_exc())))
+        except OSError:
+            pass
+    finally:
+        if os.getpgid(0) == os.getpid():  # its own process group (ControlledRuns starts it so): with the children
+            os.killpg(0, signal.SIGKILL)
+
+
 if __name__ == "__main__":
-    _serve(int(sys.argv[1]), int(sys.argv[2]), sys.argv[3] != "0")
+    _main(sys.argv[1:])
