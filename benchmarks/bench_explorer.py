@@ -280,6 +280,62 @@ def server_side(repeat: int, observations, legacy: bool) -> None:
         print(f"old/new live redraw (median ratios): {', '.join(f'{r:.2f}' for r in ratios)}")
 
 
+def during_controlled(trials: int, observations) -> None:
+    """The live redraw of a change made while the previous change's controlled run computes.
+
+    In this process, without a browser: a page with its background controlled runs (a forked
+    process, or a thread as in main at cf781a9) starts the controlled run of one slider position,
+    and ``delay`` later the slider moves; timed is that change and its live redraw (what the
+    debounce timeout runs), against the same change and redraw with no controlled run under way.
+    The delays spread over the run (its first mesh pair, the refinement reruns, the error E).
+    """
+    import threading
+
+    from bokeh.document import Document
+
+    print(f"\nlive redraw of a change made during a controlled run, control-fiber with data, {trials} changes (ms):")
+    delays = np.linspace(0.05, 0.6, trials)
+    results = {}
+    for where in ("alone", "process", "thread"):
+        page = ExplorerPage(
+            Document(), "control-fiber", observations, controlled_in="thread" if where == "thread" else "process"
+        )
+        page.doc.add_next_tick_callback = lambda callback: None  # no server session: results are not drawn
+        times, lags = [], []
+        for i, delay in enumerate(delays):
+            _set(page, 0.029 if i % 2 else 0.031)
+            page.doc.remove_timeout_callback(page.pending)
+            page.pending = None
+            page.redraw(interactive=True)
+            if where != "alone":
+                page._settle()  # the rest timeout: the controlled run of 0.029 / 0.031 starts
+            time.sleep(delay)
+            start = time.perf_counter()
+            _set(page, 0.030)  # the newer change: kills the child / flags the thread
+            page.doc.remove_timeout_callback(page.pending)
+            page.pending = None
+            page.redraw(interactive=True)  # the live redraw the debounce timeout would run
+            times.append(time.perf_counter() - start)
+            for thread in threading.enumerate():  # how long the superseded thread ran on
+                if thread.name == "woundflow-explorer-controlled":
+                    thread.join()
+                    lags.append(time.perf_counter() - start)
+        results[where] = 1000 * np.array(times)
+        ran_on = (
+            f"; the superseded thread ran on for {_cell(1000 * np.array(lags))} ms after the change" if lags else ""
+        )
+        print(f"  {where:<8} change + live redraw, median/max {_cell(results[where])}{ran_on}", flush=True)
+    for where in ("process", "thread"):
+        print(
+            f"  {where}/alone: median {np.median(results[where]) / np.median(results['alone']):.2f}x, "
+            f"max {results[where].max() / results['alone'].max():.2f}x"
+        )
+    print(
+        f"  thread/process: median {np.median(results['thread']) / np.median(results['process']):.2f}x, "
+        f"max {results['thread'].max() / results['process'].max():.2f}x"
+    )
+
+
 def _set(page, beta: float) -> None:
     page.sliders["beta"].value = beta
 
@@ -441,6 +497,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--presses", type=int, default=20)
+    parser.add_argument("--trials", type=int, default=12, help="Changes made during a controlled run, per path.")
     parser.add_argument("--chromium", default="/usr/bin/chromium")
     parser.add_argument("--no-server-side", action="store_true", help="Only the browser measurement.")
     parser.add_argument("--no-legacy", action="store_true", help="Without the old code path (3f963dd) end to end.")
@@ -483,6 +540,7 @@ def main() -> None:
                 f"max {during_old.max() / during_new.max():.2f}x (load average now {os.getloadavg()[0]:.1f})"
             )
         if not args.no_server_side:
+            during_controlled(args.trials, observations)
             server_side(args.repeat, observations, legacy=not args.no_legacy)
     print(f"\nload average after: {os.getloadavg()}")
 

@@ -268,7 +268,16 @@ def _poll(condition, timeout: float) -> float:
     return time.perf_counter() - started
 
 
-def test_a_newer_change_kills_the_forked_controlled_run_at_once(monkeypatch):
+def _process_state(pid: int) -> str:
+    """The state letter of a process in Linux's /proc (R running, T stopped, Z zombie), '-' if gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as file:
+            return file.read().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return "-"
+
+
+def test_a_newer_change_stops_the_forked_controlled_run_at_once(monkeypatch):
     # What is drawn in the end (the forked run of the last values, equal to wf.simulate's):
     # test_explorer_browser.py::test_a_press_during_a_controlled_run_..., with a real server.
     from woundflow.explorer import worker
@@ -287,9 +296,11 @@ def test_a_newer_change_kills_the_forked_controlled_run_at_once(monkeypatch):
         page._settle()
         assert page._job is not None
         _poll(lambda: len(runs.children()) == 1, 60.0)
+        (child,) = runs.children()
         page.sliders["gamma"].value = 0.02  # a newer change
         assert page._job is None
-        _poll(lambda: runs.children() == [], 2.0)
+        _poll(lambda: _process_state(child) in "TtZX-", 1.0)  # stopped at once (then killed)
+        _poll(lambda: runs.children() == [], 5.0)  # and gone within about a second
         assert delivered == []  # nothing of the killed run reaches the page
         # the zygote itself dies (it never should): the page says so instead of waiting forever
         page._settle()

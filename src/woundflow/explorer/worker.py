@@ -6,8 +6,8 @@ the server it had two costs for a press made while it computed: it held the inte
 half the time, so the live redraw took twice as long, and it could stop only at its next
 progress report, which the error control's reruns do not make (they report only times beyond
 the furthest reported), so it ran on for up to 1.3 s after the press. Here it runs in a
-process of its own and a newer press kills it (``SIGKILL``): it stops at once, wherever it is,
-and never shares the server's interpreter.
+process of its own and a newer press stops it (``SIGSTOP``, then ``SIGKILL``): it stops at
+once, wherever it is, and never shares the server's interpreter.
 
 A fresh interpreter takes seconds of CPU to import woundflow and load its compiled kernels,
 too much to pay for every killed run. So one *zygote* process, started once per server
@@ -18,10 +18,13 @@ jobs and forks), so the fork is safe; the children's results come back through t
 the only writer on the pipe to the server, so that a killed child never leaves half a
 message there.
 
-Protocol (pickled tuples over two pipes): server to zygote ``("run", job, compute's
-arguments)`` and ``("cancel", job)``; zygote to server ``(0, None, None)`` once warmed up, then
-``(job, run, None)``, or ``(job, None, error text)`` when the child died or raised (a bug:
-compute keeps parameter and solver errors as the run's message).
+Protocol (two pipes): server to zygote, pickled ``("run", job, compute's arguments)`` and
+``("cancel", job)``; zygote to server, the job's number (8 bytes) then the pickled ``(run,
+None)``, or ``(None, error text)`` when the child died or raised (a bug: compute keeps
+parameter and solver errors as the run's message); job 0 says the zygote has warmed up, job -1
+carries the zygote's own traceback. A cancelled job's result, if it was already on its way, is
+dropped unread. A cancelled child is stopped at once (``SIGSTOP``) and killed a little later
+(see :func:`_serve`).
 """
 
 from __future__ import annotations
@@ -43,6 +46,8 @@ AVAILABLE = hasattr(os, "fork") and sys.platform != "win32"
 
 #: The job numbers of the zygote's "warmed up" and "failed" messages (jobs count from 1).
 _READY, _FAILED = 0, -1
+#: Bytes of the job number that heads every message from the zygote.
+_HEADER = 8
 _SINGLE_THREADED = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 
 
@@ -149,18 +154,21 @@ class ControlledRuns:
         failure = None
         while True:
             try:
-                job, run, error = pickle.loads(self._recv_conn.recv_bytes())
+                message = self._recv_conn.recv_bytes()
             except (EOFError, OSError):
                 break
+            job = int.from_bytes(message[:_HEADER], "little", signed=True)
             if job == _READY:
                 self._ready.set()
                 continue
-            if job == _FAILED:
-                failure = error
-                continue
             with self._lock:
                 done = self._waiting.pop(job, None)
-            if done is not None:
+            if done is None and job != _FAILED:  # cancelled: not even unpickled (30 ms for a big run)
+                continue
+            run, error = pickle.loads(message[_HEADER:])
+            if job == _FAILED:
+                failure = error
+            elif done is not None:
                 _deliver(done, run, error)
         # the zygote is gone: the runs still waiting get a message (the next submit starts a new zygote)
         self.process.wait()
@@ -216,17 +224,17 @@ def _warm_up() -> None:
     model.compute(values, model.DEFAULT_T_END, observations, n_cells=model.INTERACTIVE_CELLS)
 
 
-def _child(conn, job: int, args: tuple, kwargs: dict) -> None:
-    """A forked child: compute, send the result to the zygote, exit without cleanup."""
+def _child(conn, args: tuple, kwargs: dict) -> None:
+    """A forked child: compute, send the pickled ``(run, error)`` to the zygote, exit without cleanup."""
     try:
         from woundflow.explorer import model
 
-        message: tuple[int, Any, str | None]
+        result: tuple[Any, str | None]
         try:
-            message = (job, model.compute(*args, **kwargs), None)
+            result = (model.compute(*args, **kwargs), None)
         except BaseException as exc:  # a bug, not a bad parameter: say so in the page
-            message = (job, None, f"{type(exc).__name__}: {exc}")
-        conn.send_bytes(pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL))
+            result = (None, f"{type(exc).__name__}: {exc}")
+        conn.send_bytes(pickle.dumps(result, protocol=pickle.HIGHEST_PROTOCOL))
     finally:
         os._exit(0)
 
@@ -242,25 +250,39 @@ def _serve(read_fd: int, write_fd: int, warm_up: bool = True) -> None:
         _warm_up()
     gc.collect()
     gc.freeze()  # the warm objects stay shared with the children (no copy-on-write of their headers)
-    server_out.send_bytes(pickle.dumps((_READY, None, None)))
+    server_out.send_bytes(_message(_READY, None, None))
     children: dict[Any, tuple[int, int]] = {}  # child's connection -> (job, pid)
     by_job: dict[int, Any] = {}
+    stopped: list[int] = []  # cancelled children, stopped; killed once nothing else waits (see below)
 
-    def reap(conn) -> None:
+    def forget(conn) -> int:
         job, pid = children.pop(conn)
         by_job.pop(job, None)
         conn.close()
-        os.waitpid(pid, 0)
+        return pid
+
+    def kill_stopped() -> None:
+        for pid in stopped:
+            os.kill(pid, signal.SIGKILL)
+        for pid in stopped:
+            os.waitpid(pid, 0)
+        stopped.clear()
 
     while True:
-        for ready in wait([server_in, *children]):
+        # A cancelled child gets SIGSTOP, which halts it within milliseconds; SIGKILL's teardown of
+        # its address space (a fork of this 300 MB process) costs a core for 20 to 90 ms, so it waits
+        # until the next run has started or a second passed without a message: not while the page
+        # redraws for the change that cancelled it.
+        ready_list = wait([server_in, *children], timeout=1.0 if stopped else None)
+        if not ready_list:
+            kill_stopped()
+        for ready in ready_list:
             if ready is server_in:
                 try:
                     message = server_in.recv()
                 except (EOFError, OSError):  # the server is gone
-                    for conn in list(children):
-                        os.kill(children[conn][1], signal.SIGKILL)
-                        reap(conn)
+                    stopped.extend(forget(conn) for conn in list(children))
+                    kill_stopped()
                     return
                 if message[0] == "run":
                     _, job, args, kwargs = message
@@ -270,22 +292,32 @@ def _serve(read_fd: int, write_fd: int, warm_up: bool = True) -> None:
                         mine.close()
                         server_in.close()
                         server_out.close()
-                        _child(theirs, job, args, kwargs)
+                        _child(theirs, args, kwargs)
                     theirs.close()
                     children[mine] = (job, pid)
                     by_job[job] = mine
+                    kill_stopped()
                 elif message[0] == "cancel" and message[1] in by_job:
-                    conn = by_job[message[1]]
-                    os.kill(children[conn][1], signal.SIGKILL)
-                    reap(conn)
+                    pid = forget(by_job[message[1]])
+                    os.kill(pid, signal.SIGSTOP)
+                    stopped.append(pid)
             elif ready in children:
                 job = children[ready][0]
                 try:
                     payload = cast(Connection, ready).recv_bytes()
                 except (EOFError, OSError):
-                    payload = pickle.dumps((job, None, "the controlled run's child process died"))
-                reap(ready)
-                server_out.send_bytes(payload)
+                    payload = pickle.dumps((None, "the controlled run's child process died"))
+                os.waitpid(forget(ready), 0)
+                server_out.send_bytes(_header(job) + payload)
+
+
+def _header(job: int) -> bytes:
+    return job.to_bytes(_HEADER, "little", signed=True)
+
+
+def _message(job: int, run: Any, error: str | None) -> bytes:
+    """What the zygote sends the server: the job's number, then the pickled ``(run, error)``."""
+    return _header(job) + pickle.dumps((run, error), protocol=pickle.HIGHEST_PROTOCOL)
 
 
 def _main(argv: list[str]) -> None:
@@ -300,7 +332,7 @@ def _main(argv: list[str]) -> None:
         from multiprocessing.connection import Connection
 
         try:
-            Connection(write_fd, readable=False).send_bytes(pickle.dumps((_FAILED, None, traceback.format_exc())))
+            Connection(write_fd, readable=False).send_bytes(_message(_FAILED, None, traceback.format_exc()))
         except OSError:
             pass
     finally:
