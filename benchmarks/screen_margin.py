@@ -8,11 +8,18 @@ For each sampled point: the controlled run (the fit's default mesh) and the scre
 "worst" points (stiff fibers k_H 0.6 to 0.7, eta 70 to 100, little fluidity: the points the
 controlled mesh refines most) and fast closers (closure inside the window).
 
-    python benchmarks/screen_margin.py run --points 800 --workers 2 --out /work/notes/prune-cache/margin
-    python benchmarks/screen_margin.py report --out /work/notes/prune-cache/margin
+    python benchmarks/screen_margin.py run --points 800 --soft 600 --workers 2 --out /work/notes/prune-cache/margin
+    python benchmarks/screen_margin.py report --out /work/notes/prune-cache/margin [--write FILE.json]
 
-``run`` resumes: each chunk of points is one .npz file. ``report`` prints the per-hour envelope
-(the table to paste into ``screening.DELTA``) and the worst points.
+``run`` resumes: each chunk of points is one .npz file (``chunk-NNNN``: the box sample, ``soft-NNNN``:
+the soft-fiber sample). ``report`` prints the per-hour envelope and the worst points, per fiber class
+(:data:`woundflow.fitting.screening.K_H_EDGES`: the table of a class is the envelope over the sampled
+points of that class only), and ``--write`` writes ``screen_margins.json``.
+
+Why per class: the two meshes' velocities differ by up to 19 um/h near the closure on hoop-dominant
+fibers (k_H > 0.5, a front boundary layer), and by less than 0.3 um/h with k_H <= 0.5 (margin7 on
+808 points: docs/sweeps.md). One table for both made the screening blind near the closure for the
+whole grid.
 """
 
 from __future__ import annotations
@@ -25,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-CELLS = (16, 32, 64)  # 64: the second screening stage, measured by ``extend`` from the stored controlled runs
+CELLS = (32, 64)  # the screening stages (margin7 and before also measured 16 cells, unused)
 CHUNK = 20
 
 
@@ -51,6 +58,37 @@ def sample(n: int, seed: int = 0) -> list[dict]:
             )
         elif kind == 2:  # fast closers
             p.update(gamma=float(rng.uniform(0.028, 0.036)), beta=float(rng.uniform(0.03, 0.05)))
+        out.append(p)
+    return out
+
+
+def sample_soft(n: int, seed: int = 1) -> list[dict]:
+    """The soft-fiber class (k_H <= 0.5) on its own: its corners, then random points, a quarter each
+    uniform, on the class's edge k_H = 0.5, fast closers, and stiff (eta 70 to 100) little-fluid ones."""
+    from woundflow.fitting.screening import K_H_EDGES, MARGIN_DOMAIN
+
+    edge = K_H_EDGES[0]
+    out = [
+        {"beta": beta, "zeta": 0.0, "eta": 100.0, "k_h": k_h, "gamma": gamma}
+        for beta in (0.0, 0.05)
+        for gamma in (0.012, 0.036)
+        for k_h in (edge, 0.4)
+    ]
+    rng = np.random.default_rng(seed)
+    low = MARGIN_DOMAIN["k_h"][0]
+    for i in range(n):
+        p = {name: float(rng.uniform(*box)) for name, box in MARGIN_DOMAIN.items()}
+        p["k_h"] = float(rng.uniform(low, edge))
+        kind = i % 4
+        if kind == 1:  # on the edge of the class
+            p.update(k_h=edge, eta=float(rng.uniform(50, 100)))
+        elif kind == 2:  # fast closers
+            p.update(gamma=float(rng.uniform(0.028, 0.036)), beta=float(rng.uniform(0.03, 0.05)))
+        elif kind == 3:  # stiff, little fluidity, near the edge
+            p.update(
+                k_h=float(rng.uniform(edge - 0.05, edge)), eta=float(rng.uniform(70, 100)),
+                zeta=float(rng.uniform(0, 0.01)), beta=float(rng.uniform(0, 0.01)),
+            )  # fmt: skip
         out.append(p)
     return out
 
@@ -105,6 +143,7 @@ def main() -> None:
     parser.add_argument("action", choices=["run", "extend", "report"])
     parser.add_argument("--cells", type=int, default=64, help="extend: the screening mesh to add")
     parser.add_argument("--points", type=int, default=800)
+    parser.add_argument("--soft", type=int, default=0, help="points of the soft-fiber sample (sample_soft)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--hours", type=int, default=36)
     parser.add_argument("--out", type=Path, required=True)
@@ -113,26 +152,29 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     points = sample(args.points)
     chunks = [points[i : i + CHUNK] for i in range(0, len(points), CHUNK)]
+    soft = sample_soft(args.soft) if args.soft else []
+    named = [(f"chunk-{i:04d}", c) for i, c in enumerate(chunks)]
+    named += [(f"soft-{i:04d}", soft[i : i + CHUNK]) for i in range(0, len(soft), CHUNK)]
     if args.action == "run":
-        todo = [i for i in range(len(chunks)) if not (args.out / f"chunk-{i:04d}.npz").exists()]
+        todo = [(name, c) for name, c in named if not (args.out / f"{name}.npz").exists()]
         with ProcessPoolExecutor(args.workers) as pool:
-            futures = {i: pool.submit(measure, chunks[i], args.hours) for i in todo}
-            for i, future in futures.items():
+            futures = {name: (c, pool.submit(measure, c, args.hours)) for name, c in todo}
+            for name, (c, future) in futures.items():
                 np.savez(
-                    args.out / f"chunk-{i:04d}.npz",
+                    args.out / f"{name}.npz",
                     **future.result(),
-                    points=np.array([[p[k] for k in ("beta", "zeta", "eta", "k_h", "gamma")] for p in chunks[i]]),
+                    points=np.array([[p[k] for k in ("beta", "zeta", "eta", "k_h", "gamma")] for p in c]),
                 )
-                print(f"chunk {i} done, load {os.getloadavg()[0]:.1f}", flush=True)
+                print(f"{name} done, load {os.getloadavg()[0]:.1f}", flush=True)
         return
     if args.action == "extend":  # another screening mesh against the stored controlled runs
-        todo = [i for i in range(len(chunks)) if f"u{args.cells}" not in np.load(args.out / f"chunk-{i:04d}.npz")]
+        todo = [(name, c) for name, c in named if f"u{args.cells}" not in np.load(args.out / f"{name}.npz")]
         with ProcessPoolExecutor(args.workers) as pool:
-            futures = {i: pool.submit(extend, chunks[i], args.out / f"chunk-{i:04d}.npz", args.cells) for i in todo}
-            for i, future in futures.items():
-                stored = dict(np.load(args.out / f"chunk-{i:04d}.npz"))
-                np.savez(args.out / f"chunk-{i:04d}.npz", **stored, **future.result())
-                print(f"chunk {i} extended, load {os.getloadavg()[0]:.1f}", flush=True)
+            futures = {name: pool.submit(extend, c, args.out / f"{name}.npz", args.cells) for name, c in todo}
+            for name, future in futures.items():
+                stored = dict(np.load(args.out / f"{name}.npz"))
+                np.savez(args.out / f"{name}.npz", **stored, **future.result())
+                print(f"{name} extended, load {os.getloadavg()[0]:.1f}", flush=True)
         return
     report(args.out, args.write)
 
@@ -204,58 +246,68 @@ def _ceil3(value: float) -> float:
 
 
 def report(out: Path, write: Path | None = None) -> None:
-    from woundflow.fitting.screening import N_BINS, R_BIN, SCREEN_STAGES
+    from woundflow.fitting.screening import K_H_EDGES, N_BINS, R_BIN, SCREEN_STAGES, k_h_class
 
-    files = sorted(out.glob("chunk-*.npz"))
-    data = {key: np.concatenate([np.load(f)[key] for f in files]) for key in np.load(files[0]).files}
+    files = sorted(out.glob("chunk-*.npz")) + sorted(out.glob("soft-*.npz"))
+    keys = set.intersection(*(set(np.load(f).files) for f in files))
+    data = {key: np.concatenate([np.load(f)[key] for f in files]) for key in keys}
     ok = np.isfinite(data["speed"][:, 0])
     print(
-        f"{len(ok)} points measured, {int((~ok).sum())} controlled runs failed (left out: a failed point fails in "
-        f"both searches); closing within the window: {int(np.isfinite(data['closure'][ok]).sum())}"
+        f"{len(ok)} points measured ({len(files)} files), {int((~ok).sum())} controlled runs failed (left out: a "
+        "failed point fails in both searches); closing within the window: "
+        f"{int(np.isfinite(data['closure'][ok]).sum())}"
     )
     print(
         "largest |u| (um/h) per hour:", np.array2string(data["speed"][ok].max(axis=0), precision=1, max_line_width=200)
     )
-    tables = {}
+    classes = np.array([k_h_class(k) for k in data["points"][:, 3]])
+    tables: dict[int, list[np.ndarray]] = {}
+    counts = {}
     for cells in CELLS:
         if f"du{cells}" not in data:
             continue
-        du, R = data[f"du{cells}"][ok], data[f"R{cells}"][ok]
-        failed = np.isinf(du).any(axis=1)
-        du, R = du[~failed], R[~failed]
-        table, count = envelope(du, R)
-        if "u" in data:  # per position too: the velocities of the front layers differ most
-            tables[cells] = envelope(by_position(np.abs(data["u"][ok][~failed] - data[f"u{cells}"][ok][~failed])), R)[0]
-            print("  by position (um from r0, bins of 50 um), at R / r0 in [0.5, 0.6), hours 0, 4, 8, 12, 24:")
-            for h in (0, 4, 8, 12, 24):
-                print(f"  {h:>2} h: " + " ".join(f"{v:6.3g}" for v in tables[cells][h, 5]))
-        else:
-            tables[cells] = table[:, :, None]
-        print(f"\n{cells} cells: {int(failed.sum())} screening runs failed; max |du| per hour (any state):")
-        print("  ", np.array2string(du.max(axis=0), precision=3, max_line_width=200))
-        print(f"  table (rows: hour; columns: R / r0 bins of {R_BIN} from 0 (closed) to 1), counts in brackets:")
-        for h in range(table.shape[0]):
-            print(f"  {h:>2} h: " + " ".join(f"{table[h, b]:7.3g}[{count[h, b]:>3}]" for b in range(N_BINS)))
-        worst = np.argsort(du.max(axis=1))[-3:][::-1]
-        pts = data["points"][ok][~failed]
-        for w in worst:
-            h = int(np.argmax(du[w]))
-            print(
-                f"  worst: {np.round(pts[w], 4)} max |du| {du[w].max():.3g} at {h} h (R/r0 {R[w, h]:.2f}), "
-                f"controlled closure {data['closure'][ok][~failed][w]:.3g} h"
-            )
+        tables[cells] = []
+        for klass in range(len(K_H_EDGES) + 1):
+            here = ok & (classes == klass)
+            du, R = data[f"du{cells}"][here], data[f"R{cells}"][here]
+            failed = np.isinf(du).any(axis=1)
+            du, R = du[~failed], R[~failed]
+            counts[klass] = int(len(du))
+            table, count = envelope(du, R)
+            by_x = envelope(by_position(np.abs(data["u"][here][~failed] - data[f"u{cells}"][here][~failed])), R)[0]
+            tables[cells].append(by_x)
+            print(f"\n{cells} cells, fiber class {klass} ({len(du)} points, {int(failed.sum())} screening failed):")
+            print("  max |du| per hour (any state):", np.array2string(du.max(axis=0), precision=3, max_line_width=200))
+            print("  by position (um from r0, bins of 50 um), at R / r0 in [0.1, 0.125), hours 8, 12, 24:")
+            for h in (8, 12, 24):
+                print(f"  {h:>2} h: " + " ".join(f"{v:6.3g}" for v in by_x[h, 4]))
+            print(f"  table (rows: hour; columns: R / r0 bins of {R_BIN} from 0 (closed) to 1), counts in brackets:")
+            for h in range(0, table.shape[0], 4):
+                print(f"  {h:>2} h: " + " ".join(f"{table[h, b]:6.3g}[{count[h, b]:>3}]" for b in range(0, N_BINS, 2)))
+            worst = np.argsort(du.max(axis=1))[-3:][::-1]
+            pts = data["points"][here][~failed]
+            for w in worst:
+                h = int(np.argmax(du[w]))
+                print(
+                    f"  worst: {np.round(pts[w], 4)} max |du| {du[w].max():.3g} at {h} h (R/r0 {R[w, h]:.2f}), "
+                    f"controlled closure {data['closure'][here][~failed][w]:.3g} h"
+                )
     if write is not None:  # inf (no sampled run in that state) as null
         import json
 
         document = {
             "about": "Measured screening margins (benchmarks/screen_margin.py report --write; do not edit): "
-            "largest |u_controlled - u_screen| (um/h) by [hour][R / r0 bin][X - r0 bin], see "
+            "largest |u_controlled - u_screen| (um/h) by [fiber class][hour][R / r0 bin][X - r0 bin], see "
             "woundflow.fitting.screening.DELTA",
-            "points": int(ok.sum()),
+            "points": [counts[k] for k in sorted(counts)],
             "hours": int(data["speed"].shape[1] - 1),
+            "k_h_edges": list(K_H_EDGES),
             "tables": {
-                str(cells): [[[None if np.isinf(v) else _ceil3(v) for v in row] for row in hour] for hour in t]
-                for cells, t in tables.items()
+                str(cells): [
+                    [[[None if np.isinf(v) else _ceil3(v) for v in row] for row in hour] for hour in t]
+                    for t in per_class
+                ]
+                for cells, per_class in tables.items()
                 if cells in SCREEN_STAGES
             },
         }

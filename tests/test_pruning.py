@@ -368,6 +368,30 @@ def test_points_outside_the_measured_margin_are_not_screened(controlled):
     assert math.isfinite(outside["error"]) and math.isnan(outside["pruned_at"])
 
 
+def test_a_point_takes_the_margin_measured_on_its_fiber_class(controlled_objective):
+    """The margin tables are measured per fiber class (k_H <= 0.5, k_H > 0.5): a point's screening bound uses
+    its own class's table, and near the closure the hoop-dominant fibers' discrepancy is far above the others'."""
+    from woundflow.fitting import screening
+    from woundflow.fitting.pruning import BoundedLayerError
+
+    assert screening.K_H_EDGES == (0.5,)
+    assert all(len(screening.DELTA[cells]) == 2 for cells in screening.SCREEN_STAGES)
+    assert [screening.k_h_class(k) for k in (0.3, 0.5, 0.5 + 1e-9, 0.7)] == [0, 0, 1, 1]
+    function = BoundedLayerError(controlled_objective, mode="screen")
+    times = controlled_objective.observations.times
+    hours = np.ceil(times - 1e-9).astype(int)
+    for k_h, klass in ((0.4, 0), (0.6, 1)):
+        p = wf.preset("control-fiber", k_h=k_h)
+        screen = function._screen(p, 32)
+        assert screen is not None and screen.klass == klass
+        expected = screening.margin_deltas(controlled_objective._blocks, hours, function._points(p), p.r0, 32, klass)
+        np.testing.assert_array_equal(screen.deltas, expected)
+    soft, stiff = (np.array(screening.DELTA[32][klass]) for klass in (0, 1))
+    near = slice(4, 12)  # R / r0 in [0.1, 0.3), the front layers, by 20 h
+    assert np.nanmax(np.where(np.isinf(soft), np.nan, soft)[:21, near, :4]) < 1.0
+    assert np.nanmax(np.where(np.isinf(stiff), np.nan, stiff)[:21, near, :4]) > 5.0
+
+
 def test_compiled_screening_run_equals_the_stepper_driven_one(controlled_objective):
     """screen_kernel.screen_run steps the same kernel to the same data times as ScreenBound.trace
     (LagrangianStepper): the same prefix is used and the bound agrees to rounding, pruned or not."""

@@ -60,9 +60,11 @@ from woundflow.errors import ParameterError, SolverError
 from woundflow.fitting.objective import LayerObjective
 from woundflow.fitting.screening import (
     DELTA,
+    K_H_EDGES,
     SAFETY,
     SCREEN_STAGES,
     ScreenBound,
+    k_h_class,
     screen_bound_valid,
 )
 from woundflow.params import Params
@@ -153,9 +155,12 @@ class BoundedLayerError:
         if not screen_bound_valid(p, self._points(p), objective.n_cells, objective.tol):
             return None
         bounds = self.__dict__.setdefault("_bounds", {})
-        if cells not in bounds:
-            bounds[cells] = ScreenBound(objective._blocks, self._times(), self._points(p), p.r0, cells, self.safety)
-        return bounds[cells] if bounds[cells].usable else None
+        key = (cells, k_h_class(p.k_h))
+        if key not in bounds:
+            bounds[key] = ScreenBound(
+                objective._blocks, self._times(), self._points(p), p.r0, cells, self.safety, key[1]
+            )
+        return bounds[key] if bounds[key].usable else None
 
     def _audit(self, params: dict[str, float], p: Params, screens: list[ScreenBound]) -> dict[str, float]:
         """The exact record, plus the largest ratio, over the screening stages and the observations passed, of
@@ -185,7 +190,9 @@ class BoundedLayerError:
                 mode=self.mode,
                 safety=self.safety,
                 stages=list(SCREEN_STAGES),
-                margin=hashlib.sha1(repr([DELTA.get(cells) for cells in SCREEN_STAGES]).encode()).hexdigest()[:12],
+                margin=hashlib.sha1(
+                    repr([K_H_EDGES, *(DELTA.get(cells) for cells in SCREEN_STAGES)]).encode()
+                ).hexdigest()[:12],
             )
         return spec
 

@@ -26,7 +26,8 @@ observation outside the measured states (delta = inf) adds nothing either.
 delta(t) is *measured* (``benchmarks/screen_margin.py``): the largest |u - u'| over the whole
 tissue [r0, r_out] at every hour up to :data:`MARGIN_HOURS` h, over random and extreme
 points of the four paper grids' parameter box (:data:`MARGIN_DOMAIN`), made non-decreasing in t,
-times a safety factor :data:`SAFETY`. Outside that box, for other fixed parameters (r0, r_out,
+times a safety factor :data:`SAFETY`; one table per fiber class (:data:`K_H_EDGES`), each the
+envelope over the sampled points of that class only: a point takes its class's table. Outside that box, for other fixed parameters (r0, r_out,
 mu, a border tension, tension-only fibers) or solver options, no bound is claimed
 (:func:`screen_bound_valid` is False) and nothing is screened: the search stays exact, it just
 does not prune. A pruned search audits the margin at its end (:mod:`woundflow.fitting.pruning`):
@@ -68,6 +69,8 @@ __all__ = [
     "margin_deltas",
     "position_windows",
     "ScreenBound",
+    "K_H_EDGES",
+    "k_h_class",
     "R_BIN",
     "N_BINS",
     "X_BIN",
@@ -102,18 +105,28 @@ MARGIN_FIXED: dict[str, Any] = {
 }
 #: The discrepancy was measured on [r0, r0 + MARGIN_REACH] (um); layers' model points must lie there.
 MARGIN_REACH = 850.0
+#: Fiber classes of the margin: a point with k_H <= K_H_EDGES[0] (radial or isotropic fibers) takes the table
+#: measured on the sampled points of that class, one with k_H above it (hoop-dominant fibers) the other one.
+#: The two meshes differ by up to 19 um/h near the closure on hoop-dominant fibers (a front boundary layer),
+#: and by less than 0.3 um/h with k_H <= 0.5 (measured, ``benchmarks/screen_margin.py``).
+K_H_EDGES: tuple[float, ...] = (0.5,)
 
 
-def _load_margins() -> dict[int, list[list[list[float]]]]:
-    """The measured tables of ``screen_margins.json`` (null: inf); none (nothing is screened) without it."""
+def _load_margins() -> dict[int, list[list[list[list[float]]]]]:
+    """The measured tables of ``screen_margins.json`` by screening cells, one per fiber class (:data:`K_H_EDGES`;
+    null: inf); none (nothing is screened) without the file or if it was measured for other classes."""
     source = resources.files("woundflow.fitting").joinpath("screen_margins.json")
     if not source.is_file():
         return {}
-    text = source.read_text()
-    tables = json.loads(text)["tables"]
+    document = json.loads(source.read_text())
+    if tuple(document.get("k_h_edges", ())) != K_H_EDGES:
+        return {}
     return {
-        int(cells): [[[math.inf if v is None else float(v) for v in row] for row in hour] for hour in table]
-        for cells, table in tables.items()
+        int(cells): [
+            [[[math.inf if v is None else float(v) for v in row] for row in hour] for hour in table]
+            for table in classes
+        ]
+        for cells, classes in document["tables"].items()
     }
 
 
@@ -126,16 +139,22 @@ N_BINS = 40
 X_BIN = 50.0
 N_XBINS = 18
 
-#: Largest measured |u_controlled - u_screen| (um/h), indexed [hour 0..MARGIN_HOURS][bin of the screening
-#: run's R / r0][bin of X - r0], made non-decreasing in t and in 1 - R / r0; inf where no sampled run was
-#: in that state (``benchmarks/screen_margin.py``; before the safety factor), by screening cells.
-DELTA: dict[int, list[list[list[float]]]] = _load_margins()
+#: Largest measured |u_controlled - u_screen| (um/h), indexed [fiber class][hour 0..MARGIN_HOURS][bin of the
+#: screening run's R / r0][bin of X - r0], made non-decreasing in t and in 1 - R / r0; inf where no sampled
+#: run of the class was in that state (``benchmarks/screen_margin.py``; before the safety factor), by
+#: screening cells.
+DELTA: dict[int, list[list[list[list[float]]]]] = _load_margins()
+
+
+def k_h_class(k_h: float) -> int:
+    """The fiber class of a point (:data:`K_H_EDGES`): 0 for k_H <= the first edge, and so on."""
+    return sum(float(k_h) > edge + 1e-12 for edge in K_H_EDGES)
 
 
 @functools.cache
-def _table(cells: int) -> np.ndarray | None:
-    table = DELTA.get(int(cells))
-    return None if table is None else np.array(table, dtype=float)
+def _table(cells: int, klass: int = 0) -> np.ndarray | None:
+    tables = DELTA.get(int(cells))
+    return None if tables is None or not 0 <= klass < len(tables) else np.array(tables[klass], dtype=float)
 
 
 def position_windows(X_points: np.ndarray, r0: float, n_bins: int) -> list[slice]:
@@ -146,10 +165,12 @@ def position_windows(X_points: np.ndarray, r0: float, n_bins: int) -> list[slice
     return [slice(max(0, b - 1), min(n_bins, b + 2)) for b in own]
 
 
-def margin_deltas(blocks: tuple, hours: np.ndarray, X_points: np.ndarray, r0: float, cells: int) -> np.ndarray:
+def margin_deltas(
+    blocks: tuple, hours: np.ndarray, X_points: np.ndarray, r0: float, cells: int, klass: int = 0
+) -> np.ndarray:
     """Per observation (rows, flat in data order) and R / r0 bin (columns): delta w, the margin of its
-    weighted residual before the safety factor (inf where nothing was measured)."""
-    table = _table(cells)
+    weighted residual before the safety factor (inf where nothing was measured), for fiber class ``klass``."""
+    table = _table(cells, klass)
     n_obs = sum(len(layer) for _, layer, _ in blocks)
     out = np.full((n_obs, N_BINS), np.inf)
     if table is None:
@@ -229,6 +250,7 @@ class ScreenBound:
         X_points: The layers' model points (um).
         r0: Initial gap radius (um).
         cells, safety: Screening mesh and safety factor.
+        klass: Fiber class of the points it screens (:func:`k_h_class`).
     """
 
     def __init__(
@@ -239,12 +261,13 @@ class ScreenBound:
         r0: float,
         cells: int = SCREEN_CELLS,
         safety: float = SAFETY,
+        klass: int = 0,
     ):
-        self.blocks, self.cells, self.safety = blocks, int(cells), float(safety)
+        self.blocks, self.cells, self.safety, self.klass = blocks, int(cells), float(safety), int(klass)
         self.times = np.asarray(times, dtype=float)
         hours = np.ceil(self.times - 1e-9).astype(int)
-        self.deltas = margin_deltas(blocks, hours, X_points, r0, self.cells)
-        table = _table(self.cells)
+        self.deltas = margin_deltas(blocks, hours, X_points, r0, self.cells, self.klass)
+        table = _table(self.cells, self.klass)
         # data times are increasing: the measured ones are a prefix (later ones could only add nothing)
         self.usable = 0 if table is None else int(np.sum(hours < table.shape[0]))
         # the observations flat in data order, for the compiled run: velocity, layer, weight, and per time the offsets
