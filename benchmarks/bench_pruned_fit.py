@@ -14,7 +14,9 @@ search plus the refinement, 3 starts, no figures) and compares it with the exhau
   its exact error above the threshold where pruned) and the table says so.
 
 Per case it prints the wall and CPU times of the grid search, of the whole fit, the ratio to the
-exhaustive search, the simulated hours (controlled mesh; the screening hours on 32 cells apart),
+exhaustive search (``cpu x``: the exhaustive grid search's CPU seconds, scaled from its sample on the
+controlled mesh, over the whole pruned fit's, refinement included: on a loaded machine the CPU ratio moves
+far less than the wall-time one), the simulated hours (controlled mesh; the screening hours on 32 cells apart),
 the time per grid point, the margin audit and whether the best point and the best 20 (grid index
 and error, bit for bit) are identical. Run timings under ``flock /tmp/woundflow-bench.lock``; the
 load average is printed with every row (compare ratios, not absolute times, on a shared machine).
@@ -127,14 +129,15 @@ def timed_fit(observations, base, axes, out: Path, workers: int, exhaustive: boo
 
 
 def exhaustive_controlled(grid_name, subgrid, observations, objective, cache, workers, sample, root):
-    """The exhaustive grid's errors (from the cache, or None), its time scaled from a sample run here,
-    the sample's table, and the simulated hours of the whole grid (scaled from the sample)."""
+    """The exhaustive grid's errors (from the cache, or None), its wall and CPU times scaled from a sample
+    run here, the sample's table, and the simulated hours of the whole grid (scaled from the sample)."""
     points, _ = exhaustive_cache.grid_points(grid_name, subgrid)
     rng = np.random.default_rng(7)
     chosen = np.sort(rng.choice(len(points), min(sample, len(points)), replace=False))
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), cpu_s()
     table = run_points([points[i] for i in chosen], root, objective, workers=workers, progress=False).table
     per_point = (time.perf_counter() - start) / len(chosen)
+    cpu_per_point = (cpu_s() - cpu) / len(chosen)
     table["point"] = chosen
     hours = table["simulated_time"].astype(float).sum() * len(points) / len(chosen)
     errors = None
@@ -143,7 +146,7 @@ def exhaustive_controlled(grid_name, subgrid, observations, objective, cache, wo
         errors = exhaustive_cache.errors(cached, objective)
         ok = table["status"] == "done"
         assert np.array_equal(errors[chosen[ok.to_numpy()]], table.loc[ok, "error"].to_numpy()), "cache != objective"
-    return errors, per_point * len(points), table, hours
+    return errors, per_point * len(points), cpu_per_point * len(points), table, hours
 
 
 def main() -> None:
@@ -174,7 +177,7 @@ def main() -> None:
     print(f"{os.cpu_count()} cores, {args.workers} workers, {mesh}; data: noise 1 um/h, times 0:24:1 h, 10 layers")
     print(f"{'grid':<24} {'data':<15} {'points':>6} {'exh grid s':>10} {'pr grid s':>9} {'pr cpu s':>8} "
           f"{'pr fit s':>8} {'grid x':>6} {'fit x':>6} {'h saved':>7} {'scr h':>7} {'ms/pt ex':>8} {'ms/pt pr':>8} "
-          f"{'pruned':>6} {'audit':>11} same        load")  # fmt: skip
+          f"{'pruned':>6} {'audit':>11} {'exh cpu s':>9} {'cpu x':>5} same        load")  # fmt: skip
     failures = 0
     began = time.perf_counter()
     cases = args.cases.split(",")
@@ -204,16 +207,17 @@ def main() -> None:
         checked = "grid"
         if args.n_cells and weighted is None:
             full = timed_fit(observations, base, axes, root / tag / "full", args.workers, True, args.n_cells)
-            exh_s, exh_fit_s, exh_hours = full["grid_s"], full["total_s"], full["hours"]
+            exh_s, exh_fit_s, exh_hours, exh_cpu = full["grid_s"], full["total_s"], full["hours"], full["cpu_s"]
             same = full["best"] == pruned["best"] and top(full["grid"]) == top(pruned["grid"])
         elif args.n_cells:
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), cpu_s()
             full_table = run_points(points, root / tag / "ex", objective, workers=args.workers, progress=False).table
             exh_s = exh_fit_s = time.perf_counter() - start
+            exh_cpu = cpu_s() - cpu
             exh_hours = float(full_table["simulated_time"].astype(float).sum())
             same = top(full_table) == top(pruned["grid"])
         else:
-            errors, exh_s, sample, exh_hours = exhaustive_controlled(
+            errors, exh_s, exh_cpu, sample, exh_hours = exhaustive_controlled(
                 grid_name, subgrid, observations, objective, args.cache, args.workers, args.sample, root / tag / "ex"
             )
             exh_fit_s = exh_s + pruned["total_s"] - pruned["grid_s"]  # the same refinement from the same points
@@ -243,6 +247,7 @@ def main() -> None:
             f"{exh_s / pruned['grid_s']:>6.1f} {exh_fit_s / pruned['total_s']:>6.1f} "
             f"{1 - pruned['hours'] / exh_hours:>7.1%} {pruned['screened']:>7.0f} {1e3 * exh_s / pruned['n']:>8.2f} "
             f"{1e3 * pruned['grid_s'] / pruned['n']:>8.2f} {pruned['pruned']:>6} {audit_text:>11} "
+            f"{exh_cpu:>9.0f} {exh_cpu / pruned['cpu_s']:>5.1f} "
             f"{'yes' if same else 'NO'} ({checked}) {os.getloadavg()[0]:.1f}",
             flush=True,
         )

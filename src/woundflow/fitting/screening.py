@@ -27,8 +27,9 @@ delta(t) is *measured* (``benchmarks/screen_margin.py``): the largest |u - u'| o
 tissue [r0, r_out] at every hour up to :data:`MARGIN_HOURS` h, over random and extreme
 points of the four paper grids' parameter box (:data:`MARGIN_DOMAIN`), made non-decreasing in t,
 times a safety factor :data:`SAFETY`; one table per fiber class (:data:`K_H_EDGES`), each the
-envelope over the sampled points of that class only: a point takes its class's table. Outside that box, for other fixed parameters (r0, r_out,
-mu, a border tension, tension-only fibers) or solver options, no bound is claimed
+envelope over the sampled points of that class only: a point takes its class's table. Outside
+that box, for other fixed parameters (r0, r_out, mu, a border tension, tension-only fibers) or
+solver options, no bound is claimed
 (:func:`screen_bound_valid` is False) and nothing is screened: the search stays exact, it just
 does not prune. A pruned search audits the margin at its end (:mod:`woundflow.fitting.pruning`):
 the closest calls are re-run in full and their measured ||u - u'|| checked against M_J; a violation
@@ -176,15 +177,15 @@ def margin_deltas(
     if table is None:
         return out
     windows = position_windows(X_points, r0, table.shape[2])
+    # per model point, its window's largest discrepancy, for every hour and R / r0 bin (max is exact: the same
+    # numbers as taking it observation by observation)
+    widest = np.stack([table[:, :, window].max(axis=2) for window in windows], axis=-1)  # hour, R bin, point
     row = 0
     for k, (_, layer, scale) in enumerate(blocks):
         weights = np.broadcast_to(np.asarray(scale, float), np.shape(layer))
         if 0 <= hours[k] < table.shape[0]:
-            for i, w in zip(layer, weights, strict=True):
-                out[row] = [table[hours[k], b, windows[i]].max() * w for b in range(N_BINS)]
-                row += 1
-        else:
-            row += len(layer)
+            out[row : row + len(layer)] = widest[hours[k]][:, np.asarray(layer, int)].T * weights[:, None]
+        row += len(layer)
     return out
 
 
