@@ -81,14 +81,15 @@ def test_solver_stops_where_woundflow_wellposedness_says_ellipticity_is_lost():
 @pytest.mark.parametrize("name", ["control-nofiber", "control-fiber"])
 def test_circle_reproduces_the_radial_solver(name):
     p = wf.preset(name)
-    ds = wf.simulate2d(p, "circle", t_end=3.0, resolution=60, radial_cells=12, dt_output=1.0)
+    ds = wf.simulate2d(p, "circle", t_end=3.0, resolution=60, radial_cells=8, dt_output=1.0)
     radial = wf.simulate(p, t_end=3.0, dt_output=1.0)
     assert ds.attrs["meshing"] == "polar"
     assert np.allclose(ds.time, radial.time)
     error = np.abs(ds.equivalent_radius.values / radial.R.values - 1)
-    assert error.max() < 2e-4  # measured 3e-5 (second order in h)
+    assert error.max() < 5e-5  # measured 4.1e-6 (control-nofiber), 1.2e-5 (control-fiber)
     border_speed = -np.hypot(ds.vx, ds.vy).isel(node=ds.border_node.values).mean("node")
-    assert np.allclose(border_speed, radial.v.isel(X=0), rtol=2e-3)  # measured 6e-4
+    # measured 9e-6, 6.4e-5; with the fiber normals taken from the border's chords, control-fiber was at 2.0e-3
+    assert np.allclose(border_speed, radial.v.isel(X=0), rtol=3e-4)
     assert ds.circularity.min() > 0.999
     assert ds.border_mode_amplitude.max() < 1e-4
 
@@ -97,14 +98,15 @@ def test_regularized_circle_reproduces_the_radial_solver():
     # Tension-only fibers and a border tension above the mode analysis' tau* (issue 11): the 2D circle follows
     # the radial solver run with the same regularization, the tension's instant elastic response included.
     p = wf.preset("control-fiber", fiber_law="tension-only", border_tension=600.0)
-    ds = wf.simulate2d(p, "circle", t_end=4.0, resolution=60, radial_cells=12, dt_output=2.0)
-    radial = wf.simulate(p, t_end=4.0, dt_output=2.0)
+    ds = wf.simulate2d(p, "circle", t_end=2.0, resolution=60, radial_cells=8, dt_output=1.0)
+    radial = wf.simulate(p, t_end=2.0, dt_output=1.0)
     assert ds.attrs["fiber_law"] == "tension-only" and ds.attrs["border_tension"] == 600.0
     assert float(ds.equivalent_radius[0]) < p.r0 - 40  # the line tension pulls the border in at t = 0 (47 um)
     error = np.abs(ds.equivalent_radius.values / radial.R.values - 1)
-    assert error.max() < 2e-4  # measured 7.6e-5
+    assert error.max() < 1e-4  # measured 2.2e-5
     both = wf.layers(ds).merge(wf.layers(radial, average="band"), on=["layer", "time"], suffixes=("_2d", "_1d"))
-    assert len(both) == 30 and np.abs(both.velocity_2d - both.velocity_1d).max() < 0.15  # measured 0.055
+    # band means on both sides; measured 0.018 (0.0039 with 12 radial cells to 4 h)
+    assert len(both) == 30 and np.abs(both.velocity_2d - both.velocity_1d).max() < 0.05
     assert ds.border_mode_amplitude.max() < 1e-4
 
 

@@ -107,21 +107,6 @@ def _ring_distance(ring: np.ndarray, points: np.ndarray, refine: int = 1) -> np.
     return best
 
 
-def _border_curve(ring: np.ndarray, refine: int = 8) -> np.ndarray:
-    """The curved P2 border through ``ring`` (corner, midpoint, corner, ...; closed), ``refine`` points per edge.
-
-    Each border edge is the parabola through its corners and midpoint (the elements' own edge): measuring the
-    distance from it, not from the polygon of the nodes, removes the chords' sagitta (0.12 um for 30 um chords
-    of an 850 um circle), which would shift every band edge.
-    """
-    if ring.shape[0] % 2:
-        return ring  # not corner/midpoint pairs: the polygon itself
-    a, mid, b = ring[0::2], ring[1::2], np.roll(ring[0::2], -1, axis=0)
-    s = (np.arange(refine) / refine)[None, :, None]
-    curve = a[:, None] * (1 - s) * (1 - 2 * s) + mid[:, None] * 4 * s * (1 - s) + b[:, None] * s * (2 * s - 1)
-    return curve.reshape(-1, 2)
-
-
 def _p2_values(xi: np.ndarray) -> np.ndarray:
     from woundflow.solvers.fem2d import _shape_values
 
@@ -186,7 +171,9 @@ def _band_samples(ref: np.ndarray, all_cells: np.ndarray, border_nodes: np.ndarr
     Raises:
         ParameterError: The bands reach beyond the tissue.
     """
-    ring = _border_curve(ref[border_nodes])
+    from woundflow.solvers.fem2d import border_curve
+
+    ring = border_curve(ref[border_nodes])  # distances from the curved border, not from its chords
     # the coarse samples and the P2 nodes of each cell: a cell whose band index varies among them is cut
     coarse_xi = _sample_points()
     coarse = np.matmul(_p2_values(coarse_xi), ref[all_cells])

@@ -103,6 +103,23 @@ def fiber_normals(points: np.ndarray, border_xy: np.ndarray, fibers: str) -> np.
     return d / np.linalg.norm(d, axis=1)[:, None]
 
 
+def border_curve(ring: np.ndarray, refine: int = 8) -> np.ndarray:
+    """The curved P2 border through ``ring`` (corner, midpoint, corner, ...; closed), ``refine`` points per edge.
+
+    Each border edge is the parabola through its corners and midpoint (the elements' own edge). The fibers'
+    normals and the 2D layers' distances are measured from it, not from the polygon of the corners: the
+    direction to the nearest point of a chord deviates from the normal of the curve by up to half the chord's
+    angle (pi / n_border, 0.034 rad for a 60 um border on an 850 um circle), which moved the t = 0 border speed
+    of control-fiber by 1.1e-3 (0.05 um/h).
+    """
+    if ring.shape[0] % 2:
+        return ring  # not corner/midpoint pairs: the polygon itself
+    a, mid, b = ring[0::2], ring[1::2], np.roll(ring[0::2], -1, axis=0)
+    s = (np.arange(refine) / refine)[None, :, None]
+    curve = a[:, None] * (1 - s) * (1 - 2 * s) + mid[:, None] * 4 * s * (1 - s) + b[:, None] * s * (2 * s - 1)
+    return curve.reshape(-1, 2)
+
+
 def _p2_nodes(mesh: Mesh) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Edge-midpoint nodes: (points, 6-node elements, ordered border nodes, outer nodes).
 
@@ -362,7 +379,7 @@ def build_problem(params: Params, mesh: Mesh, fibers: str = "border", order: int
     qp_element = np.repeat(np.arange(tri.shape[0]), nq_el)
     weight = (0.5 * jac_det * w[None, :]).ravel()
     qp_xy = np.einsum("qa,eaj->eqj", _shape_values(order, xi), node_xy).reshape(-1, 2)
-    normals = fiber_normals(qp_xy, mesh.points[mesh.border], fibers)
+    normals = fiber_normals(qp_xy, border_curve(points[border]) if order == 2 else points[border], fibers)
     fiber_h = constitutive.fiber_structure_tensor(normals, params.k_h)
     n_dof = 2 * points.shape[0]
     fixed = np.zeros(n_dof, bool)
