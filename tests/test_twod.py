@@ -409,3 +409,21 @@ def test_band_quadrature_areas_follow_the_steiner_formula(meshing):
     assert np.abs(areas / exact - 1).max() < 1e-3
     np.testing.assert_allclose(means @ np.ones(means.shape[1]), 1.0, rtol=1e-12)
     assert interpolate.shape == (means.shape[1], problem.points.shape[0])
+
+
+def test_a_breakdown_in_the_step_after_an_output_time_ends_on_that_frame(monkeypatch):
+    # on_breakdown="truncate": the last frame is the last accepted state; when that is an output time's state
+    # it must not be recorded twice (the times stay strictly increasing, as the radial solver needs them).
+    p = wf.preset("reference")
+    real = twod._check_state
+
+    def breaking_after_one_hour(problem, state, *args, **kwargs):
+        if state.t > 1.0:
+            raise SolverError(f"test breakdown at t = {state.t:.3g} h")
+        return real(problem, state, *args, **kwargs)
+
+    monkeypatch.setattr(twod, "_check_state", breaking_after_one_hour)
+    ds = wf.simulate2d(p, "circle", t_end=3.0, resolution=200, radial_cells=4, dt_output=1.0, on_breakdown="truncate")
+    assert ds.attrs["breakdown"].startswith("test breakdown at t = 1.")
+    np.testing.assert_array_equal(ds.time, [0.0, 1.0])
+    wf.simulate(p, t_end=1.0, output_times=ds.time.values)  # what bench_2d part 1 does with them
