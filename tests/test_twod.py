@@ -81,14 +81,15 @@ def test_solver_stops_where_woundflow_wellposedness_says_ellipticity_is_lost():
 @pytest.mark.parametrize("name", ["control-nofiber", "control-fiber"])
 def test_circle_reproduces_the_radial_solver(name):
     p = wf.preset(name)
-    ds = wf.simulate2d(p, "circle", t_end=3.0, resolution=60, radial_cells=12, dt_output=1.0)
+    ds = wf.simulate2d(p, "circle", t_end=3.0, resolution=60, radial_cells=8, dt_output=1.0)
     radial = wf.simulate(p, t_end=3.0, dt_output=1.0)
     assert ds.attrs["meshing"] == "polar"
     assert np.allclose(ds.time, radial.time)
     error = np.abs(ds.equivalent_radius.values / radial.R.values - 1)
-    assert error.max() < 2e-4  # measured 3e-5 (second order in h)
+    assert error.max() < 5e-5  # measured 4.1e-6 (control-nofiber), 1.2e-5 (control-fiber)
     border_speed = -np.hypot(ds.vx, ds.vy).isel(node=ds.border_node.values).mean("node")
-    assert np.allclose(border_speed, radial.v.isel(X=0), rtol=2e-3)  # measured 6e-4
+    # measured 9e-6, 6.4e-5; with the fiber normals taken from the border's chords, control-fiber was at 2.0e-3
+    assert np.allclose(border_speed, radial.v.isel(X=0), rtol=3e-4)
     assert ds.circularity.min() > 0.999
     assert ds.border_mode_amplitude.max() < 1e-4
 
@@ -97,14 +98,15 @@ def test_regularized_circle_reproduces_the_radial_solver():
     # Tension-only fibers and a border tension above the mode analysis' tau* (issue 11): the 2D circle follows
     # the radial solver run with the same regularization, the tension's instant elastic response included.
     p = wf.preset("control-fiber", fiber_law="tension-only", border_tension=600.0)
-    ds = wf.simulate2d(p, "circle", t_end=4.0, resolution=60, radial_cells=12, dt_output=2.0)
-    radial = wf.simulate(p, t_end=4.0, dt_output=2.0)
+    ds = wf.simulate2d(p, "circle", t_end=2.0, resolution=60, radial_cells=8, dt_output=1.0)
+    radial = wf.simulate(p, t_end=2.0, dt_output=1.0)
     assert ds.attrs["fiber_law"] == "tension-only" and ds.attrs["border_tension"] == 600.0
     assert float(ds.equivalent_radius[0]) < p.r0 - 40  # the line tension pulls the border in at t = 0 (47 um)
     error = np.abs(ds.equivalent_radius.values / radial.R.values - 1)
-    assert error.max() < 2e-4  # measured 7.6e-5
+    assert error.max() < 1e-4  # measured 2.2e-5
     both = wf.layers(ds).merge(wf.layers(radial, average="band"), on=["layer", "time"], suffixes=("_2d", "_1d"))
-    assert len(both) == 30 and np.abs(both.velocity_2d - both.velocity_1d).max() < 0.15  # measured 0.055
+    # band means on both sides; measured 0.018 (0.0039 with 12 radial cells to 4 h)
+    assert len(both) == 30 and np.abs(both.velocity_2d - both.velocity_1d).max() < 0.05
     assert ds.border_mode_amplitude.max() < 1e-4
 
 
@@ -407,3 +409,21 @@ def test_band_quadrature_areas_follow_the_steiner_formula(meshing):
     assert np.abs(areas / exact - 1).max() < 1e-3
     np.testing.assert_allclose(means @ np.ones(means.shape[1]), 1.0, rtol=1e-12)
     assert interpolate.shape == (means.shape[1], problem.points.shape[0])
+
+
+def test_a_breakdown_in_the_step_after_an_output_time_ends_on_that_frame(monkeypatch):
+    # on_breakdown="truncate": the last frame is the last accepted state; when that is an output time's state
+    # it must not be recorded twice (the times stay strictly increasing, as the radial solver needs them).
+    p = wf.preset("reference")
+    real = twod._check_state
+
+    def breaking_after_one_hour(problem, state, *args, **kwargs):
+        if state.t > 1.0:
+            raise SolverError(f"test breakdown at t = {state.t:.3g} h")
+        return real(problem, state, *args, **kwargs)
+
+    monkeypatch.setattr(twod, "_check_state", breaking_after_one_hour)
+    ds = wf.simulate2d(p, "circle", t_end=3.0, resolution=200, radial_cells=4, dt_output=1.0, on_breakdown="truncate")
+    assert ds.attrs["breakdown"].startswith("test breakdown at t = 1.")
+    np.testing.assert_array_equal(ds.time, [0.0, 1.0])
+    wf.simulate(p, t_end=1.0, output_times=ds.time.values)  # what bench_2d part 1 does with them
