@@ -63,6 +63,7 @@ from woundflow.fitting.screening import (
     K_H_EDGES,
     SAFETY,
     SCREEN_STAGES,
+    SCREEN_STEPPING,
     ScreenBound,
     k_h_class,
     screen_bound_valid,
@@ -191,7 +192,7 @@ class BoundedLayerError:
                 safety=self.safety,
                 stages=list(SCREEN_STAGES),
                 margin=hashlib.sha1(
-                    repr([K_H_EDGES, *(DELTA.get(cells) for cells in SCREEN_STAGES)]).encode()
+                    repr([K_H_EDGES, SCREEN_STEPPING, *(DELTA.get(cells) for cells in SCREEN_STAGES)]).encode()
                 ).hexdigest()[:12],
             )
         return spec

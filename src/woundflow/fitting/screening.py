@@ -70,6 +70,7 @@ __all__ = [
     "margin_deltas",
     "position_windows",
     "ScreenBound",
+    "SCREEN_STEPPING",
     "K_H_EDGES",
     "k_h_class",
     "R_BIN",
@@ -203,18 +204,28 @@ def screen_bound_valid(params: Params, X_points: np.ndarray, n_cells: int | None
     return bool(X_points.size) and float(X_points.max()) <= params.r0 + MARGIN_REACH
 
 
+#: Time stepping of the screening runs by fiber class: looser than a solved run's (tol 1e-6, dt_max 0.5 h),
+#: 1.4 to 2.3 times cheaper per run; the measured margin is of these runs, so it covers their time error too
+#: (on the soft class 0.36 um/h at most near the closure, against 0.04 with the solver's stepping; on the
+#: hoop-dominant class tol 1e-4 would raise it from 0.65 to 2.8 um/h away from the closure, 1e-5 does not).
+SCREEN_STEPPING: tuple[dict[str, float], ...] = ({"tol": 1e-4, "dt_max": 1.0}, {"tol": 1e-5, "dt_max": 1.0})
+
+
 @functools.cache
-def _options(n_cells: int) -> dict[str, Any]:
+def _options(n_cells: int, klass: int = 0) -> dict[str, Any]:
+    """The screening run's solver options on ``n_cells`` cells for fiber class ``klass``."""
     from woundflow.solvers import adaptivity
     from woundflow.solvers.base import check_options, get_method
 
-    return check_options(get_method("lagrangian"), {"n_cells": int(n_cells), "grading": adaptivity.ADAPTIVE_GRADING})
+    settings = {"n_cells": int(n_cells), "grading": adaptivity.ADAPTIVE_GRADING, **SCREEN_STEPPING[klass]}
+    return check_options(get_method("lagrangian"), settings)
 
 
 def screen_velocities(
     params: Params, times: np.ndarray, X_points: np.ndarray, n_cells: int = SCREEN_CELLS
 ) -> Iterator[tuple[np.ndarray, float]]:
-    """Inward velocities at ``X_points`` of a coarse fixed-mesh run, data time after data time.
+    """Inward velocities at ``X_points`` of a coarse fixed-mesh run, data time after data time (the time
+    stepping of the point's fiber class, :data:`SCREEN_STEPPING`).
 
     Yields per time in ``times`` (increasing, >= 0) the velocities, zeros after the run's closure,
     and the run's front radius R (0 after closure). The consumer stops the run by not asking for more.
@@ -224,7 +235,7 @@ def screen_velocities(
     """
     from woundflow.solvers.lagrangian import LagrangianStepper
 
-    stepper = LagrangianStepper(params, _options(n_cells))
+    stepper = LagrangianStepper(params, _options(n_cells, k_h_class(params.k_h)))
     weights = spline_weights(stepper.X, X_points)
     closed = False
     for t in times:
@@ -307,7 +318,7 @@ class ScreenBound:
 
         p = params
         X, W = self._mesh(p, X_points)
-        opts, tableau = _options(self.cells), _tableau()
+        opts, tableau = _options(self.cells, self.klass), _tableau()
         try:
             bound, k, squares, status = screen_kernel.load_backend("numba").screen_run(
                 X, W, self.times, self.usable if limit is None else min(self.usable, int(limit)),
