@@ -283,8 +283,11 @@ def test_bad_options():
 def test_paper_model_breaks_down_at_the_border_of_control_fiber():
     # Border modes (n = 6) run away at 6.62 h (h = 60 um) / 6.60 h (h = 40 um), before the interior
     # loss of ellipticity of the radial solution at 7.6 h: the run must stop with a SolverError saying so.
+    # On the unstructured mesh, which seeds every mode: the polar mesh (the default for a circle) is exactly
+    # axisymmetric, carries no n = 6 perturbation and runs on to the interior loss at 7.5 h, while its
+    # tangent's smallest eigenvalue changes sign at 6.75 h in modes 5-6 (docs/well-posedness.md section 6).
     with pytest.raises(SolverError, match=r"border lost stability at t = 6\.[56]"):
-        wf.simulate2d(wf.preset("control-fiber"), "circle", t_end=10.0, resolution=60)
+        wf.simulate2d(wf.preset("control-fiber"), "circle", t_end=10.0, resolution=60, meshing="triangle")
 
 
 def test_layers_of_a_circle_match_the_radial_layers():
@@ -385,3 +388,47 @@ def test_a_newton_failure_in_the_closure_step_is_a_solver_error(monkeypatch):
         r"\(equivalent radius 8\d\d\.?\d* um\) re-taken to end at the closure radius 835 um",
     ):
         wf.simulate2d(p, "circle", t_end=2.0, resolution=200, radial_cells=4, dt_output=1.0)
+
+
+def _kink_stepper(**options):
+    """A coarse tension-only ellipse (control-fiber, tau = 600, 384 quadrature points) at its t = 0 equilibrium."""
+    p = wf.preset("control-fiber", fiber_law="tension-only", border_tension=600.0)
+    mesh = twod.make_mesh(p, geometry.Ellipse(935, 765), resolution=480, radial_cells=4)
+    problem = fem2d.build_problem(p, mesh, "border", 2)
+    return twod.Stepper2D(problem, twod.check_options(dict(tol=0.0, newton_tol=1e-10, **options)))
+
+
+def test_kink_events_end_a_step_at_the_first_crossing_of_the_tension_only_kink():
+    # every quadrature point starts on the tension side (I_k - 1 = 0.016-0.032 under tau = 600) and the
+    # first ones cross I_k = 1 near 4 h (measured: none by 3.75 h, 1428 of 13248 by 4 h on the default mesh)
+    stepper = _kink_stepper(kink_events=True, dt_max=4.5)
+    problem, start = stepper.problem, stepper.state
+    g0 = twod.kink_excess(problem, start.x, start.g)
+    assert np.all(g0 > twod.KINK_TOL)
+    new, _, step = stepper._try_step(4.5, 1e-10, 20)
+    assert stepper.n_kink_events == 1 and 3.0 < step < 4.5
+    g = twod.kink_excess(problem, new.x, new.g)
+    crossed = g <= 0
+    assert 1 <= crossed.sum() <= 8  # the first crossing (and its mirror images), not a sweep
+    assert np.max(np.abs(g[crossed])) < 1e-4  # just past the kink (measured 4.8e-5, from 0.016 at t = 0)
+    before, _ = fem2d.rk_step(problem, start, step * (1 - 2 * twod.KINK_STEP_TOL), 1e-10, 20, stepper.factor)
+    assert np.all(twod.kink_excess(problem, before.x, before.g) > 0)  # nothing crossed earlier: located
+    with pytest.raises(ParameterError, match="kink_events"):
+        twod.check_options(dict(kink_events=1))
+
+
+@pytest.mark.slow
+def test_kink_events_restore_the_third_order_in_time_of_tension_only_fibers():
+    # measured (t = 4.5 h, dt = 0.5, 0.25, 0.125 h, through the first 25 crossings): gap-area differences
+    # 3.06, 0.372 um^2 (order 3.04) with kink events, 2.17, 1.01 um^2 (order 1.10) without
+    areas = {}
+    for events in (True, False):
+        for dt in (0.5, 0.25, 0.125):
+            stepper = _kink_stepper(kink_events=events, dt_max=dt)
+            stepper.advance(4.5)
+            areas[events, dt] = stepper.problem.gap_area(stepper.state.x)
+            assert (stepper.n_kink_events >= 20) == events
+    d1, d2 = abs(areas[True, 0.5] - areas[True, 0.25]), abs(areas[True, 0.25] - areas[True, 0.125])
+    assert d2 < 0.5 and math.log2(d1 / d2) > 2.7
+    u1, u2 = abs(areas[False, 0.5] - areas[False, 0.25]), abs(areas[False, 0.25] - areas[False, 0.125])
+    assert u2 > 2 * d2 and math.log2(u1 / u2) < 2.0  # without the events: the irregular order-2-or-less law

@@ -42,7 +42,13 @@ DEFAULTS_2D: dict[str, Any] = dict(
     max_steps=20_000,
     ellipticity_check=True,
     order=2,  # polynomial degree of the position field (1: P1 triangles, 2: P2)
+    kink_events=False,  # tension-only fibers: end steps at each quadrature point's crossing of I_k = 1
 )
+
+#: A quadrature point within this of the kink I_k = 1 at a step's start is on it (not an event).
+KINK_TOL = 1e-11
+#: A kink crossing is located to this fraction of the step (the kept step overshoots it by less).
+KINK_STEP_TOL = 1e-3
 
 
 @dataclass
@@ -60,6 +66,7 @@ class Run2D:
     n_steps: int = 0
     n_rejected: int = 0
     n_factor: int = 0
+    n_kink_events: int = 0
     failure: str | None = None
 
 
@@ -86,6 +93,8 @@ def check_options(options: dict[str, Any]) -> dict[str, Any]:
     cells = merged["radial_cells"]
     if isinstance(cells, bool) or not isinstance(cells, (int, np.integer)) or cells < 1:
         raise ParameterError(f"radial_cells must be an integer >= 1, got {cells!r}")
+    if not isinstance(merged["kink_events"], bool):
+        raise ParameterError(f"kink_events must be True or False, got {merged['kink_events']!r}")
     grading = merged["radial_grading"]
     if not isinstance(grading, (int, float)) or not math.isfinite(grading) or grading < 1:
         raise ParameterError(f"radial_grading must be a finite number >= 1, got {grading!r}")
@@ -330,6 +339,9 @@ class Stepper2D:
         self.closure_time = math.nan
         self.n_steps = 0
         self.n_rejected = 0
+        self.n_kink_events = 0
+        p = problem.params
+        self.kink_events = bool(opts["kink_events"]) and problem.tension_only and p.eta > 0
 
     @property
     def t(self) -> float:
@@ -353,8 +365,8 @@ class Stepper2D:
                 raise SolverError(
                     f"the maximum number of time steps ({opts['max_steps']}) was exceeded at t = {self.t:.4g} h"
                 )
-            step = min(self.dt, opts["dt_max"], t_target - self.state.t)
-            new, err = self._try_step(step, tol_x, n_iter)
+            attempted = min(self.dt, opts["dt_max"], t_target - self.state.t)
+            new, err, step = self._try_step(attempted, tol_x, n_iter)
             if new is None:
                 continue
             try:
@@ -387,20 +399,31 @@ class Stepper2D:
             self.state = new
             if not self.fixed:
                 self.dt = step * min(5.0, max(0.2, 0.9 * max(err, 1e-12) ** (-1 / 3)))
+                if step < attempted:  # ended at a kink crossing: resume with the step size that was tried
+                    self.dt = max(self.dt, attempted)
             if progress is not None:
                 progress(self.t, self.radius)
         return False
 
     def _try_step(self, step: float, tol_x: float, n_iter: int):
-        """One attempted step: (new state, scaled error), or (None, inf) after a rejection."""
+        """One attempted step: (new state, scaled error, its length), or (None, inf, step) after a rejection.
+
+        With ``kink_events`` a step is shortened to the first kink crossing (:func:`locate_kink`) before its
+        error is judged.
+        """
         last_newton = math.nan
         try:
             new, err = fem2d.rk_step(self.problem, self.state, step, tol_x, n_iter, self.factor)
+            if self.kink_events:
+                new, err, step, located = locate_kink(
+                    self.problem, self.state, step, new, err, tol_x, n_iter, self.factor
+                )
+                self.n_kink_events += located
             err = 0.0 if self.fixed else err / self.opts["tol"]
         except fem2d._NewtonFailure as failure:
             new, err, last_newton = None, math.inf, failure.step
         if err <= 1.0:
-            return new, err
+            return new, err, step
         self.n_rejected += 1
         self.dt = step * (0.25 if new is None else max(0.2, 0.9 * err ** (-1 / 3)))
         if self.dt < 1e-4:
@@ -413,7 +436,7 @@ class Stepper2D:
                 f"the time step fell below 1e-4 h at t = {self.t:.5g} h (equivalent radius {self.radius:.4g} um): "
                 f"{why}; " + _instability_text(self.problem, self.state)
             )
-        return None, math.inf
+        return None, math.inf, step
 
     def _track_onset(self, new: fem2d.State) -> None:
         """First time the areal rate turns negative somewhere (linear in time between steps)."""
@@ -492,7 +515,74 @@ def run2d(
         result.failure = str(exc)
     result.closure_time, result.onset_time = stepper.closure_time, stepper.onset_time
     result.n_steps, result.n_rejected, result.n_factor = stepper.n_steps, stepper.n_rejected, stepper.factor.n_factor
+    result.n_kink_events = stepper.n_kink_events
     return result
+
+
+def kink_excess(problem: fem2d.Problem, x: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """I_k - 1 = F_e^T F_e : H - 1 at every quadrature point (the tension-only fiber law's kink is at 0)."""
+    fe = fem2d.mul2(problem.deformation(x), fem2d.inv2(g))
+    return np.einsum("qki,qkj,qij->q", fe, fe, problem.fiber_h) - 1.0
+
+
+def locate_kink(problem, state, step, new, err, tol_x, n_iter, factor):
+    """Shorten a step to the first crossing of the tension-only fibers' kink I_k = 1 (event location).
+
+    The 2D analogue of :func:`woundflow.solvers.kernel.locate_kink`: the stress is continuous at the kink
+    but its derivative jumps, so dG/dt has a kink in time where a quadrature point crosses and a
+    Runge-Kutta step across it commits a local error O(dt^2) (order 2 instead of 3). The step is
+    bracketed by its length (``lo``: no point changed side, ``hi``: one did), each trial a step from
+    the start; the crossing is extrapolated from one side (secant through the last two trials on a
+    side, else the chord), each trial aimed half the tolerance past it, until the points past the kink
+    are within :data:`KINK_TOL` of it or the step kept overshoots the crossing by less than
+    :data:`KINK_STEP_TOL` of the step. Points starting within :data:`KINK_TOL` of the kink are not
+    events. The cost is a few trial steps per distinct crossing time (docs/well-posedness.md).
+
+    Returns:
+        (kept state, its error norm, its length, whether the step was shortened). A trial whose
+        equilibrium fails ends the search with the shortest step past the crossing found so far.
+    """
+    g0 = kink_excess(problem, state.x, state.g)
+    settled = np.abs(g0) > KINK_TOL
+    side0 = g0 > 0.0
+    g_hi = kink_excess(problem, new.x, new.g)
+    if not np.any(settled & ((g_hi > 0.0) != side0)):
+        return new, err, step, False
+    lo, hi, g_lo = 0.0, step, g0
+    t_prev, g_prev = 0.0, g0  # the trial before lo (the start while lo = 0)
+    t_after, g_after = -1.0, g_hi  # the trial before hi on its side (none yet: -1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for _ in range(60):
+            past = settled & ((g_hi > 0.0) != side0)
+            chord = lo + (hi - lo) * g_lo / (g_lo - g_hi)
+            use_lo = (lo > t_prev) & (g_lo != g_prev)
+            use_hi = ~use_lo & (t_after > hi) & (g_after != g_hi) & ((g_after > 0.0) == (g_hi > 0.0))
+            guess = np.where(
+                use_lo,
+                lo - g_lo * (lo - t_prev) / (g_lo - g_prev),
+                np.where(use_hi, hi - g_hi * (hi - t_after) / (g_hi - g_after), chord),
+            )
+            crossing = float(np.min(guess[past]))
+            two_sided = bool(np.any((use_lo | use_hi)[past]))
+            if np.max(np.abs(g_hi[past])) <= KINK_TOL or hi - lo <= KINK_STEP_TOL * step:
+                break
+            if two_sided and lo <= crossing <= hi and hi - crossing <= KINK_STEP_TOL * step:
+                break
+            trial = crossing + 0.5 * KINK_STEP_TOL * step  # aimed just past it, so that it becomes hi
+            if not lo < trial < hi:
+                trial = 0.5 * (lo + hi)
+            try:
+                cand, err_c = fem2d.rk_step(problem, state, trial, tol_x, n_iter, factor)
+            except fem2d._NewtonFailure:
+                break
+            g = kink_excess(problem, cand.x, cand.g)
+            if np.any(settled & ((g > 0.0) != side0)):
+                t_after, g_after = hi, g_hi
+                hi, g_hi, new, err = trial, g, cand, err_c
+            else:
+                t_prev, g_prev = lo, g_lo
+                lo, g_lo = trial, g
+    return new, err, hi, True
 
 
 def _closure_state(problem, old, new, step, closure_r, tol_x, n_iter, factor) -> fem2d.State:
