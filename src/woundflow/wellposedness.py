@@ -42,6 +42,8 @@ __all__ = [
     "acoustic_tensor",
     "acoustic_determinant",
     "ellipticity_margin",
+    "reference_determinant",
+    "determinant_coefficients",
     "diagonal_ellipticity_margin",
     "border_determinant",
     "border_stability_margin",
@@ -125,10 +127,33 @@ def acoustic_tensor(A, n) -> np.ndarray:
 
 def acoustic_determinant(A, angles) -> np.ndarray:
     """det Q(n) for n = (cos t, sin t), t in ``angles`` (m,): shape (..., m)."""
-    n = np.stack((np.cos(angles), np.sin(angles)), axis=-1)
-    # optimize=True contracts pairwise: 9x faster than einsum's single loop over all indices
-    Q = np.einsum("...ijkl,mj,ml->...mik", A, n, n, optimize=True)
-    return Q[..., 0, 0] * Q[..., 1, 1] - Q[..., 0, 1] * Q[..., 1, 0]
+    return determinant_coefficients(A) @ _quartic_basis(angles)
+
+
+def determinant_coefficients(A) -> np.ndarray:
+    """det Q(n) = sum_p C_p cos^(4-p) sin^p for n = (cos t, sin t): the coefficients C, shape (..., 5).
+
+    Q(n)_ik = A_i1k1 c^2 + (A_i1k2 + A_i2k1) c s + A_i2k2 s^2 entry by entry, so det Q = Q_11 Q_22 - Q_12 Q_21 is
+    a quartic form in (c, s); evaluating it from these coefficients at m directions costs 5 m products per point
+    instead of the acoustic tensors' 16 m (the 2D solver checks every quadrature point after every step).
+    """
+    A = np.asarray(A, dtype=float)
+    p = A[..., :, 0, :, 0]
+    q = A[..., :, 0, :, 1] + A[..., :, 1, :, 0]
+    r = A[..., :, 1, :, 1]
+
+    def product(i, k, j, l):  # noqa: E741 -- the quartic of Q_ik Q_jl
+        a, b, c = p[..., i, k], q[..., i, k], r[..., i, k]
+        d, e, f = p[..., j, l], q[..., j, l], r[..., j, l]
+        return np.stack((a * d, a * e + b * d, a * f + b * e + c * d, b * f + c * e, c * f), axis=-1)
+
+    return product(0, 0, 1, 1) - product(0, 1, 1, 0)
+
+
+def _quartic_basis(angles) -> np.ndarray:
+    """cos^(4-p) sin^p at ``angles`` (m,): shape (5, m)."""
+    c, s = np.cos(angles), np.sin(angles)
+    return np.stack([c ** (4 - k) * s**k for k in range(5)])
 
 
 def _reference_moduli(H, mu, eta, tension_only):
@@ -136,7 +161,9 @@ def _reference_moduli(H, mu, eta, tension_only):
     return incremental_moduli(np.broadcast_to(np.eye(2), H.shape), H, mu, eta, tension_only)
 
 
-def ellipticity_margin(F, H, mu: float, eta: float, tension_only: bool = False, return_direction: bool = False):
+def ellipticity_margin(
+    F, H, mu: float, eta: float, tension_only: bool = False, return_direction: bool = False, reference=None
+):
     """min over unit n of det Q(n) / det Q_I(n), Q_I the acoustic tensor at F_e = I.
 
     1 at rest; <= 0 where the velocity problem is not elliptic (a shear band of direction n
@@ -148,6 +175,8 @@ def ellipticity_margin(F, H, mu: float, eta: float, tension_only: bool = False, 
         mu, eta: Moduli.
         tension_only: Tension-only fiber law.
         return_direction: Also return the minimizing angle of n (rad, in [0, pi)).
+        reference: det Q_I(n) at the sampled directions, :func:`reference_determinant` of the same H, mu,
+            eta and law (a caller with fixed H, such as the 2D solver, computes it once).
 
     Returns:
         The margin, shape (...), and with ``return_direction`` the angle too.
@@ -155,11 +184,16 @@ def ellipticity_margin(F, H, mu: float, eta: float, tension_only: bool = False, 
     F = np.asarray(F, dtype=float)
     H = np.broadcast_to(np.asarray(H, dtype=float), F.shape)
     step = np.pi / N_DIRECTIONS
-    angles = np.arange(N_DIRECTIONS) * step
-    ratio = acoustic_determinant(incremental_moduli(F, H, mu, eta, tension_only), angles) / acoustic_determinant(
-        _reference_moduli(H, mu, eta, tension_only), angles
-    )
-    return _sampled_minimum(ratio, step, return_direction)
+    if reference is None:
+        reference = reference_determinant(H, mu, eta, tension_only)
+    ratio = acoustic_determinant(incremental_moduli(F, H, mu, eta, tension_only), np.arange(N_DIRECTIONS) * step)
+    return _sampled_minimum(ratio / reference, step, return_direction)
+
+
+def reference_determinant(H, mu: float, eta: float, tension_only: bool = False) -> np.ndarray:
+    """det Q_I(n) at F_e = I for the N_DIRECTIONS directions of :func:`ellipticity_margin`, shape (..., N)."""
+    angles = np.arange(N_DIRECTIONS) * (np.pi / N_DIRECTIONS)
+    return acoustic_determinant(_reference_moduli(H, mu, eta, tension_only), angles)
 
 
 def _sampled_minimum(ratio: np.ndarray, step: float, return_direction: bool = False):

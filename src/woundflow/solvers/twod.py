@@ -27,6 +27,9 @@ MESHINGS = ("auto", "polar", "triangle")
 #: circle and graded radially, so it needs far fewer border cells than the unstructured one (docs/2d.md).
 RESOLUTION = {"polar": 60.0, "triangle": 25.0}
 
+#: Fresh tangents an attempt of the t = 0 tension continuation may use before it counts as failed (then halved).
+CONTINUATION_REFRESHES = 6
+
 #: Numerical settings of the 2D solver (the convergence study is benchmarks/convergence2d.py).
 DEFAULTS_2D: dict[str, Any] = dict(
     resolution=None,  # element size along the gap border at t = 0, um; None: RESOLUTION[meshing]
@@ -209,7 +212,12 @@ def ellipticity_margin(problem: fem2d.Problem, x: np.ndarray, g: np.ndarray) -> 
     """
     p = problem.params
     fe = fem2d.mul2(problem.deformation(x), fem2d.inv2(g))
-    return wellposedness.ellipticity_margin(fe, problem.fiber_h, p.mu, p.eta, problem.tension_only)
+    key = ("ellipticity_reference", p.mu, p.eta, problem.tension_only)
+    if key not in problem.cache:  # det Q_I(n) depends on the fixed H only
+        problem.cache[key] = wellposedness.reference_determinant(problem.fiber_h, p.mu, p.eta, problem.tension_only)
+    return wellposedness.ellipticity_margin(
+        fe, problem.fiber_h, p.mu, p.eta, problem.tension_only, reference=problem.cache[key]
+    )
 
 
 def _check_state(
@@ -271,7 +279,9 @@ def initial_equilibrium(problem: fem2d.Problem, tol: float, max_iter: int, facto
     A strong tension (hundreds of mu um) moves the border by ~100 um at once, beyond Newton's reach from x = X
     where tension-only fibers sit at their kink; the tension is then applied by adaptive continuation: the
     fraction of it grows by the last successful increment, doubled after a success and halved (from the last
-    equilibrium) after a failure, instead of restarting equal steps from x = X after each failure.
+    equilibrium) after a failure, instead of restarting equal steps from x = X after each failure. An attempt
+    fails after :data:`CONTINUATION_REFRESHES` fresh tangents (a diverging Newton iteration refreshes at every
+    iteration: control-fiber at tau = 300 spent 18 factorizations on its failed first attempt).
 
     Raises:
         SolverError: No equilibrium with increments down to 1/1024 of the tension.
@@ -285,7 +295,7 @@ def initial_equilibrium(problem: fem2d.Problem, tol: float, max_iter: int, facto
             problem.border_tension = tau * trial
             factor.lu = None
             try:
-                x = fem2d.equilibrium_state(problem, 0.0, g0, x, tol, max_iter, factor).x
+                x = fem2d.equilibrium_state(problem, 0.0, g0, x, tol, max_iter, factor, CONTINUATION_REFRESHES).x
             except fem2d._NewtonFailure:
                 increment /= 2
                 if increment < 1 / 1024:
