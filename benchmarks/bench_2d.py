@@ -97,13 +97,18 @@ def timing(resolution: float | None, tau: float) -> None:
     start, cpu_start = time.perf_counter(), time.process_time()
     ds = wf.simulate2d(p, "circle", t_end=60.0, resolution=resolution)
     wall, cpu = time.perf_counter() - start, time.process_time() - cpu_start
-    t2, t1 = ds.attrs["closure_time"], radial.attrs["closure_time"]
+    # accuracy of the timed run (not timed): against the radial solver on its fine mesh, band means on both sides
+    fine = wf.simulate(p, t_end=60.0, n_cells=1600)
+    t2, t1, t_fine = ds.attrs["closure_time"], radial.attrs["closure_time"], fine.attrs["closure_time"]
+    both = wf.layers(ds).merge(wf.layers(fine, average="band"), on=["layer", "time"], suffixes=("_2d", "_1d"))
+    dv = float(np.abs(both.velocity_2d - both.velocity_1d).max())
     print(
         f"part 3: regularized control-fiber (tau = {tau:g}) to closure at resolution {ds.attrs['resolution']:g} um: "
-        f"2D {t2:.3f} h, radial {t1:.3f} h ({100 * (t2 / t1 - 1):+.2f} %); 2D {wall:.1f} s "
-        f"(CPU {cpu:.1f} s; {ds.attrs['n_cells']} P2 triangles, {ds.attrs['n_steps']} steps), "
+        f"2D {wall:.1f} s (CPU {cpu:.1f} s; {ds.attrs['n_cells']} P2 triangles, {ds.attrs['n_steps']} steps), "
         f"radial {radial_wall:.3f} s, CPU {radial_cpu:.3f} s (medians of 5), "
         f"ratio {wall / radial_wall:.0f} (wall), {cpu / radial_cpu:.0f} (CPU); "
+        f"closure 2D {t2:.4f} h vs radial {t_fine:.4f} h (1600 cells; {100 * (t2 / t_fine - 1):+.3f} %; default "
+        f"mesh {t1:.4f} h), layers max |dv| {dv:.3f} um/h vs the radial band means ({both.shape[0]} layer-times); "
         f"loadavg before {load_before[0]:.2f}, after {os.getloadavg()[0]:.2f}; "
         f"cpu affinity {sorted(os.sched_getaffinity(0))}, OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS')}"
     )

@@ -44,6 +44,7 @@ __all__ = [
     "ellipticity_margin",
     "reference_determinant",
     "determinant_coefficients",
+    "acoustic_coefficients",
     "diagonal_ellipticity_margin",
     "border_determinant",
     "border_stability_margin",
@@ -186,8 +187,53 @@ def ellipticity_margin(
     step = np.pi / N_DIRECTIONS
     if reference is None:
         reference = reference_determinant(H, mu, eta, tension_only)
-    ratio = acoustic_determinant(incremental_moduli(F, H, mu, eta, tension_only), np.arange(N_DIRECTIONS) * step)
+    ratio = acoustic_coefficients(F, H, mu, eta, tension_only) @ _quartic_basis(np.arange(N_DIRECTIONS) * step)
     return _sampled_minimum(ratio / reference, step, return_direction)
+
+
+def acoustic_coefficients(F, H, mu: float, eta: float, tension_only: bool = False) -> np.ndarray:
+    """:func:`determinant_coefficients` of :func:`incremental_moduli` without the (..., 2, 2, 2, 2) tensor.
+
+    Contracting A (module docstring) with n twice gives the acoustic tensor in closed form,
+
+        Q(n) = (mu n.b n + eta x n.h n) I + 3 mu J^-2 n n + 2 eta psi''/2 (h n)(h n) + (sigma n) n,
+
+    each entry a quadratic form p c^2 + q c s + r s^2 in n = (c, s); det Q is then the product of two such
+    forms minus another (4x faster than building A, for the 2D solver's check of every quadrature point).
+    """
+    F, b, h, J, fiber, stiff = _kinematics(F, H, eta, tension_only)
+    sigma = mu * (b - (J**-2.0)[..., None, None] * np.eye(2)) + fiber[..., None, None] * h
+    iso = 3.0 * mu * J**-2.0
+    # coefficients of c^2, c s, s^2 of the scalar mu n.b n + eta x n.h n and of n_i n_k
+    alpha = [mu * b[..., 0, 0] + fiber * h[..., 0, 0], 2.0 * (mu * b[..., 0, 1] + fiber * h[..., 0, 1])]
+    alpha.append(mu * b[..., 1, 1] + fiber * h[..., 1, 1])
+
+    def entry(i, k):  # (p, q, r) of Q_ik
+        hh = 2.0 * stiff
+        p = hh * h[..., i, 0] * h[..., k, 0]
+        q = hh * (h[..., i, 0] * h[..., k, 1] + h[..., i, 1] * h[..., k, 0])
+        r = hh * h[..., i, 1] * h[..., k, 1]
+        # (sigma n)_i n_k = (sigma_i0 c + sigma_i1 s) n_k
+        if k == 0:
+            p, q = p + sigma[..., i, 0], q + sigma[..., i, 1]
+        else:
+            q, r = q + sigma[..., i, 0], r + sigma[..., i, 1]
+        # 3 mu J^-2 n_i n_k
+        if i == k == 0:
+            p = p + iso
+        elif i == k == 1:
+            r = r + iso
+        else:
+            q = q + iso
+        if i == k:
+            p, q, r = p + alpha[0], q + alpha[1], r + alpha[2]
+        return p, q, r
+
+    def product(u, v):
+        (a, b_, c), (d, e, f) = u, v
+        return np.stack((a * d, a * e + b_ * d, a * f + b_ * e + c * d, b_ * f + c * e, c * f), axis=-1)
+
+    return product(entry(0, 0), entry(1, 1)) - product(entry(0, 1), entry(1, 0))
 
 
 def reference_determinant(H, mu: float, eta: float, tension_only: bool = False) -> np.ndarray:
