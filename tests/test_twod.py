@@ -81,14 +81,15 @@ def test_solver_stops_where_woundflow_wellposedness_says_ellipticity_is_lost():
 @pytest.mark.parametrize("name", ["control-nofiber", "control-fiber"])
 def test_circle_reproduces_the_radial_solver(name):
     p = wf.preset(name)
-    ds = wf.simulate2d(p, "circle", t_end=3.0, resolution=60, radial_cells=12, dt_output=1.0)
+    ds = wf.simulate2d(p, "circle", t_end=3.0, resolution=60, radial_cells=8, dt_output=1.0)
     radial = wf.simulate(p, t_end=3.0, dt_output=1.0)
     assert ds.attrs["meshing"] == "polar"
     assert np.allclose(ds.time, radial.time)
     error = np.abs(ds.equivalent_radius.values / radial.R.values - 1)
-    assert error.max() < 2e-4  # measured 3e-5 (second order in h)
+    assert error.max() < 5e-5  # measured 4.1e-6 (control-nofiber), 1.2e-5 (control-fiber)
     border_speed = -np.hypot(ds.vx, ds.vy).isel(node=ds.border_node.values).mean("node")
-    assert np.allclose(border_speed, radial.v.isel(X=0), rtol=2e-3)  # measured 6e-4
+    # measured 9e-6, 6.4e-5; with the fiber normals taken from the border's chords, control-fiber was at 2.0e-3
+    assert np.allclose(border_speed, radial.v.isel(X=0), rtol=3e-4)
     assert ds.circularity.min() > 0.999
     assert ds.border_mode_amplitude.max() < 1e-4
 
@@ -97,14 +98,15 @@ def test_regularized_circle_reproduces_the_radial_solver():
     # Tension-only fibers and a border tension above the mode analysis' tau* (issue 11): the 2D circle follows
     # the radial solver run with the same regularization, the tension's instant elastic response included.
     p = wf.preset("control-fiber", fiber_law="tension-only", border_tension=600.0)
-    ds = wf.simulate2d(p, "circle", t_end=4.0, resolution=60, radial_cells=12, dt_output=2.0)
-    radial = wf.simulate(p, t_end=4.0, dt_output=2.0)
+    ds = wf.simulate2d(p, "circle", t_end=2.0, resolution=60, radial_cells=8, dt_output=1.0)
+    radial = wf.simulate(p, t_end=2.0, dt_output=1.0)
     assert ds.attrs["fiber_law"] == "tension-only" and ds.attrs["border_tension"] == 600.0
     assert float(ds.equivalent_radius[0]) < p.r0 - 40  # the line tension pulls the border in at t = 0 (47 um)
     error = np.abs(ds.equivalent_radius.values / radial.R.values - 1)
-    assert error.max() < 2e-4  # measured 7.6e-5
+    assert error.max() < 1e-4  # measured 2.2e-5
     both = wf.layers(ds).merge(wf.layers(radial, average="band"), on=["layer", "time"], suffixes=("_2d", "_1d"))
-    assert len(both) == 30 and np.abs(both.velocity_2d - both.velocity_1d).max() < 0.15  # measured 0.055
+    # band means on both sides; measured 0.018 (0.0039 with 12 radial cells to 4 h)
+    assert len(both) == 30 and np.abs(both.velocity_2d - both.velocity_1d).max() < 0.05
     assert ds.border_mode_amplitude.max() < 1e-4
 
 
@@ -268,8 +270,11 @@ def test_bad_options():
 def test_paper_model_breaks_down_at_the_border_of_control_fiber():
     # Border modes (n = 6) run away at 6.62 h (h = 60 um) / 6.60 h (h = 40 um), before the interior
     # loss of ellipticity of the radial solution at 7.6 h: the run must stop with a SolverError saying so.
+    # On the unstructured mesh, which seeds every mode: the polar mesh (the default for a circle) is exactly
+    # axisymmetric, carries no n = 6 perturbation and runs on to the interior loss at 7.5 h, while its
+    # tangent's smallest eigenvalue changes sign at 6.75 h in modes 5-6 (docs/well-posedness.md section 6).
     with pytest.raises(SolverError, match=r"border lost stability at t = 6\.[56]"):
-        wf.simulate2d(wf.preset("control-fiber"), "circle", t_end=10.0, resolution=60)
+        wf.simulate2d(wf.preset("control-fiber"), "circle", t_end=10.0, resolution=60, meshing="triangle")
 
 
 def test_layers_of_a_circle_match_the_radial_layers():
@@ -407,3 +412,65 @@ def test_band_quadrature_areas_follow_the_steiner_formula(meshing):
     assert np.abs(areas / exact - 1).max() < 1e-3
     np.testing.assert_allclose(means @ np.ones(means.shape[1]), 1.0, rtol=1e-12)
     assert interpolate.shape == (means.shape[1], problem.points.shape[0])
+
+
+def test_a_breakdown_in_the_step_after_an_output_time_ends_on_that_frame(monkeypatch):
+    # on_breakdown="truncate": the last frame is the last accepted state; when that is an output time's state
+    # it must not be recorded twice (the times stay strictly increasing, as the radial solver needs them).
+    p = wf.preset("reference")
+    real = twod._check_state
+
+    def breaking_after_one_hour(problem, state, *args, **kwargs):
+        if state.t > 1.0:
+            raise SolverError(f"test breakdown at t = {state.t:.3g} h")
+        return real(problem, state, *args, **kwargs)
+
+    monkeypatch.setattr(twod, "_check_state", breaking_after_one_hour)
+    ds = wf.simulate2d(p, "circle", t_end=3.0, resolution=200, radial_cells=4, dt_output=1.0, on_breakdown="truncate")
+    assert ds.attrs["breakdown"].startswith("test breakdown at t = 1.")
+    np.testing.assert_array_equal(ds.time, [0.0, 1.0])
+    wf.simulate(p, t_end=1.0, output_times=ds.time.values)  # what bench_2d part 1 does with them
+
+
+def _kink_stepper(**options):
+    """A coarse tension-only ellipse (control-fiber, tau = 600, 384 quadrature points) at its t = 0 equilibrium."""
+    p = wf.preset("control-fiber", fiber_law="tension-only", border_tension=600.0)
+    mesh = twod.make_mesh(p, geometry.Ellipse(935, 765), resolution=480, radial_cells=4)
+    problem = fem2d.build_problem(p, mesh, "border", 2)
+    return twod.Stepper2D(problem, twod.check_options(dict(tol=0.0, newton_tol=1e-10, **options)))
+
+
+def test_kink_events_end_a_step_at_the_first_crossing_of_the_tension_only_kink():
+    # every quadrature point starts on the tension side (I_k - 1 = 0.016-0.032 under tau = 600) and the
+    # first ones cross I_k = 1 near 4 h (measured: none by 3.75 h, 1428 of 13248 by 4 h on the default mesh)
+    stepper = _kink_stepper(kink_events=True, dt_max=4.5)
+    problem, start = stepper.problem, stepper.state
+    g0 = twod.kink_excess(problem, start.x, start.g)
+    assert np.all(g0 > twod.KINK_TOL)
+    new, _, step = stepper._try_step(4.5, 1e-10, 20)
+    assert stepper.n_kink_events == 1 and 3.0 < step < 4.5
+    g = twod.kink_excess(problem, new.x, new.g)
+    crossed = g <= 0
+    assert 1 <= crossed.sum() <= 8  # the first crossing (and its mirror images), not a sweep
+    assert np.max(np.abs(g[crossed])) < 1e-4  # just past the kink (measured 4.8e-5, from 0.016 at t = 0)
+    before, _ = fem2d.rk_step(problem, start, step * (1 - 2 * twod.KINK_STEP_TOL), 1e-10, 20, stepper.factor)
+    assert np.all(twod.kink_excess(problem, before.x, before.g) > 0)  # nothing crossed earlier: located
+    with pytest.raises(ParameterError, match="kink_events"):
+        twod.check_options(dict(kink_events=1))
+
+
+@pytest.mark.slow
+def test_kink_events_restore_the_third_order_in_time_of_tension_only_fibers():
+    # measured (t = 4.5 h, dt = 0.5, 0.25, 0.125 h, through the first 25 crossings): gap-area differences
+    # 3.06, 0.372 um^2 (order 3.04) with kink events, 2.17, 1.01 um^2 (order 1.10) without
+    areas = {}
+    for events in (True, False):
+        for dt in (0.5, 0.25, 0.125):
+            stepper = _kink_stepper(kink_events=events, dt_max=dt)
+            stepper.advance(4.5)
+            areas[events, dt] = stepper.problem.gap_area(stepper.state.x)
+            assert (stepper.n_kink_events >= 20) == events
+    d1, d2 = abs(areas[True, 0.5] - areas[True, 0.25]), abs(areas[True, 0.25] - areas[True, 0.125])
+    assert d2 < 0.5 and math.log2(d1 / d2) > 2.7
+    u1, u2 = abs(areas[False, 0.5] - areas[False, 0.25]), abs(areas[False, 0.25] - areas[False, 0.125])
+    assert u2 > 2 * d2 and math.log2(u1 / u2) < 2.0  # without the events: the irregular order-2-or-less law
