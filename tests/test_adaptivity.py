@@ -22,6 +22,7 @@ from woundflow.solvers import RawRun
 from woundflow.solvers.adaptivity import (
     ADAPTIVE_DEFAULTS,
     ADAPTIVE_GRADING,
+    FRAME_INTERVAL,
     ORDER_RANGE,
     Trace,
     field_difference,
@@ -29,6 +30,7 @@ from woundflow.solvers.adaptivity import (
     observed_order,
     relative_differences,
     richardson_estimate,
+    run_controlled,
 )
 from woundflow.solvers.lagrangian import run
 
@@ -175,11 +177,19 @@ def test_level_estimate_extrapolates_each_difference_with_its_order():
 
 
 def test_fast_path_has_the_estimate_and_mesh_of_the_full_run():
-    """Sweeps run with output_times=[]: the same probes every 0.5 h, so the same mesh and estimate."""
+    """Sweeps run with output_times=[]: the same probes every 0.5 h, so the same mesh and estimate.
+
+    The probes are dense output (they do not shorten the steps), frames every 0.5 h do: the two runs
+    agree to the time stepping's tolerance (1e-6), and the fast path's result is, bit for bit, the one
+    of its mesh run alone with the controller's frames and no probe."""
     fast = run(HARD, T_END, output_times=[])
     full = run(HARD, T_END, output_times=TIMES)
-    assert fast.X.size == full.X.size and fast.closure_time == pytest.approx(full.closure_time, rel=1e-9)
-    assert fast.spatial_error_estimate == pytest.approx(full.spatial_error_estimate, rel=1e-9)
+    assert fast.X.size == full.X.size and fast.closure_time == pytest.approx(full.closure_time, rel=1e-6)
+    assert fast.spatial_error_estimate == pytest.approx(full.spatial_error_estimate, rel=1e-6)
+    # its frames: every FRAME_INTERVAL h (the field guard, the nodal ellipticity check)
+    frames = np.arange(0.0, T_END + 1e-9, FRAME_INTERVAL)
+    alone = run(HARD, T_END, output_times=frames, n_cells=fast.X.size - 1, grading=ADAPTIVE_GRADING)
+    assert fast.closure_time == alone.closure_time and fast.n_steps == alone.n_steps
 
 
 def test_space_tol_options_are_checked_and_old_stores_keep_their_spec():
@@ -254,5 +264,41 @@ def test_stiff_fiber_point_with_non_monotone_convergence_refuses_the_unresolved_
     p = wf.Params(beta=0.03, zeta=0.05, eta=30.0, k_h=0.6, gamma=0.026)
     raw = run(p, T_END, output_times=TIMES)
     assert raw.X.size - 1 >= 128
+    # the refused mesh is the coarse one of the next pair: its own coarse mesh (32 cells) is never run
+    meshes: list[int] = []
+
+    def logged(*args, **options):
+        meshes.append(options["n_cells"])
+        return run(*args, **options)
+
+    fast = run_controlled(logged, p, T_END, np.zeros(0))
+    assert meshes[:2] == [64, 128] and 32 not in meshes
+    # (raw: frames every 0.5 h, so other steps; the estimate, a difference, agrees to 1e-4 of itself)
+    assert fast.X.size == raw.X.size and fast.spatial_error_estimate == pytest.approx(
+        raw.spatial_error_estimate, rel=1e-4
+    )
     reference = run(p, T_END, output_times=TIMES, n_cells=768, grading=ADAPTIVE_GRADING)
     assert 0.5 <= raw.spatial_error_estimate / _true_error(raw, reference) <= 3.0
+
+
+def test_probes_are_dense_output_and_leave_the_steps_unchanged():
+    """R at the probe times comes from the steps' Hermite interpolant: the run takes the steps of a run
+    without probes (same closure time and step count, bit for bit), and R there agrees with frames
+    recorded at those times (steps shortened to them) to the time stepping's accuracy."""
+    p = wf.preset("treated-fiber")
+    plain = run(p, 60.0, output_times=[], n_cells=32, grading=ADAPTIVE_GRADING)
+    seen: list[tuple[float, float]] = []
+    probed = run(
+        p,
+        60.0,
+        output_times=[],
+        probe_times=TIMES[TIMES <= 60.0],
+        progress=lambda t, R: seen.append((t, R)),
+        n_cells=32,
+        grading=ADAPTIVE_GRADING,
+    )
+    assert probed.closure_time == plain.closure_time and probed.n_steps == plain.n_steps
+    framed = run(p, 60.0, output_times=TIMES[TIMES <= 60.0], n_cells=32, grading=ADAPTIVE_GRADING)
+    t, R = np.array([(t, R) for t, R in seen if t < probed.closure_time]).T  # (the last report: at closure)
+    assert t.size > 20 and np.array_equal(t, framed.time[1 : t.size + 1])
+    assert np.max(np.abs(R - framed.r[1 : t.size + 1, 0]) / R) < 1e-5

@@ -21,9 +21,10 @@ section "Spatial error control"):
   closure time each (:func:`observed_order`, clipped to :data:`ORDER_RANGE`). A run is
   accepted only if the fields r(X, t) of two nested meshes (every :data:`FRAME_INTERVAL`
   h) agree as well (FIELD_GUARD): R(t) can agree by cancellation. The first pair's finer mesh
-  is also refused when the hoop stretch changes across its first element by more than
+  is run first, and refused when the hoop stretch changes across its first element by more than
   :data:`FRONT_RESOLUTION` (an unresolved front: there 32 and 64 cells can agree by a
-  pre-asymptotic, non-monotone convergence); the next pair's observed order may then go down to 1.
+  pre-asymptotic, non-monotone convergence); then its coarse mesh is not run, and the next
+  pair is that mesh and one of twice its cells (order :data:`ESTIMATE_ORDER`).
 * **Control.** If the estimate exceeds ``space_tol``, the run is repeated on a finer mesh
   (sized from the estimate and the order, at least 1.5 N) and the estimate is taken from
   the last two meshes, until it meets the tolerance or ``max_cells`` is reached; then a
@@ -98,10 +99,12 @@ FIELD_GUARD = 2.0
 #: closure), the mesh is not accepted, whatever its estimate: on the stiff-fiber points (k_H 0.6-0.7)
 #: it and the mesh of half its cells can agree by a non-monotone, pre-asymptotic convergence
 #: (measured on the 2,000 points: docs/verification.md, section 7). Refused refined meshes cost more
-#: than they gained there, so later meshes are not tested.
+#: than they gained there, so later meshes are not tested. A refused mesh's coarse partner (half its
+#: cells) is not run: the next pair is the refused mesh and twice its cells.
 FRONT_RESOLUTION = 1.5
-#: Lower end of the observed order for a pair whose coarser mesh failed the front resolution
-#: test: there the convergence is pre-asymptotic, of order about 1 (measured).
+#: Range of the observed order of three meshes whose middle one failed the front resolution test
+#: (:func:`level_estimate`). The controlled runs no longer have such triples: a refused mesh is the
+#: first of its pair (its coarse mesh is not run); kept for callers of :func:`level_estimate`.
 UNRESOLVED_ORDER_RANGE = (1.0, 2.0)
 
 #: Below this fraction of its initial value, the ellipticity margin d sigma_rr / d f_er is
@@ -507,38 +510,41 @@ def run_controlled(
         return raw, trace_of(raw, seen, probes)
 
     levels: list[Trace] = []
-    history = [base_cells // 2]
+    history: list[int] = []
     coarse: RawRun | None = None
-    try:
-        coarse, first = solve(base_cells // 2, False)
-        levels.append(first)
-    except SolverError:
-        pass  # a failure of the coarse mesh alone is a discretization error: refine
     n_cells = int(base_cells)
     while True:
         fine, trace = solve(n_cells, True)  # its SolverError is the result
-        history.append(n_cells)
         checked = _rows_at(fine, check)
-        resolution = front_resolution(checked)
-        # the test applies to the first pair's finer mesh: refused later meshes cost more than they gain (measured)
-        trace = trace._replace(resolved=not (n_cells == base_cells and resolution > FRONT_RESOLUTION))
+        if not levels:  # the first pair: its finer mesh first, the front resolution test, then its coarse one
+            resolution = front_resolution(checked)
+            # the test applies to the first pair's finer mesh: refused later meshes cost more than they gain (measured)
+            trace = trace._replace(resolved=not resolution > FRONT_RESOLUTION)
+            if trace.resolved:
+                history.append(base_cells // 2)
+                try:
+                    coarse, first = solve(base_cells // 2, False)
+                    levels.append(first)
+                except SolverError:
+                    pass  # a failure of the coarse mesh alone is a discretization error: refine
+        history.append(n_cells)
         levels.append(trace)
-        if len(levels) < 2 or coarse is None:
+        if not trace.resolved:  # refused, whatever its estimate: twice the cells, this mesh their pair's coarse one
+            # (the coarse mesh of half its cells is not run: measured, it saves a fifth of the runs' cost)
+            estimate, why = (
+                math.inf,
+                f"front under-resolved (hoop stretch ratio {resolution:.3g} across the first element)",
+            )
+        elif len(levels) < 2 or coarse is None:
             estimate, why = math.inf, f"the {history[-2]}-cell mesh failed"
         else:
             estimate, why = _guarded(level_estimate(levels, t_end), checked, _rows_at(coarse, check), t_end, space_tol)
             loss = unresolved_ellipticity(checked, params)
             if math.isfinite(loss):
                 estimate, why = math.inf, _NODAL_LOSS.format(loss)
-        margin = ellipticity_margin_fraction(checked, params)
-        if recheck and estimate <= space_tol and margin < MARGIN_FRACTION:
+        if recheck and estimate <= space_tol and ellipticity_margin_fraction(checked, params) < MARGIN_FRACTION:
             fine, estimate, why = _recheck_ellipticity(
                 run_fixed, params, t_end, targets, n_cells, report, options, estimate, why
-            )
-        if estimate <= space_tol and not trace.resolved:  # refused: refine (twice the cells)
-            estimate, why = (
-                math.inf,
-                f"front under-resolved (hoop stretch ratio {resolution:.3g} across the first element)",
             )
         if estimate <= space_tol:
             return _select_rows(fine, targets, estimate)

@@ -333,8 +333,10 @@ def integrate(
     records the stretches only at those output times and at closure (NaN elsewhere: the
     spatial error control needs them at the caller's times only). Where a frame has no
     stretches the state check tests the method's cheaper :meth:`Stepper.checked_stretches`.
-    ``probes``: more times (h) at which the stepper stops and only ``progress(t, R)`` is called
-    (no frame, no state check: they cost one truncated step), e.g. for comparing R(t) of two meshes.
+    ``probes``: more times (h) at which only ``progress(t, R)`` is called (no frame, no state check),
+    e.g. for comparing R(t) of two meshes. A method with ``advance_each`` (Lagrangian) reaches a run of
+    probes in one call and gives R there by its dense output, without shortening its steps (no
+    probe changes the run's steps but the last of each run); otherwise each costs one truncated step.
 
     Returns:
         (frame times, frames ``(r, v, f_er, f_eth)``, whether the gap closed).
@@ -438,6 +440,10 @@ def _through_probes(
     """Reach the probe times ``stops[first:]`` up to the next non-probe stop in one call of the
     method's ``advance_each``, reporting ``progress`` at each (:func:`integrate`).
 
+    The call goes on to that next stop, so that no probe shortens a step (the Lagrangian
+    ``advance_each`` gives R at the probes by dense output); :func:`integrate` then finds the
+    stepper at that stop (its ``advance`` takes no step) and records it as usual.
+
     Returns:
         (index after the last stop reached, whether the gap closed: then at ``stops[index - 1]``,
         whose frame :func:`integrate` records).
@@ -449,17 +455,18 @@ def _through_probes(
     while end < len(stops) and stops[end] in probed:
         end += 1
     try:
-        reached, radii, closed, failure = advance_each(stops[first:end])
+        reached, radii, closed, failure = advance_each(stops[first : min(end + 1, len(stops))])
     except ArithmeticError as exc:
         raise kernel_failure(exc, stepper.t, stepper.R, getattr(stepper, "params", None)) from None
-    if closed:  # the closing probe is the caller's, as a frame
-        reached, radii = reached[:-1], radii[:-1]
+    count = len(reached)
+    # the probes only: not the closing target (the caller's frame), nor the next stop (integrate's)
+    reported = min(count - 1 if closed else count, end - first)
     if progress is not None:
-        for t_probe, R_probe in zip(reached, radii, strict=True):
+        for t_probe, R_probe in zip(reached[:reported], radii[:reported], strict=True):
             progress(t_probe, R_probe)
     if failure is not None:
         raise failure
-    return (first + len(reached) + 1, True) if closed else (end, False)
+    return (first + count, True) if closed else (end, False)
 
 
 def run_stepper(
@@ -510,8 +517,9 @@ def run(
             far (:func:`integrate`). The fit's pruned grid search stops runs this way.
         stretches: False: skip the nodal elastic stretches (NaN), for callers needing r and v only;
             an array of times: the stretches only at those output times and at closure (:func:`integrate`).
-        probe_times: More times (h) at which the run stops and only ``progress(t, R)`` is called
-            (:func:`integrate`'s ``probes``); on a fixed mesh only (the spatial error control's checks).
+        probe_times: More times (h) at which only ``progress(t, R)`` is called (:func:`integrate`'s
+            ``probes``: R by dense output for the Lagrangian method); on a fixed mesh only (the
+            spatial error control's checks).
         **options: The method's numerical options (see its ``options``).
 
     Raises:

@@ -61,7 +61,9 @@ __all__ = [
     "FAIL_VALUE",
     "N_KINK_EVENTS",
     "KINK_TOL",
+    "advance_dense",
     "advance_to_each",
+    "hermite_value",
     "load_backend",
 ]
 
@@ -607,6 +609,28 @@ def _land_on_closure(y, r, v, k_first, t, t_new, new, closure_radius, step_args,
 
 
 @_jit
+def hermite_value(t0, t1, y0, y1, d0, d1, t):
+    """The cubic Hermite interpolant on [t0, t1] of values y and slopes d at the ends, at t."""
+    dt = t1 - t0
+    s = (t - t0) / dt
+    h00 = 2 * s**3 - 3 * s**2 + 1
+    h10 = s**3 - 2 * s**2 + s
+    h01 = -2 * s**3 + 3 * s**2
+    h11 = s**3 - s**2
+    return h00 * y0 + h10 * dt * d0 + h01 * y1 + h11 * dt * d1
+
+
+@_jit
+def _dense_probes(probes, R_probe, count, t0, t1, R0, R1, v0, v1, before):
+    """Front radius at the probe times from ``count`` on in (t0, t1] (``before``: < t1 only), by Hermite
+    interpolation of R (slope: the front velocity v[0]) over the step; returns the new count."""
+    while count < probes.shape[0] and (probes[count] < t1 or (probes[count] == t1 and not before)):
+        R_probe[count] = hermite_value(t0, t1, R0, R1, v0, v1, probes[count])
+        count += 1
+    return count
+
+
+@_jit
 def advance(
     y, r, k_first, v, scalars, t_target, X, A, B, E, C, error_order, gamma, beta, zeta, mu, eta, k_h, tension_only,
     border_tension, closure_radius, tol, dt_fixed, dt_max, newton_tol, newton_iter, max_steps,
@@ -617,7 +641,27 @@ def advance(
     otherwise fixed steps ``dt_fixed`` (the last one shortened to land on t_target).
     Returns a status code (STATUS_OK, STATUS_CLOSED or a failure).
     """
+    none = np.empty(0)
+    return advance_dense(
+        y, r, k_first, v, scalars, t_target, none, none, X, A, B, E, C, error_order, gamma, beta, zeta,
+        mu, eta, k_h, tension_only, border_tension, closure_radius, tol, dt_fixed, dt_max, newton_tol, newton_iter,
+        max_steps,
+    )[0]  # fmt: skip
+
+
+@_jit
+def advance_dense(
+    y, r, k_first, v, scalars, t_target, probes, R_probe, X, A, B, E, C, error_order, gamma, beta, zeta, mu, eta,
+    k_h, tension_only, border_tension, closure_radius, tol, dt_fixed, dt_max, newton_tol, newton_iter, max_steps,
+):  # fmt: skip
+    """:func:`advance`, and the front radius at the increasing ``probes`` (< t_target) on the way.
+
+    ``R_probe[i]``: R at ``probes[i]`` by cubic Hermite interpolation over the step that contains it
+    (R and its slope v[0] at both ends; the steps are those of :func:`advance`, not shortened to the
+    probes). Returns (status, number of probes reached: those before a failure or the closure).
+    """
     n_el = X.shape[0] - 1
+    count = 0
     t = scalars[T]
     dt = scalars[DT]
     adaptive = tol > 0.0
@@ -627,7 +671,7 @@ def advance(
     kink_events = tension_only and eta > 0.0  # steps end at crossings of I_k = 1 (locate_kink)
     while t < t_target - 1e-12 * max(1.0, abs(t_target)):
         if scalars[N_STEPS] >= max_steps:
-            return _fail(scalars, t, max_steps, STATUS_MAX_STEPS)
+            return _fail(scalars, t, max_steps, STATUS_MAX_STEPS), count
         if not adaptive:
             dt = dt_fixed
         dt = min(dt, dt_max)
@@ -649,17 +693,17 @@ def advance(
                 scalars[N_REJECTED] += 1
                 dt = h * (0.25 if not np.isfinite(norm) else max(0.2, 0.9 * norm ** (-1.0 / (error_order + 1))))
                 if dt < 1e-9:  # steps shrank to nothing: report why the last one failed
-                    return _fail(scalars, t, detail if not ok else dt, _failure_status(code))
+                    return _fail(scalars, t, detail if not ok else dt, _failure_status(code)), count
                 continue
             factor = 5.0 if norm == 0.0 else min(5.0, max(0.2, 0.9 * norm ** (-1.0 / (error_order + 1))))
         elif not ok:
-            return _fail(scalars, t, detail, _failure_status(code))
+            return _fail(scalars, t, detail, _failure_status(code)), count
         if not np.all(np.isfinite(y_new)):
             scalars[FAIL_TIME] = t
-            return STATUS_NONFINITE
+            return STATUS_NONFINITE, count
         crossed = ellipticity_crossing(r, y, r_new, y_new, X, *law)
         if crossed >= 0.0:
-            return _fail(scalars, t + h, crossed, STATUS_ELLIPTICITY)
+            return _fail(scalars, t + h, crossed, STATUS_ELLIPTICITY), count
         v_new = velocity(r_new, X, y_new[:n_el], y_new[n_el:], k_new[:n_el], k_new[n_el:], mu, eta, k_h, tension_only)
         t_new = t + h
         scalars[N_STEPS] += 1
@@ -669,10 +713,12 @@ def advance(
             y_new, r_new, k_new, v_new, t_new, t_close = _land_on_closure(
                 y, r, v, k_first, t, t_new, new, closure_radius, step_args, law
             )
+            count = _dense_probes(probes, R_probe, count, t, t_new, r[0], r_new[0], v[0], v_new[0], True)
             _store(y, r, k_first, v, y_new, r_new, k_new, v_new)
             scalars[T] = t_new
             scalars[CLOSURE_TIME] = t_close
-            return STATUS_CLOSED
+            return STATUS_CLOSED, count
+        count = _dense_probes(probes, R_probe, count, t, t_new, r[0], r_new[0], v[0], v_new[0], False)
         _store(y, r, k_first, v, y_new, r_new, k_new, v_new)
         t = t_new
         scalars[T] = t
@@ -681,7 +727,7 @@ def advance(
             # After a step ended at a kink crossing, resume with the step size that was tried.
             dt = max(h * factor, attempted) if attempted > h else h * factor
         scalars[DT] = dt
-    return STATUS_OK
+    return STATUS_OK, count
 
 
 @_jit
@@ -689,25 +735,26 @@ def advance_to_each(
     y, r, k_first, v, scalars, targets, t_out, R_out, X, A, B, E, C, error_order, gamma, beta, zeta, mu, eta, k_h,
     tension_only, border_tension, closure_radius, tol, dt_fixed, dt_max, newton_tol, newton_iter, max_steps,
 ):  # fmt: skip
-    """:func:`advance` to each of the increasing ``targets`` in turn, in one call (probe times).
+    """:func:`advance` to the last of the increasing ``targets``, with R at the others on the way (probe times).
 
-    After target i, ``t_out[i]`` and ``R_out[i]`` hold the time and the front radius r[0]. Stops at
-    closure or at a failure. Returns (status of the last :func:`advance`, number of targets reached:
-    those before a failure, the closing one included).
+    ``t_out[i]``, ``R_out[i]``: the time and front radius r[0] at target i, from the dense output of
+    :func:`advance_dense` before the last one (the steps are not shortened to the probes: a run of
+    probes costs the steps of one output interval), the state itself at the last one or at closure.
+    Stops at closure or at a failure. Returns (status, number of targets reached: those before a
+    failure, the closing one included).
     """
-    status = STATUS_OK
-    for i in range(targets.shape[0]):
-        status = advance(
-            y, r, k_first, v, scalars, targets[i], X, A, B, E, C, error_order, gamma, beta, zeta, mu, eta, k_h,
-            tension_only, border_tension, closure_radius, tol, dt_fixed, dt_max, newton_tol, newton_iter, max_steps,
-        )  # fmt: skip
-        if status != STATUS_OK and status != STATUS_CLOSED:
-            return status, i
-        t_out[i] = scalars[T]
-        R_out[i] = r[0]
-        if status == STATUS_CLOSED:
-            return status, i + 1
-    return status, targets.shape[0]
+    n = targets.shape[0]
+    status, count = advance_dense(
+        y, r, k_first, v, scalars, targets[n - 1], targets[: n - 1], R_out, X, A, B, E, C, error_order, gamma, beta,
+        zeta, mu, eta, k_h, tension_only, border_tension, closure_radius, tol, dt_fixed, dt_max, newton_tol,
+        newton_iter, max_steps,
+    )  # fmt: skip
+    t_out[:count] = targets[:count]
+    if status != STATUS_OK and status != STATUS_CLOSED:
+        return status, count
+    t_out[count] = scalars[T]
+    R_out[count] = r[0]
+    return status, count + 1
 
 
 def load_backend(name: str):

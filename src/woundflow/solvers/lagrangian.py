@@ -281,7 +281,10 @@ class LagrangianStepper(Stepper):
         return self.closed
 
     def advance_each(self, targets: list[float]) -> tuple[list[float], list[float], bool, SolverError | None]:
-        """:meth:`advance` to each of ``targets`` in one call of the kernel (probes, :func:`base.integrate`).
+        """:meth:`advance` to the last of ``targets`` in one call of the kernel, with R at the others
+        from the steps' cubic Hermite interpolant (R and the front velocity at both ends of the step
+        containing each; the steps are not shortened to them: ``kernel.advance_to_each``). For the
+        probe times of :func:`base.integrate`.
 
         Returns:
             The times and front radii reached (the last one at closure if the gap closed), whether
