@@ -302,3 +302,25 @@ def test_probes_are_dense_output_and_leave_the_steps_unchanged():
     t, R = np.array([(t, R) for t, R in seen if t < probed.closure_time]).T  # (the last report: at closure)
     assert t.size > 20 and np.array_equal(t, framed.time[1 : t.size + 1])
     assert np.max(np.abs(R - framed.r[1 : t.size + 1, 0]) / R) < 1e-5
+
+
+def test_softening_is_possible_exactly_where_the_radial_tangent_has_a_negative_band():
+    """The closed form of softening_possible against a scan of the band condition of the kernel's
+    ellipticity_crossing (c < 0 and c^3 / (27 A^2) + mu / f_eth^2 < 0 for some f_eth)."""
+    from woundflow.solvers.adaptivity import softening_possible
+
+    f_eth = np.logspace(-3, 3, 20001)
+    found = set()
+    for eta in (10.0, 50.0, 60.0, 70.0, 100.0, 1000.0):
+        for k_h in (0.0, 0.3, 0.4, 0.5, 0.7, 1.0):
+            A = eta * (1 - k_h) ** 2
+            c = 1.0 + eta * (1 - k_h) * (k_h * f_eth**2 - 1)
+            with np.errstate(all="ignore"):
+                band = bool(np.any((c < 0) & (c**3 / (27 * A * A) + 1 / f_eth**2 < 0)))
+            p = wf.Params(beta=0.0, zeta=0.0, eta=eta, k_h=k_h, gamma=0.02)
+            assert softening_possible(p) == band, (eta, k_h)
+            found.add(band)
+    assert found == {True, False}
+    assert not softening_possible(
+        wf.Params(beta=0.0, zeta=0.0, eta=100.0, k_h=0.5, gamma=0.02, fiber_law="tension-only")
+    )

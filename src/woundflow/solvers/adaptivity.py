@@ -24,7 +24,8 @@ section "Spatial error control"):
   is run first, and refused when the hoop stretch changes across its first element by more than
   :data:`FRONT_RESOLUTION` (an unresolved front: there 32 and 64 cells can agree by a
   pre-asymptotic, non-monotone convergence); then its coarse mesh is not run, and the next
-  pair is that mesh and one of twice its cells (order :data:`ESTIMATE_ORDER`).
+  pair is that mesh and one of twice its cells, at an order from 1.5 down to 1 the worse the
+  front's resolution was (:func:`unresolved_order`).
 * **Control.** If the estimate exceeds ``space_tol``, the run is repeated on a finer mesh
   (sized from the estimate and the order, at least 1.5 N) and the estimate is taken from
   the last two meshes, until it meets the tolerance or ``max_cells`` is reached; then a
@@ -61,6 +62,7 @@ __all__ = [
     "FRAME_INTERVAL",
     "FRONT_RESOLUTION",
     "UNRESOLVED_ORDER_RANGE",
+    "UNRESOLVED_RATIO",
     "Trace",
     "trace_of",
     "relative_differences",
@@ -69,6 +71,8 @@ __all__ = [
     "observed_order",
     "level_estimate",
     "front_resolution",
+    "unresolved_order",
+    "softening_possible",
     "unresolved_ellipticity",
     "run_controlled",
     "fixed_mesh_estimate",
@@ -102,6 +106,13 @@ FIELD_GUARD = 2.0
 #: than they gained there, so later meshes are not tested. A refused mesh's coarse partner (half its
 #: cells) is not run: the next pair is the refused mesh and twice its cells.
 FRONT_RESOLUTION = 1.5
+#: Front ratio (:func:`front_resolution`) of a refused mesh at which its pair with the mesh of twice its
+#: cells is extrapolated at order 1 (:func:`unresolved_order`; ESTIMATE_ORDER at FRONT_RESOLUTION).
+#: Measured offline on the 398 refused points of the 2,000: the order 1.5 under-estimated 15 of them
+#: (below 0.5, true error above 1e-4; the worst 0.29 at a true error of 2.2e-3, front ratio 2.6),
+#: order 1 none but over-estimated 51 (above 3) and refined a third of them again; the ramp to 2.2:
+#: 4 and 39, none of the 4 with a true error above 0.2 space_tol.
+UNRESOLVED_RATIO = 2.2
 #: Range of the observed order of three meshes whose middle one failed the front resolution test
 #: (:func:`level_estimate`). The controlled runs no longer have such triples: a refused mesh is the
 #: first of its pair (its coarse mesh is not run); kept for callers of :func:`level_estimate`.
@@ -131,13 +142,15 @@ _NODAL_LOSS = "d sigma_rr / d f_er <= 0 at a node at t = {:.4g} h, between the e
 
 class Trace(NamedTuple):
     """R(t) of one run at the probe times before its closure, and its closure time (NaN if none);
-    ``resolved``: whether its mesh passed the front resolution test (:data:`FRONT_RESOLUTION`)."""
+    ``resolved``: whether its mesh passed the front resolution test (:data:`FRONT_RESOLUTION`), and
+    ``front_ratio``: the ratio that test measured (NaN: not tested)."""
 
     n_cells: int
     time: np.ndarray
     R: np.ndarray
     closure_time: float
     resolved: bool = True
+    front_ratio: float = math.nan
 
 
 def _near(times: np.ndarray, targets: np.ndarray) -> np.ndarray:
@@ -245,6 +258,31 @@ def ellipticity_margin_fraction(run: RawRun, params: Params) -> float:
     return float(np.nanmin(slope) / initial)
 
 
+def softening_possible(params: Params) -> bool:
+    """Whether d sigma_rr / d f_er can be <= 0 in some state of the material (`eq:radial_system`).
+
+    d sigma_rr / d f_er times f_er^3 is 4 A u^3 + 2 c u^2 + 2 mu / f_eth^2 in u = f_er^2, with
+    A = eta (1 - k_H)^2 and c = c_0 + s q, c_0 = mu - eta (1 - k_H), s = eta (1 - k_H) k_H,
+    q = f_eth^2 (as in the kernel's ``ellipticity_crossing``). Its minimum over u > 0 is
+    2 (c^3 / (27 A^2) + mu / q) where c < 0, so it can be negative only if q c^3 / (27 A^2 mu) < -1
+    for some q in (0, -c_0 / s); q c^3 is smallest at q = -c_0 / (4 s), where it is -27 c_0^4 / (256 s):
+    the radial equilibrium can lose ellipticity iff c_0 < 0 and c_0^4 > 256 s A^2 mu (taken with a
+    margin of 1 %). Never with tension-only fibers or without fibers. Where it cannot, the controlled
+    runs skip their nodal ellipticity checks (the stretches they need, the margin's rerun): they
+    could never fire.
+    """
+    if params.eta <= 0 or params.tension_only:
+        return False
+    c_0 = params.mu - params.eta * (1.0 - params.k_h)
+    s = params.eta * (1.0 - params.k_h) * params.k_h
+    A = params.eta * (1.0 - params.k_h) ** 2
+    if c_0 >= 0:
+        return False
+    if s <= 0:  # k_H = 0: c = c_0 < 0 for every f_eth, and mu / q -> 0
+        return True
+    return bool(c_0**4 > 0.99 * 256.0 * s * A * A * params.mu)
+
+
 def unresolved_ellipticity(run: RawRun, params: Params) -> float:
     """Earliest output time at which d sigma_rr / d f_er <= 0 at a node of ``run`` (NaN if never).
 
@@ -322,7 +360,8 @@ def level_estimate(levels: list[Trace], t_end: float) -> float:
     ratio = fine.n_cells / coarse.n_cells
     last = relative_differences(fine, coarse, t_end)
     if len(levels) < 3:
-        return max(richardson_estimate(d, ratio) for d in last)
+        order = ESTIMATE_ORDER if coarse.resolved else unresolved_order(coarse.front_ratio)
+        return max(richardson_estimate(d, ratio, order) for d in last)
     first = relative_differences(coarse, levels[-3], t_end)
     n1, n2, n3 = levels[-3].n_cells, coarse.n_cells, fine.n_cells
     bounds = ORDER_RANGE if coarse.resolved else UNRESOLVED_ORDER_RANGE
@@ -330,6 +369,20 @@ def level_estimate(levels: list[Trace], t_end: float) -> float:
         richardson_estimate(d_fine, ratio, observed_order(d_coarse, d_fine, n1, n2, n3, bounds))
         for d_coarse, d_fine in zip(first, last, strict=True)
     )
+
+
+def unresolved_order(front_ratio: float) -> float:
+    """Order of the Richardson estimate of a pair whose coarse mesh failed the front resolution test.
+
+    From :data:`ESTIMATE_ORDER` at the test's threshold :data:`FRONT_RESOLUTION` down to 1 at the
+    front ratio :data:`UNRESOLVED_RATIO`, linearly (1 beyond, or where the ratio is unknown): the
+    more the front is under-resolved, the further the pair is from its asymptotic order
+    (measured, docs/verification.md section 7).
+    """
+    if not math.isfinite(front_ratio):
+        return 1.0
+    share = (front_ratio - FRONT_RESOLUTION) / (UNRESOLVED_RATIO - FRONT_RESOLUTION)
+    return ESTIMATE_ORDER - (ESTIMATE_ORDER - 1.0) * min(max(share, 0.0), 1.0)
 
 
 def front_resolution(run: RawRun) -> float:
@@ -485,7 +538,8 @@ def run_controlled(
     # frames every FRAME_INTERVAL h: the field guard (field_difference) and the nodal ellipticity check
     frames = np.union1d(targets, check)
     # nodal stretches: the caller's frames, and the check frames where the nodal ellipticity checks need them
-    stretched: bool | np.ndarray = True if params.eta > 0 else targets
+    softening = softening_possible(params)
+    stretched: bool | np.ndarray = True if softening else targets
     report = _monotone(progress)
 
     def solve(n_cells: int, with_frames: bool) -> tuple[RawRun, Trace]:
@@ -519,7 +573,7 @@ def run_controlled(
         if not levels:  # the first pair: its finer mesh first, the front resolution test, then its coarse one
             resolution = front_resolution(checked)
             # the test applies to the first pair's finer mesh: refused later meshes cost more than they gain (measured)
-            trace = trace._replace(resolved=not resolution > FRONT_RESOLUTION)
+            trace = trace._replace(resolved=not resolution > FRONT_RESOLUTION, front_ratio=resolution)
             if trace.resolved:
                 history.append(base_cells // 2)
                 try:
@@ -539,10 +593,15 @@ def run_controlled(
             estimate, why = math.inf, f"the {history[-2]}-cell mesh failed"
         else:
             estimate, why = _guarded(level_estimate(levels, t_end), checked, _rows_at(coarse, check), t_end, space_tol)
-            loss = unresolved_ellipticity(checked, params)
+            loss = unresolved_ellipticity(checked, params) if softening else math.nan
             if math.isfinite(loss):
                 estimate, why = math.inf, _NODAL_LOSS.format(loss)
-        if recheck and estimate <= space_tol and ellipticity_margin_fraction(checked, params) < MARGIN_FRACTION:
+        if (
+            recheck
+            and softening
+            and estimate <= space_tol
+            and ellipticity_margin_fraction(checked, params) < MARGIN_FRACTION
+        ):
             fine, estimate, why = _recheck_ellipticity(
                 run_fixed, params, t_end, targets, n_cells, report, options, estimate, why
             )
