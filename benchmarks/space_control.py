@@ -340,6 +340,9 @@ def report(path: Path) -> None:
         (0.0, "no floor"),
         (1e-4, "floor 1e-4"),
         (0.1 * ADAPTIVE_DEFAULTS["space_tol"], "floor 0.1 space_tol"),
+        # the proposed floor (docs/verification.md section 7): below it no decision of the control depends on
+        # the ratio, and the error is a tenth of the 0.5 % target
+        (0.2 * ADAPTIVE_DEFAULTS["space_tol"], "floor 0.2 space_tol"),
     ):
         meaningful = errors > floor
         effectivity = estimates[meaningful] / errors[meaningful]
