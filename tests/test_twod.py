@@ -142,11 +142,13 @@ def test_regularized_presets_close_in_2d_and_agree_with_the_radial_solver(name):
 def test_below_tau_star_the_2d_circle_loses_mode_2_when_the_mode_analysis_says():
     # control-nofiber at tau = 305 < tau* = 507: the equilibrium tangent's n = 2 eigenvalue reaches 0 at 17.0 h
     # (17.08 / 17.03 / 17.02 h at h = 60 / 40 / 30 um; the border-mode analysis of issue 11: 17.0 h); the run
-    # must stop there naming mode 2, with or without a seeded n = 2 perturbation.
+    # must stop there naming mode 2, with or without a seeded n = 2 perturbation. On the triangle mesh (measured
+    # there): the unseeded circle's mode is seeded by the mesh's non-axisymmetric error; the polar mesh of a circle
+    # has none, and the solver's runaway test does not see an unstable equilibrium that nothing perturbs.
     p = wf.preset("control-nofiber", fiber_law="tension-only", border_tension=305.0)
     for gap in ("circle", "fourier:n=2,eps=0.001"):
         with pytest.raises(SolverError, match=r"border lost stability at t = 1[67](\.\d+)? h.*mode n = 2 "):
-            wf.simulate2d(p, gap, t_end=20.0, resolution=60)
+            wf.simulate2d(p, gap, t_end=20.0, resolution=60, meshing="triangle")
 
 
 def _plate_velocity_skfem(p, gap, h):
@@ -270,8 +272,10 @@ def test_bad_options():
 def test_paper_model_breaks_down_at_the_border_of_control_fiber():
     # Border modes (n = 6) run away at 6.62 h (h = 60 um) / 6.60 h (h = 40 um), before the interior
     # loss of ellipticity of the radial solution at 7.6 h: the run must stop with a SolverError saying so.
+    # Measured on the triangle mesh, whose non-axisymmetric error seeds the mode; on the polar mesh of a circle
+    # nothing seeds it and the run stops at the loss of ellipticity instead (7.75 h; docs/2d.md, Breakdowns).
     with pytest.raises(SolverError, match=r"border lost stability at t = 6\.[56]"):
-        wf.simulate2d(wf.preset("control-fiber"), "circle", t_end=10.0, resolution=60)
+        wf.simulate2d(wf.preset("control-fiber"), "circle", t_end=10.0, resolution=60, meshing="triangle")
 
 
 def test_layers_of_a_circle_match_the_radial_layers():
