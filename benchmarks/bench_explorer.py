@@ -502,7 +502,9 @@ def main() -> None:
     parser.add_argument("--no-server-side", action="store_true", help="Only the browser measurement.")
     parser.add_argument("--no-legacy", action="store_true", help="Without the old code path (3f963dd) end to end.")
     parser.add_argument(
-        "--paths", default="new,thread,old", help="Code paths measured end to end, in this order (see PATHS)."
+        "--paths",
+        default="new,thread,old",
+        help="Code paths measured end to end, in this order (see PATHS); one named twice is measured in two blocks.",
     )
     args = parser.parse_args()
     import tempfile
@@ -527,9 +529,13 @@ def main() -> None:
             f"\nend to end in Chromium, {args.presses} key presses on beta (debounce {DEBOUNCE_MS} ms included), "
             f"live redraw on {model.INTERACTIVE_CELLS} cells:"
         )
-        results = {}
-        for key in paths:
-            results[key] = end_to_end(args.presses, args.chromium, path, key)
+        results: dict[str, dict[str, np.ndarray]] = {}
+        for key in paths:  # a path named twice (new,thread,new,thread) is measured in two blocks, pooled
+            block = end_to_end(args.presses, args.chromium, path, key)
+            results[key] = (
+                {k: np.concatenate([results[key][k], v]) for k, v in block.items()} if key in results else block
+            )
+        for key in dict.fromkeys(paths):
             _report(key, results[key])
         for key in [k for k in ("thread", "old") if k in results and "new" in results]:
             old, new = results[key]["live"], results["new"]["live"]

@@ -110,7 +110,9 @@ def _screenshot(page, name: str, tmp_path: Path, full_page: bool = False) -> Pat
 
 
 def _open(page, url: str) -> None:
-    page.goto(url)
+    # a hang guard: the server builds the page (and computes its first controlled run) before it
+    # answers, which took over Playwright's default 30 s once on the loaded 2-core machine
+    page.goto(url, timeout=90_000)
     page.locator(".wf-params").wait_for(timeout=30_000)
 
 
