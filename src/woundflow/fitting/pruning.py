@@ -61,6 +61,7 @@ from woundflow.fitting.objective import LayerObjective
 from woundflow.fitting.screening import (
     DELTA,
     K_H_EDGES,
+    MARGIN_FLOOR,
     SAFETY,
     SCREEN_STAGES,
     SCREEN_STEPPING,
@@ -192,7 +193,9 @@ class BoundedLayerError:
                 safety=self.safety,
                 stages=list(SCREEN_STAGES),
                 margin=hashlib.sha1(
-                    repr([K_H_EDGES, SCREEN_STEPPING, *(DELTA.get(cells) for cells in SCREEN_STAGES)]).encode()
+                    repr(
+                        [K_H_EDGES, SCREEN_STEPPING, MARGIN_FLOOR, *(DELTA.get(cells) for cells in SCREEN_STAGES)]
+                    ).encode()
                 ).hexdigest()[:12],
             )
         return spec

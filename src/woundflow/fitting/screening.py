@@ -71,6 +71,7 @@ __all__ = [
     "position_windows",
     "ScreenBound",
     "SCREEN_STEPPING",
+    "MARGIN_FLOOR",
     "K_H_EDGES",
     "k_h_class",
     "R_BIN",
@@ -132,6 +133,12 @@ def _load_margins() -> dict[int, list[list[list[list[float]]]]]:
     }
 
 
+#: Smallest delta (um/h, before the safety factor): the measured envelope's values at the first hours (down to
+#: 1e-5) are at the level of the time stepping's noise, which varies from point to point more than the sample
+#: shows (a complete audit of 2,541 grid points found |u - u'| = 2.9e-5 against a margin of 1.7e-5 at 1 h);
+#: with this floor its largest ratio was 0.30. A hundredth of the data's noise, it costs no pruning.
+MARGIN_FLOOR = 0.01
+
 #: The screening run's state enters the margin through R / r0, in bins of this width (0 after its closure):
 #: the velocities of two meshes differ most near the closure, whose time they place differently.
 R_BIN = 0.025
@@ -181,6 +188,7 @@ def margin_deltas(
     # per model point, its window's largest discrepancy, for every hour and R / r0 bin (max is exact: the same
     # numbers as taking it observation by observation)
     widest = np.stack([table[:, :, window].max(axis=2) for window in windows], axis=-1)  # hour, R bin, point
+    widest = np.maximum(widest, MARGIN_FLOOR)  # inf stays inf
     row = 0
     for k, (_, layer, scale) in enumerate(blocks):
         weights = np.broadcast_to(np.asarray(scale, float), np.shape(layer))
