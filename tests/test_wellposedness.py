@@ -71,6 +71,22 @@ def test_ellipticity_margin_is_the_minimum_over_directions():
 
 
 @pytest.mark.parametrize("tension_only", [False, True])
+def test_closed_form_acoustic_determinant_equals_the_tensor_contraction(tension_only):
+    # det Q(n) from the closed-form quartic coefficients (the 2D solver's check) against Q_ik = A_ijkl n_j n_l
+    # contracted from the full moduli; the same arithmetic up to rounding, hence 1e-11 relative.
+    F = random_states(60, 5)
+    A = wp.incremental_moduli(F, H_FIBER, 1.0, 30.0, tension_only)
+    angles = np.linspace(0.0, np.pi, 37)
+    n = np.stack((np.cos(angles), np.sin(angles)), axis=-1)
+    Q = np.einsum("...ijkl,mj,ml->...mik", A, n, n)
+    contracted = Q[..., 0, 0] * Q[..., 1, 1] - Q[..., 0, 1] * Q[..., 1, 0]
+    scale = np.max(np.abs(contracted), axis=-1, keepdims=True)
+    np.testing.assert_allclose(wp.acoustic_determinant(A, angles) / scale, contracted / scale, rtol=0, atol=1e-11)
+    closed = wp.acoustic_coefficients(F, H_FIBER, 1.0, 30.0, tension_only)
+    np.testing.assert_allclose(closed, wp.determinant_coefficients(A), rtol=1e-11, atol=1e-11 * np.max(np.abs(closed)))
+
+
+@pytest.mark.parametrize("tension_only", [False, True])
 def test_diagonal_margin_equals_the_general_one(tension_only):
     # The radial runs' closed form (8 entries of A) against the full tensors, on stretched and
     # compressed diagonal states on both sides of the loss of ellipticity.
