@@ -419,6 +419,9 @@ def integrate(
             )
             previous = (stepper.t, stepper.R, float(frame[1][0]))
         if closed:
+            if stamps and stamps[-1] == stepper.t:  # ended on the last output's state (a truncated breakdown in the
+                stamps.pop()  # step after it): that frame becomes the closing one, the times stay increasing
+                frames.pop()
             record(frame, ask=False, full=full)  # the closure frame: not an output time
         elif t_target in recorded:
             stopped = record(frame, full=full)

@@ -786,10 +786,6 @@ def simulate2d(
     stepper = solver.start(params, float(t_end), opts)
     with base.progress_tracker(progress, t_end, desc="simulate2d") as tracker:
         raw = base.run_stepper(stepper, targets, float(t_end), tracker)
-    stamps = np.asarray(raw.time, dtype=float)
-    if stamps.size > 1 and stamps[-1] == stamps[-2]:  # a breakdown in the step after an output time:
-        # the last accepted state is that output's frame, recorded again as the run's last frame
-        raw = raw._replace(time=stamps[:-1], r=raw.r[:-1], v=raw.v[:-1], f_er=raw.f_er[:-1], f_eth=raw.f_eth[:-1])
     attrs = base.dataset_attrs(solver, opts, t_end, raw, _time.perf_counter() - started)
     attrs["solver"] = "fem2d"
     if isinstance(stepper, _ContractStepper) and stepper.failure:  # FEM2D.start makes a _ContractStepper
