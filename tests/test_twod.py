@@ -148,7 +148,7 @@ def test_below_tau_star_the_2d_circle_loses_mode_2_when_the_mode_analysis_says()
     p = wf.preset("control-nofiber", fiber_law="tension-only", border_tension=305.0)
     for gap in ("circle", "fourier:n=2,eps=0.001"):
         with pytest.raises(SolverError, match=r"border lost stability at t = 1[67](\.\d+)? h.*mode n = 2 "):
-            wf.simulate2d(p, gap, t_end=20.0, resolution=60, meshing="triangle")
+            wf.simulate2d(p, gap, t_end=20.0, resolution=60)
 
 
 def _plate_velocity_skfem(p, gap, h):
@@ -269,14 +269,15 @@ def test_bad_options():
 
 
 @pytest.mark.slow
-def test_paper_model_breaks_down_at_the_border_of_control_fiber():
-    # Border modes (n = 6) run away at 6.62 h (h = 60 um) / 6.60 h (h = 40 um), before the interior
-    # loss of ellipticity of the radial solution at 7.6 h: the run must stop with a SolverError saying so.
-    # On the unstructured mesh, which seeds every mode: the polar mesh (the default for a circle) is exactly
-    # axisymmetric, carries no n = 6 perturbation and runs on to the interior loss at 7.5 h, while its
-    # tangent's smallest eigenvalue changes sign at 6.75 h in modes 5-6 (docs/well-posedness.md section 6).
-    with pytest.raises(SolverError, match=r"border lost stability at t = 6\.[56]"):
-        wf.simulate2d(wf.preset("control-fiber"), "circle", t_end=10.0, resolution=60, meshing="triangle")
+@pytest.mark.parametrize("meshing", ["polar", "triangle"])
+def test_paper_model_breaks_down_at_the_border_of_control_fiber(meshing):
+    # The border-mode analysis (woundflow.stability.border_modes): mode n = 6 loses stability at 6.687 h (n = 5 at
+    # 6.688 h), before the interior loss of ellipticity of the radial solution at 7.57 h; the run must stop with a
+    # SolverError saying so. On the polar mesh (the default for a circle, exactly axisymmetric: nothing seeds
+    # the mode) the tangent check sees it: measured 6.676 h, n = 6 at dt_output 0.25 h; on the unstructured
+    # mesh, which seeds every mode, the border modes also run away (6.62 h at h = 60 um) - whichever comes first.
+    with pytest.raises(SolverError, match=r"border lost stability at t = 6\.[67]\d* h.*mode n = [567] "):
+        wf.simulate2d(wf.preset("control-fiber"), "circle", t_end=10.0, resolution=60, meshing=meshing)
 
 
 def test_layers_of_a_circle_match_the_radial_layers():
@@ -476,3 +477,45 @@ def test_kink_events_restore_the_third_order_in_time_of_tension_only_fibers():
     assert d2 < 0.5 and math.log2(d1 / d2) > 2.7
     u1, u2 = abs(areas[False, 0.5] - areas[False, 0.25]), abs(areas[False, 0.25] - areas[False, 0.125])
     assert u2 > 2 * d2 and math.log2(u1 / u2) < 2.0  # without the events: the irregular order-2-or-less law
+
+
+def test_tangent_monitor_tracks_the_smallest_eigenvalue_and_proves_its_sign():
+    # A 1D Laplacian (eigenvalues 2 - 2 cos(k pi / (n + 1))) shifted down in "time", preconditioned by the LU of
+    # the first matrix (stale, as in the solver): the monitor's value is an upper bound of the smallest
+    # eigenvalue that follows it within 1e-3 of the spectrum's scale after the start, and turns negative with it.
+    import scipy.sparse as sp
+    import scipy.sparse.linalg as spla
+
+    n = 400
+    lap = sp.diags([-np.ones(n - 1), 2 * np.ones(n), -np.ones(n - 1)], [-1, 0, 1], format="csc")
+    lowest = 2 - 2 * math.cos(math.pi / (n + 1))
+    monitor = twod.TangentMonitor(n)
+    stale = spla.splu(lap)
+    for _ in range(twod.TANGENT_START_ITERATIONS):
+        monitor.update(lap, stale.solve)
+    for shift in np.linspace(0.0, 2 * lowest, 9):
+        value = monitor.update((lap - shift * sp.identity(n)).tocsc(), stale.solve) * monitor.scale
+        exact = lowest - shift
+        assert exact - 1e-12 <= value <= exact + 1e-3 * lowest
+        assert (value < 0) == (exact < -1e-3 * lowest) or abs(exact) <= 1e-3 * lowest
+
+
+def test_the_symmetric_circle_stops_at_its_border_loss_through_the_tangent_check():
+    # The polar mesh of a circle is exactly axisymmetric: nothing seeds the border modes, which the mode analysis
+    # says lose stability at 6.69 h (n = 5-7 within 0.01 h), so the border-speed runaway test never fires and
+    # the run would go on to the interior loss of ellipticity (7.5 h). The tangent's smallest eigenvalue changes
+    # sign there: measured 6.80 h, n = 7 on this coarse mesh (90 um, 8 radial cells; 6.676 h, n = 6 at the default
+    # 60 um and 24 radial cells).
+    p = wf.preset("control-fiber")
+    ds = wf.simulate2d(p, "circle", t_end=8.0, resolution=90, radial_cells=8, dt_output=0.5, on_breakdown="truncate")
+    assert ds.attrs["meshing"] == "polar" and ds.attrs["breakdown_kind"] == "border"
+    assert 6.6 < ds.attrs["breakdown_time"] < 6.9 and ds.attrs["breakdown_mode"] in (5, 6, 7)
+    assert "border lost stability at t = 6." in ds.attrs["breakdown"]
+    assert float(ds.time[-1]) == 6.5  # the last frame before the step in which the check saw it
+    radial = wf.simulate(p, t_end=6.5, output_times=ds.time.values)
+    assert np.abs(ds.equivalent_radius.values / radial.R.values - 1).max() < 1e-4
+    # without the check the same run passes the loss unnoticed
+    quiet = wf.simulate2d(p, "circle", t_end=7.0, resolution=90, radial_cells=8, dt_output=0.5, tangent_check=False)
+    assert "breakdown" not in quiet.attrs and float(quiet.time[-1]) == 7.0
+    with pytest.raises(ParameterError, match="tangent_check"):
+        twod.check_options(dict(tangent_check="yes"))

@@ -532,6 +532,7 @@ class State:
     g_dot: np.ndarray
     sigma: np.ndarray
     v: np.ndarray | None = None
+    tangent: sp.csc_matrix | None = None  # K = dR/dx at (x, G), kept by add_velocity (the tangent-loss check reads it)
 
 
 def equilibrium_state(
@@ -574,6 +575,7 @@ def add_velocity(problem: Problem, state: State, factor: Factorization, rtol: fl
     v = np.zeros(state.x.size)
     v[problem.free] = v_free
     state.v = v.reshape(-1, 2)
+    state.tangent = k
     return state
 
 

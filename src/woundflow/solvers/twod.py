@@ -8,18 +8,31 @@ records (positions, velocities, cell stresses and inelastic state at the output 
 from __future__ import annotations
 
 import math
+import time
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import scipy.sparse.linalg as spla
 
 from woundflow import geometry, wellposedness
 from woundflow.errors import ParameterError, SolverError
 from woundflow.params import Params
 from woundflow.solvers import base, fem2d
 
-__all__ = ["DEFAULTS_2D", "Run2D", "run2d", "simulate2d", "make_mesh", "FIBERS", "resolve_shapes"]
+__all__ = [
+    "DEFAULTS_2D",
+    "Run2D",
+    "run2d",
+    "simulate2d",
+    "make_mesh",
+    "FIBERS",
+    "resolve_shapes",
+    "TangentMonitor",
+    "TangentLossError",
+]
 
 FIBERS = ("border", "radial")
 MESHINGS = ("auto", "polar", "triangle")
@@ -46,6 +59,7 @@ DEFAULTS_2D: dict[str, Any] = dict(
     ellipticity_check=True,
     order=2,  # polynomial degree of the position field (1: P1 triangles, 2: P2)
     kink_events=False,  # tension-only fibers: end steps at each quadrature point's crossing of I_k = 1
+    tangent_check=True,  # stop where the tangent K = dR/dx stops being positive definite (TangentMonitor)
 )
 
 #: A quadrature point within this of the kink I_k = 1 at a step's start is on it (not an event).
@@ -96,8 +110,9 @@ def check_options(options: dict[str, Any]) -> dict[str, Any]:
     cells = merged["radial_cells"]
     if isinstance(cells, bool) or not isinstance(cells, (int, np.integer)) or cells < 1:
         raise ParameterError(f"radial_cells must be an integer >= 1, got {cells!r}")
-    if not isinstance(merged["kink_events"], bool):
-        raise ParameterError(f"kink_events must be True or False, got {merged['kink_events']!r}")
+    for name in ("kink_events", "tangent_check", "ellipticity_check"):
+        if not isinstance(merged[name], bool):
+            raise ParameterError(f"{name} must be True or False, got {merged[name]!r}")
     grading = merged["radial_grading"]
     if not isinstance(grading, (int, float)) or not math.isfinite(grading) or grading < 1:
         raise ParameterError(f"radial_grading must be a finite number >= 1, got {grading!r}")
@@ -268,6 +283,178 @@ def _check_state(
     return mean
 
 
+#: Block size of :class:`TangentMonitor` (a circle's border modes come in degenerate cos/sin pairs).
+TANGENT_BLOCK = 2
+#: Iterations of :class:`TangentMonitor` at t = 0 (from random vectors); afterwards one per accepted step.
+TANGENT_START_ITERATIONS = 6
+#: Accepted states kept to locate a tangent loss (the monitor sees it in the step or a step late: docs/2d.md).
+TANGENT_HISTORY = 6
+#: The monitor iterates at an accepted state this long (h) after its last one, or at every accepted state once its
+#: value has fallen below TANGENT_NEAR of its value at t = 0 (the steps of a run are 0.02-0.5 h).
+TANGENT_INTERVAL = 0.5
+TANGENT_NEAR = 0.25
+
+
+class TangentLossError(SolverError):
+    """The 2D tangent lost positive definiteness: ``time`` (h, NaN if before the states kept), ``mode`` (dominant
+    angular mode of the eigenvector's border displacement about the gap centroid) and ``kind`` ("border" or
+    "interior": where the eigenvector's largest displacement is)."""
+
+    def __init__(self, message: str, time: float, mode: int, kind: str) -> None:
+        super().__init__(message)
+        self.time, self.mode, self.kind = time, mode, kind
+
+
+class TangentMonitor:
+    """The smallest eigenvalue of the 2D tangent K = dR/dx (its symmetric part), one LOBPCG iteration per step.
+
+    K is the Hessian of the elastic energy plus the line tension's (symmetric up to the discretization of the
+    border traction: 1e-4 of its largest entry); it is positive definite while the quasi-static equilibrium is
+    stable, and its first eigenvalue to change sign is the loss of `2Dsystem`'s well-posedness: a border mode
+    (docs/well-posedness.md section 6: time and mode of the border-mode analysis) or an interior one. On the
+    exactly symmetric polar mesh of a circle nothing seeds the unstable mode, so the border-speed runaway test
+    of :func:`_check_state` never fires; the eigenvalue does. Each accepted step takes one block LOBPCG
+    iteration (Rayleigh-Ritz on the block, its preconditioned residuals, one preconditioned random vector, which
+    keeps every mode in reach on a symmetric mesh, and the previous update), preconditioned by the step's
+    possibly stale LU of K: one solve of ``TANGENT_BLOCK + 1`` right-hand sides and a few products with K. A Ritz
+    value bounds the smallest eigenvalue from above, so a negative one proves the loss;
+    :func:`locate_tangent_loss` then finds its time, mode and place from the states kept in ``history``.
+    """
+
+    def __init__(self, n: int, seed: int = 0) -> None:
+        self.rng = np.random.default_rng(seed)
+        self.n = n
+        self.block: np.ndarray | None = None
+        self.previous: np.ndarray | None = None
+        self.scale = math.nan  # largest diagonal entry of K at the first call (values are relative to it)
+        self.value = math.inf
+        self.start_value = math.nan  # the value after the start iterations (TANGENT_NEAR's reference)
+        self.history: deque[fem2d.State] = deque(maxlen=TANGENT_HISTORY)
+        self.n_updates = 0
+        self.cpu_seconds = 0.0  # process time spent in update (its cost: the check does nothing else until a loss)
+
+    def due(self, t: float) -> bool:
+        """Whether the accepted state at ``t`` gets an iteration (:data:`TANGENT_INTERVAL`, :data:`TANGENT_NEAR`)."""
+        if not self.history or self.value < TANGENT_NEAR * self.start_value:
+            return True
+        return t - self.history[-1].t >= TANGENT_INTERVAL - 1e-9
+
+    def update(self, k, solve: Callable[[np.ndarray], np.ndarray]) -> float:
+        """One iteration at the tangent ``k`` with the preconditioner ``solve`` (an approximate K^-1).
+
+        Returns:
+            The smallest Ritz value, relative to the largest diagonal entry of the first K.
+        """
+        started = time.process_time()
+        x = self.block
+        if x is None:
+            x = np.linalg.qr(self.rng.standard_normal((self.n, TANGENT_BLOCK)))[0]
+            self.scale = float(np.max(np.abs(k.diagonal())))
+        kx = k @ x
+        theta = np.einsum("ij,ij->j", x, kx)
+        w = solve(np.column_stack([kx - x * theta, self.rng.standard_normal(self.n)]))
+        extra = w if self.previous is None else np.column_stack([w, self.previous])
+        extra /= np.linalg.norm(extra, axis=0)
+        basis = np.column_stack([x, extra])
+        k_basis = np.column_stack([kx, k @ extra])
+        # Rayleigh-Ritz in span(basis) through its Gram matrix (cheaper than a QR of the n x 7 basis); directions
+        # the others repeat (a vanishing previous update) are dropped with the Gram matrix's tiny eigenvalues
+        gram_values, gram_vectors = np.linalg.eigh(basis.T @ basis)
+        keep = gram_values > 1e-10 * gram_values[-1]
+        c = gram_vectors[:, keep] / np.sqrt(gram_values[keep])
+        h = c.T @ (basis.T @ k_basis) @ c
+        values, vectors = np.linalg.eigh(0.5 * (h + h.T))
+        new = basis @ (c @ vectors[:, :TANGENT_BLOCK])
+        self.previous = new - x @ (x.T @ new)
+        self.block = new
+        self.value = float(values[0]) / self.scale
+        self.n_updates += 1
+        self.cpu_seconds += time.process_time() - started
+        return self.value
+
+
+def _tangent_spectrum(problem: fem2d.Problem, state: fem2d.State) -> tuple[int | None, float, np.ndarray]:
+    """(number of negative eigenvalues or None, smallest eigenvalue near 0, its eigenvector) of sym(K) at ``state``.
+
+    The count is the inertia of a fresh LU with symmetric pivoting (Sylvester's law); None if SuperLU pivoted off
+    the diagonal. The eigenpair is the most negative of the 6 eigenvalues nearest 0 (shift-invert Lanczos).
+    """
+    k = state.tangent if state.tangent is not None else problem.tangent(state.x, fem2d.inv2(state.g))[1]
+    ks = (0.5 * (k + k.T)).tocsc()
+    lu = spla.splu(
+        ks, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=fem2d.PIVOT_THRESHOLD, options=dict(SymmetricMode=True)
+    )
+    negative = int(np.sum(lu.U.diagonal() < 0)) if np.array_equal(lu.perm_r, lu.perm_c) else None
+    operator = spla.LinearOperator(ks.shape, matvec=lu.solve, dtype=float)
+    values, vectors = spla.eigsh(ks, k=6, sigma=0.0, which="LM", OPinv=operator)
+    j = int(np.argmin(values))
+    return negative, float(values[j]), vectors[:, j]
+
+
+def _eigenvector_shape(problem: fem2d.Problem, x: np.ndarray, vector: np.ndarray) -> tuple[int, str, str]:
+    """(dominant angular mode of the border displacement about the gap centroid, "border"/"interior", where)."""
+    full = np.zeros(problem.points.size)
+    full[problem.free] = vector
+    u = full.reshape(-1, 2)
+    nodes = problem.border
+    rel = x[nodes] - x[nodes].mean(axis=0)
+    radial = np.sum(u[nodes] * rel, axis=1) / np.linalg.norm(rel, axis=1)
+    theta = np.arctan2(rel[:, 1], rel[:, 0])
+    n = np.arange(0, min(32, nodes.size // 4) + 1)[:, None]
+    mode = int(np.argmax(np.abs(np.sum(radial * np.exp(-1j * n * theta), axis=1))))
+    size = np.linalg.norm(u, axis=1)
+    kind = "border" if size[nodes].max() >= 0.5 * size.max() else "interior"
+    node = int(np.argmax(size))
+    X = problem.points[node]
+    d = float(np.min(np.linalg.norm(problem.points[nodes] - X, axis=1)))
+    return mode, kind, f"largest displacement at X = ({X[0]:.0f}, {X[1]:.0f}) um, {d:.0f} um from the initial border"
+
+
+def locate_tangent_loss(problem: fem2d.Problem, monitor: TangentMonitor) -> TangentLossError:
+    """The loss the monitor saw in its newest state: its time, mode and place, as the error to raise.
+
+    Walks back through ``monitor.history`` to the newest state whose tangent is positive definite (inertia of a
+    fresh factorization) and interpolates the smallest eigenvalue linearly in time between it and the next
+    state; the mode and place are the eigenvector's at the first indefinite state.
+    """
+    states = list(monitor.history)
+    after = states[-1]
+    negative, value_after, vector = _tangent_spectrum(problem, after)
+    before = None
+    for state in reversed(states[:-1]):
+        negative, value, vec = _tangent_spectrum(problem, state)
+        if negative == 0 or (negative is None and value > 0):
+            before = (state, value)
+            break
+        after, value_after, vector = state, value, vec
+    mode, kind, where = _eigenvector_shape(problem, after.x, vector)
+    scale = monitor.scale
+    if before is None:
+        t_loss = math.nan
+        when = f"at or before t = {after.t:.4g} h (the earliest state kept, its eigenvalue {value_after / scale:.3g})"
+    else:
+        state, value = before
+        t_loss = state.t + (after.t - state.t) * value / (value - value_after)
+        when = (
+            f"at t = {t_loss:.4g} h: the smallest eigenvalue of the 2D tangent K = dR/dx changed sign (from "
+            f"{value / scale:.3g} at {state.t:.4g} h to {value_after / scale:.3g} at {after.t:.4g} h, relative to "
+            f"its largest diagonal entry; linear interpolation)"
+        )
+    if kind == "border":
+        message = (
+            f"the border lost stability {when}; its eigenvector is a border mode, mode n = {mode} about the gap "
+            f"centroid ({where}): the compressed border is unstable to border modes and the quasi-static equilibrium "
+            f"is not unique beyond this time (a border_tension above the mode analysis' tau* stabilizes it)"
+        )
+    else:
+        message = (
+            f"the velocity problem lost stability {when}; its eigenvector is an interior mode ({where}; border "
+            f"content n = {mode}): the quasi-static equilibrium is not unique beyond this time (the compressed "
+            f"fibers soften the tissue with fiber_law 'paper'; use fiber_law='tension-only')"
+        )
+    return TangentLossError(message, t_loss, mode, kind)
+
+
 def _output_targets(t_end: float, output_times, dt_output: float) -> np.ndarray:
     if output_times is None:
         n_out = int(math.floor(t_end / dt_output + 1e-9))
@@ -352,6 +539,12 @@ class Stepper2D:
         self.n_kink_events = 0
         p = problem.params
         self.kink_events = bool(opts["kink_events"]) and problem.tension_only and p.eta > 0
+        self.monitor: TangentMonitor | None = None
+        if opts["tangent_check"]:
+            self.monitor = TangentMonitor(problem.n_free)
+            for _ in range(TANGENT_START_ITERATIONS - 1):
+                self.monitor.update(self.state.tangent, self._preconditioner())
+            self._check_tangent(self.state)
 
     @property
     def t(self) -> float:
@@ -387,6 +580,8 @@ class Stepper2D:
                     f"{_equivalent_radius(problem, new.x):.4g} um): the tangent K = dR/dx could not be factorized; "
                     + _instability_text(problem, self.state)
                 ) from None
+            if self.monitor is not None:
+                self._check_tangent(new)
             mean = _check_state(problem, new, opts["ellipticity_check"], self.speed0, 0.5 * self.peak_speed)
             self.peak_speed = max(self.peak_speed, abs(mean))
             self.n_steps += 1
@@ -414,6 +609,26 @@ class Stepper2D:
             if progress is not None:
                 progress(self.t, self.radius)
         return False
+
+    def _preconditioner(self) -> Callable[[np.ndarray], np.ndarray]:
+        lu = self.factor.lu
+        assert lu is not None  # add_velocity leaves a factorization
+        return lu.solve
+
+    def _check_tangent(self, state: fem2d.State) -> None:
+        """One :class:`TangentMonitor` iteration at an accepted state; raises TangentLossError on a loss."""
+        monitor = self.monitor
+        assert monitor is not None and state.tangent is not None  # add_velocity keeps the tangent
+        if not monitor.due(state.t):
+            state.tangent = None
+            return
+        monitor.history.append(state)
+        if monitor.update(state.tangent, self._preconditioner()) < 0:
+            raise locate_tangent_loss(self.problem, monitor)
+        if math.isnan(monitor.start_value):
+            monitor.start_value = monitor.value
+        if len(monitor.history) > 1:
+            monitor.history[-2].tangent = None  # only the newest tangent is kept (the others are reassembled)
 
     def _try_step(self, step: float, tol_x: float, n_iter: int):
         """One attempted step: (new state, scaled error, its length), or (None, inf, step) after a rejection.
@@ -651,6 +866,7 @@ class _ContractStepper(base.Stepper):
         self.X = stepper.problem.points
         self.truncate = truncate
         self.failure: str | None = None
+        self.error: SolverError | None = None
 
     @property
     def t(self) -> float:
@@ -666,7 +882,7 @@ class _ContractStepper(base.Stepper):
         except SolverError as exc:
             if not self.truncate:
                 raise
-            self.failure = str(exc)
+            self.failure, self.error = str(exc), exc
             return True
 
     def frame(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -790,4 +1006,7 @@ def simulate2d(
     attrs["solver"] = "fem2d"
     if isinstance(stepper, _ContractStepper) and stepper.failure:  # FEM2D.start makes a _ContractStepper
         attrs["breakdown"] = stepper.failure
+        if isinstance(stepper.error, TangentLossError):
+            error = stepper.error
+            attrs.update(breakdown_time=error.time, breakdown_mode=error.mode, breakdown_kind=error.kind)
     return solver.fields(params, raw, attrs)
