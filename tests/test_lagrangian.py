@@ -301,19 +301,77 @@ def test_time_order_three_across_the_tension_only_kink():
     assert all(events >= 40 for _, events in runs), [events for _, events in runs]
 
 
-def test_regularized_space_orders_two_for_R_one_for_the_front_velocity():
-    # The tension-only kink (issue 18, docs/verification.md): with midpoint quadrature the element that
-    # holds I_k = 1 takes one side's tangent over its whole length, so the discrete equilibrium path
-    # is only piecewise smooth in time (its velocity jumps by O(h) when an element crosses). R(t) and
-    # the closure time stay second order; the front velocity is first order pointwise in time.
-    # Measured against 6144 cells (L2 over t = 0..18 h): R 2.00 at every level, v 0.7 to 1.3.
+def test_regularized_space_orders_two_for_R_and_the_front_velocity():
+    # The tension-only kink (issue 18, docs/verification.md 2.1): dv/dX jumps at I_k = 1, so one linear
+    # element across it makes the velocity first order; kernel.velocity splits that element at the
+    # kink (a node there, condensed). R(t) stays second order (the state equations are unchanged), and
+    # the front velocity is second order too. Measured here (frames at `times`, against 384 cells):
+    # v L2 0.0301, 0.00738, 0.00182 um/h (orders 2.03, 2.02), max 0.171, 0.0390, 0.00954 (2.13, 2.03);
+    # with the one-sided element 0.0XXX (orders X, X).
     p = wf.preset("control-fiber", fiber_law="tension-only", border_tension=600.0)
     times = np.arange(0.0, 18.0, 0.25)
+    k = times.size  # the frames at `times` (not the closing one)
     ref = run(p, 30.0, output_times=times, n_cells=384, tol=1e-8)
-    err_R, err_v = [], []
+    err_R, err_v, max_v = [], [], []
     for n in (24, 48, 96):
         raw = run(p, 30.0, output_times=times, n_cells=n, tol=1e-8)
-        err_R.append(np.sqrt(np.mean((raw.r[:, 0] - ref.r[:, 0]) ** 2)))
-        err_v.append(np.sqrt(np.mean((raw.v[:, 0] - ref.v[:, 0]) ** 2)))
+        err_R.append(np.sqrt(np.mean((raw.r[:k, 0] - ref.r[:k, 0]) ** 2)))
+        err_v.append(np.sqrt(np.mean((raw.v[:k, 0] - ref.v[:k, 0]) ** 2)))
+        max_v.append(np.max(np.abs(raw.v[:k, 0] - ref.v[:k, 0])))
     assert np.all(np.abs(observed_order(err_R) - 2.0) < 0.25), (err_R, observed_order(err_R))
-    assert 0.6 < math.log2(err_v[0] / err_v[-1]) / 2 < 1.5, err_v
+    assert np.all(np.abs(observed_order(err_v) - 2.0) < 0.25), (err_v, observed_order(err_v))
+    assert np.all(np.abs(observed_order(max_v) - 2.0) < 0.35), (max_v, observed_order(max_v))
+
+
+def _assembled_velocity(nodes, radii, parts, a, b, a_dot, b_dot, p):
+    """Nodal velocity of the elements ``parts`` (element, eta, tension_only) on ``nodes``, assembled densely."""
+    from woundflow.solvers import kernel
+
+    m = len(parts)
+    matrix, forcing = np.zeros((m + 1, m + 1)), np.zeros(m + 1)
+    for j, (e, eta_j, tension_only) in enumerate(parts):
+        terms = kernel._element_velocity_terms(
+            nodes[j], nodes[j + 1], radii[j], radii[j + 1], a[e], b[e], a_dot[e], b_dot[e], p.mu, eta_j, p.k_h,
+            tension_only,
+        )  # fmt: skip
+        matrix[j : j + 2, j : j + 2] += np.reshape(terms[:4], (2, 2))
+        forcing[j : j + 2] += terms[4:]
+    v = np.zeros(m + 1)
+    v[:m] = np.linalg.solve(matrix[:m, :m], -forcing[:m])
+    return v
+
+
+def test_kink_element_velocity_is_the_velocity_on_a_mesh_fitted_to_the_kink():
+    # kernel.velocity splits the element that holds I_k = 1 (tension-only fibers) at the kink and
+    # condenses the node there; this is the velocity problem on the refined mesh with that node
+    # (each part on its side's law), assembled and solved densely here. Measured: 4e-12 to 1.1e-11
+    # um/h of max |v| = 38 um/h at t = 4.5, 6, 10 h; the unsplit element differs by 1e-3 to 1e-2 um/h.
+    from woundflow.solvers import kernel
+    from woundflow.solvers.lagrangian import DEFAULTS, LagrangianStepper
+
+    p = wf.preset("control-fiber", fiber_law="tension-only", border_tension=600.0)
+    stepper = LagrangianStepper(p, dict(DEFAULTS, n_cells=48, tol=1e-8))
+    for t in (4.5, 10.0):
+        stepper.advance(t)
+        X, r, n = stepper.X, stepper.r, stepper.n_el
+        a, b = stepper.y[:n], stepper.y[n:]
+        a_dot, b_dot = kernel.rates(r, X, a, b, p.gamma, p.beta, p.zeta, p.mu, p.eta, p.k_h, True)
+        v = kernel.velocity(r, X, a, b, a_dot, b_dot, p.mu, p.eta, p.k_h, True)
+        roots, left_on = kernel.kink_roots(r, X, a, b, p.k_h)
+        assert np.sum(~np.isnan(roots)) == 1, roots
+        nodes, radii, parts = [X[0]], [r[0]], []
+        for e in range(n):
+            if not np.isnan(roots[e]):
+                x = roots[e]
+                nodes.append(x)
+                radii.append(r[e] + (x - X[e]) / (X[e + 1] - X[e]) * (r[e + 1] - r[e]))
+                parts += [(e, p.eta if left_on[e] else 0.0, False), (e, 0.0 if left_on[e] else p.eta, False)]
+            else:
+                parts.append((e, p.eta, True))
+            nodes.append(X[e + 1])
+            radii.append(r[e + 1])
+        fitted = _assembled_velocity(nodes, radii, parts, a, b, a_dot, b_dot, p)
+        on_mesh = np.isin(np.array(nodes), X)
+        assert np.max(np.abs(v - fitted[on_mesh])) < 1e-9 * np.max(np.abs(v)), np.max(np.abs(v - fitted[on_mesh]))
+        one_sided = _assembled_velocity(X, r, [(e, p.eta, True) for e in range(n)], a, b, a_dot, b_dot, p)
+        assert np.max(np.abs(v - one_sided)) > 1e-4, np.max(np.abs(v - one_sided))

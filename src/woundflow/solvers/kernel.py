@@ -285,9 +285,95 @@ def rates(r, X, a, b, gamma, beta, zeta, mu, eta, k_h, tension_only):
     return gamma + g_dr, gamma + g_dth
 
 
+#: A kink closer than this fraction of its element to a node does not split the element (the velocity
+#: solve's condensation of the kink node would lose digits; the one-sided element errs by O(this h)).
+KINK_SPLIT_MIN = 1e-6
+
+
+@_jit
+def kink_roots(r, X, a, b, k_h):
+    """Where the tension-only fibers' kink I_k = 1 lies inside an element: its X, else NaN.
+
+    Between two neighbouring midpoints where I_k - 1 changes sign, the root is extrapolated linearly
+    from each side (the two nearest midpoints on that side: I_k - 1 is smooth on either side, but its
+    slope in X jumps at the kink, so a chord across it would misplace the root by O(h)), the mean of
+    the two estimates (one where only one side has two points; the chord where neither has), clamped
+    to the two midpoints; the element that holds it gets it. The root is O(h^2) accurate. Roots within
+    :data:`KINK_SPLIT_MIN` of an element's node, and a second root in one element, are left out.
+
+    Returns:
+        (root X per element or NaN, whether the part left of the root is on the tension side I_k > 1).
+    """
+    n_el = X.shape[0] - 1
+    g = kink_excess(r, np.concatenate((a, b)), X, k_h)
+    xm = 0.5 * (X[1:] + X[:-1])
+    root = np.full(n_el, np.nan)
+    left_on = np.zeros(n_el, dtype=np.bool_)
+    for e in range(n_el - 1):
+        if (g[e] > 0.0) == (g[e + 1] > 0.0):
+            continue
+        total = 0.0
+        count = 0
+        if e >= 1 and (g[e - 1] > 0.0) == (g[e] > 0.0) and g[e - 1] != g[e]:
+            total += xm[e] - g[e] * (xm[e] - xm[e - 1]) / (g[e] - g[e - 1])
+            count += 1
+        if e + 2 < n_el and (g[e + 2] > 0.0) == (g[e + 1] > 0.0) and g[e + 2] != g[e + 1]:
+            total += xm[e + 1] - g[e + 1] * (xm[e + 2] - xm[e + 1]) / (g[e + 2] - g[e + 1])
+            count += 1
+        x = total / count if count > 0 else xm[e] - g[e] * (xm[e + 1] - xm[e]) / (g[e + 1] - g[e])
+        x = min(max(x, xm[e]), xm[e + 1])
+        holder = e if x <= X[e + 1] else e + 1
+        fraction = (x - X[holder]) / (X[holder + 1] - X[holder])
+        if np.isnan(root[holder]) and KINK_SPLIT_MIN < fraction < 1.0 - KINK_SPLIT_MIN:
+            root[holder] = x
+            left_on[holder] = g[e] > 0.0
+    return root, left_on
+
+
+@_jit
+def _element_velocity_terms(X_l, X_r, r_l, r_r, a, b, a_dot, b_dot, mu, eta, k_h, tension_only):
+    """One element's velocity-problem terms: d(res_l, res_r)/d(r_l, r_r) and d/dt at fixed r.
+
+    The element terms of :func:`residual_jacobian` (``J``: ll, lr, rl, rr) and of :func:`velocity`'s
+    forcing (``F``: l, r), for an element [X_l, X_r] with nodal radii r_l, r_r and log-stretches a, b.
+    """
+    h = X_r - X_l
+    X_mid = 0.5 * (X_r + X_l)
+    r_mid = 0.5 * (r_r + r_l)
+    dr = r_r - r_l
+    inv_g_r = math.exp(-a)
+    inv_g_th = math.exp(-b)
+    f_er = dr / h * inv_g_r
+    f_eth = r_mid / X_mid * inv_g_th
+    s_rr, s_tt = stresses(f_er, f_eth, mu, eta, k_h, tension_only)
+    drr_der, drr_deth, dtt_der, dtt_deth = stress_tangent(f_er, f_eth, mu, eta, k_h, tension_only)
+    dfer = inv_g_r / h
+    dfeth = 0.5 * inv_g_th / X_mid
+    dsrr_l = -drr_der * dfer + drr_deth * dfeth
+    dsrr_r = drr_der * dfer + drr_deth * dfeth
+    dstt_l = -dtt_der * dfer + dtt_deth * dfeth
+    dstt_r = dtt_der * dfer + dtt_deth * dfeth
+    j_ll = -0.5 * s_rr - r_mid * dsrr_l + 0.5 * dr * dstt_l - 0.5 * s_tt
+    j_lr = -0.5 * s_rr - r_mid * dsrr_r + 0.5 * dr * dstt_r + 0.5 * s_tt
+    j_rl = 0.5 * s_rr + r_mid * dsrr_l + 0.5 * dr * dstt_l - 0.5 * s_tt
+    j_rr = 0.5 * s_rr + r_mid * dsrr_r + 0.5 * dr * dstt_r + 0.5 * s_tt
+    srr_dot = -(drr_der * f_er * a_dot + drr_deth * f_eth * b_dot)
+    stt_dot = -(dtt_der * f_er * a_dot + dtt_deth * f_eth * b_dot)
+    f_l = -r_mid * srr_dot + 0.5 * dr * stt_dot
+    f_r = r_mid * srr_dot + 0.5 * dr * stt_dot
+    return j_ll, j_lr, j_rl, j_rr, f_l, f_r
+
+
 @_jit
 def velocity(r, X, a, b, a_dot, b_dot, mu, eta, k_h, tension_only):
-    """Nodal velocity from the time-differentiated equilibrium (v = 0 at r_out)."""
+    """Nodal velocity from the time-differentiated equilibrium (v = 0 at r_out).
+
+    With the tension-only fiber law the stress tangent jumps at the kink I_k = 1, and so does dv/dX;
+    one linear element across it would make v first order in space. The element that holds the kink
+    (:func:`kink_roots`) is solved as two elements, one on each side's law, with a node on the kink
+    (r there linear in the element), which is condensed out: the velocity problem on a mesh fitted to
+    the kink (docs/verification.md section 2.1).
+    """
     h, r_mid, dr, inv_g_r, inv_g_th, f_er, f_eth, s_rr, s_tt = element_fields(r, X, a, b, mu, eta, k_h, tension_only)
     drr_der, drr_deth, dtt_der, dtt_deth = stress_tangent(f_er, f_eth, mu, eta, k_h, tension_only)
     # f_er = lambda_r exp(-a): d f_er / dt at fixed r is -f_er da/dt.
@@ -298,6 +384,33 @@ def velocity(r, X, a, b, a_dot, b_dot, mu, eta, k_h, tension_only):
     forcing[:-1] += -r_mid * srr_dot + 0.5 * dr * stt_dot
     forcing[1:] += r_mid * srr_dot + 0.5 * dr * stt_dot
     _, lower, diag, upper = residual_jacobian(r, X, a, b, mu, eta, k_h, tension_only, 0.0)
+    if tension_only and eta > 0.0:
+        root, left_on = kink_roots(r, X, a, b, k_h)
+        for e in range(n):
+            if np.isnan(root[e]):
+                continue
+            x = root[e]
+            r_k = r[e] + (x - X[e]) / (X[e + 1] - X[e]) * (r[e + 1] - r[e])
+            # the whole element's terms out, its two parts' in (left: nodes e, k; right: k, e + 1)
+            w = _element_velocity_terms(
+                X[e], X[e + 1], r[e], r[e + 1], a[e], b[e], a_dot[e], b_dot[e], mu, eta, k_h, True
+            )
+            eta_l = eta if left_on[e] else 0.0
+            eta_r = 0.0 if left_on[e] else eta
+            left = _element_velocity_terms(X[e], x, r[e], r_k, a[e], b[e], a_dot[e], b_dot[e], mu, eta_l, k_h, False)
+            right = _element_velocity_terms(
+                x, X[e + 1], r_k, r[e + 1], a[e], b[e], a_dot[e], b_dot[e], mu, eta_r, k_h, False
+            )
+            # the kink node's row: left.j_rl v_e + (left.j_rr + right.j_ll) v_k + right.j_lr v_e+1 + f_k = 0
+            d = left[3] + right[0]
+            f_k = left[5] + right[4]
+            diag[e] += left[0] - left[1] * left[2] / d - w[0]
+            forcing[e] += left[4] - left[1] * f_k / d - w[4]
+            forcing[e + 1] += right[5] - right[2] * f_k / d - w[5]
+            if e < n - 1:
+                upper[e] += -left[1] * right[1] / d - w[1]
+                lower[e] += -right[2] * left[2] / d - w[2]
+                diag[e + 1] += right[3] - right[2] * right[1] / d - w[3]
     v = np.zeros(n + 1)
     v[:n] = solve_tridiagonal(lower, diag, upper, -forcing[:n])
     return v
