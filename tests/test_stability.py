@@ -288,3 +288,41 @@ def test_cli_critical_tension_map(tmp_path):
     tau = xr.open_dataset(tmp_path / "stability_map.nc")
     assert np.all(tau.critical_mode == 2) and 400 < float(tau.critical_tension[0]) < 600
     assert float(tau.critical_tension[1]) != float(tau.critical_tension[0])
+
+
+def test_runaway_rate_lets_a_large_regular_mode_pass_and_still_stops_a_fast_small_one():
+    """The 2D border-mode test with ``runaway_rate``: a mode fast only because it is large is no breakdown.
+
+    A border r = R (1 + a cos 2 theta) moving inward at s + w cos 2 theta (R = 850, s = 10, w = 6 um/h): the
+    mode's speed is above half the mean speed (the default test fires); its rate w / (a R) against the mean
+    rate s / R is about 6 at a = 0.1 (passes runaway_rate = 10, fires at 5) and 120 at a = 0.005 (fires at 10).
+    """
+    from woundflow.errors import ParameterError, SolverError
+    from woundflow.geometry import FourierCircle, OuterCircle, mesh_domain
+    from woundflow.solvers import fem2d, twod
+
+    p = wf.preset("control-nofiber")
+    for a, fires in ((0.1, {0.0: True, 5.0: True, 10.0: False, np.inf: False}), (0.005, {10.0: True})):
+        gap = FourierCircle(850.0, {2: (a, 0.0)})
+        mesh = mesh_domain(gap.boundary(60), OuterCircle(1700).boundary(400), 60, 400)
+        problem = fem2d.build_problem(p, mesh, order=1)
+        g = np.broadcast_to(np.eye(2), (problem.n_qp, 2, 2)).copy()
+        state = fem2d.State(3.0, problem.points.copy(), g, np.zeros_like(g), np.zeros_like(g))
+        theta = np.arctan2(problem.points[:, 1], problem.points[:, 0])
+        unit = problem.points / np.linalg.norm(problem.points, axis=1)[:, None]
+        state.v = -(10.0 + 6.0 * np.cos(2 * theta))[:, None] * unit
+        radius, amplitude = twod.border_radius_modes(problem, state, 8)
+        # arc-length weights: the mean radius is R (1 + a^2 / 2) to second order
+        assert radius == pytest.approx(850.0 * (1 + a * a / 2), rel=1e-3)
+        assert amplitude[1] == pytest.approx(a * 850.0, rel=2e-2)
+        assert np.all(amplitude[[0, 2]] < 1e-2 * amplitude[1])
+        for rate, fire in fires.items():
+            if fire:
+                with pytest.raises(SolverError, match=r"border lost stability at t = 3 h.*mode n = 2 "):
+                    twod._check_state(problem, state, False, np.zeros(8), 0.0, rate)
+            else:
+                mean = twod._check_state(problem, state, False, np.zeros(8), 0.0, rate)
+                assert mean == pytest.approx(10.0 + 3.0 * a, rel=0.02)  # arc-length weighted mean speed
+    for bad in (-1.0, float("nan"), "10", True):
+        with pytest.raises(ParameterError, match="runaway_rate"):
+            twod.check_options({"runaway_rate": bad})

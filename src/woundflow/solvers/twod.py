@@ -46,6 +46,7 @@ DEFAULTS_2D: dict[str, Any] = dict(
     ellipticity_check=True,
     order=2,  # polynomial degree of the position field (1: P1 triangles, 2: P2)
     kink_events=False,  # tension-only fibers: end steps at each quadrature point's crossing of I_k = 1
+    runaway_rate=0.0,  # border-mode test: also require a mode's growth rate > this x mean border rate (0: off)
 )
 
 #: A quadrature point within this of the kink I_k = 1 at a step's start is on it (not an event).
@@ -101,6 +102,9 @@ def check_options(options: dict[str, Any]) -> dict[str, Any]:
     grading = merged["radial_grading"]
     if not isinstance(grading, (int, float)) or not math.isfinite(grading) or grading < 1:
         raise ParameterError(f"radial_grading must be a finite number >= 1, got {grading!r}")
+    rate = merged["runaway_rate"]
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or math.isnan(rate) or rate < 0:
+        raise ParameterError(f"runaway_rate must be a number >= 0 (math.inf: no border-mode test), got {rate!r}")
     return merged
 
 
@@ -229,8 +233,28 @@ def ellipticity_margin(problem: fem2d.Problem, x: np.ndarray, g: np.ndarray) -> 
     )
 
 
+def border_radius_modes(problem: fem2d.Problem, state: fem2d.State, n_modes: int = 8) -> tuple[float, np.ndarray]:
+    """Mean distance of the border nodes from their centroid and the amplitudes of its Fourier modes 1..n_modes (um),
+    with the weights and angles of :func:`border_speed_modes`."""
+    x = state.x[problem.border]
+    tangent = np.roll(x, -1, axis=0) - np.roll(x, 1, axis=0)
+    offset = x - x.mean(axis=0)
+    radius = np.hypot(offset[:, 0], offset[:, 1])
+    theta = np.arctan2(offset[:, 1], offset[:, 0])
+    weights = np.linalg.norm(tangent, axis=1) / 2
+    total = weights.sum()
+    mean = float(np.sum(weights * radius) / total)
+    n = np.arange(1, n_modes + 1)[:, None]
+    return mean, np.abs(2 * np.sum(weights * (radius - mean) * np.exp(-1j * n * theta), axis=1) / total)
+
+
 def _check_state(
-    problem: fem2d.Problem, state: fem2d.State, check_ellipticity: bool, speed0: np.ndarray, speed_scale: float = 0.0
+    problem: fem2d.Problem,
+    state: fem2d.State,
+    check_ellipticity: bool,
+    speed0: np.ndarray,
+    speed_scale: float = 0.0,
+    runaway_rate: float = 0.0,
 ) -> float:
     """Raise SolverError on an inverted triangle, loss of ellipticity (det Q <= 0) or a runaway border mode.
 
@@ -239,6 +263,12 @@ def _check_state(
     floor a border that slows to a stall before closure (treated-nofiber with a strong line tension: 5 um/h
     at 20 h against 38 um/h earlier) would be flagged for an undulation of a few um/h that is not growing
     without bound.
+
+    With ``runaway_rate > 0`` the mode must also grow faster than ``runaway_rate`` times the border's mean rate
+    (its speed over its amplitude above ``runaway_rate`` x speed scale / mean radius): a singular mode stiffness
+    K_n drives the speed like 1/(t* - t) at a finite amplitude, so its rate diverges, while a regular mode that
+    has grown to a finite amplitude (issue 11: treated-fiber with tension-only fibers, n = 2 at A_2/R = 17 %,
+    rate 3.7 x the mean rate) moves fast only because it is large. ``math.inf`` turns the mode test off.
 
     Returns:
         The mean inward border speed (um/h).
@@ -263,7 +293,13 @@ def _check_state(
     mean, modes = border_speed_modes(problem, state, speed0.size)
     # the border speed's undulation relative to its own initial pattern (shapes have one at t = 0)
     runaway = modes - speed0
-    if np.max(runaway) > 0.5 * max(abs(mean), speed_scale):
+    scale = max(abs(mean), speed_scale)
+    fast = runaway > 0.5 * scale
+    if runaway_rate > 0 and np.any(fast):
+        radius, amplitude = border_radius_modes(problem, state, speed0.size)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            fast &= runaway > runaway_rate * scale / radius * amplitude
+    if np.any(fast):
         raise SolverError(f"the border lost stability at t = {state.t:.4g} h: " + _instability_text(problem, state))
     return mean
 
@@ -387,7 +423,9 @@ class Stepper2D:
                     f"{_equivalent_radius(problem, new.x):.4g} um): the tangent K = dR/dx could not be factorized; "
                     + _instability_text(problem, self.state)
                 ) from None
-            mean = _check_state(problem, new, opts["ellipticity_check"], self.speed0, 0.5 * self.peak_speed)
+            mean = _check_state(
+                problem, new, opts["ellipticity_check"], self.speed0, 0.5 * self.peak_speed, opts["runaway_rate"]
+            )
             self.peak_speed = max(self.peak_speed, abs(mean))
             self.n_steps += 1
             if _equivalent_radius(problem, new.x) <= self.closure_radius:
