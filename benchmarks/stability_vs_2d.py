@@ -47,16 +47,22 @@ CASES = (
     ("control-nofiber paper", "control-nofiber", {}),
     ("treated-fiber paper", "treated-fiber", {}),
 )
+#: 2D solver options per case label: the regularized treated-fiber n = 2 mode grows to A_2/R ~ 15 % by 70 % of
+#: closure, where the border-mode test alone stops the run; runaway_rate = 10 asks that the mode's own rate
+#: also be 10 times the border's mean rate (it is 3.7 times there: a large regular mode, docs/2d.md).
+OPTIONS_2D: dict[str, dict] = {"treated-fiber tension-only tau=450": {"runaway_rate": 10.0}}
 
 
 #: 2D mesh of the comparison (``--meshing``): issue 10's body-fitted polar mesh by default ("auto").
 MESHING = {"meshing": "auto"}
 
 
-def mesh_tag(resolution: float) -> str:
-    """The cache-file tag of the 2D mesh: ``h60`` for the old triangle mesh, ``h60_polar`` for the polar one."""
+def mesh_tag(resolution: float, options: dict | None = None) -> str:
+    """The cache-file tag of the 2D mesh: ``h60`` for the old triangle mesh, ``h60_polar`` for the polar one,
+    followed by ``-key=value`` per 2D solver option (``h60_polar-runaway_rate=10.0``)."""
     kind = MESHING["meshing"]
-    return f"h{resolution:g}" + ("" if kind == "triangle" else f"_{'polar' if kind == 'auto' else kind}")
+    tag = f"h{resolution:g}" + ("" if kind == "triangle" else f"_{'polar' if kind == 'auto' else kind}")
+    return tag + "".join(f"-{k}={v}" for k, v in sorted((options or {}).items()))
 
 
 def run_2d(
@@ -68,22 +74,32 @@ def run_2d(
     resolution: float,
     t_end: float,
     cached_only: bool = False,
+    options: dict | None = None,
 ) -> xr.Dataset | None:
     """The 2D run of a fourier:n=N,eps gap to ``t_end`` or closure (cached), truncated at a breakdown.
 
-    With ``cached_only``, None where no cached run is long enough (no 2D run is started).
+    With ``cached_only``, None where no cached run is long enough (no 2D run is started); ``options``: 2D
+    solver options (part of the cache-file name).
     """
-    ds = _run_2d(cache, name, changes, n, eps, resolution, t_end, cached_only)
+    ds = _run_2d(cache, name, changes, n, eps, resolution, t_end, cached_only, options or {})
     if ds is None:
         return None
     return ds.isel(time=np.unique(ds.time.values, return_index=True)[1])  # a repeated output time once
 
 
 def _run_2d(
-    cache: Path, name: str, changes: dict, n: int, eps: float, resolution: float, t_end: float, cached_only: bool
+    cache: Path,
+    name: str,
+    changes: dict,
+    n: int,
+    eps: float,
+    resolution: float,
+    t_end: float,
+    cached_only: bool,
+    options: dict,
 ) -> xr.Dataset | None:
     tag = "-".join(f"{k}={v}" for k, v in sorted(changes.items())) or "paper"
-    mesh = mesh_tag(resolution)
+    mesh = mesh_tag(resolution, options)
     path = cache / f"{name}_{tag}_n{n}_eps{eps}_{mesh}_t{t_end:.2f}.nc"
     if path.exists():
         return xr.open_dataset(path).load()
@@ -102,6 +118,7 @@ def _run_2d(
         dt_output=0.25,
         on_breakdown="truncate",
         meshing=MESHING["meshing"],
+        **options,
     )
     keep = ds[["equivalent_radius", "border_mode_amplitude", "circularity"]]
     keep.attrs = {k: v for k, v in ds.attrs.items() if isinstance(v, (int, float, str))}
@@ -137,9 +154,10 @@ def compare(
         p = wf.preset(name, **changes)
         T, lin = horizon(p)
         t_run = min(0.8 * T + 0.25, T)  # the comparison window ends at 80 % of T
+        options = OPTIONS_2D.get(label, {})
         for n in modes:
             h = (mode_resolution or {}).get(n, resolution)
-            ds = run_2d(cache, name, changes, n, 0.005, h, t_run, cached_only)
+            ds = run_2d(cache, name, changes, n, 0.005, h, t_run, cached_only, options)
             if ds is None:
                 continue
             t = ds.time.values
@@ -160,6 +178,8 @@ def compare(
                 meshing=MESHING["meshing"],
                 horizon_h=T,
                 compared_to_h=float(t[window][-1]),
+                compared_to_fraction=float(t[window][-1] / T),
+                options_2d=options,
                 max_rel_error=error,
                 max_rel_error_by_fraction=by_fraction,
                 growth_at_end=float(glin[window][-1]),
@@ -167,18 +187,23 @@ def compare(
                 closure_2d=float(ds.attrs.get("closure_time", math.nan)),
                 breakdown=ds.attrs.get("breakdown", "")[:100],
             )
-            coarse = run_2d(cache, name, changes, n, 0.005, 2.0 * h, t_run, cached_only=True)
-            if coarse is not None:
+            for coarser in cached_sizes(cache, name, changes, n, 0.005, options):
+                if (
+                    coarser <= h
+                    or (coarse := run_2d(cache, name, changes, n, 0.005, coarser, t_run, True, options)) is None
+                ):
+                    continue
                 # Richardson extrapolation in h (the 2D growth converges at order 2, --part h-order)
                 common = np.intersect1d(coarse.time.values, t[window])
                 g_h = g2d[np.isin(t, common)]
-                a_2h = coarse.border_mode_amplitude.sel(mode=n)
-                g_2h = (a_2h / a_2h.values[0]).sel(time=common).values
-                g_extrapolated = g_h + (g_h - g_2h) / 3.0
+                a_c = coarse.border_mode_amplitude.sel(mode=n)
+                g_c = (a_c / a_c.values[0]).sel(time=common).values
+                g_extrapolated = g_h + (g_h - g_c) / ((coarser / h) ** 2 - 1.0)
                 g_lin = lin.relative_growth.sel(mode=n).interp(time=common).values
-                row["richardson_h_and_2h_max_rel_error"] = float(np.max(np.abs(g_extrapolated / g_lin - 1.0)))
-                row["coarse_2h_max_rel_error"] = float(np.max(np.abs(g_2h / g_lin - 1.0)))
-            half = run_2d(cache, name, changes, n, 0.0025, h, t_run, cached_only) if n in linearity else None
+                row[f"richardson_h{coarser:g}_max_rel_error"] = float(np.max(np.abs(g_extrapolated / g_lin - 1.0)))
+                row[f"coarse_h{coarser:g}_max_rel_error"] = float(np.max(np.abs(g_c / g_lin - 1.0)))
+                row[f"richardson_h{coarser:g}_to_fraction"] = float(common[-1] / T)
+            half = run_2d(cache, name, changes, n, 0.0025, h, t_run, cached_only, options) if n in linearity else None
             if half is not None:
                 common = np.intersect1d(half.time.values[half.time.values <= 0.8 * T + 1e-9], t[window])
                 a_half = half.border_mode_amplitude.sel(mode=n).sel(time=common).values * 2.0
@@ -187,6 +212,21 @@ def compare(
             rows.append(row)
             print(json.dumps(row), flush=True)
     return rows
+
+
+def cached_sizes(cache: Path, name: str, changes: dict, n: int, eps: float, options: dict) -> list[float]:
+    """Border element sizes h (um) of the cached 2D runs of a case, mode and eps on the current mesh kind."""
+    tag = "-".join(f"{k}={v}" for k, v in sorted(changes.items())) or "paper"
+    suffix = mesh_tag(0.0, options)[2:]  # "_polar-runaway_rate=10.0" (h0 stripped)
+    sizes = set()
+    for path in cache.glob(f"{name}_{tag}_n{n}_eps{eps}_h*{suffix}_t*.nc"):
+        size = path.name.split(f"_eps{eps}_h", 1)[1].split("_t", 1)[0]
+        size = size[: len(size) - len(suffix)] if suffix else size
+        try:
+            sizes.add(float(size))
+        except ValueError:  # another mesh kind or option set
+            continue
+    return sorted(sizes)
 
 
 def h_order(cases=CASES, modes=MODES, sizes=(60.0, 40.0, 30.0), t_end: float = 2.0) -> list[dict]:
@@ -310,12 +350,11 @@ def timing(name: str = "control-nofiber", changes: dict | None = None, repeat: i
     return out
 
 
-def figure(
-    cache: Path, out: Path, resolution: float, cases=CASES, modes=MODES, mode_resolution: dict[int, float] | None = None
-) -> None:
-    """Relative growth of the 2D runs (markers) against the linear prediction (lines), one panel per case.
+def figure(cache: Path, out: Path, cases=CASES, modes=MODES) -> None:
+    """Relative growth of the 2D runs (markers) against the linear prediction (lines), one column per case.
 
-    Per mode the 2D run at ``mode_resolution[n]`` where cached, else at ``resolution``.
+    Per mode the 2D run at the finest cached border element h. Bottom row: g_2D / g_lin - 1 against t / T
+    at that h (solid) and Richardson-extrapolated (order 2) with the next coarser cached h (dashed).
     """
     import matplotlib
 
@@ -324,33 +363,56 @@ def figure(
 
     from woundflow.plots.style import sequence_colors
 
-    def tag_of(changes: dict) -> str:
-        return "-".join(f"{k}={v}" for k, v in sorted(changes.items())) or "paper"
-
-    present = [c for c in cases if any(cache.glob(f"{c[1]}_{tag_of(c[2])}_n*_eps0.005_h*{mesh_tag(0)[2:]}_t*.nc"))]
-    fig, axes = plt.subplots(1, len(present), figsize=(3.6 * len(present), 3.3), layout="constrained", squeeze=False)
-    for ax, (label, name, changes) in zip(axes[0], present, strict=True):
-        tag = tag_of(changes)
-        lin = border_modes(wf.preset(name, **changes), modes, fields=False)
+    present = [
+        c for c in cases if any(cached_sizes(cache, c[1], c[2], n, 0.005, OPTIONS_2D.get(c[0], {})) for n in modes)
+    ]
+    fig, axes = plt.subplots(
+        2, len(present), figsize=(3.7 * len(present), 5.6), layout="constrained", squeeze=False, sharex="col"
+    )
+    for col, (label, name, changes) in enumerate(present):
+        options = OPTIONS_2D.get(label, {})
+        p = wf.preset(name, **changes)
+        T, lin = horizon(p)
+        t_run = min(0.8 * T + 0.25, T)  # the runs of compare()
+        top, bottom = axes[0, col], axes[1, col]
         for color, n in zip(sequence_colors(len(modes)), modes, strict=True):
-            h = (mode_resolution or {}).get(n, resolution)
-            files = sorted(cache.glob(f"{name}_{tag}_n{n}_eps0.005_{mesh_tag(h)}_t*.nc"))
-            if not files:
-                h = resolution
-                files = sorted(cache.glob(f"{name}_{tag}_n{n}_eps0.005_{mesh_tag(h)}_t*.nc"))
-            if not files:
+            sizes = cached_sizes(cache, name, changes, n, 0.005, options)
+            if not sizes:
                 continue
-            ds = xr.open_dataset(files[0])
+            ds = run_2d(cache, name, changes, n, 0.005, sizes[0], t_run, True, options)
+            if ds is None:
+                continue
+            t = ds.time.values
             amp = ds.border_mode_amplitude.sel(mode=n).values
-            ax.plot(ds.time, amp / amp[0], "o", ms=2.5, color=color)
-            end = float(ds.time[-1])
+            g2d = amp / amp[0]
+            glin = lin.relative_growth.sel(mode=n).interp(time=t).values
+            top.plot(t / T, g2d, "o", ms=2.0, color=color)
             g = lin.relative_growth.sel(mode=n)
-            ax.plot(g.time[g.time <= end], g[g.time <= end], "-", color=color, label=f"n = {n} (2D h = {h:g} um)")
-        ax.set_yscale("log")
-        ax.set_title(label, fontsize=8)
-        ax.set_xlabel("time (h)")
-        ax.set_ylabel("(A_n / R) / (A_n / R)(0)")
-        ax.legend(fontsize=6, title=f"lines: linear; dots: 2D ({mesh_tag(0)[3:] or 'triangle'} mesh)", title_fontsize=6)
+            keep = g.time <= t[-1]
+            top.plot(g.time[keep] / T, g[keep], "-", color=color, lw=1, label=f"n = {n} (2D h = {sizes[0]:g} um)")
+            w = t >= 0.05 * T
+            bottom.plot(t[w] / T, 100 * (g2d[w] / glin[w] - 1), "-", color=color, lw=1)
+            if len(sizes) > 1:
+                coarse = run_2d(cache, name, changes, n, 0.005, sizes[1], t_run, True, options)
+                if coarse is not None:
+                    common = np.intersect1d(coarse.time.values, t[w])
+                    a_c = coarse.border_mode_amplitude.sel(mode=n)
+                    g_c = (a_c / a_c.values[0]).sel(time=common).values
+                    g_h = g2d[np.isin(t, common)]
+                    g_x = g_h + (g_h - g_c) / ((sizes[1] / sizes[0]) ** 2 - 1)
+                    g_l = lin.relative_growth.sel(mode=n).interp(time=common).values
+                    bottom.plot(common / T, 100 * (g_x / g_l - 1), "--", color=color, lw=1)
+        top.set_yscale("log")
+        top.set_title(label, fontsize=8)
+        top.set_ylabel("(A_n / R) / (A_n / R)(0)")
+        top.legend(fontsize=6, title="lines: linear; dots: 2D (polar mesh)", title_fontsize=6)
+        for ax in (top, bottom):
+            ax.axvline(0.8, color="0.6", lw=0.6, ls=":")
+        bottom.axhspan(-5, 5, color="0.92", zorder=0)
+        bottom.set_ylim(-10, 20)
+        bottom.set_xlabel("t / T (T: closure, or first loss)")
+        bottom.set_ylabel("g_2D / g_lin - 1 (%)")
+        bottom.text(0.02, 0.95, "solid: finest h; dashed: Richardson", transform=bottom.transAxes, fontsize=6, va="top")
     fig.savefig(out, dpi=150)
     print(f"figure -> {out}", flush=True)
 
@@ -387,7 +449,7 @@ def main() -> None:
         # a smooth case closing without a loss, and a tension-only one (the radial base locates kinks)
         result["timing"] = [timing(), timing("reference", dict(fiber_law="tension-only", border_tension=50.0))]
     if args.part in ("all", "figure"):
-        figure(args.cache, Path("docs/figures/stability_vs_2d.png"), args.resolution, mode_resolution=per_mode)
+        figure(args.cache, Path("docs/figures/stability_vs_2d.png"), cases, modes)
     if args.json:
         args.json.write_text(json.dumps(result, indent=1))
 

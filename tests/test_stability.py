@@ -326,3 +326,14 @@ def test_runaway_rate_lets_a_large_regular_mode_pass_and_still_stops_a_fast_smal
     for bad in (-1.0, float("nan"), "10", True):
         with pytest.raises(ParameterError, match="runaway_rate"):
             twod.check_options({"runaway_rate": bad})
+
+
+@pytest.mark.slow
+def test_runaway_rate_still_stops_the_2d_run_where_mode_2_becomes_singular():
+    """control-nofiber, tension-only, tau = 305 < tau* (K_2 singular at 17.0 h, the mode analysis): with
+    runaway_rate = 10 the polar-mesh run of a seeded n = 2 gap still stops naming mode 2 (measured 16.45 h)."""
+    from woundflow.errors import SolverError
+
+    p = wf.preset("control-nofiber", fiber_law="tension-only", border_tension=305.0)
+    with pytest.raises(SolverError, match=r"border lost stability at t = 16\.[3-9]\d* h.*mode n = 2 "):
+        wf.simulate2d(p, "fourier:n=2,eps=0.001", t_end=19.0, resolution=60, dt_output=0.25, runaway_rate=10.0)
