@@ -307,7 +307,8 @@ def test_regularized_space_orders_two_for_R_and_the_front_velocity():
     # kink (a node there, condensed). R(t) stays second order (the state equations are unchanged), and
     # the front velocity is second order too. Measured here (frames at `times`, against 384 cells):
     # v L2 0.0301, 0.00738, 0.00182 um/h (orders 2.03, 2.02), max 0.171, 0.0390, 0.00954 (2.13, 2.03);
-    # with the one-sided element 0.0XXX (orders X, X).
+    # with the one-sided element (before) L2 0.0753, 0.0381, 0.0189 (orders 0.98, 1.01), max 0.264, 0.132,
+    # 0.0531 (1.00, 1.31).
     p = wf.preset("control-fiber", fiber_law="tension-only", border_tension=600.0)
     times = np.arange(0.0, 18.0, 0.25)
     k = times.size  # the frames at `times` (not the closing one)
