@@ -179,11 +179,11 @@ def run_ladder(n_points: int, workers: int, out: Path, seed: int) -> None:
             stream.flush()
 
 
-def _probed(run, params, options: dict) -> dict:
-    """R on the TIMES grid of a fixed mesh, recorded by probes (no frames): the accepted run's R(t)."""
+def _probed(run, params, options: dict, frames=()) -> dict:
+    """R on the TIMES grid of a fixed mesh, recorded by probes (no frames but ``frames``): the accepted run's R(t)."""
     seen: list[tuple[float, float]] = []
     raw, failure, _ = _timed(
-        run, params, T_END, output_times=[], probe_times=TIMES, progress=lambda t, R: seen.append((t, R)), **options
+        run, params, T_END, output_times=frames, probe_times=TIMES, progress=lambda t, R: seen.append((t, R)), **options
     )
     if raw is None:
         return dict(failure=failure)
@@ -196,15 +196,19 @@ def _probed(run, params, options: dict) -> dict:
 def evaluate_cached(job: tuple[int, dict]) -> dict:
     """Today's mesh and the controlled run (the fast path, CPU-timed) at one point whose references are cached.
 
-    R(t) of both on the TIMES grid comes from a rerun of their mesh with probes at TIMES: the
-    controlled runs stop at those times too (its probe grid), so this is the accepted run's R(t).
+    R(t) of both on the TIMES grid comes from a rerun of their mesh with probes at TIMES (dense output:
+    they do not change the steps); the controlled one with the controller's 4 h frames and time stepping
+    (``adaptivity.level_stepping``), so that it is the accepted run itself.
     """
     import woundflow as wf
+    from woundflow.solvers import adaptivity
     from woundflow.solvers.lagrangian import run
 
     index, cached = job
     params = wf.Params(**cached["params"])
-    record: dict = dict(index=index, params=cached["params"], reference=cached["reference"], ref768=cached["ref768"])
+    record: dict = dict(index=index, params=cached["params"], reference=cached["reference"])
+    if "ref768" in cached:  # the out-of-sample references have it at every third point only
+        record["ref768"] = cached["ref768"]
     _timed(run, params, 1.0, output_times=[], n_cells=8)  # the first run of a point is slower: not timed
     for name in ("today", "controlled") if index % 2 else ("controlled", "today"):
         start = time.process_time()
@@ -215,7 +219,10 @@ def evaluate_cached(job: tuple[int, dict]) -> dict:
         elif name == "today":
             record[name] = _probed(run, params, TODAY)
         else:
-            record[name] = _probed(run, params, dict(n_cells=int(raw.X.size - 1), grading=64.0))
+            # the accepted level exactly (bit for bit): its mesh, the controlled runs' time stepping and 4 h frames
+            mesh = dict(n_cells=int(raw.X.size - 1), grading=adaptivity.ADAPTIVE_GRADING)
+            frames = np.arange(0.0, T_END + 1e-9, adaptivity.FRAME_INTERVAL)
+            record[name] = _probed(run, params, {**mesh, **adaptivity.level_stepping(params)}, frames)
             record[name]["estimate"] = raw.spatial_error_estimate
             record[name]["fast_closure"] = raw.closure_time
     return record

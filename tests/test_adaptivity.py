@@ -27,6 +27,7 @@ from woundflow.solvers.adaptivity import (
     Trace,
     field_difference,
     level_estimate,
+    level_stepping,
     observed_order,
     relative_differences,
     richardson_estimate,
@@ -188,7 +189,9 @@ def test_fast_path_has_the_estimate_and_mesh_of_the_full_run():
     assert fast.spatial_error_estimate == pytest.approx(full.spatial_error_estimate, rel=1e-6)
     # its frames: every FRAME_INTERVAL h (the field guard, the nodal ellipticity check)
     frames = np.arange(0.0, T_END + 1e-9, FRAME_INTERVAL)
-    alone = run(HARD, T_END, output_times=frames, n_cells=fast.X.size - 1, grading=ADAPTIVE_GRADING)
+    alone = run(
+        HARD, T_END, output_times=frames, n_cells=fast.X.size - 1, grading=ADAPTIVE_GRADING, **level_stepping(HARD)
+    )
     assert fast.closure_time == alone.closure_time and fast.n_steps == alone.n_steps
 
 

@@ -56,6 +56,9 @@ from woundflow.validation import check_number
 __all__ = [
     "ADAPTIVE_DEFAULTS",
     "ADAPTIVE_GRADING",
+    "NEWTON_TOL",
+    "STEP_MAX",
+    "level_stepping",
     "ESTIMATE_ORDER",
     "ORDER_RANGE",
     "CHECK_INTERVAL",
@@ -83,6 +86,19 @@ __all__ = [
 
 #: Grading (largest / smallest element) of the controlled runs' meshes.
 ADAPTIVE_GRADING = 64.0
+#: Newton tolerance (um, the last correction) of the controlled runs' equilibria (the fixed mesh's default: 1e-9).
+#: Newton converges quadratically, so the error left after a correction d is O(d^2 / scale): measured on four
+#: points (64 cells), R(t) and the closure time move by at most 1e-10 (relative) from 1e-9, 7 orders below
+#: space_tol, while each stage needs 2 equilibrium iterations instead of 3 (7 residual evaluations a step instead
+#: of 10): the controlled runs cost less (docs/verification.md, section 7).
+NEWTON_TOL = 1e-3
+#: Largest time step (h) of the controlled runs where the material cannot soften (:func:`softening_possible`
+#: False; the fixed mesh's default dt_max is 0.5 h, kept where it can, so that a step cannot jump over a
+#: short loss of ellipticity). There the step is set by the time stepping's error control (``tol``) and
+#: the 4 h frames: measured on 80 points of the grids (64 cells), 25 % fewer steps, R(t) and the closure
+#: time within 1.7e-4 of the 0.5 h steps (7 % of space_tol), the onset time's own time error unchanged at
+#: its maximum 3.4e-3 (median 2.7e-4 -> 5.1e-4) (docs/verification.md, section 7).
+STEP_MAX = 2.0
 #: Order assumed by the Richardson estimate of the first pair of meshes (see the module doc).
 ESTIMATE_ORDER = 1.5
 #: Range of the order observed from three meshes (:func:`observed_order`): never above the
@@ -299,6 +315,15 @@ def unresolved_ellipticity(run: RawRun, params: Params) -> float:
         slope = stress_tangent(run.f_er, run.f_eth, params.mu, params.eta, params.k_h)[0]
     bad = np.flatnonzero(np.any(~(slope > 0), axis=1))
     return float(run.time[bad[0]]) if bad.size else math.nan
+
+
+def level_stepping(params: Params) -> dict[str, Any]:
+    """Time-stepping options of the controlled runs of ``params`` (the caller's own options override them):
+    :data:`NEWTON_TOL`, and :data:`STEP_MAX` as ``dt_max`` where the material cannot soften."""
+    settings: dict[str, Any] = {"newton_tol": NEWTON_TOL}
+    if not softening_possible(params):
+        settings["dt_max"] = STEP_MAX
+    return settings
 
 
 def _check_settings(space_tol: float, base_cells: int, max_cells: int) -> None:

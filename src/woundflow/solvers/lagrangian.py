@@ -394,6 +394,7 @@ class Lagrangian(SolverMethod):
 
         space = {k: options[k] for k in options if k in adaptivity.ADAPTIVE_DEFAULTS}
         rest = {k: v for k, v in options.items() if k not in space and k != "n_cells"}
+        rest = {**adaptivity.level_stepping(params), **rest}  # the controlled runs' time stepping (its doc)
         opts = base.check_options(self, rest)
         raw = adaptivity.run_controlled(run, params, t_end, targets, progress=progress, **rest, **space)
         opts.update(
