@@ -38,8 +38,15 @@ from woundflow import constitutive
 from woundflow.errors import SolverError
 from woundflow.geometry import Mesh, polygon_area
 from woundflow.params import Params
+from woundflow.solvers import fem2d_kernel
 
 __all__ = ["Problem", "build_problem", "fiber_normals"]
+
+
+def _kernel():
+    """The compiled assembly loop (:mod:`woundflow.solvers.fem2d_kernel`, numba; built on first use)."""
+    return fem2d_kernel.load_backend("numba")
+
 
 _COMPLEX_STEP = 1e-30
 #: Newton's chord iterations keep the factorization while each correction is at most this fraction of the last.
@@ -225,13 +232,13 @@ class Problem:
     border_tension: float
     free: np.ndarray  # free dof indices (2 node + component)
     dof_to_free: np.ndarray  # (2 n_node,) index into free, -1 for fixed
-    entry_mask: np.ndarray  # scatter pattern of the qp matrices into CSC data
-    entry_slot: np.ndarray
     csc_indices: np.ndarray
     csc_indptr: np.ndarray
     border_edges: np.ndarray  # (nb, 2) consecutive border node pairs
     grad_matrix: sp.csr_matrix  # (2 nq, n_node): row J nq + q holds dN_a/dX_J at q, so F[:, :, J] = rows J @ x
     grad_matrix_t: sp.csr_matrix  # its transpose (the internal force's scatter)
+    element_slot: np.ndarray  # (nq, 2 nn, 2 nn) int32: CSC data index of each element-matrix entry, -1 if fixed
+    tension_slot: np.ndarray  # (nb, 16): CSC data index of the line tension's 2x2 blocks per border edge, -1 if fixed
     cache: dict = field(default_factory=dict)  # derived data of fixed inputs (the ellipticity check's reference)
 
     @property
@@ -287,40 +294,32 @@ class Problem:
                 out += np.bincount(2 * nodes + i, sign * self.border_tension * t[:, i], minlength=out.shape[0])
         return out
 
-    def _tension_matrix(self, x: np.ndarray) -> sp.csc_matrix:
+    def _tension_blocks(self, x: np.ndarray) -> np.ndarray:
+        """The line tension's stiffness per border edge: the (a, a), (b, b), (a, b), (b, a) 2x2 blocks, (nb, 16)."""
         a, b = self.border_edges.T
         t = x[b] - x[a]
         length = np.linalg.norm(t, axis=1)
         t /= length[:, None]
         block = self.border_tension * (_EYE - t[:, :, None] * t[:, None, :]) / length[:, None, None]
-        row_parts, col_parts, val_parts = [], [], []
-        for na, nb_, sign in ((a, a, 1.0), (b, b, 1.0), (a, b, -1.0), (b, a, -1.0)):
-            for i in range(2):
-                for k in range(2):
-                    row_parts.append(self.dof_to_free[2 * na + i])
-                    col_parts.append(self.dof_to_free[2 * nb_ + k])
-                    val_parts.append(sign * block[:, i, k])
-        rows, cols, vals = (np.concatenate(v) for v in (row_parts, col_parts, val_parts))
-        keep = (rows >= 0) & (cols >= 0)
-        return sp.csc_matrix((vals[keep], (rows[keep], cols[keep])), shape=(self.n_free, self.n_free))
+        return np.concatenate([block, block, -block, -block], axis=1).reshape(-1, 16)
 
     def tangent(self, x: np.ndarray, g_inv: np.ndarray) -> tuple[np.ndarray, sp.csc_matrix, np.ndarray]:
-        """Residual (free dofs), tangent K = dR/dx (free x free, CSC) and dP/dF per quadrature point."""
+        """Residual (free dofs), tangent K = dR/dx (free x free, CSC) and dP/dF per quadrature point.
+
+        K_q[a, i, b, k] = w_q sum_{J, L} dN_a/dX_J dP_iJ/dF_kL dN_b/dX_L is added into the fixed CSC pattern by the
+        compiled loop of :mod:`woundflow.solvers.fem2d_kernel`; the line tension's blocks into the same pattern
+        (consecutive border nodes share an element).
+        """
         f = self.deformation(x)
         piola, dpdf = self.piola_tangent(f, g_inv)
         r = self._internal_vector(piola)
-        nn = self.grad.shape[1]
-        # K_q[a, i, b, k] = w sum_{J, L} grad_a,J dP_iJ/dF_kL grad_b,L, as two batched products
-        weighted = self.weight[:, None, None] * self.grad  # (nq, nn, 2)
-        d_mat = dpdf.transpose(0, 2, 1, 3, 4).reshape(-1, 2, 8)  # (nq, J, (i k L))
-        left = np.matmul(weighted, d_mat).reshape(-1, nn * 4, 2)  # (nq, (a i k), L)
-        ke = np.matmul(left, self.grad.transpose(0, 2, 1)).reshape(-1, nn, 2, 2, nn)
-        ke = ke.transpose(0, 1, 2, 4, 3)  # (nq, a, i, b, k)
-        data = np.bincount(self.entry_slot, ke.reshape(-1)[self.entry_mask], minlength=self.csc_indices.shape[0])
-        k = sp.csc_matrix((data, self.csc_indices, self.csc_indptr), shape=(self.n_free, self.n_free))
+        data = np.empty(self.csc_indices.shape[0])
+        _kernel().stiffness_data(dpdf, self.grad, self.weight, self.element_slot, data)
         if self.border_tension != 0.0:
             r += self._tension_vector(x)
-            k = k + self._tension_matrix(x)
+            keep = self.tension_slot >= 0
+            np.add.at(data, self.tension_slot[keep], self._tension_blocks(x)[keep])
+        k = sp.csc_matrix((data, self.csc_indices, self.csc_indptr), shape=(self.n_free, self.n_free))
         return r[self.free], k, dpdf
 
     def rate_vector(self, x: np.ndarray, g_inv: np.ndarray, g_dot: np.ndarray) -> np.ndarray:
@@ -409,6 +408,15 @@ def build_problem(params: Params, mesh: Mesh, fibers: str = "border", order: int
     indptr = np.searchsorted(unique // n_free, np.arange(n_free + 1))
     edges = np.column_stack([border, np.roll(border, -1)])
     n_qp, nn = qp_nodes.shape
+    element_slot = -np.ones((n_qp, nn2, nn2), np.int32)
+    element_slot.reshape(-1)[mask] = slot.ravel()
+    # the line tension's blocks (a, a), (b, b), (a, b), (b, a) of each border edge (a, b), rows i, columns k
+    pair_rows = np.stack([edges[:, 0], edges[:, 1], edges[:, 0], edges[:, 1]], axis=1)
+    pair_cols = np.stack([edges[:, 0], edges[:, 1], edges[:, 1], edges[:, 0]], axis=1)
+    t_rows = dof_to_free[2 * pair_rows[:, :, None, None] + np.arange(2)[:, None]]
+    t_cols = dof_to_free[2 * pair_cols[:, :, None, None] + np.arange(2)[None, :]]
+    valid = ((t_rows >= 0) & (t_cols >= 0)).reshape(-1, 16)  # a fixed dof has no entry
+    tension_slot = np.where(valid, np.searchsorted(unique, (t_cols * n_free + t_rows).reshape(-1, 16)), -1)
     grad_matrix = sp.csr_matrix(
         (
             grad.transpose(2, 0, 1).ravel(),
@@ -434,37 +442,76 @@ def build_problem(params: Params, mesh: Mesh, fibers: str = "border", order: int
         tension,
         free,
         dof_to_free,
-        np.flatnonzero(mask),
-        slot.ravel(),
         indices,
         indptr,
         edges,
         grad_matrix,
         grad_matrix.T.tocsr(),
+        element_slot,
+        tension_slot,
     )
 
 
+class _PermutedLU:
+    """SuperLU factors of P K P^T (a fixed fill-reducing symmetric permutation P), solving K x = b."""
+
+    def __init__(self, lu: spla.SuperLU, order: np.ndarray) -> None:
+        self.inner = lu
+        self.order = order  # K[order][:, order] was factorized: x = y[inverse] where y solves it for b[order]
+        self.inverse = np.argsort(order)
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        return self.inner.solve(b[self.order])[self.inverse]
+
+    def __getattr__(self, name: str):
+        return getattr(self.inner, name)  # L, U, perm_r, ... of the permuted matrix
+
+
 class Factorization:
-    """A (possibly stale) LU factorization of the tangent, reused across Newton solves."""
+    """A (possibly stale) LU factorization of the tangent, reused across Newton solves.
+
+    The fill-reducing ordering (MMD on the pattern of K + K^T) depends on the sparsity pattern only, which is fixed
+    for a problem: it is computed by the first factorization and kept in ``problem.cache``; later factorizations
+    permute the tangent's data by it and ask SuperLU for no ordering (the same factors, without the ordering's cost).
+    """
 
     def __init__(self) -> None:
-        self.lu: spla.SuperLU | None = None
+        self.lu: spla.SuperLU | _PermutedLU | None = None
         self.n_factor = 0
 
     def refresh(self, problem: Problem, x: np.ndarray, g_inv: np.ndarray):
         r, k, dpdf = problem.tangent(x, g_inv)
         if not np.all(np.isfinite(k.data)):
             raise _NewtonFailure(math.inf)
+        # a fill-reducing order of K + K^T (the FEM pattern is symmetric) kept by preferring diagonal pivots: with
+        # SuperLU's default partial pivoting the fill of some tangents grew 4x and a factorization 6x slower
+        options = dict(diag_pivot_thresh=PIVOT_THRESHOLD, options=dict(SymmetricMode=True))
+        ordering = problem.cache.get("lu_ordering")
         try:
-            # fill-reducing order of K + K^T (the FEM pattern is symmetric) kept by preferring diagonal pivots: with
-            # SuperLU's default partial pivoting the fill of some tangents grew 4x and a factorization 6x slower
-            self.lu = spla.splu(
-                k, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=PIVOT_THRESHOLD, options=dict(SymmetricMode=True)
-            )
+            if ordering is None:
+                lu = spla.splu(k, permc_spec="MMD_AT_PLUS_A", **options)
+                problem.cache["lu_ordering"] = _ordering(k, lu.perm_c)
+                self.lu = lu
+            else:
+                order, data_map, indices, indptr = ordering
+                permuted = sp.csc_matrix((k.data[data_map], indices, indptr), shape=k.shape)
+                self.lu = _PermutedLU(spla.splu(permuted, permc_spec="NATURAL", **options), order)
         except RuntimeError:  # exactly singular tangent
             raise _NewtonFailure(math.inf) from None
         self.n_factor += 1
         return r, k, dpdf
+
+
+def _ordering(k: sp.csc_matrix, perm_c: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(order, data map, indices, indptr): K[order][:, order] has data K.data[data map] in that CSC pattern.
+
+    ``perm_c`` is SuperLU's column permutation (column i of K is column perm_c[i] of K P_c).
+    """
+    order = np.argsort(perm_c)
+    labels = sp.csc_matrix((np.arange(1, k.nnz + 1, dtype=float), k.indices, k.indptr), shape=k.shape)
+    permuted = labels[order][:, order].tocsc()
+    permuted.sort_indices()
+    return order, permuted.data.astype(np.int64) - 1, permuted.indices.copy(), permuted.indptr.copy()
 
 
 def newton(
