@@ -18,9 +18,11 @@ Parts (``--part``, default all):
   error against the linear one and its measured order in h.
 
 Run: ``python benchmarks/stability_vs_2d.py --part 2d --cache DIR [--resolution 60] [--mode-resolution 4=30,6=30]
-[--cached-only] [--json out.json]``. The 2D mesh is issue 10's polar mesh (``--meshing auto``; ``triangle``
-for the old unstructured one); its circumferential element size limits modes n >= 4 at h = 60 um
-(the 2D growth converges to the linear one at second order in h, ``docs/verification.md`` section 8).
+[--cached-only] [--json out.json]`` (``--cached-only --mode-resolution finest``: the table from the finest cached
+runs, with Richardson extrapolations against each coarser one). The 2D mesh is issue 10's polar mesh
+(``--meshing auto``; ``triangle`` for the old unstructured one); its circumferential element size limits modes
+n >= 4 at h = 60 um (the 2D growth converges to the linear one at second order in h, ``docs/verification.md``
+section 8).
 """
 
 from __future__ import annotations
@@ -143,11 +145,13 @@ def compare(
     linearity=(2, 6),
     mode_resolution: dict[int, float] | None = None,
     cached_only: bool = False,
+    finest: bool = False,
 ) -> list[dict]:
     """Per case and mode: max |g_2D / g_lin - 1| over 5..80 % of T, and the eps linearity (0.0025 vs 0.005).
 
     ``mode_resolution``: the 2D border element size of given modes (default ``resolution``);
-    ``cached_only``: skip a (case, mode) whose 2D run is not cached instead of running it.
+    ``cached_only``: skip a (case, mode) whose 2D run is not cached instead of running it; ``finest``: per
+    case and mode the finest cached h instead.
     """
     rows = []
     for label, name, changes in cases:
@@ -157,6 +161,8 @@ def compare(
         options = OPTIONS_2D.get(label, {})
         for n in modes:
             h = (mode_resolution or {}).get(n, resolution)
+            if finest and (sizes := cached_sizes(cache, name, changes, n, 0.005, options)):
+                h = sizes[0]
             ds = run_2d(cache, name, changes, n, 0.005, h, t_run, cached_only, options)
             if ds is None:
                 continue
@@ -165,11 +171,12 @@ def compare(
             amp = ds.border_mode_amplitude.sel(mode=n).values
             g2d = amp / amp[0]
             glin = lin.relative_growth.sel(mode=n).interp(time=t).values
-            error = float(np.max(np.abs(g2d[window] / glin[window] - 1.0)))
+            g_of = lin.relative_growth.sel(mode=n)
+            error = error_to(0.8, T, t, g2d, glin, g_of)
             by_fraction = {
-                f"to_{int(100 * f)}pct": float(np.max(np.abs(g2d[w] / glin[w] - 1.0)))
+                f"to_{int(100 * f)}pct": error_to(f, T, t, g2d, glin, g_of)
                 for f in (0.5, 0.6, 0.7, 0.8)
-                if (w := window & (t <= f * T + 1e-9)).any()
+                if t[-1] >= f * T
             }
             row = dict(
                 case=label,
@@ -178,7 +185,7 @@ def compare(
                 meshing=MESHING["meshing"],
                 horizon_h=T,
                 compared_to_h=float(t[window][-1]),
-                compared_to_fraction=float(t[window][-1] / T),
+                compared_to_fraction=min(0.8, float(t[-1] / T)),
                 options_2d=options,
                 max_rel_error=error,
                 max_rel_error_by_fraction=by_fraction,
@@ -194,15 +201,15 @@ def compare(
                 ):
                     continue
                 # Richardson extrapolation in h (the 2D growth converges at order 2, --part h-order)
-                common = np.intersect1d(coarse.time.values, t[window])
+                common = np.intersect1d(coarse.time.values, t)
                 g_h = g2d[np.isin(t, common)]
                 a_c = coarse.border_mode_amplitude.sel(mode=n)
                 g_c = (a_c / a_c.values[0]).sel(time=common).values
                 g_extrapolated = g_h + (g_h - g_c) / ((coarser / h) ** 2 - 1.0)
-                g_lin = lin.relative_growth.sel(mode=n).interp(time=common).values
-                row[f"richardson_h{coarser:g}_max_rel_error"] = float(np.max(np.abs(g_extrapolated / g_lin - 1.0)))
-                row[f"coarse_h{coarser:g}_max_rel_error"] = float(np.max(np.abs(g_c / g_lin - 1.0)))
-                row[f"richardson_h{coarser:g}_to_fraction"] = float(common[-1] / T)
+                g_lin = g_of.interp(time=common).values
+                row[f"richardson_h{coarser:g}_max_rel_error"] = error_to(0.8, T, common, g_extrapolated, g_lin, g_of)
+                row[f"coarse_h{coarser:g}_max_rel_error"] = error_to(0.8, T, common, g_c, g_lin, g_of)
+                row[f"richardson_h{coarser:g}_to_fraction"] = min(0.8, float(common[-1] / T))
             half = run_2d(cache, name, changes, n, 0.0025, h, t_run, cached_only, options) if n in linearity else None
             if half is not None:
                 common = np.intersect1d(half.time.values[half.time.values <= 0.8 * T + 1e-9], t[window])
@@ -212,6 +219,17 @@ def compare(
             rows.append(row)
             print(json.dumps(row), flush=True)
     return rows
+
+
+def error_to(fraction: float, T: float, t: np.ndarray, g2d: np.ndarray, glin: np.ndarray, g_of: xr.DataArray) -> float:
+    """Max |g_2D / g_lin - 1| over the frames from 5 % of T to ``fraction`` x T, and at ``fraction`` x T itself
+    (the 2D growth interpolated in log between the frames about it) where the run got there."""
+    w = (t >= 0.05 * T) & (t <= fraction * T + 1e-9)
+    errors = list(np.abs(g2d[w] / glin[w] - 1.0))
+    if t[-1] >= fraction * T:
+        g_end = math.exp(float(np.interp(fraction * T, t, np.log(g2d))))
+        errors.append(abs(g_end / float(g_of.interp(time=fraction * T)) - 1.0))
+    return float(max(errors)) if errors else math.nan
 
 
 def cached_sizes(cache: Path, name: str, changes: dict, n: int, eps: float, options: dict) -> list[float]:
@@ -402,6 +420,16 @@ def figure(cache: Path, out: Path, cases=CASES, modes=MODES) -> None:
                     g_x = g_h + (g_h - g_c) / ((sizes[1] / sizes[0]) ** 2 - 1)
                     g_l = lin.relative_growth.sel(mode=n).interp(time=common).values
                     bottom.plot(common / T, 100 * (g_x / g_l - 1), "--", color=color, lw=1)
+        tag = "-".join(f"{k}={v}" for k, v in sorted(changes.items())) or "paper"
+        for small in sorted(cache.glob(f"{name}_{tag}_n2_eps0.0003_{mesh_tag(60.0)}*_t*.nc"))[:1]:
+            # a smaller eps keeps the fastest mode linear to 80 % of T (treated-fiber: A_2/R 0.14 there)
+            ds = xr.open_dataset(small)
+            t = ds.time.values
+            amp = ds.border_mode_amplitude.sel(mode=2).values
+            glin = lin.relative_growth.sel(mode=2).interp(time=t).values
+            top.plot(t / T, amp / amp[0], "x", ms=2.5, color="C3", label="n = 2, eps = 3e-4 (h = 60 um)")
+            w = t >= 0.05 * T
+            bottom.plot(t[w] / T, 100 * (amp[w] / amp[0] / glin[w] - 1), ":", color="C3", lw=1)
         top.set_yscale("log")
         top.set_title(label, fontsize=8)
         top.set_ylabel("(A_n / R) / (A_n / R)(0)")
@@ -412,7 +440,14 @@ def figure(cache: Path, out: Path, cases=CASES, modes=MODES) -> None:
         bottom.set_ylim(-10, 20)
         bottom.set_xlabel("t / T (T: closure, or first loss)")
         bottom.set_ylabel("g_2D / g_lin - 1 (%)")
-        bottom.text(0.02, 0.95, "solid: finest h; dashed: Richardson", transform=bottom.transAxes, fontsize=6, va="top")
+        bottom.text(
+            0.02,
+            0.95,
+            "solid: finest h; dashed: Richardson; dotted: eps = 3e-4",
+            transform=bottom.transAxes,
+            fontsize=6,
+            va="top",
+        )
     fig.savefig(out, dpi=150)
     print(f"figure -> {out}", flush=True)
 
@@ -425,7 +460,9 @@ def main() -> None:
     parser.add_argument("--resolution", type=float, default=60.0, help="2D element size along the border (um).")
     parser.add_argument("--meshing", default="auto", choices=("auto", "polar", "triangle"), help="2D mesh kind.")
     parser.add_argument(
-        "--mode-resolution", default="", help="Per-mode 2D element size, e.g. 4=30,6=30 (um; others --resolution)."
+        "--mode-resolution",
+        default="",
+        help="Per-mode 2D element size, e.g. 4=30,6=30 (um; others --resolution), or 'finest' (the finest cached).",
     )
     parser.add_argument("--cached-only", action="store_true", help="Compare only the cached 2D runs (start none).")
     parser.add_argument("--json", type=Path)
@@ -435,14 +472,19 @@ def main() -> None:
     args = parser.parse_args()
     result: dict = {}
     MESHING["meshing"] = args.meshing
-    per_mode = {int(k): float(v) for k, v in (item.split("=") for item in args.mode_resolution.split(",") if item)}
+    finest = args.mode_resolution == "finest"
+    per_mode = (
+        {}
+        if finest
+        else {int(k): float(v) for k, v in (item.split("=") for item in args.mode_resolution.split(",") if item)}
+    )
     cases = [CASES[int(i)] for i in args.cases.split(",")] if args.cases else CASES
     modes = tuple(int(m) for m in args.modes.split(","))
     if args.part == "h-order":
         result["h_order"] = h_order(cases, modes, tuple(float(h) for h in args.sizes.split(",")))
     if args.part in ("all", "2d"):
         linearity = tuple(int(m) for m in args.linearity.split(",") if m)
-        result["2d"] = compare(args.cache, args.resolution, cases, modes, linearity, per_mode, args.cached_only)
+        result["2d"] = compare(args.cache, args.resolution, cases, modes, linearity, per_mode, args.cached_only, finest)
     if args.part in ("all", "order"):
         result["order"] = order()
     if args.part in ("all", "timing"):
