@@ -21,28 +21,34 @@ drawn. Also: key press to the controlled
 run shown, the websocket frames and bytes the browser received for a live redraw, and the
 split of each change on one clock (the page's ``performance.timeOrigin + now()`` and the
 server's ``time.time()``, same machine): key press to the server hearing the change, the
-debounce, the live redraw callback (compute and page update), from its end to the status
-shown in the browser (the messages written, sent, parsed and applied), and to the paint.
+debounce, the live redraw callback (and its compute: simulation, layers, error E), from its
+end to the status shown in the browser (the messages written, sent, parsed and applied), and
+to the paint.
 
 **Server side**, per preset, median/max over ``--repeat`` calls (ms) with the data loaded:
-the live redraw and its split (the 48-cell simulation with frames every 0.5 h, the layer
-velocities ``model.layer_velocities``, the paper's error ``LayerObjective``, the page update)
-with the number of Bokeh messages it sends and their bytes (serialized as the server does),
-and the controlled redraw.
+the live redraw with its messages serialized (as the server does within the callback) and its
+split (the 48-cell simulation with frames every 0.5 h, the layer velocities
+``model.layer_velocities``, the paper's error ``LayerObjective``, the page update), the
+messages, websocket frames and bytes it sends, and the controlled redraw.
 
-**Ratios against the old code paths**, in the same process, end to end: "thread" is this
-page with its controlled run in a thread of the server (main at cf781a9, before the forked
-process of :mod:`woundflow.explorer.worker`); "old" is ``LegacyPage`` below, the page of main
-at 3f963dd: frames every 0.25 h for the live run too, every plot's source and the layer data
+**Ratios against the earlier pages**, in the same process (:func:`page_classes`; ``--paths``
+picks them, default ``new,before,new,before``, a path named twice is measured in two blocks
+and pooled, against the load's drift): "before" is the page at :data:`BEFORE` (``git show``
+of this checkout), one message per property change, the layer lines in a ``multi_line``
+source of their own and the map colour-mapped by BokehJS; "thread" is that page with its
+controlled run in a thread of the server (main at cf781a9, before the forked process of
+:mod:`woundflow.explorer.worker`); "old" is :func:`legacy_page_class`, the page of main at
+3f963dd: frames every 0.25 h for the live run too, every plot's source and the layer data
 resent, the resolution written into the R(t) title and the time slider's range into the
-slider, one Bokeh root for the whole page, the controlled run in a thread (``--paths`` picks
-the paths, ``--no-legacy`` leaves "old" out). The server-side table compares "new" with "old".
+slider, one Bokeh root for the whole page, the controlled run in a thread (``--no-legacy``
+leaves it out). The server-side table compares "new" with "before" and "old".
 
 The load average is printed before and after: quote numbers with it. On a quiet machine:
 
-    flock /tmp/woundflow-bench.lock python benchmarks/bench_explorer.py
+    flock /tmp/woundflow-bench.lock python benchmarks/bench_explorer.py --presses 20
 
-(``--presses 20 --repeat 5`` by default; 5 to 10 minutes on the loaded 2-core machine.)
+(``--presses 20 --repeat 5`` by default: 40 presses per path in two blocks; 5 to 10 minutes
+on the loaded 2-core machine.)
 """
 
 from __future__ import annotations
@@ -65,7 +71,7 @@ class _Timed:
     when the server heard of each change and when each live redraw callback started and ended."""
 
     changes: list[float]
-    fires: list[tuple[float, float]]
+    fires: list[tuple[float, float, float]]
 
     def _changed(self, attr, old, new) -> None:
         self.changes.append(1000 * time.time())
@@ -74,112 +80,158 @@ class _Timed:
     def _fire(self) -> None:
         started = 1000 * time.time()
         super()._fire()  # type: ignore[misc]
-        self.fires.append((started, 1000 * time.time()))
+        run = self.run  # type: ignore[attr-defined]
+        self.fires.append((started, 1000 * time.time(), 1000 * run.seconds))
 
 
-class LegacyPage(ExplorerPage):
-    """The page as it was before this benchmark's change (main at 3f963dd), for ratios."""
+#: The commit whose page is the "before" path: main before the one-message redraw (page.py
+#: as of 0295998, unchanged up to 2ac247a).
+BEFORE = "0295998"
 
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        from bokeh.core.templates import FILE
 
-        self.doc.template = FILE  # one root, laid out by Bokeh alone
+def page_module_at(commit: str):
+    """``woundflow.explorer.page`` as it was at ``commit`` (``git show``), imported beside this one.
 
-    def _roots(self) -> list:
-        from bokeh.layouts import column, gridplot, row
+    It runs on today's ``model``, ``view2d`` and ``worker`` modules, which it imports by name.
 
-        controls = column(
-            self.preset,
-            *self.sliders.values(),
-            *self.choices.values(),
-            row(self.t_end, self.reset_button),
-            self.time,
-            self.upload,
-            row(*self.downloads.values()),
-            self.status,
-            self.message,
-        )
-        plots = gridplot([[self.fig_r, self.fig_layers], [self.fig_map, self.fig_sub]], toolbar_location="right")
-        parts = [self.header, row(controls, plots)]
-        if self.view2d is not None:
-            parts.append(self.view2d.layout())
-        return [column(*parts)]
+    Raises:
+        RuntimeError: No git checkout here, or the commit has no explorer page.
+    """
+    import importlib.util
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
 
-    def redraw(self, interactive: bool = False):
-        cells = model.INTERACTIVE_CELLS if interactive else None
-        return self._show(model.compute(self.values(), self._t_end(), self.observations, n_cells=cells))
+    root = Path(__file__).resolve().parents[1]
+    shown = subprocess.run(
+        ["git", "-C", str(root), "show", f"{commit}:src/woundflow/explorer/page.py"], capture_output=True, text=True
+    )
+    if shown.returncode != 0:
+        raise RuntimeError(f"the page at {commit} is not available: {shown.stderr.strip()}")
+    path = Path(tempfile.mkdtemp()) / f"page_{commit}.py"
+    path.write_text(shown.stdout)
+    name = f"woundflow.explorer._page_{commit}"
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
 
-    def _draw(self, run) -> None:
-        ds = run.ds
-        self.fig_r.title.text = f"gap radius R(t); {run.resolution}"
-        t = np.asarray(ds["time"].values, dtype=float)
-        self.r_source.data = dict(time=t, R=np.asarray(ds["R"].values, dtype=float))
-        self._mark_times(run)
-        groups = [(int(k), g) for k, g in run.layers.groupby("layer")]
-        self.layer_source.data = dict(
-            xs=[g["time"].to_numpy() for _, g in groups],
-            ys=[g["velocity"].to_numpy() for _, g in groups],
-            color=[_LAYER_PALETTE[(k - 1) % 10] for k, _ in groups],
-            layer=[k for k, _ in groups],
-        )
-        obs = self.observations
-        if obs is None:
-            self.data_source.data = dict(time=[], velocity=[], color=[], layer=[])
-        else:
-            self.data_source.data = dict(
-                time=obs.time,
-                velocity=obs.velocity,
-                layer=obs.layer,
-                color=[_LAYER_PALETTE[(k - 1) % 10] for k in obs.layer],
+
+def legacy_page_class(before):
+    """The page of main at 3f963dd, rebuilt on the "before" page module (its plots and sources)."""
+
+    class LegacyPage(before.ExplorerPage):
+        """The page as it was before the benchmark's first change (main at 3f963dd), for ratios."""
+
+        def __init__(self, *args, **kwargs) -> None:
+            super().__init__(*args, **kwargs)
+            from bokeh.core.templates import FILE
+
+            self.doc.template = FILE  # one root, laid out by Bokeh alone
+
+        def _roots(self) -> list:
+            from bokeh.layouts import column, gridplot, row
+
+            controls = column(
+                self.preset,
+                *self.sliders.values(),
+                *self.choices.values(),
+                row(self.t_end, self.reset_button),
+                self.time,
+                self.upload,
+                row(*self.downloads.values()),
+                self.status,
+                self.message,
             )
-        times, radii, values = model.areal_rate_map(ds)
-        finite = values[np.isfinite(values)]
-        limit = float(np.quantile(np.abs(finite), 0.98)) if finite.size else 1.0
-        self.mapper.update(low=-max(limit, 1e-6), high=max(limit, 1e-6))
-        self.map_source.data = dict(
-            image=[values.astype(np.float32)],
-            x=[0.0],
-            y=[times[0]],
-            dw=[radii[-1]],
-            dh=[max(times[-1] - times[0], 1e-6)],
-        )
-        first = self.time.end == 1.0 and self.time.value == 0.0
-        self.time.update(end=max(float(t[-1]), model.DT_OUTPUT))
-        if first:
-            self.time.value = model.DT_OUTPUT * round(0.5 * float(t[-1]) / model.DT_OUTPUT)
-        elif self.time.value > t[-1]:
-            self.time.value = float(t[-1])
-        self._draw_subflows()
+            plots = gridplot([[self.fig_r, self.fig_layers], [self.fig_map, self.fig_sub]], toolbar_location="right")
+            parts = [self.header, row(controls, plots)]
+            if self.view2d is not None:
+                parts.append(self.view2d.layout())
+            return [column(*parts)]
+
+        def redraw(self, interactive: bool = False):
+            cells = model.INTERACTIVE_CELLS if interactive else None
+            return self._show(model.compute(self.values(), self._t_end(), self.observations, n_cells=cells))
+
+        def _draw(self, run) -> None:
+            ds = run.ds
+            self.fig_r.title.text = f"gap radius R(t); {run.resolution}"
+            t = np.asarray(ds["time"].values, dtype=float)
+            self.r_source.data = dict(time=t, R=np.asarray(ds["R"].values, dtype=float))
+            self._mark_times(run)
+            groups = [(int(k), g) for k, g in run.layers.groupby("layer")]
+            self.layer_source.data = dict(
+                xs=[g["time"].to_numpy() for _, g in groups],
+                ys=[g["velocity"].to_numpy() for _, g in groups],
+                color=[_LAYER_PALETTE[(k - 1) % 10] for k, _ in groups],
+                layer=[k for k, _ in groups],
+            )
+            obs = self.observations
+            if obs is None:
+                self.data_source.data = dict(time=[], velocity=[], color=[], layer=[])
+            else:
+                self.data_source.data = dict(
+                    time=obs.time,
+                    velocity=obs.velocity,
+                    layer=obs.layer,
+                    color=[_LAYER_PALETTE[(k - 1) % 10] for k in obs.layer],
+                )
+            times, radii, values = model.areal_rate_map(ds)
+            finite = values[np.isfinite(values)]
+            limit = float(np.quantile(np.abs(finite), 0.98)) if finite.size else 1.0
+            self.mapper.update(low=-max(limit, 1e-6), high=max(limit, 1e-6))
+            self.map_source.data = dict(
+                image=[values.astype(np.float32)],
+                x=[0.0],
+                y=[times[0]],
+                dw=[radii[-1]],
+                dh=[max(times[-1] - times[0], 1e-6)],
+            )
+            first = self.time.end == 1.0 and self.time.value == 0.0
+            self.time.update(end=max(float(t[-1]), model.DT_OUTPUT))
+            if first:
+                self.time.value = model.DT_OUTPUT * round(0.5 * float(t[-1]) / model.DT_OUTPUT)
+            elif self.time.value > t[-1]:
+                self.time.value = float(t[-1])
+            self._draw_subflows()
+
+    return LegacyPage
 
 
-class TimedPage(_Timed, ExplorerPage):
-    changes: list[float] = []
-    fires: list[tuple[float, float]] = []
-
-
-class TimedThreadPage(_Timed, ExplorerPage):
-    """The page of main at cf781a9: the controlled run in a thread of the server."""
-
-    changes: list[float] = []
-    fires: list[tuple[float, float]] = []
+def _timed(name: str, base, **fixed):
+    """``base`` with the _Timed clock (and fixed keyword arguments, e.g. controlled_in)."""
 
     def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **{**kwargs, "controlled_in": "thread"})
+        base.__init__(self, *args, **{**kwargs, **fixed})
+
+    return type(name, (_Timed, base), {"changes": [], "fires": [], "__init__": __init__})
 
 
-class TimedLegacyPage(_Timed, LegacyPage):
-    changes: list[float] = []
-    fires: list[tuple[float, float]] = []
+def page_classes(before_commit: str) -> dict[str, type]:
+    """The code paths measured end to end (keys of ``--paths``), each a page class with the clock.
 
-    def __init__(self, *args, **kwargs) -> None:
-        super().__init__(*args, **{**kwargs, "controlled_in": "thread"})
+    - ``new``: this page (one message per redraw, the controlled run in a forked process);
+    - ``before``: the page at ``before_commit`` (default :data:`BEFORE`: a message per property
+      change, the layer lines in their own multi_line source, the map coloured by BokehJS);
+    - ``thread``: the "before" page with its controlled run in a thread of the server (main at
+      cf781a9);
+    - ``old``: the page of main at 3f963dd (:func:`legacy_page_class`, with the thread).
 
-
-#: The code paths measured end to end: this page (the controlled run in a forked process that a
-#: newer change kills), the same page with the controlled run in a thread (main at cf781a9,
-#: before that change), and the page of main at 3f963dd (LegacyPage, also with the thread).
-PATHS = {"new": TimedPage, "thread": TimedThreadPage, "old": TimedLegacyPage}
+    The last three need the git history of this checkout; without it, only ``new``.
+    """
+    classes: dict[str, type] = {"new": _timed("TimedPage", ExplorerPage)}
+    try:
+        before = page_module_at(before_commit)
+    except (RuntimeError, OSError) as exc:
+        print(f"  (paths before, thread and old left out: {exc})")
+        return classes
+    classes["before"] = _timed("TimedBeforePage", before.ExplorerPage)
+    classes["thread"] = _timed("TimedThreadPage", before.ExplorerPage, controlled_in="thread")
+    classes["old"] = _timed("TimedLegacyPage", legacy_page_class(before), controlled_in="thread")
+    return classes
 
 
 def _times(function, repeat: int) -> np.ndarray:
@@ -196,8 +248,14 @@ def _cell(ms) -> str:
     return f"{np.median(ms):.0f}/{ms.max():.0f}"
 
 
-def _messages(page, change) -> tuple[int, int]:
-    """Bokeh messages a change of the page sends (one per event) and their bytes."""
+def _messages(page, change, combined: bool) -> tuple[int, int, int]:
+    """What a change of the page sends to a browser: messages, websocket frames and bytes.
+
+    Serialized as a Bokeh server session does: one ``PATCH-DOC`` message per property change,
+    or (``combined``: this page's :func:`~woundflow.explorer.page.one_message`) one for all of
+    them; a message is three websocket frames (header, metadata, content) plus two per binary
+    buffer.
+    """
     from bokeh.protocol import Protocol
 
     events: list = []
@@ -209,35 +267,45 @@ def _messages(page, change) -> tuple[int, int]:
     page.doc.on_change(record)
     change()
     page.doc.remove_on_change(record)
-    protocol, size = Protocol(), 0
-    for event in events:
-        message = protocol.create("PATCH-DOC", [event])
+    protocol, frames, size = Protocol(), 0, 0
+    for group in [events] if combined else [[event] for event in events]:
+        message = protocol.create("PATCH-DOC", group)
+        frames += 3 + 2 * len(message.buffers)
         size += len(message.header_json) + len(message.metadata_json) + len(message.content_json)
         size += sum(len(bytes(buffer.data)) for buffer in message.buffers)
-    return len(events), size
+    return 1 if combined else len(events), frames, size
 
 
-def server_side(repeat: int, observations, legacy: bool) -> None:
+def _serialized(page, combined: bool):
+    """The page's live redraw with its messages serialized, as the server does within the callback."""
+    return _messages(page, lambda: page.redraw(interactive=True), combined)
+
+
+def server_side(repeat: int, observations, classes: dict[str, type]) -> None:
+    """Per preset: this page's live redraw and its parts, and the other pages' in the same process."""
     from bokeh.document import Document
 
-    print(f"\nserver side, median/max of {repeat} calls (ms), 130 data points loaded:")
-    heads = ["live redraw", "simulate", "layers v", "error E", "page update", "messages", "controlled"]
-    if legacy:
-        heads += ["old live", "old msgs", "old/new"]
-    print(f"{'preset':<16}" + "".join(f"{h:>13}" for h in heads))
+    others = [key for key in ("before", "old") if key in classes]
+    bases = {key: classes[key].__mro__[2] for key in others}  # the page under the _Timed clock
+    print(f"\nserver side, median/max of {repeat} calls (ms), 130 data points loaded, messages serialized:")
+    heads = ["live redraw", "simulate", "layers v", "error E", "page update", "msgs/frames", "kB", "controlled"]
+    for key in others:
+        heads += [f"{key} live", f"{key} frames", f"{key}/new"]
+    print(f"{'preset':<16}" + "".join(f"{h:>14}" for h in heads))
     worst = []
-    ratios = []
+    ratios: dict[str, list[float]] = {key: [] for key in others}
     for name in wf.PRESETS:
         values = wf.preset(name).model_dump()
         page = ExplorerPage(Document(), name, observations, threaded=False)
-        pages = {"new": page}
-        if legacy:
-            pages["old"] = LegacyPage(Document(), name, observations, threaded=False)
+        pages = {"new": page, **{key: bases[key](Document(), name, observations, threaded=False) for key in others}}
         live = {}
         for key, p in pages.items():
             # alternate two slider positions, as a moved slider does
             toggle = iter(np.resize([0.029, 0.030], repeat))
-            live[key] = _times(lambda p=p, toggle=toggle: (_set(p, next(toggle)), p.redraw(interactive=True)), repeat)
+            combined = key == "new"
+            live[key] = _times(
+                lambda p=p, toggle=toggle, combined=combined: (_set(p, next(toggle)), _serialized(p, combined)), repeat
+            )
         params = wf.Params(**values)
         sim = _times(
             lambda params=params: wf.simulate(
@@ -260,24 +328,27 @@ def server_side(repeat: int, observations, legacy: bool) -> None:
             for b in (0.029, 0.030)
         ]
         toggle = iter(np.resize([0, 1], repeat))
-        update = _times(lambda page=page, runs=runs, toggle=toggle: page._show(runs[next(toggle)]), repeat)
+        update = _times(
+            lambda page=page, runs=runs, toggle=toggle: _messages(page, lambda: page._show(runs[next(toggle)]), True),
+            repeat,
+        )
         count = {}
         for key, p in pages.items():
             _set(p, 0.031)
-            count[key] = _messages(p, lambda p=p: p.redraw(interactive=True))
+            count[key] = _serialized(p, key == "new")
         controlled = _times(page.redraw, max(2, repeat // 2))
         worst.append(float(live["new"].max()))
         row = [live["new"], sim, lay, err, update]
         cells = [_cell(ms) for ms in row]
-        cells += [f"{count['new'][0]}/{count['new'][1] / 1e3:.0f}kB", _cell(controlled)]
-        if legacy:
-            ratio = float(np.median(live["old"]) / np.median(live["new"]))
-            ratios.append(ratio)
-            cells += [_cell(live["old"]), f"{count['old'][0]}/{count['old'][1] / 1e3:.0f}kB", f"{ratio:.2f}"]
-        print(f"{name:<16}" + "".join(f"{c:>13}" for c in cells), flush=True)
+        cells += [f"{count['new'][0]}/{count['new'][1]}", f"{count['new'][2] / 1e3:.0f}", _cell(controlled)]
+        for key in others:
+            ratio = float(np.median(live[key]) / np.median(live["new"]))
+            ratios[key].append(ratio)
+            cells += [_cell(live[key]), f"{count[key][0]}/{count[key][1]}", f"{ratio:.2f}"]
+        print(f"{name:<16}" + "".join(f"{c:>14}" for c in cells), flush=True)
     print(f"live redraw ({model.INTERACTIVE_CELLS} cells), worst over presets and calls: {max(worst):.0f} ms")
-    if legacy:
-        print(f"old/new live redraw (median ratios): {', '.join(f'{r:.2f}' for r in ratios)}")
+    for key in others:
+        print(f"{key}/new live redraw (median ratios): {', '.join(f'{r:.2f}' for r in ratios[key])}")
 
 
 def during_controlled(trials: int, observations) -> None:
@@ -370,17 +441,16 @@ el => {
 """
 
 
-def end_to_end(presses: int, chromium: str, observations_path, path: str) -> dict[str, np.ndarray]:
-    """Key press to the live redraw painted, in Chromium, for one code path (a key of PATHS)."""
+def end_to_end(presses: int, chromium: str, observations_path, page_class) -> dict[str, np.ndarray]:
+    """Key press to the live redraw painted, in Chromium, for one code path (from :func:`page_classes`)."""
     from playwright.sync_api import sync_playwright
 
-    page_class = PATHS[path]
     page_class.changes, page_class.fires = [], []
     original = page_module.ExplorerPage
     page_module.ExplorerPage = page_class  # what Explorer.modify_doc builds
     server = wf.explore("control-fiber", data=observations_path).start_in_background()
     live, shown, converged, overlapped, frames, received = [], [], [], [], [], []
-    heard, waited, callback, delivered = [], [], [], []
+    heard, waited, callback, computed, delivered = [], [], [], [], []
     try:
         with sync_playwright() as playwright:
             browser = playwright.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
@@ -408,6 +478,7 @@ def end_to_end(presses: int, chromium: str, observations_path, path: str) -> dic
                 heard.append(change - key)
                 waited.append(fire[0] - change)
                 callback.append(fire[1] - fire[0])
+                computed.append(fire[2])
                 delivered.append(status - fire[1])
                 messages = [e for e in ev if e[1] == "recv" and key < e[0] <= status]
                 frames.append(len(messages))
@@ -432,6 +503,7 @@ def end_to_end(presses: int, chromium: str, observations_path, path: str) -> dic
         heard=np.array(heard),
         waited=np.array(waited),
         callback=np.array(callback),
+        computed=np.array(computed),
         delivered=np.array(delivered),
     )
 
@@ -478,13 +550,14 @@ def _report(path: str, r: dict[str, np.ndarray]) -> None:
         ("browser to server", r["heard"]),
         ("debounce", r["waited"]),
         ("redraw callback", r["callback"]),
+        ("of which compute", r["computed"]),
         ("to the browser + applied", r["delivered"]),
         ("to painted", live - r["shown"]),
     )
     print("       split, median/max (ms): " + "; ".join(f"{name} {_cell(ms)}" for name, ms in parts))
     print(
         "       pressed during a controlled run, split: "
-        + "; ".join(f"{name} {_cell(ms[during])}" for name, ms in parts[:4])
+        + "; ".join(f"{name} {_cell(ms[during])}" for name, ms in parts[:5])
         + f"; to painted {_cell((live - r['shown'])[during])}"
     )
     print(
@@ -500,21 +573,24 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=12, help="Changes made during a controlled run, per path.")
     parser.add_argument("--chromium", default="/usr/bin/chromium")
     parser.add_argument("--no-server-side", action="store_true", help="Only the browser measurement.")
-    parser.add_argument("--no-legacy", action="store_true", help="Without the old code path (3f963dd) end to end.")
+    parser.add_argument("--no-legacy", action="store_true", help="Without the old page (3f963dd), also server side.")
     parser.add_argument(
         "--paths",
-        default="new,thread,old",
-        help="Code paths measured end to end, in this order (see PATHS); one named twice is measured in two blocks.",
+        default="new,before,new,before",
+        help="Code paths measured end to end (new, before, thread, old: see page_classes), in this order; "
+        "one named twice is measured in two blocks, pooled.",
     )
+    parser.add_argument("--before", default=BEFORE, help="Commit of the page measured as the path 'before'.")
     args = parser.parse_args()
     import tempfile
     from pathlib import Path
 
     print(f"load average before: {os.getloadavg()}")
     table = synthesize(wf.preset("control-fiber", beta=0.025), np.arange(0.0, 25.0, 2.0), noise=1.0, seed=5)
-    paths = [p.strip() for p in args.paths.split(",")]
+    classes = page_classes(args.before)
     if args.no_legacy:
-        paths = [p for p in paths if p != "old"]
+        classes.pop("old", None)
+    paths = [p.strip() for p in args.paths.split(",") if p.strip() in classes]
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "layers.csv"
         table.to_csv(path, index=False)
@@ -531,13 +607,13 @@ def main() -> None:
         )
         results: dict[str, dict[str, np.ndarray]] = {}
         for key in paths:  # a path named twice (new,thread,new,thread) is measured in two blocks, pooled
-            block = end_to_end(args.presses, args.chromium, path, key)
+            block = end_to_end(args.presses, args.chromium, path, classes[key])
             results[key] = (
                 {k: np.concatenate([results[key][k], v]) for k, v in block.items()} if key in results else block
             )
         for key in dict.fromkeys(paths):
             _report(key, results[key])
-        for key in [k for k in ("thread", "old") if k in results and "new" in results]:
+        for key in [k for k in ("before", "thread", "old") if k in results and "new" in results]:
             old, new = results[key]["live"], results["new"]["live"]
             during_old, during_new = old[results[key]["overlapped"]], new[results["new"]["overlapped"]]
             print(
@@ -547,7 +623,7 @@ def main() -> None:
             )
         if not args.no_server_side:
             during_controlled(args.trials, observations)
-            server_side(args.repeat, observations, legacy=not args.no_legacy)
+            server_side(args.repeat, observations, classes)
     print(f"\nload average after: {os.getloadavg()}")
 
 

@@ -143,7 +143,8 @@ def test_page_redraws_and_downloads_without_a_browser(data_file, tmp_path):
     expected = wf.simulate(wf.preset("control-fiber", beta=0.02, gamma=0.018), 48.0, dt_output=model.DT_OUTPUT)
     assert run.closure_time == expected.attrs["closure_time"]
     assert f"{expected.attrs['closure_time']:.2f}</span> h" in page.status.text
-    assert len(page.layer_source.data["xs"]) == 10 and len(page.data_source.data["time"]) > 0
+    assert [k for k in page.r_source.data if k.startswith("v")] == [f"v{k}" for k in range(1, 11)]
+    assert len(page.data_source.data["time"]) > 0
     assert page.closure_span.location == run.closure_time and page.onset_span.location == run.onset_time
     contents = {}
     for kind in ("toml", "png", "nc"):
@@ -208,7 +209,12 @@ def test_a_live_redraw_updates_the_plots_in_place_and_sends_only_what_changed(da
     # the same renderers and sources, new data in them; the layer data (unchanged) are not resent
     after = {id(r) for fig in (page.fig_r, page.fig_layers, page.fig_map, page.fig_sub) for r in fig.renderers}
     assert after == renderers and page.data_source not in {e.model for e in events}
-    assert {page.r_source, page.layer_source, page.map_source, page.sub_source} <= {e.model for e in events}
+    assert {page.r_source, page.map_source, page.sub_source} <= {e.model for e in events}
+    # what is drawn against time (R and the 10 layers) is one source change; float32 arrays (binary)
+    assert sum(e.model is page.r_source for e in events) == 1
+    assert all(np.asarray(v).dtype == np.float32 for v in page.r_source.data.values())
+    assert np.array_equal(page.r_source.data["v3"], page.run.layer_velocity[2].astype(np.float32))
+    assert np.array_equal(page.r_source.data["R"], page.run.ds["R"].values.astype(np.float32))
     # nothing that makes BokehJS lay out the plots again: no title, no slider range
     assert not [c for c in changed if c[0] in ("Title", "Slider")], changed
     assert page.resolution_label.text == f"interactive resolution {model.INTERACTIVE_CELLS} cells"
@@ -219,13 +225,100 @@ def test_a_live_redraw_updates_the_plots_in_place_and_sends_only_what_changed(da
     assert first_data > next(i for i, e in enumerate(events) if getattr(e, "attr", None) == "hold_render")
     last_data = max(i for i, e in enumerate(events) if e.model in (page.r_source, page.map_source, page.sub_source))
     assert last_data < next(i for i, e in enumerate(events) if getattr(e, "attr", None) == "hold_render" and not e.new)
-    assert len(page.layer_source.data["xs"][0]) == page.run.ds.sizes["time"]  # frames every LIVE_DT_OUTPUT h
+    assert len(page.r_source.data["v1"]) == page.run.ds.sizes["time"]  # frames every LIVE_DT_OUTPUT h
     assert page.run.ds.sizes["time"] == pytest.approx(page.run.closure_time / model.LIVE_DT_OUTPUT, abs=2)
     # a new data file is sent once
     page.observations = LayerObservations.read(data_file)
     events.clear()
     page._fire()
     assert page.data_source in {e.model for e in events}
+
+
+def test_a_served_redraw_reaches_the_browser_as_one_message(data_file, monkeypatch):
+    """Through a Bokeh ServerSession: the live redraw is one PATCH-DOC message with every change in order."""
+    import asyncio
+    import weakref
+
+    from bokeh.protocol import Protocol
+    from bokeh.server.connection import ServerConnection
+    from bokeh.server.session import ServerSession
+    from tornado.ioloop import IOLoop
+
+    from woundflow.explorer import page as page_module
+
+    doc = Document()
+    page = ExplorerPage(doc, "control-fiber", LayerObservations.read(data_file), threaded=False)
+    loop = asyncio.new_event_loop()
+    session = ServerSession("test-session", doc, io_loop=loop.run_until_complete(_current_loop(IOLoop)))
+
+    class Context:  # what the server gives a Document (doc.session_context.session)
+        def __init__(self, session) -> None:
+            self.session = session
+
+    context = Context(session)
+    doc._session_context = weakref.ref(context)  # as bokeh.server.contexts does
+    sent: list = []
+
+    class Socket:
+        async def send_message(self, message) -> None:
+            sent.append(message)
+
+    ServerConnection(Protocol(), Socket(), None, session)  # subscribes itself; its socket records
+    events: list = []
+    doc.on_change(lambda event: events.append(event) if hasattr(event, "model") else None)
+    browser = Document.from_json(doc.to_json())  # what the browser holds before the change
+
+    def press(beta: float) -> None:
+        page.sliders["beta"].value = beta
+        page._fire()
+
+    sent.clear()
+    loop.run_until_complete(session.with_document_locked(press, 0.02))
+    redraw = [m for m in sent if m.msgtype == "PATCH-DOC"]
+    assert len(redraw) == 2  # the slider's own change, then the whole redraw
+    assert len(redraw[1].content["events"]) == len(events) - 1 > 10
+    # a map, 12 columns against time, 5 sub-flow columns: binary buffers, not JSON lists
+    assert len(redraw[1].buffers) == 1 + 12 + 5
+    for message in redraw:
+        message.apply_to_document(browser)
+    for source in (page.r_source, page.sub_source):
+        for column, values in source.data.items():
+            assert np.array_equal(browser.get_model_by_id(source.id).data[column], values)
+    assert browser.get_model_by_id(page.status.id).text == page.status.text
+    assert browser.get_model_by_id(page.closure_span.id).location == page.closure_span.location
+
+    # without it (Bokeh's default) the same redraw is one message per change
+    monkeypatch.setattr(page_module, "one_message", lambda doc: __import__("contextlib").nullcontext())
+    events.clear()
+    sent.clear()
+    loop.run_until_complete(session.with_document_locked(press, 0.021))
+    assert len([m for m in sent if m.msgtype == "PATCH-DOC"]) == len(events) > 10
+    session.destroy()
+    loop.close()
+
+
+async def _current_loop(io_loop_class):
+    return io_loop_class.current()
+
+
+def test_the_map_is_coloured_as_bokehjs_colours_it():
+    """image_rgba pixels: LinearColorMapper's bins from -limit to limit, the end colours beyond, NaN clear."""
+    from matplotlib.colors import to_rgba
+
+    from woundflow.explorer.page import _diverging_palette, _rgba_image, _rgba_table
+
+    palette = _diverging_palette()
+    table = _rgba_table(palette)
+    limit = 0.02
+    values = np.array([[-1.0, -limit, -limit + 1e-9, 0.0, limit - 1e-9, limit, 1.0, np.nan]])
+    pixels = _rgba_image(values, limit, table).view(np.uint8).reshape(-1, 4)
+    n = len(palette)
+    # BokehJS: floor((v - low) / (high - low) * n), clamped; v = high is the last colour
+    expected = [palette[0], palette[0], palette[0], palette[n // 2], palette[-1], palette[-1], palette[-1]]
+    for pixel, colour in zip(pixels[:-1], expected, strict=True):
+        assert tuple(pixel) == tuple(round(255 * c) for c in to_rgba(colour))
+    assert pixels[-1][3] == 0  # NaN (the gap) is transparent
+    assert pixels.shape == (values.size, 4) and _rgba_image(values, limit, table).dtype == np.uint32
 
 
 def test_the_served_page_places_each_root_and_lays_out_alone():

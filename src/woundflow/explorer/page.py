@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import html
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -34,7 +36,7 @@ from woundflow.explorer import model, view2d
 from woundflow.explorer import worker as _worker
 from woundflow.explorer.model import SLIDERS, ExplorerRun, SliderSpec
 
-__all__ = ["ExplorerPage", "View2D", "DEBOUNCE_MS", "SETTLE_MS", "TITLE"]
+__all__ = ["ExplorerPage", "View2D", "DEBOUNCE_MS", "SETTLE_MS", "TITLE", "one_message"]
 
 #: Delay between a widget change and the live redraw it triggers (ms).
 DEBOUNCE_MS = 60
@@ -99,6 +101,37 @@ def _diverging_palette(n: int = 256) -> list[str]:
     return [to_hex(c) for c in matplotlib.colormaps["RdBu_r"](np.linspace(0.0, 1.0, n))]
 
 
+#: The paper's layers drawn (1 to 10, innermost first) and their columns in the run source.
+_LAYERS = range(1, len(_LAYER_PALETTE) + 1)
+
+
+def _layer_column(k: int) -> str:
+    return f"v{k}"
+
+
+def _rgba_table(palette) -> np.ndarray:
+    """The palette as RGBA bytes, shape (len + 1, 4); the last row, transparent, is for NaN."""
+    from matplotlib.colors import to_rgba_array
+
+    table = np.zeros((len(palette) + 1, 4), dtype=np.uint8)
+    table[:-1] = np.round(255 * to_rgba_array(list(palette))).astype(np.uint8)
+    return table
+
+
+def _rgba_image(values: np.ndarray, limit: float, table: np.ndarray) -> np.ndarray:
+    """``values`` coloured as a ``LinearColorMapper`` from -limit to limit colours them (BokehJS).
+
+    The bins are BokehJS's: n equal bins over [low, high], values below and above in the end
+    colours; NaN is transparent. Returns what ``image_rgba`` draws: uint32, one RGBA pixel each.
+    """
+    n = table.shape[0] - 1
+    finite = np.isfinite(values)
+    scaled = np.where(finite, (values + limit) * (n / (2.0 * limit)), 0.0)
+    index = np.clip(np.floor(scaled), 0, n - 1).astype(np.intp)
+    index[~finite] = n
+    return np.ascontiguousarray(table[index]).view(np.uint32)[..., 0]
+
+
 def _grid_band_css(spec: SliderSpec) -> str:
     """CSS shading the part of a slider's track that the paper's grid covers."""
     if spec.grid is None:
@@ -127,6 +160,54 @@ def _hours(value: float, t_end: float, css_class: str) -> str:
     if math.isfinite(value):
         return f"<span class='{css_class}'>{value:.2f}</span> h"
     return f"<span class='{css_class}'>not reached</span> by {t_end:g} h"
+
+
+@contextmanager
+def one_message(doc) -> Iterator[None]:
+    """Send the Document changes made inside the block to the browser as one Bokeh message.
+
+    A Bokeh server session sends every property change as its own ``PATCH-DOC`` message
+    (three websocket frames, plus two per binary array), and BokehJS applies each message in
+    its own task, so that a plot may paint between two of them. A ``PATCH-DOC`` message
+    carries a list of changes: inside the block the session's sending is held back, and at its
+    end the changes go to every connection together, in their order, as one message that
+    BokehJS applies in one task and paints in one frame. Everything else a change does in
+    Python (``on_change`` callbacks, other listeners of the Document) happens as usual. Where
+    the Document has no server session (a bare Document, a notebook) or the session is not
+    inside a locked callback, the changes go one by one as usual.
+
+    Args:
+        doc: The page's Bokeh Document.
+    """
+    context = getattr(doc, "session_context", None)
+    session: Any = getattr(context, "session", None)
+    # What ServerSession._document_patched uses (Bokeh 3.x); without it, send as Bokeh does.
+    if (
+        session is None
+        or getattr(session, "_pending_writes", None) is None
+        or not hasattr(session, "_subscribed_connections")
+        or "_document_patched" in vars(session)  # a block inside a block: the outer one sends
+    ):
+        yield
+        return
+    held: list[Any] = []
+    send_now = session._document_patched  # the bound method, as Bokeh has it
+
+    def hold(event) -> None:
+        if getattr(event, "setter", None) is session:  # a browser's own change (not made here)
+            send_now(event)
+        else:
+            held.append(event)
+
+    session._document_patched = hold  # the Document dispatches to this attribute
+    try:
+        yield
+    finally:
+        del session._document_patched
+        if held:
+            for connection in list(session._subscribed_connections):
+                message = connection.protocol.create("PATCH-DOC", held)
+                session._pending_writes.append(connection._socket.send_message(message))
 
 
 class ExplorerPage:
@@ -259,7 +340,10 @@ class ExplorerPage:
         from bokeh.plotting import figure
 
         size = dict(width=470, height=300, tools="pan,wheel_zoom,box_zoom,reset,save")
-        self.r_source = ColumnDataSource(data=dict(time=[], R=[]))
+        #: One source for everything drawn against the output times: R(t) (here and on the map)
+        #: and the layer velocities ``v1`` ... ``v10``, float32: one data change per redraw, one
+        #: binary buffer per column (see _draw_sources).
+        self.r_source = ColumnDataSource(data=dict(time=[], R=[], **{_layer_column(k): [] for k in _LAYERS}))
         self.fig_r = figure(title="gap radius R(t)", x_axis_label="time (h)", y_axis_label="R (μm)", **size)
         self.fig_r.line("time", "R", source=self.r_source, line_width=2, color="black")
         self.closure_span = Span(dimension="height", line_color="firebrick", line_width=2, visible=False)
@@ -294,7 +378,6 @@ class ExplorerPage:
         for item in (self.closure_span, self.onset_span, self.closure_label, self.onset_label, self.resolution_label):
             self.fig_r.add_layout(item)
 
-        self.layer_source = ColumnDataSource(data=dict(xs=[], ys=[], color=[], layer=[]))
         self.data_source = ColumnDataSource(data=dict(time=[], velocity=[], color=[], layer=[]))
         self.fig_layers = figure(
             title="layer velocities (lines: model, circles: data)",
@@ -302,19 +385,25 @@ class ExplorerPage:
             y_axis_label="inward velocity (μm/h)",
             **size,
         )
-        self.fig_layers.multi_line("xs", "ys", color="color", source=self.layer_source, line_width=1.6)
+        for k in _LAYERS:  # ten lines on the shared time column (a multi_line sends every x again)
+            self.fig_layers.line(
+                "time", _layer_column(k), source=self.r_source, color=_LAYER_PALETTE[k - 1], line_width=1.6
+            )
         self.fig_layers.scatter("time", "velocity", color="color", source=self.data_source, size=5, fill_alpha=0.25)
         self.fig_layers.x_range.range_padding = 0.02
 
         self.map_source = ColumnDataSource(data=dict(image=[], x=[], y=[], dw=[], dh=[]))
-        self.mapper = LinearColorMapper(palette=_diverging_palette(), low=-0.05, high=0.05, nan_color=(0, 0, 0, 0))
+        #: The map's colours: coloured here (_rgba_image), so that BokehJS only copies the
+        #: pixels; the mapper gives the colour bar its range.
+        self.mapper = LinearColorMapper(palette=_diverging_palette(), low=-0.05, high=0.05)
+        self._map_colours = _rgba_table(self.mapper.palette)
         self.fig_map = figure(
             title="areal rate dv/dr + v/r (1/h; red: expansion, blue: constriction)",
             x_axis_label="radius r (μm)",
             y_axis_label="time (h)",
             **size,
         )
-        self.fig_map.image("image", x="x", y="y", dw="dw", dh="dh", color_mapper=self.mapper, source=self.map_source)
+        self.fig_map.image_rgba("image", x="x", y="y", dw="dw", dh="dh", source=self.map_source)
         self.fig_map.line("R", "time", source=self.r_source, color="black", line_width=1.5)
         self.fig_map.add_layout(ColorBar(color_mapper=self.mapper, width=10), "right")
 
@@ -497,25 +586,30 @@ class ExplorerPage:
         return self._show(run)
 
     def _show(self, run: ExplorerRun) -> ExplorerRun:
-        self.run = run
-        if run.ok:
-            self.last = run
-            self._draw(run)
-        self._draw_status(run)
-        if self.view2d is not None:
-            self.view2d.mark_stale(run.values)
+        with one_message(self.doc):  # the whole redraw reaches the browser as one message
+            self.run = run
+            if run.ok:
+                self.last = run
+                self._draw(run)
+            self._draw_status(run)
+            if self.view2d is not None:
+                self.view2d.mark_stale(run.values)
         return run
 
     def _draw(self, run: ExplorerRun) -> None:
         """Move a successful run into the plots: new data in the existing sources, nothing rebuilt.
 
-        Every change becomes one websocket message and BokehJS applies each as it comes, so the
-        update is kept to what changed: the plots that get several changes (R(t) and its marks,
-        the map, its colour range and its border line) hold their rendering until the last is
-        in (one repaint each, not one per message), the layer data are sent only when they
-        change (upload), the sub-flow time slider's range only with ``t_end``, and the
-        resolution shown goes into a label inside the R(t) plot, not into its title (a title
-        or widget change makes BokehJS lay out its whole root again).
+        Served, the whole redraw reaches the browser as one message (:func:`one_message`,
+        from :meth:`_show`), which BokehJS applies in one go and paints in one frame. The update
+        is kept to what changed and to few, compact arrays: R(t) and the ten layer lines are one
+        source of float32 columns on one time column (one data change, one binary buffer per
+        column), the map goes as RGBA pixels coloured here (BokehJS only copies them), the
+        layer data are sent only when they change (upload), the sub-flow time slider's range
+        only with ``t_end``, and the resolution shown goes into a label inside the R(t) plot,
+        not into its title (a title or widget change makes BokehJS lay out its whole root
+        again). Where the changes go one message each (a notebook), the plots that get several
+        (R(t) and its marks, the map, its colour range and its border line) hold their
+        rendering until the last is in.
         """
         ds = run.ds
         assert ds is not None  # _show draws only a run that succeeded (run.ok)
@@ -548,17 +642,15 @@ class ExplorerPage:
     def _draw_sources(self, run: ExplorerRun, ds) -> None:
         self.resolution_label.text = run.resolution
         t = np.asarray(ds["time"].values, dtype=float)
-        self.r_source.data = dict(time=t, R=np.asarray(ds["R"].values, dtype=float))
-        self._mark_times(run)
         velocity = run.layer_velocity
         assert velocity is not None  # compute samples the layers right after the Dataset
-        layers = range(1, velocity.shape[0] + 1)
-        self.layer_source.data = dict(
-            xs=[t] * velocity.shape[0],  # one array, sent once per line (Bokeh has no sharing)
-            ys=list(velocity),
-            color=[_LAYER_PALETTE[(k - 1) % 10] for k in layers],
-            layer=list(layers),
+        # float32: half the bytes, and plenty for a curve on the screen
+        self.r_source.data = dict(
+            time=t.astype(np.float32),
+            R=np.asarray(ds["R"].values, dtype=np.float32),
+            **{_layer_column(k): velocity[k - 1].astype(np.float32) for k in _LAYERS},
         )
+        self._mark_times(run)
         obs = self.observations
         if obs is not self._drawn_observations:  # the data change only with an upload
             self._drawn_observations = obs
@@ -575,9 +667,8 @@ class ExplorerPage:
         finite = values[np.isfinite(values)]
         limit = max(float(np.quantile(np.abs(finite), 0.98)) if finite.size else 1.0, 1e-6)
         self.mapper.update(low=-limit, high=limit)
-        # float32 halves what goes over the websocket; colours need no more precision
         self.map_source.data = dict(
-            image=[values.astype(np.float32)],
+            image=[_rgba_image(values, limit, self._map_colours)],
             x=[0.0],
             y=[times[0]],
             dw=[radii[-1]],
@@ -599,7 +690,7 @@ class ExplorerPage:
         ds = self.last.ds
         assert ds is not None  # self.last is only ever a run that succeeded (_show)
         flows = model.subflows_at(ds, float(self.time.value))
-        self.sub_source.data = {k: flows[k] for k in ("r", "v", "v_g", "v_e", "v_D")}
+        self.sub_source.data = {k: flows[k].astype(np.float32) for k in ("r", "v", "v_g", "v_e", "v_D")}
         self.fig_sub.title.text = f"sub-flows v = v_g + v_e + v_D (inward) at t = {flows['time']:.2f} h"
 
     def _draw_status(self, run: ExplorerRun) -> None:
