@@ -430,3 +430,67 @@ def test_compiled_screening_run_equals_the_stepper_driven_one(controlled_objecti
             assert info["screen_error"] == pytest.approx(math.sqrt(squares), rel=1e-12)
             checked += 1
     assert checked == 24
+
+
+def test_a_tile_screened_in_compiled_batches_equals_the_point_by_point_screening(controlled_objective):
+    """TileScreen screens a tile per fiber class and stage in one compiled call (screen_points): every outcome
+    (bound, data times used, pruning stage, screened hours; the probe's error) equals the per-point path's bit
+    for bit, for both fiber classes, points outside the measured box and thresholds from 0 to inf."""
+    from woundflow.fitting.pruning import TileScreen
+
+    rng = np.random.default_rng(5)
+    names = ("beta", "zeta", "eta", "k_h", "gamma")
+    n = 24
+    values = {
+        "beta": rng.uniform(0, 0.05, n),
+        "zeta": rng.uniform(0, 0.05, n),
+        "eta": rng.uniform(10, 100, n),
+        "k_h": rng.choice([0.3, 0.45, 0.5, 0.55, 0.7], n),
+        "gamma": rng.uniform(0.012, 0.024, n),
+    }
+    values["gamma"][3] = 0.04  # outside the measured box: not screened
+    tile: dict[str, float] = {"n": float(n)}
+    for j in range(n):
+        tile[f"index.{j}"] = float(j)
+        tile.update({f"{name}.{j}": float(values[name][j]) for name in names})
+    base = {k: v for k, v in params_dict(wf.preset("control-fiber")).items() if k not in names}
+    kinds = set()
+    for threshold, mode in (
+        (0.0, "screen"),
+        (12.0, "screen"),
+        (25.0, "screen"),
+        (math.inf, "screen"),
+        (math.inf, "probe"),
+    ):
+        function = TileScreen(controlled_objective, base, threshold, "", mode, 3.0, names)
+        batched = function._batched(tile)
+        assert batched is not None and _same(batched, function._point_by_point(tile)) and _same(batched, function(tile))
+        if mode == "screen":
+            kinds |= {batched[f"cells.{j}"] for j in range(n)}
+            assert batched["bound.3"] == -math.inf and batched["used.3"] == 0.0
+    assert kinds >= {0.0, 32.0}  # pruned and kept points both occur
+
+
+def test_refinement_starts_on_the_worker_processes_equal_the_serial_ones(objective):
+    """The refinement's starts run at once on the grid search's workers: the same ends, errors and
+    evaluation counts as one after the other in this process."""
+    from woundflow.fitting.search import _refine_starts
+    from woundflow.sweeps.executors import LocalExecutor
+
+    rows = pd.DataFrame(
+        [
+            {**params_dict(wf.preset("control-fiber", beta=b, gamma=g)), "error": 10.0 + i}
+            for i, (b, g) in enumerate(((0.02, 0.016), (0.03, 0.018), (0.025, 0.015)))
+        ]
+    )
+    free, bounds = ["beta", "gamma"], {"beta": (0.0, 0.05), "gamma": (0.012, 0.024)}
+    fixed = params_dict(wf.preset("control-fiber"))
+    grid_best = {"params": dict(rows.iloc[0]), "error": 10.0}
+    serial = _refine_starts(objective, rows, fixed, free, bounds, 4, grid_best)
+    executor = LocalExecutor(2)
+    try:
+        parallel = _refine_starts(objective, rows, fixed, free, bounds, 4, grid_best, executor)
+    finally:
+        executor.close()
+    assert parallel == serial and len(serial[1]) == 3
+    assert all(math.isfinite(s["error"]) and s["nfev"] >= 1 for s in serial[1])

@@ -44,6 +44,7 @@ uninterrupted one.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import time
@@ -67,7 +68,9 @@ from woundflow.fitting.screening import (
     SCREEN_STEPPING,
     ScreenBound,
     k_h_class,
+    k_h_classes,
     screen_bound_valid,
+    screen_valid_mask,
 )
 from woundflow.params import Params
 from woundflow.sweeps.engine import run_points
@@ -156,13 +159,34 @@ class BoundedLayerError:
         objective = self.objective
         if not screen_bound_valid(p, self._points(p), objective.n_cells, objective.tol):
             return None
+        return self._stage(p, cells, k_h_class(p.k_h))
+
+    def _stage(self, p: Params, cells: int, klass: int) -> ScreenBound | None:
+        """The screening bound on ``cells`` cells for fiber class ``klass`` (None if it covers no data time)."""
         bounds = self.__dict__.setdefault("_bounds", {})
-        key = (cells, k_h_class(p.k_h))
+        key = (cells, klass)
         if key not in bounds:
-            bounds[key] = ScreenBound(
-                objective._blocks, self._times(), self._points(p), p.r0, cells, self.safety, key[1]
-            )
+            X_points = self._points(p)
+            shared = (*key, self.safety, float(p.r0), X_points.tobytes(), self._data_digest())
+            if shared not in _STAGES:
+                if len(_STAGES) > 64:
+                    _STAGES.clear()
+                _STAGES[shared] = ScreenBound(
+                    self.objective._blocks, self._times(), X_points, p.r0, cells, self.safety, klass
+                )
+            bounds[key] = _STAGES[shared]
         return bounds[key] if bounds[key].usable else None
+
+    def _data_digest(self) -> str:
+        """A digest of the observations' blocks (times, velocities, layers, weights) the screening uses."""
+        if "_digest" not in self.__dict__:
+            digest = hashlib.sha1(np.ascontiguousarray(self._times(), dtype=float).tobytes())
+            for velocity, layer, scale in self.objective._blocks:
+                for array in (velocity, layer, np.broadcast_to(scale, np.shape(velocity))):
+                    digest.update(np.ascontiguousarray(array, dtype=float).tobytes())
+                digest.update(b"|")
+            self.__dict__["_digest"] = digest.hexdigest()
+        return str(self.__dict__["_digest"])
 
     def _audit(self, params: dict[str, float], p: Params, screens: list[ScreenBound]) -> dict[str, float]:
         """The exact record, plus the largest ratio, over the screening stages and the observations passed, of
@@ -192,14 +216,26 @@ class BoundedLayerError:
                 mode=self.mode,
                 safety=self.safety,
                 stages=list(SCREEN_STAGES),
-                margin=hashlib.sha1(
-                    repr(
-                        [K_H_EDGES, SCREEN_STEPPING, MARGIN_FLOOR, *(DELTA.get(cells) for cells in SCREEN_STAGES)]
-                    ).encode()
-                ).hexdigest()[:12],
+                margin=_margin_digest(),
             )
         return spec
 
+
+@functools.cache
+def _margin_digest() -> str:
+    """A digest of the screening margin (classes, stepping, floor, tables): a round resumes only with the same.
+    Once per process: the tables' repr is large."""
+    tables = [K_H_EDGES, SCREEN_STEPPING, MARGIN_FLOOR, *(DELTA.get(cells) for cells in SCREEN_STAGES)]
+    return hashlib.sha1(repr(tables).encode()).hexdigest()[:12]
+
+
+#: Screening bounds of this process by what they depend on (:meth:`BoundedLayerError._stage`): a screening
+#: round's point function is unpickled afresh with every task, and a bound's margin table takes milliseconds.
+_STAGES: dict[tuple, ScreenBound] = {}
+
+
+#: The parameters a tile may vary over to be screened in compiled batches (:meth:`TileScreen._batched`).
+BATCHED = ("gamma", "beta", "zeta", "eta", "k_h")
 
 #: Grid points per task of a screening round (a *tile*): one record of the sweep engine per tile, not per
 #: point, since most screening runs take less time than the engine's bookkeeping of one record.
@@ -237,6 +273,61 @@ class TileScreen:
     names: tuple[str, ...] = ()
 
     def __call__(self, tile: dict[str, float]) -> dict[str, float]:
+        if set(self.names) <= set(BATCHED):
+            try:
+                batched = self._batched(tile)
+            except Exception:  # noqa: BLE001 - e.g. an invalid first point: the per-point path decides
+                batched = None
+            if batched is not None:
+                return batched
+        return self._point_by_point(tile)
+
+    def _batched(self, tile: dict[str, float]) -> dict[str, float] | None:
+        """The tile screened per fiber class and stage in one compiled call each
+        (:meth:`~woundflow.fitting.screening.ScreenBound.screen_many`): the same outcomes as
+        :meth:`_point_by_point`, bit for bit, without a Python loop over the points."""
+        n = int(tile["n"])
+        if n == 0:
+            return {}
+        values = {name: np.array([tile[f"{name}.{j}"] for j in range(n)], dtype=float) for name in self.names}
+        first = Params(**self.base, **{name: float(column[0]) for name, column in values.items()})
+        point = BoundedLayerError(self.objective, self.prune_above, self.grid, "screen", self.safety)
+        X = point._points(first)
+        valid = screen_valid_mask(first, X, self.objective.n_cells, self.objective.tol, values)
+        classes = k_h_classes(values["k_h"] if "k_h" in values else np.full(n, first.k_h))
+        times = self.objective.observations.times
+        probe = self.mode == "probe"
+        error, bound = np.full(n, math.nan), np.full(n, -math.inf)
+        used, cells, screened = np.zeros(n, np.int64), np.zeros(n), np.zeros(n)
+        for klass in np.unique(classes[valid]):
+            active = np.flatnonzero(valid & (classes == klass))
+            stages = [s for c in SCREEN_STAGES if (s := point._stage(first, c, int(klass))) is not None]
+            if probe and stages:
+                limit = (stages[0].usable + 1) // 2
+                part = {name: column[active] for name, column in values.items()}
+                error[active] = stages[0].screen_many(first, X, math.inf, part, limit)[2]
+                continue
+            for screen in stages if math.isfinite(self.prune_above) else []:  # the coarsest first
+                if not active.size:
+                    break
+                part = {name: column[active] for name, column in values.items()}
+                got, k, _ = screen.screen_many(first, X, self.prune_above, part)
+                bound[active], used[active] = got, k
+                screened[active] += np.where(k > 0, times[np.maximum(k, 1) - 1], 0.0)
+                pruned = got > self.prune_above
+                cells[active[pruned]] = screen.cells
+                active = active[~pruned]
+        out: dict[str, float] = {}
+        for j in range(n):
+            if probe:
+                out[f"screen_error.{j}"] = float(error[j])
+            else:
+                out.update({f"bound.{j}": float(bound[j]), f"used.{j}": float(used[j]), f"cells.{j}": float(cells[j]),
+                            f"screened.{j}": float(screened[j])})  # fmt: skip
+        return out
+
+    def _point_by_point(self, tile: dict[str, float]) -> dict[str, float]:
+        """The tile screened one point after the other (any grid)."""
         point = BoundedLayerError(self.objective, self.prune_above, self.grid, "screen", self.safety)
         names = self.names
         times = self.objective.observations.times

@@ -26,7 +26,7 @@ import numpy as np
 from woundflow.solvers import backends
 from woundflow.solvers import kernel as _kernel_source
 
-__all__ = ["SCREEN_OK", "SCREEN_FAILED", "screen_run", "load_backend"]
+__all__ = ["SCREEN_OK", "SCREEN_FAILED", "screen_run", "screen_points", "load_backend"]
 
 #: Status of :func:`screen_run`: the bound is valid (possibly -inf), or the screening run failed (no bound).
 SCREEN_OK, SCREEN_FAILED = 0, 1
@@ -133,6 +133,28 @@ def screen_run(
         if bound > prune_above:
             break
     return bound, used, sum_sq, SCREEN_OK
+
+
+@_jit
+def screen_points(
+    X, W, times, limit, velocity, layer, scale, offsets, deltas, safety, r0, r_bin, prune_above,
+    gamma, beta, zeta, mu, eta, k_h, tension_only, closure_radius,
+    A, B, E, C, error_order, tol, dt_initial, dt_max, newton_tol, newton_iter, max_steps,
+    bounds, used, squares, status,
+):  # fmt: skip
+    """:func:`screen_run` for many points of one screening mesh and fiber class, in one call.
+
+    ``gamma``, ``beta``, ``zeta``, ``eta`` and ``k_h`` are arrays (one entry per point); the other
+    arguments are :func:`screen_run`'s. Writes point j's (bound, data times used, sum of squares,
+    status) to ``bounds[j]``, ``used[j]``, ``squares[j]``, ``status[j]``: the same numbers as
+    :func:`screen_run` called for that point alone, without a Python call per point.
+    """
+    for j in range(gamma.shape[0]):
+        bounds[j], used[j], squares[j], status[j] = screen_run(
+            X, W, times, limit, velocity, layer, scale, offsets, deltas, safety, r0, r_bin, prune_above,
+            gamma[j], beta[j], zeta[j], mu, eta[j], k_h[j], tension_only, closure_radius,
+            A, B, E, C, error_order, tol, dt_initial, dt_max, newton_tol, newton_iter, max_steps,
+        )  # fmt: skip
 
 
 def load_backend(name: str = "numba"):

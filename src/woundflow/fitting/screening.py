@@ -67,6 +67,8 @@ __all__ = [
     "DELTA",
     "screen_velocities",
     "screen_bound_valid",
+    "screen_valid_mask",
+    "k_h_classes",
     "margin_deltas",
     "position_windows",
     "ScreenBound",
@@ -212,6 +214,31 @@ def screen_bound_valid(params: Params, X_points: np.ndarray, n_cells: int | None
     return bool(X_points.size) and float(X_points.max()) <= params.r0 + MARGIN_REACH
 
 
+def screen_valid_mask(
+    params: Params, X_points: np.ndarray, n_cells: int | None, tol: float | None, values: dict[str, np.ndarray]
+) -> np.ndarray:
+    """:func:`screen_bound_valid` for many points at once: ``params`` with the numbers in ``values`` (arrays, one
+    entry per point, for some of ``params``' numeric fields) in their place; one bool per point."""
+    n = len(next(iter(values.values()))) if values else 1
+    fixed = n_cells is None and tol is None and bool(X_points.size)
+    fixed = fixed and float(X_points.max()) <= params.r0 + MARGIN_REACH
+    fixed = fixed and all(getattr(params, name) == value for name, value in MARGIN_FIXED.items() if name not in values)
+    mask = np.full(n, fixed)
+    for name, value in MARGIN_FIXED.items():
+        if name in values:
+            mask &= np.asarray(values[name], dtype=float) == value
+    for name, (low, high) in MARGIN_DOMAIN.items():
+        column = np.asarray(values[name], dtype=float) if name in values else float(getattr(params, name))
+        mask &= (low - 1e-12 <= column) & (column <= high + 1e-12)
+    return mask
+
+
+def k_h_classes(k_h: np.ndarray) -> np.ndarray:
+    """:func:`k_h_class` of many values."""
+    column = np.asarray(k_h, dtype=float)
+    return sum((column > edge + 1e-12).astype(np.int64) for edge in K_H_EDGES) + np.zeros(column.shape, np.int64)
+
+
 #: Time stepping of the screening runs by fiber class: looser than a solved run's (tol 1e-6, dt_max 0.5 h),
 #: 1.4 to 2.3 times cheaper per run; the measured margin is of these runs, so it covers their time error too
 #: (on the soft class 0.36 um/h at most near the closure, against 0.04 with the solver's stepping; on the
@@ -341,6 +368,57 @@ class ScreenBound:
         if status == screen_kernel.SCREEN_FAILED:
             return -math.inf, int(k), {"screen_failed": 1.0}
         return float(bound), int(k), {"screen_error": math.sqrt(squares)}
+
+    def screen_many(
+        self,
+        params: Params,
+        X_points: np.ndarray,
+        prune_above: float,
+        values: dict[str, np.ndarray],
+        limit: int | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`screen` for many points in one compiled call (:func:`~woundflow.fitting.screen_kernel.screen_points`).
+
+        The points are ``params`` with ``gamma``, ``beta``, ``zeta``, ``eta`` and ``k_h`` taken from
+        ``values`` (arrays, one entry per point) where given; they must share this bound's fiber class.
+        Returns per point the bound, the data times used and the screening error sqrt(S') over them
+        (NaN where the run failed: bound -inf, as :meth:`screen`): the same numbers as :meth:`screen`
+        point by point (a compiled run that raises is redone point by point).
+        """
+        from woundflow.fitting import screen_kernel
+
+        n = len(next(iter(values.values()))) if values else 0
+        columns = {
+            name: np.ascontiguousarray(values[name], dtype=float)
+            if name in values
+            else np.full(n, float(getattr(params, name)))
+            for name in ("gamma", "beta", "zeta", "eta", "k_h")
+        }
+        bounds, used, squares = np.empty(n), np.zeros(n, np.int64), np.empty(n)
+        status = np.zeros(n, np.int64)
+        X, W = self._mesh(params, X_points)
+        opts, tableau = _options(self.cells, self.klass), _tableau()
+        p = params
+        try:
+            screen_kernel.load_backend("numba").screen_points(
+                X, W, self.times, self.usable if limit is None else min(self.usable, int(limit)),
+                *self._flat, self.deltas, self.safety, float(p.r0), R_BIN, float(prune_above),
+                columns["gamma"], columns["beta"], columns["zeta"], p.mu, columns["eta"], columns["k_h"],
+                p.tension_only, p.closure_radius_um,
+                tableau.a, tableau.b, tableau.e, tableau.c, tableau.error_order, float(opts["tol"]),
+                float(opts["dt_initial"]), float(opts["dt_max"]), float(opts["newton_tol"]),
+                int(opts["newton_iter"]), float(opts["max_steps"]), bounds, used, squares, status,
+            )  # fmt: skip
+        except ArithmeticError:  # one point raised: redo them one by one (the same numbers, that one failed)
+            errors = np.empty(n)
+            for j in range(n):
+                point = p.model_copy(update={name: float(column[j]) for name, column in columns.items()})
+                bounds[j], used[j], info = self.screen(point, X_points, prune_above, limit)
+                errors[j] = info.get("screen_error", math.nan)
+            return bounds, used, errors
+        failed = status == screen_kernel.SCREEN_FAILED
+        bounds[failed] = -math.inf
+        return bounds, used, np.where(failed, math.nan, np.sqrt(squares))
 
     def _mesh(self, params: Params, X_points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The screening mesh of ``params`` and the spline weights of the model points on it (cached)."""

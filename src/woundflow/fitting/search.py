@@ -14,6 +14,7 @@ import json
 import math
 import warnings
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -28,6 +29,7 @@ from woundflow.fitting.uncertainty import ProfileResult, parameter_uncertainty, 
 from woundflow.io.layers import implausible_layer_data
 from woundflow.params import Params
 from woundflow.sweeps.engine import run_points, write_table
+from woundflow.sweeps.executors import SerialExecutor, make_executor
 from woundflow.sweeps.grid import (
     MODEL_PARAMETERS,
     OPTIONAL_PARAMETERS,
@@ -260,17 +262,32 @@ def fit(
     objective = LayerObjective(observations, thickness, after_closure, n_cells, tol, space_tol=space_tol)
     points = full_points(base, grid_table(axes), source="grid")
     check_fit_inputs(observations, points, thickness, n_cells, tol, check_data, space_tol)
-    grid, log = _grid_search(points, axes, base, name, out_dir, objective, exhaustive, top_k, n_starts, sweep_options)
-    best = _grid_best(grid, log["n_failed"], observations, out_dir, n_starts, check_data)
-    row0 = best.iloc[0]
-    grid_best = _entry(row0, row0["error"])
     free = [n for n, values in axes.items() if len(values) > 1]
     bounds = {n: (float(min(axes[n])), float(max(axes[n]))) for n in free}
-    refined_best: dict[str, Any] = dict(grid_best)
+    refined_best: dict[str, Any]
     starts: list[dict[str, Any]] = []
     uncertainty: dict[str, Any] | None = None
+    # one executor (its worker processes) for the grid search and the refinement's starts
+    owned = sweep_options.get("executor") is None
+    if owned:
+        options = {k: sweep_options.get(k) for k in ("workers", "scheduler", "client")}
+        sweep_options["executor"] = make_executor(**options)
+    try:
+        grid, log = _grid_search(
+            points, axes, base, name, out_dir, objective, exhaustive, top_k, n_starts, sweep_options
+        )
+        best = _grid_best(grid, log["n_failed"], observations, out_dir, n_starts, check_data)
+        row0 = best.iloc[0]
+        grid_best = _entry(row0, row0["error"])
+        refined_best = dict(grid_best)
+        if refine and free:
+            refined_best, starts = _refine_starts(
+                objective, best, params_dict(base), free, bounds, max_nfev, grid_best, sweep_options["executor"]
+            )
+    finally:
+        if owned:
+            sweep_options.pop("executor").close()
     if refine and free:
-        refined_best, starts = _refine_starts(objective, best, params_dict(base), free, bounds, max_nfev, grid_best)
         uncertainty = _uncertainty(objective, refined_best, free, bounds)
     n_obs = len(observations)
     likelihood = GaussianLikelihood(objective, weights, sigma)
@@ -322,19 +339,49 @@ def _refine_starts(
     bounds: dict[str, tuple[float, float]],
     max_nfev: int,
     grid_best: dict[str, Any],
+    executor: Any = None,
 ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
-    """Refine from each of the ``best`` grid rows: (the best entry found, one record per start)."""
+    """Refine from each of the ``best`` grid rows: (the best entry found, one record per start).
+
+    The starts are independent: they run at once on ``executor`` (the grid search's worker processes; None:
+    one after the other here), each exactly as it would alone, and are taken in order (the first best wins).
+    """
     refined_best = dict(grid_best)
     starts = []
-    for _, row in best.iterrows():
+    rows = [row for _, row in best.iterrows()]
+    bases = [{**fixed, **{n: float(row[n]) for n in MODEL_PARAMETERS}} for row in rows]
+    task = _RefineStart(objective, tuple(free), dict(bounds), int(max_nfev))
+    chunks = [[(str(i), point_base)] for i, point_base in enumerate(bases)]
+    records: dict[str, dict[str, Any]] = {}
+    for done in (executor or SerialExecutor()).run(task, chunks):
+        records.update((record["key"], record) for record in done)
+    for i, (row, point_base) in enumerate(zip(rows, bases, strict=True)):
+        record = records[str(i)]
+        if record["status"] != "done":
+            raise SolverError(f"refinement start {i + 1} failed: {record['message']}")
         start = {n: float(row[n]) for n in free}
-        point_base = {**fixed, **{n: float(row[n]) for n in MODEL_PARAMETERS}}
-        params, error, nfev = _refine(objective, point_base, free, bounds, start, max_nfev)
-        end = {n: params[n] for n in free}
+        end = {n: record["outcomes"][f"end.{n}"] for n in free}
+        params, error, nfev = {**point_base, **end}, record["outcomes"]["error"], int(record["outcomes"]["nfev"])
         starts.append({"start": start, "start_error": float(row["error"]), "end": end, "error": error, "nfev": nfev})
         if error < refined_best["error"]:
             refined_best = _entry(params, error)
     return refined_best, starts
+
+
+@dataclass(frozen=True, eq=False)
+class _RefineStart:
+    """One refinement start (:func:`_refine` from a grid point) as a point function of the sweep executors:
+    ``error``, ``nfev`` and ``end.NAME`` per free parameter."""
+
+    objective: LayerObjective
+    free: tuple[str, ...]
+    bounds: dict[str, tuple[float, float]]
+    max_nfev: int
+
+    def __call__(self, point_base: dict[str, Any]) -> dict[str, float]:
+        start = {n: float(point_base[n]) for n in self.free}
+        params, error, nfev = _refine(self.objective, point_base, list(self.free), self.bounds, start, self.max_nfev)
+        return {"error": error, "nfev": float(nfev), **{f"end.{n}": float(params[n]) for n in self.free}}
 
 
 def _uncertainty(

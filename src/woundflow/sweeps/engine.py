@@ -115,11 +115,10 @@ def results_table(
     param_columns = [n for n in MODEL_PARAMETERS] + [
         name for name in OPTIONAL_PARAMETERS if any(name in p for p in points)
     ]
-    outcome_columns: list[str] = []
+    outcome_names: dict[str, None] = {}  # in order of first appearance (a dict: a record may have 1,000s)
     for done in records.values():
-        for name in done["outcomes"]:
-            if name not in outcome_columns:
-                outcome_columns.append(name)
+        outcome_names.update(dict.fromkeys(done["outcomes"]))
+    outcome_columns = list(outcome_names)
     rows = []
     for index, (key, point) in enumerate(zip(keys, points, strict=False)):
         rec = records.get(key)
