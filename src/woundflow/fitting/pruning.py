@@ -122,8 +122,9 @@ class BoundedLayerError:
         if self.mode == "probe":
             if not screens:
                 return {"screen_error": math.nan}
-            # the first half of the data times: a cheap ranking of candidates for the incumbents
-            bound, _, info = screens[0].screen(p, self._points(p), math.inf, limit=(screens[0].usable + 1) // 2)
+            # every data time the margin covers: a cheap ranking of candidates for the incumbents (over the first
+            # half only, the incumbents' k-th best error was 1.8 times the final one on the paper's fiber grid)
+            bound, _, info = screens[0].screen(p, self._points(p), math.inf)
             return {"screen_error": float(info.get("screen_error", math.nan))}
         if self.mode == "audit":
             return self._audit(params, p, screens)
@@ -214,6 +215,7 @@ class BoundedLayerError:
         if self.mode != "bound":
             spec.update(
                 mode=self.mode,
+                probe="covered-times",  # a probe's error is over every covered data time (before: the first half)
                 safety=self.safety,
                 stages=list(SCREEN_STAGES),
                 margin=_margin_digest(),
@@ -251,8 +253,8 @@ class TileScreen:
     ``NAME.j`` for each parameter that varies over the grid (the others are ``base``'s). Per position
     the outcome is ``bound.j`` (the screening bound, -inf where nothing was claimed), ``used.j`` (data
     times used), ``cells.j`` (the stage that pruned it, 0: not pruned) and ``screened.j`` (hours run on
-    the screening meshes); in ``probe`` mode ``screen_error.j`` (the 32-cell error over the first half of
-    the data times). A point the screening does not prune is run in full by the caller.
+    the screening meshes); in ``probe`` mode ``screen_error.j`` (the 32-cell error over every data
+    time the margin covers). A point the screening does not prune is run in full by the caller.
 
     Attributes:
         objective: The fit's objective.
@@ -303,9 +305,8 @@ class TileScreen:
             active = np.flatnonzero(valid & (classes == klass))
             stages = [s for c in SCREEN_STAGES if (s := point._stage(first, c, int(klass))) is not None]
             if probe and stages:
-                limit = (stages[0].usable + 1) // 2
                 part = {name: column[active] for name, column in values.items()}
-                error[active] = stages[0].screen_many(first, X, math.inf, part, limit)[2]
+                error[active] = stages[0].screen_many(first, X, math.inf, part)[2]
                 continue
             for screen in stages if math.isfinite(self.prune_above) else []:  # the coarsest first
                 if not active.size:
@@ -344,8 +345,7 @@ class TileScreen:
             if self.mode == "probe":
                 error = math.nan
                 if screens:
-                    limit = (screens[0].usable + 1) // 2
-                    error = float(screens[0].screen(p, point._points(p), math.inf, limit)[2].get("screen_error", error))
+                    error = float(screens[0].screen(p, point._points(p), math.inf)[2].get("screen_error", error))
                 out[f"screen_error.{j}"] = error
                 continue
             bound, used, cells, screened = -math.inf, 0, 0, 0.0
@@ -749,7 +749,7 @@ class _Search:
 
     def descend(self, max_rounds: int) -> list[int]:
         """Candidates for the incumbents, found on the screening runs alone (cheap, ranked by their error
-        over the first half of the data times): a spread sample, then the grid neighbours of the best k
+        over every data time the margin covers): a spread sample, then the grid neighbours of the best k
         until they have all been probed. Returns the best 2k probed points."""
         probed: dict[int, float] = {}
 
