@@ -53,7 +53,12 @@ def paper_model(resolution: float | None) -> None:
         n = min(radial.sizes["time"], times.size)
         error = np.max(np.abs(ds.equivalent_radius.values[:n] / radial.R.values[:n] - 1))
         stop = ds.attrs.get("breakdown", f"closed at {ds.attrs['closure_time']:.3f} h")
-        print(f"{name:<17}{times[-1]:>13.2f}{error:>12.2e}  ({wall:.0f} s) {stop}")
+        if "breakdown_time" in ds.attrs:  # the tangent check's loss: its located time, mode and kind
+            stop = (
+                f"tangent loss at {ds.attrs['breakdown_time']:.3f} h, {ds.attrs['breakdown_kind']} mode "
+                f"n = {ds.attrs['breakdown_mode']}: {stop}"
+            )
+        print(f"{name:<17}{times[-1]:>13.2f}{error:>12.2e}  ({wall:.0f} s, load {os.getloadavg()[0]:.1f}) {stop}")
 
 
 def regularized(resolution: float | None) -> None:

@@ -342,19 +342,20 @@ class TangentLossError(SolverError):
 
 
 class TangentMonitor:
-    """The smallest eigenvalue of the 2D tangent K = dR/dx (its symmetric part), one LOBPCG iteration per step.
+    """The smallest eigenvalue of the 2D tangent K = dR/dx (its symmetric part), tracked by LOBPCG iterations.
 
-    K is the Hessian of the elastic energy plus the line tension's (symmetric up to the discretization of the
-    border traction: 1e-4 of its largest entry); it is positive definite while the quasi-static equilibrium is
-    stable, and its first eigenvalue to change sign is the loss of `2Dsystem`'s well-posedness: a border mode
-    (docs/well-posedness.md section 6: time and mode of the border-mode analysis) or an interior one. On the
-    exactly symmetric polar mesh of a circle nothing seeds the unstable mode, so the border-speed runaway test
-    of :func:`_check_state` never fires; the eigenvalue does. Each accepted step takes one block LOBPCG
-    iteration (Rayleigh-Ritz on the block, its preconditioned residuals, one preconditioned random vector, which
-    keeps every mode in reach on a symmetric mesh, and the previous update), preconditioned by the step's
-    possibly stale LU of K: one solve of ``TANGENT_BLOCK + 1`` right-hand sides and a few products with K. A Ritz
-    value bounds the smallest eigenvalue from above, so a negative one proves the loss;
-    :func:`locate_tangent_loss` then finds its time, mode and place from the states kept in ``history``.
+    K is symmetric to 9e-5 of its largest entry (measured at t = 0 with a border tension of 300 mu um); it is
+    positive definite while the quasi-static equilibrium is stable, and its first eigenvalue to change sign is
+    the loss of `2Dsystem`'s well-posedness: a border mode (docs/well-posedness.md section 6: time and mode of
+    the border-mode analysis) or an interior one. On the exactly symmetric polar mesh of a circle nothing seeds
+    the unstable mode, so the border-speed runaway test of :func:`_check_state` never fires; the eigenvalue
+    does. A monitored accepted state (:meth:`due`: every :data:`TANGENT_INTERVAL` h, every state once the value
+    is below :data:`TANGENT_NEAR` of its start) takes one block LOBPCG iteration (Rayleigh-Ritz on the block, its
+    preconditioned residuals, one preconditioned random vector, which keeps every mode in reach on a symmetric
+    mesh, and the previous update), preconditioned by the step's possibly stale LU of K: one solve of
+    ``TANGENT_BLOCK + 1`` right-hand sides and a few products with K. A Ritz value bounds the smallest
+    eigenvalue from above, so a negative one proves the loss; :func:`locate_tangent_loss` then finds its time,
+    mode and place from the states kept in ``history``.
     """
 
     def __init__(self, n: int, seed: int = 0) -> None:
