@@ -306,3 +306,20 @@ def test_progress_counts_failures(capsys):
     bar.close()
     text = capsys.readouterr().err
     assert "7/10" in text and "failed=3" in text and bar.failed == 3
+
+
+def test_full_points_of_a_grid_checks_each_value_once_and_equals_the_row_by_row_check(monkeypatch):
+    """A grid over per-field-checked parameters is validated value by value: the same dicts (values and key
+    order) as validating every row, and an invalid value is still reported with its row."""
+    from woundflow.sweeps import grid as grid_module
+
+    table = grid_module.grid_table({"beta": (0.0, 0.01, 0.02), "eta": (10.0, 50.0), "gamma": (0.012, 0.02)})
+    base = preset("control-fiber", border_tension=0.5)
+    fast = grid_module.full_points(base, table)
+    monkeypatch.setattr(grid_module, "_FIELD_CHECKED", ())
+    slow = grid_module.full_points(base, table)
+    assert fast == slow and [list(p) for p in fast] == [list(p) for p in slow] and fast[0]["border_tension"] == 0.5
+    monkeypatch.undo()
+    bad = pd.DataFrame({"beta": [0.01, -0.01], "gamma": [0.01, 0.02]})
+    with pytest.raises(ParameterError, match=r"point 2 \(beta=-0.01"):
+        grid_module.full_points(base, bad)

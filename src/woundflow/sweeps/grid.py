@@ -151,6 +151,10 @@ def check_points_table(table: pd.DataFrame, source: str | None = None) -> pd.Dat
     return out
 
 
+#: Parameters whose validity does not depend on the others' values (no check of :class:`Params` relates them).
+_FIELD_CHECKED = ("beta", "zeta", "eta", "k_h", "gamma", "mu")
+
+
 def full_points(base: Params, table: pd.DataFrame, source: str = "points") -> list[dict[str, Any]]:
     """Complete each row of ``table`` with the base parameters and validate it.
 
@@ -170,8 +174,22 @@ def full_points(base: Params, table: pd.DataFrame, source: str = "points") -> li
     if unknown:
         raise ParameterError(f"{source}: unknown parameter column(s) {', '.join(map(str, unknown))}")
     base_values = base.model_dump()
+    rows = table.to_dict("records")
+    if set(table.columns) <= set(_FIELD_CHECKED) and len(rows) > 1:
+        # Only per-field checks apply to these columns: a row is valid iff each of its values is, so each
+        # distinct value is checked once (a paper grid: 36 checks instead of 42,350); an invalid one is
+        # reported by the loop below, with its row.
+        try:
+            for name in table.columns:
+                for value in pd.unique(table[name].to_numpy(dtype=float)):
+                    Params(**{**base_values, name: float(value)})
+        except (ParameterError, ValueError, TypeError):
+            pass
+        else:
+            template = params_dict(base)
+            return [{**template, **{k: float(v) for k, v in values.items()}} for values in rows]
     points = []
-    for row, values in enumerate(table.to_dict("records")):
+    for row, values in enumerate(rows):
         merged = {**base_values, **{k: (v if k == "fiber_law" else float(v)) for k, v in values.items()}}
         try:
             params = Params(**merged)
