@@ -86,6 +86,7 @@ def timing(resolution: float | None, tau: float) -> None:
     """
     p = wf.preset("control-fiber", fiber_law="tension-only", border_tension=tau)
     wf.simulate(p, t_end=60.0)  # warm-up: load the numba caches
+    wf.simulate2d(p, "circle", t_end=0.05, resolution=400.0, radial_cells=4)  # and the 2D assembly kernel's
     radial_walls, radial_cpus = [], []
     for _ in range(5):
         start, cpu_start = time.perf_counter(), time.process_time()

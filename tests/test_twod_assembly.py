@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 import woundflow as wf
@@ -77,3 +78,62 @@ def test_kept_ordering_factorizes_the_same_matrix(small):
     np.testing.assert_allclose(kept, first, rtol=0, atol=1e-10 * np.abs(first).max())
     assert factor.lu.L.nnz + factor.lu.U.nnz == fill  # the same ordering: the same fill
     assert factor.n_factor == 2
+
+
+class _Linear:
+    """R(x) = A x - b in the shape of fem2d.Problem, for Newton's chord logic (A's tangent is A)."""
+
+    def __init__(self, n: int = 40) -> None:
+        rng = np.random.default_rng(3)
+        m = sp.random(n, n, density=0.2, random_state=rng) + sp.identity(n) * n
+        self.a = sp.csc_matrix(m + m.T)
+        self.b = rng.standard_normal(n)
+        self.cache: dict = {}
+
+    def x_full(self, x_free):
+        return x_free
+
+    def residual(self, x, g_inv):
+        return self.a @ x - self.b
+
+    def tangent(self, x, g_inv):
+        return self.residual(x, g_inv), self.a, None
+
+
+@pytest.mark.parametrize("rate, refreshed", [(0.4, False), (0.8, True)])
+def test_a_chord_contracting_fast_enough_keeps_its_stale_factorization(rate, refreshed):
+    """A stale LU of A / (1 - rate) contracts the chord's error by exactly ``rate`` per iteration: at 0.4 (slower
+    than the plain rule's 0.25) it reaches 1e-6 in a few more iterations, cheaper than a factorization; at 0.8 it
+    is refreshed (and the fresh tangent of a linear problem converges at once)."""
+    problem = _Linear()
+    exact = spla.spsolve(problem.a, problem.b)
+    factor = fem2d.Factorization()
+    factor.lu = spla.splu(problem.a / (1 - rate))
+    x = fem2d.newton(problem, exact + 1e-3, None, 1e-6, 20, factor)
+    assert (factor.n_factor == 1) is refreshed
+    assert np.abs(x - exact).max() <= 1e-6
+
+
+def test_newton_stops_when_the_contraction_bounds_the_remaining_error():
+    """rate / (1 - rate) x the last correction bounds the error left by a contraction: Newton stops there (one
+    iteration before the correction itself falls below tol), within tol of the solution."""
+    problem = _Linear()
+    exact = spla.spsolve(problem.a, problem.b)
+    steps = []
+    factor = fem2d.Factorization()
+    factor.lu = spla.splu(problem.a / 0.9)  # contraction 0.1
+
+    class Counting:
+        def __init__(self, lu):
+            self.lu = lu
+
+        def solve(self, r):
+            steps.append(1)
+            return self.lu.solve(r)
+
+    factor.lu = Counting(factor.lu)
+    x = fem2d.newton(problem, exact + 2e-2, None, 1e-6, 20, factor)
+    assert np.abs(x - exact).max() <= 1e-6
+    # corrections 1.8e-2, 1.8e-3, ..., 1.8e-6 (0.11 x 1.8e-6 = 2e-7 left): the sixth, 1.8e-7 < tol, is not needed
+    assert len(steps) == 5
+    assert factor.n_factor == 0
