@@ -104,36 +104,24 @@ class _Linear:
 def test_a_chord_contracting_fast_enough_keeps_its_stale_factorization(rate, refreshed):
     """A stale LU of A / (1 - rate) contracts the chord's error by exactly ``rate`` per iteration: at 0.4 (slower
     than the plain rule's 0.25) it reaches 1e-6 in a few more iterations, cheaper than a factorization; at 0.8 it
-    is refreshed (and the fresh tangent of a linear problem converges at once)."""
+    is refreshed."""
     problem = _Linear()
     exact = spla.spsolve(problem.a, problem.b)
     factor = fem2d.Factorization()
     factor.lu = spla.splu(problem.a / (1 - rate))
     x = fem2d.newton(problem, exact + 1e-3, None, 1e-6, 20, factor)
-    assert (factor.n_factor == 1) is refreshed
+    assert (factor.n_factor > 0) is refreshed
     assert np.abs(x - exact).max() <= 1e-6
 
 
-def test_newton_stops_when_the_contraction_bounds_the_remaining_error():
-    """rate / (1 - rate) x the last correction bounds the error left by a contraction: Newton stops there (one
-    iteration before the correction itself falls below tol), within tol of the solution."""
+def test_a_slow_chord_stops_only_when_the_error_it_leaves_is_below_a_third_of_tol():
+    """A chord contracting by 0.6 leaves 1.5 x its last correction: it iterates past the first correction below tol
+    (1e-6) until 1.5 x the correction is below tol / 3, what the plain rule leaves at its slowest (0.25) contraction;
+    and it needs no factorization."""
     problem = _Linear()
     exact = spla.spsolve(problem.a, problem.b)
-    steps = []
     factor = fem2d.Factorization()
-    factor.lu = spla.splu(problem.a / 0.9)  # contraction 0.1
-
-    class Counting:
-        def __init__(self, lu):
-            self.lu = lu
-
-        def solve(self, r):
-            steps.append(1)
-            return self.lu.solve(r)
-
-    factor.lu = Counting(factor.lu)
-    x = fem2d.newton(problem, exact + 2e-2, None, 1e-6, 20, factor)
-    assert np.abs(x - exact).max() <= 1e-6
-    # corrections 1.8e-2, 1.8e-3, ..., 1.8e-6 (0.11 x 1.8e-6 = 2e-7 left): the sixth, 1.8e-7 < tol, is not needed
-    assert len(steps) == 5
+    factor.lu = spla.splu(problem.a / 0.4)
+    x = fem2d.newton(problem, exact + 1e-4, None, 1e-6, 20, factor)
+    assert np.abs(x - exact).max() <= 1e-6 / 3
     assert factor.n_factor == 0

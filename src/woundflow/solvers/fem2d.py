@@ -54,6 +54,9 @@ CHORD_CONTRACTION = 0.25
 #: ... and while it contracts by less than this, if it reaches the tolerance in CHORD_ITERATIONS (see _slow_chord).
 CHORD_SLOW = 0.7
 CHORD_ITERATIONS = 10
+#: A slow chord stops when the error it leaves, rate / (1 - rate) x its correction, is below this fraction of the
+#: tolerance: what the plain rule leaves at its slowest contraction, 0.25 (the 2D energy balance needs it).
+SLOW_TOL = 1 / 3
 #: SuperLU's threshold for keeping a diagonal pivot (0: always, 1: partial pivoting).
 PIVOT_THRESHOLD = 0.01
 _EYE = np.eye(2)
@@ -560,16 +563,17 @@ def _newton_iterations(problem, x_free, g_inv, tol, max_iter, factor, max_refres
         if not math.isfinite(step):
             raise _NewtonFailure(step)
         x_free = x_free + dx
-        if step <= tol:
-            return x_free
         rate = step / previous
-        if fresh or plain or not math.isfinite(previous):
+        chord = not fresh and not plain and math.isfinite(previous)  # two steps with one factorization
+        if step <= tol and (
+            not chord or rate <= CHORD_CONTRACTION or (rate < 1 and rate / (1 - rate) * step <= tol * SLOW_TOL)
+        ):
+            return x_free  # a slow chord's correction understates the error it leaves: rate / (1 - rate) x it
+        if not chord:
             # a fresh step is judged against the stale chord before it: where the fibers' active set changes a chord
             # right after a fresh step cycles (fresh, chord, fresh, ...), two fresh steps in a row converge
             if step > CHORD_CONTRACTION * previous:
                 factor.lu = None  # contraction too slow: next iteration uses a fresh tangent
-        elif rate < 1 and rate / (1 - rate) * step <= tol:
-            return x_free  # two steps with one factorization: the error left by a contraction by ``rate`` is below tol
         elif _slow_chord(rate, step, tol, max_iter - iteration):
             factor.lu = None
         previous = step
