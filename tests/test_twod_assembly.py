@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 import woundflow as wf
@@ -78,50 +77,3 @@ def test_kept_ordering_factorizes_the_same_matrix(small):
     np.testing.assert_allclose(kept, first, rtol=0, atol=1e-10 * np.abs(first).max())
     assert factor.lu.L.nnz + factor.lu.U.nnz == fill  # the same ordering: the same fill
     assert factor.n_factor == 2
-
-
-class _Linear:
-    """R(x) = A x - b in the shape of fem2d.Problem, for Newton's chord logic (A's tangent is A)."""
-
-    def __init__(self, n: int = 40) -> None:
-        rng = np.random.default_rng(3)
-        m = sp.random(n, n, density=0.2, random_state=rng) + sp.identity(n) * n
-        self.a = sp.csc_matrix(m + m.T)
-        self.b = rng.standard_normal(n)
-        self.cache: dict = {}
-
-    def x_full(self, x_free):
-        return x_free
-
-    def residual(self, x, g_inv):
-        return self.a @ x - self.b
-
-    def tangent(self, x, g_inv):
-        return self.residual(x, g_inv), self.a, None
-
-
-@pytest.mark.parametrize("rate, refreshed", [(0.4, False), (0.8, True)])
-def test_a_chord_contracting_fast_enough_keeps_its_stale_factorization(rate, refreshed):
-    """A stale LU of A / (1 - rate) contracts the chord's error by exactly ``rate`` per iteration: at 0.4 (slower
-    than the plain rule's 0.25) it reaches 1e-6 in a few more iterations, cheaper than a factorization; at 0.8 it
-    is refreshed."""
-    problem = _Linear()
-    exact = spla.spsolve(problem.a, problem.b)
-    factor = fem2d.Factorization()
-    factor.lu = spla.splu(problem.a / (1 - rate))
-    x = fem2d.newton(problem, exact + 1e-3, None, 1e-6, 20, factor)
-    assert (factor.n_factor > 0) is refreshed
-    assert np.abs(x - exact).max() <= 1e-6
-
-
-def test_a_slow_chord_stops_only_when_the_error_it_leaves_is_below_a_third_of_tol():
-    """A chord contracting by 0.6 leaves 1.5 x its last correction: it iterates past the first correction below tol
-    (1e-6) until 1.5 x the correction is below tol / 3, what the plain rule leaves at its slowest (0.25) contraction;
-    and it needs no factorization."""
-    problem = _Linear()
-    exact = spla.spsolve(problem.a, problem.b)
-    factor = fem2d.Factorization()
-    factor.lu = spla.splu(problem.a / 0.4)
-    x = fem2d.newton(problem, exact + 1e-4, None, 1e-6, 20, factor)
-    assert np.abs(x - exact).max() <= 1e-6 / 3
-    assert factor.n_factor == 0

@@ -51,12 +51,6 @@ def _kernel():
 _COMPLEX_STEP = 1e-30
 #: Newton's chord iterations keep the factorization while each correction is at most this fraction of the last.
 CHORD_CONTRACTION = 0.25
-#: ... and while it contracts by less than this, if it reaches the tolerance in CHORD_ITERATIONS (see _slow_chord).
-CHORD_SLOW = 0.7
-CHORD_ITERATIONS = 10
-#: A slow chord stops when the error it leaves, rate / (1 - rate) x its correction, is below this fraction of the
-#: tolerance: what the plain rule leaves at its slowest contraction, 0.25 (the 2D energy balance needs it).
-SLOW_TOL = 1 / 3
 #: SuperLU's threshold for keeping a diagonal pivot (0: always, 1: partial pivoting).
 PIVOT_THRESHOLD = 0.01
 _EYE = np.eye(2)
@@ -545,11 +539,9 @@ def _newton_iterations(problem, x_free, g_inv, tol, max_iter, factor, max_refres
     previous = math.inf
     step = math.inf
     refreshes = 0
-    plain = max_refresh is not None  # the t = 0 tension continuation keeps the plain rule (see below)
-    for iteration in range(max_iter):
+    for _ in range(max_iter):
         x = problem.x_full(x_free)
-        fresh = factor.lu is None
-        if fresh:
+        if factor.lu is None:
             if max_refresh is not None and refreshes >= max_refresh:
                 raise _NewtonFailure(step)
             refreshes += 1
@@ -563,39 +555,12 @@ def _newton_iterations(problem, x_free, g_inv, tol, max_iter, factor, max_refres
         if not math.isfinite(step):
             raise _NewtonFailure(step)
         x_free = x_free + dx
-        rate = step / previous
-        chord = not fresh and not plain and math.isfinite(previous)  # two steps with one factorization
-        if step <= tol and (
-            not chord or rate <= CHORD_CONTRACTION or (rate < 1 and rate / (1 - rate) * step <= tol * SLOW_TOL)
-        ):
-            return x_free  # a slow chord's correction understates the error it leaves: rate / (1 - rate) x it
-        if not chord:
-            # a fresh step is judged against the stale chord before it: where the fibers' active set changes a chord
-            # right after a fresh step cycles (fresh, chord, fresh, ...), two fresh steps in a row converge
-            if step > CHORD_CONTRACTION * previous:
-                factor.lu = None  # contraction too slow: next iteration uses a fresh tangent
-        elif _slow_chord(rate, step, tol, max_iter - iteration):
-            factor.lu = None
+        if step <= tol:
+            return x_free
+        if step > CHORD_CONTRACTION * previous:
+            factor.lu = None  # contraction too slow: next iteration uses a fresh tangent
         previous = step
     raise _NewtonFailure(step)
-
-
-def _slow_chord(rate: float, step: float, tol: float, left: int) -> bool:
-    """Whether chord iterations contracting by ``rate`` cost more than a fresh tangent (then it is refreshed).
-
-    A factorization costs about as much as 14 chord iterations (residual + triangular solves, docs/2d.md), so a
-    chord that contracts by less than :data:`CHORD_CONTRACTION` is kept while its rate is below :data:`CHORD_SLOW`
-    and it would reach ``tol`` within :data:`CHORD_ITERATIONS` more iterations (and the iteration limit). Where
-    tension-only fibers switch on or off at quadrature points the active set changes between iterates, a fresh
-    tangent converges no faster than that, and the plain rule refactorized up to twice per stage. Only chord steps
-    are judged so: a fresh step keeps the plain rule (see :func:`_newton_iterations`).
-    """
-    if rate <= CHORD_CONTRACTION:
-        return False
-    if rate >= CHORD_SLOW:
-        return True
-    remaining = math.log(tol / step) / math.log(rate)
-    return remaining > min(CHORD_ITERATIONS, left - 2)
 
 
 class _NewtonFailure(Exception):
