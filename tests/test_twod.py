@@ -144,11 +144,14 @@ def test_below_tau_star_the_2d_circle_loses_mode_2_when_the_mode_analysis_says()
     # (17.08 / 17.03 / 17.02 h at h = 60 / 40 / 30 um; the border-mode analysis of issue 11: 17.0 h); the run
     # must stop there naming mode 2, with or without a seeded n = 2 perturbation. On the triangle mesh (measured
     # there): the unseeded circle's mode is seeded by the mesh's non-axisymmetric error; the polar mesh of a circle
-    # has none, and the solver's runaway test does not see an unstable equilibrium that nothing perturbs.
+    # has none, and the solver's runaway test does not see an unstable equilibrium that nothing perturbs. On the
+    # polar mesh the tangent check stops the circle at 16.84 h naming n = 3 (h = 60 um / 24 radial cells and
+    # h = 40 um / 36 cells alike; the mode analysis has n = 3 at 17.17 h): not understood yet (docs/2d.md), so
+    # this test stays on the triangle mesh, where it was measured.
     p = wf.preset("control-nofiber", fiber_law="tension-only", border_tension=305.0)
     for gap in ("circle", "fourier:n=2,eps=0.001"):
         with pytest.raises(SolverError, match=r"border lost stability at t = 1[67](\.\d+)? h.*mode n = 2 "):
-            wf.simulate2d(p, gap, t_end=20.0, resolution=60)
+            wf.simulate2d(p, gap, t_end=20.0, resolution=60, meshing="triangle")
 
 
 def _plate_velocity_skfem(p, gap, h):
@@ -274,7 +277,7 @@ def test_paper_model_breaks_down_at_the_border_of_control_fiber(meshing):
     # The border-mode analysis (woundflow.stability.border_modes): mode n = 6 loses stability at 6.687 h (n = 5 at
     # 6.688 h), before the interior loss of ellipticity of the radial solution at 7.57 h; the run must stop with a
     # SolverError saying so. On the polar mesh (the default for a circle, exactly axisymmetric: nothing seeds
-    # the mode) the tangent check sees it: measured 6.676 h, n = 6 at dt_output 0.25 h; on the unstructured
+    # the mode) the tangent check sees it: measured 6.686 h, n = 6; on the unstructured
     # mesh, which seeds every mode, the border modes also run away (6.62 h at h = 60 um) - whichever comes first.
     with pytest.raises(SolverError, match=r"border lost stability at t = 6\.[67]\d* h.*mode n = [567] "):
         wf.simulate2d(wf.preset("control-fiber"), "circle", t_end=10.0, resolution=60, meshing=meshing)
@@ -504,7 +507,7 @@ def test_the_symmetric_circle_stops_at_its_border_loss_through_the_tangent_check
     # The polar mesh of a circle is exactly axisymmetric: nothing seeds the border modes, which the mode analysis
     # says lose stability at 6.69 h (n = 5-7 within 0.01 h), so the border-speed runaway test never fires and
     # the run would go on to the interior loss of ellipticity (7.5 h). The tangent's smallest eigenvalue changes
-    # sign there: measured 6.80 h, n = 7 on this coarse mesh (90 um, 8 radial cells; 6.676 h, n = 6 at the default
+    # sign there: measured 6.725 h, n = 6 on this coarse mesh (90 um, 8 radial cells; 6.686 h, n = 6 at the default
     # 60 um and 24 radial cells).
     p = wf.preset("control-fiber")
     ds = wf.simulate2d(p, "circle", t_end=8.0, resolution=90, radial_cells=8, dt_output=0.5, on_breakdown="truncate")

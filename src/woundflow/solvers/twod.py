@@ -410,11 +410,11 @@ class TangentMonitor:
         return self.value
 
 
-def _tangent_spectrum(problem: fem2d.Problem, state: fem2d.State) -> tuple[int | None, float, np.ndarray]:
-    """(number of negative eigenvalues or None, smallest eigenvalue near 0, its eigenvector) of sym(K) at ``state``.
+def _tangent_spectrum(problem: fem2d.Problem, state: fem2d.State, eigenpairs: bool = True):
+    """(number of negative eigenvalues or None, the 6 eigenvalues nearest 0, their eigenvectors, sym(K)) at ``state``.
 
     The count is the inertia of a fresh LU with symmetric pivoting (Sylvester's law); None if SuperLU pivoted off
-    the diagonal. The eigenpair is the most negative of the 6 eigenvalues nearest 0 (shift-invert Lanczos).
+    the diagonal. The eigenpairs come from shift-invert Lanczos about 0 with that LU.
     """
     k = state.tangent if state.tangent is not None else problem.tangent(state.x, fem2d.inv2(state.g))[1]
     ks = (0.5 * (k + k.T)).tocsc()
@@ -422,10 +422,11 @@ def _tangent_spectrum(problem: fem2d.Problem, state: fem2d.State) -> tuple[int |
         ks, permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=fem2d.PIVOT_THRESHOLD, options=dict(SymmetricMode=True)
     )
     negative = int(np.sum(lu.U.diagonal() < 0)) if np.array_equal(lu.perm_r, lu.perm_c) else None
+    if not eigenpairs and negative is not None:
+        return negative, np.zeros(0), np.zeros((ks.shape[0], 0)), ks
     operator = spla.LinearOperator(ks.shape, matvec=lu.solve, dtype=float)
     values, vectors = spla.eigsh(ks, k=6, sigma=0.0, which="LM", OPinv=operator)
-    j = int(np.argmin(values))
-    return negative, float(values[j]), vectors[:, j]
+    return negative, values, vectors, ks
 
 
 def _eigenvector_shape(problem: fem2d.Problem, x: np.ndarray, vector: np.ndarray) -> tuple[int, str, str]:
@@ -447,36 +448,63 @@ def _eigenvector_shape(problem: fem2d.Problem, x: np.ndarray, vector: np.ndarray
     return mode, kind, f"largest displacement at X = ({X[0]:.0f}, {X[1]:.0f}) um, {d:.0f} um from the initial border"
 
 
-def locate_tangent_loss(problem: fem2d.Problem, monitor: TangentMonitor) -> TangentLossError:
+#: A tangent loss is located by bisection to this time (h) between the monitored states around it.
+TANGENT_TIME_TOL = 0.004
+
+
+def _negative_count(problem: fem2d.Problem, state: fem2d.State) -> int:
+    """Number of negative eigenvalues of sym(K) at ``state`` (the inertia of a fresh factorization)."""
+    negative, values = _tangent_spectrum(problem, state, eigenpairs=False)[:2]
+    return int(negative) if negative is not None else int(np.sum(values < 0))
+
+
+def locate_tangent_loss(
+    problem: fem2d.Problem, monitor: TangentMonitor, tol_x: float = 1e-6, n_iter: int = 20
+) -> TangentLossError:
     """The loss the monitor saw in its newest state: its time, mode and place, as the error to raise.
 
     Walks back through ``monitor.history`` to the newest state whose tangent is positive definite (inertia of a
-    fresh factorization) and interpolates the smallest eigenvalue linearly in time between it and the next
-    state; the mode and place are the eigenvector's at the first indefinite state.
+    fresh factorization, Sylvester's law), then bisects the time to the next state, each trial a Runge-Kutta
+    step from that state (:func:`fem2d.rk_step`, Newton tolerance ``tol_x``), to :data:`TANGENT_TIME_TOL`; the
+    mode and place are those of the most negative eigenvalue at the first indefinite trial.
     """
     states = list(monitor.history)
     after = states[-1]
-    negative, value_after, vector = _tangent_spectrum(problem, after)
     before = None
     for state in reversed(states[:-1]):
-        negative, value, vec = _tangent_spectrum(problem, state)
-        if negative == 0 or (negative is None and value > 0):
-            before = (state, value)
+        if _negative_count(problem, state) == 0:
+            before = state
             break
-        after, value_after, vector = state, value, vec
-    mode, kind, where = _eigenvector_shape(problem, after.x, vector)
+        after = state
     scale = monitor.scale
     if before is None:
         t_loss = math.nan
-        when = f"at or before t = {after.t:.4g} h (the earliest state kept, its eigenvalue {value_after / scale:.3g})"
+        when = f"at or before t = {after.t:.4g} h (the earliest state kept)"
     else:
-        state, value = before
-        t_loss = state.t + (after.t - state.t) * value / (value - value_after)
+        lo, hi, factor = 0.0, after.t - before.t, fem2d.Factorization()
+        with np.errstate(all="ignore"):
+            while hi - lo > TANGENT_TIME_TOL:
+                mid = 0.5 * (lo + hi)
+                try:
+                    trial = fem2d.rk_step(problem, before, mid, tol_x, n_iter, factor)[0]
+                    fem2d.add_velocity(problem, trial, factor)
+                except fem2d._NewtonFailure:
+                    break
+                if _negative_count(problem, trial) == 0:
+                    lo = mid
+                else:
+                    hi, after = mid, trial
+        t_loss = before.t + 0.5 * (lo + hi)
         when = (
-            f"at t = {t_loss:.4g} h: the smallest eigenvalue of the 2D tangent K = dR/dx changed sign (from "
-            f"{value / scale:.3g} at {state.t:.4g} h to {value_after / scale:.3g} at {after.t:.4g} h, relative to "
-            f"its largest diagonal entry; linear interpolation)"
+            f"at t = {t_loss:.4g} h: an eigenvalue of the 2D tangent K = dR/dx changed sign (K positive definite at "
+            f"{before.t + lo:.4g} h, not at {before.t + hi:.4g} h: the inertia of its factorization, bisected "
+            f"between the monitored states at {before.t:.4g} and {states[-1].t:.4g} h)"
         )
+    _, values, vectors, _ = _tangent_spectrum(problem, after)
+    j = int(np.argmin(values))
+    value_after, vector = float(values[j]), vectors[:, j]
+    mode, kind, where = _eigenvector_shape(problem, after.x, vector)
+    when += f"; the smallest eigenvalue there {value_after / scale:.3g} of K's largest diagonal entry"
     if kind == "border":
         message = (
             f"the border lost stability {when}; its eigenvector is a border mode, mode n = {mode} about the gap "
@@ -663,7 +691,7 @@ class Stepper2D:
             return
         monitor.history.append(state)
         if monitor.update(state.tangent, self._preconditioner()) < 0:
-            raise locate_tangent_loss(self.problem, monitor)
+            raise locate_tangent_loss(self.problem, monitor, self.opts["newton_tol"], int(self.opts["newton_iter"]))
         if math.isnan(monitor.start_value):
             monitor.start_value = monitor.value
         if len(monitor.history) > 1:
