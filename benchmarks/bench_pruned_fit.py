@@ -24,7 +24,7 @@ load average is printed with every row (compare ratios, not absolute times, on a
 The lead's check (every grid and weighting of issue 13 in one run, a few minutes on 2 idle cores):
 
     flock /tmp/woundflow-bench.lock python benchmarks/bench_pruned_fit.py --suite lead \
-        --cache /work/notes/prune13b/cache2 --sample 40
+        --cache /work/notes/prune13d/cache7 --sample 40
 
     python benchmarks/bench_pruned_fit.py [--grids paper-fiber-control,paper-nofiber-control]
         [--subgrid k_h=0.6 --subgrid eta=40,50,60] [--cases control-fiber,treated-fiber,off-grid]
