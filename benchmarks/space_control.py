@@ -3,6 +3,7 @@
     python benchmarks/space_control.py run --points 2000 --workers 2 --out space_control.jsonl
     python benchmarks/space_control.py report space_control.jsonl
     python benchmarks/space_control.py cost --points 200 --repeats 1   # CPU-time ratio in one process
+    python benchmarks/space_control.py cost --points 200 --repeats 1 --ab   # and the code before acc17d's stepping
     python benchmarks/space_control.py eulerian --points 30 --reference reference.jsonl
 
 ``run`` draws points from the fiber grid (control and treated gamma ranges together) and
@@ -378,10 +379,13 @@ def report(path: Path) -> None:
     )
 
 
-def cost(n_points: int, seed: int, repeats: int, front_resolution: float | None = None) -> None:
+def cost(n_points: int, seed: int, repeats: int, front_resolution: float | None = None, ab: bool = False) -> None:
     """Mean CPU time (process time, robust to other load) of today's mesh and the controlled run, one process.
 
     ``front_resolution``: another threshold of the front resolution test (``inf``: without it).
+    ``ab``: also the controlled run with the fixed mesh's time stepping (``adaptivity.level_stepping``
+    without its changes: Newton tolerance 1e-9 um, steps of at most 0.5 h; the code before helper
+    acc17d), interleaved in the same process.
     """
     import woundflow as wf
     from woundflow.solvers import adaptivity
@@ -393,21 +397,31 @@ def cost(n_points: int, seed: int, repeats: int, front_resolution: float | None 
 
     _warm_up()
     print(f"load average {os.getloadavg()}")
-    totals = {"today": 0.0, "controlled": 0.0}
+    names = ["today", "controlled"] + (["fixed stepping"] if ab else [])
+    totals = dict.fromkeys(names, 0.0)
+    stepping = adaptivity.NEWTON_TOL, adaptivity.STEP_MAX
     for index, point in enumerate(draw_points(n_points, seed)):
         params = wf.Params(**point)
         run(params, 1.0, output_times=[], n_cells=8)  # the first run of a point is slower: not timed
         for _ in range(repeats):
-            for name in ("today", "controlled") if index % 2 else ("controlled", "today"):
+            first = index % len(names)
+            for name in names[first:] + names[:first]:  # rotated, so that none gains from its place
+                adaptivity.NEWTON_TOL, adaptivity.STEP_MAX = (1e-9, 0.5) if name == "fixed stepping" else stepping
                 start = time.process_time()
                 _timed(run, params, T_END, output_times=[], **(TODAY if name == "today" else {}))
                 totals[name] += time.process_time() - start
+    adaptivity.NEWTON_TOL, adaptivity.STEP_MAX = stepping
     n = n_points * repeats
     print(f"load average {os.getloadavg()}")
     print(
         f"{n_points} points x {repeats}: mean CPU time today's fixed mesh {totals['today'] / n * 1e3:.1f} ms, "
         f"controlled {totals['controlled'] / n * 1e3:.1f} ms, ratio {totals['controlled'] / totals['today']:.2f}"
     )
+    if ab:
+        print(
+            f"controlled with the fixed mesh's time stepping (the code before acc17d) "
+            f"{totals['fixed stepping'] / n * 1e3:.1f} ms, ratio {totals['fixed stepping'] / totals['today']:.2f}"
+        )
 
 
 def eulerian(n_points: int, reference: Path, seed: int) -> None:
@@ -462,6 +476,7 @@ def main() -> None:
     cost_parser.add_argument("--repeats", type=int, default=2)
     cost_parser.add_argument("--seed", type=int, default=17)
     cost_parser.add_argument("--front-resolution", type=float, default=None, help="inf: without the front test")
+    cost_parser.add_argument("--ab", action="store_true", help="also the controlled run with the fixed mesh's stepping")
     eulerian_parser = sub.add_parser("eulerian")
     eulerian_parser.add_argument("--points", type=int, default=30)
     eulerian_parser.add_argument("--reference", type=Path, required=True)
@@ -493,7 +508,7 @@ def main() -> None:
     elif args.command == "reference":
         run_references(args.points, args.workers, args.out, args.seed)
     elif args.command == "cost":
-        cost(args.points, args.seed, args.repeats, args.front_resolution)
+        cost(args.points, args.seed, args.repeats, args.front_resolution, args.ab)
     elif args.command == "eulerian":
         eulerian(args.points, args.reference, args.seed)
     else:
