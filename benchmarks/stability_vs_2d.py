@@ -211,11 +211,23 @@ def compare(
                 row[f"coarse_h{coarser:g}_max_rel_error"] = error_to(0.8, T, common, g_c, g_lin, g_of)
                 row[f"richardson_h{coarser:g}_to_fraction"] = min(0.8, float(common[-1] / T))
             half = run_2d(cache, name, changes, n, 0.0025, h, t_run, cached_only, options) if n in linearity else None
-            if half is not None:
-                common = np.intersect1d(half.time.values[half.time.values <= 0.8 * T + 1e-9], t[window])
+            full, h_pair = ds, h
+            if half is None and cached_only and n in linearity:  # the finest h cached at both eps
+                for other in cached_sizes(cache, name, changes, n, 0.0025, options):
+                    half = run_2d(cache, name, changes, n, 0.0025, other, t_run, True, options)
+                    full = run_2d(cache, name, changes, n, 0.005, other, t_run, True, options)
+                    if half is not None and full is not None:
+                        h_pair = other
+                        break
+                    half = None
+            if half is not None and full is not None:
+                t_full = full.time.values
+                common = np.intersect1d(half.time.values, t_full[(t_full >= 0.05 * T) & (t_full <= 0.8 * T + 1e-9)])
                 a_half = half.border_mode_amplitude.sel(mode=n).sel(time=common).values * 2.0
-                a_full = ds.border_mode_amplitude.sel(mode=n).sel(time=common).values
+                a_full = full.border_mode_amplitude.sel(mode=n).sel(time=common).values
                 row["eps_linearity"] = float(np.max(np.abs(a_half / a_full - 1.0)))
+                row["eps_linearity_h_um"] = h_pair
+                row["eps_linearity_to_fraction"] = float(common[-1] / T)
             rows.append(row)
             print(json.dumps(row), flush=True)
     return rows
