@@ -3,6 +3,7 @@
     python benchmarks/space_control.py run --points 2000 --workers 2 --out space_control.jsonl
     python benchmarks/space_control.py report space_control.jsonl
     python benchmarks/space_control.py cost --points 200 --repeats 1   # CPU-time ratio in one process
+    python benchmarks/space_control.py cost --points 200 --repeats 1 --ab   # and the code before acc17d's stepping
     python benchmarks/space_control.py eulerian --points 30 --reference reference.jsonl
 
 ``run`` draws points from the fiber grid (control and treated gamma ranges together) and
@@ -179,11 +180,11 @@ def run_ladder(n_points: int, workers: int, out: Path, seed: int) -> None:
             stream.flush()
 
 
-def _probed(run, params, options: dict) -> dict:
-    """R on the TIMES grid of a fixed mesh, recorded by probes (no frames): the accepted run's R(t)."""
+def _probed(run, params, options: dict, frames=()) -> dict:
+    """R on the TIMES grid of a fixed mesh, recorded by probes (no frames but ``frames``): the accepted run's R(t)."""
     seen: list[tuple[float, float]] = []
     raw, failure, _ = _timed(
-        run, params, T_END, output_times=[], probe_times=TIMES, progress=lambda t, R: seen.append((t, R)), **options
+        run, params, T_END, output_times=frames, probe_times=TIMES, progress=lambda t, R: seen.append((t, R)), **options
     )
     if raw is None:
         return dict(failure=failure)
@@ -196,15 +197,19 @@ def _probed(run, params, options: dict) -> dict:
 def evaluate_cached(job: tuple[int, dict]) -> dict:
     """Today's mesh and the controlled run (the fast path, CPU-timed) at one point whose references are cached.
 
-    R(t) of both on the TIMES grid comes from a rerun of their mesh with probes at TIMES: the
-    controlled runs stop at those times too (its probe grid), so this is the accepted run's R(t).
+    R(t) of both on the TIMES grid comes from a rerun of their mesh with probes at TIMES (dense output:
+    they do not change the steps); the controlled one with the controller's 4 h frames and time stepping
+    (``adaptivity.level_stepping``), so that it is the accepted run itself.
     """
     import woundflow as wf
+    from woundflow.solvers import adaptivity
     from woundflow.solvers.lagrangian import run
 
     index, cached = job
     params = wf.Params(**cached["params"])
-    record: dict = dict(index=index, params=cached["params"], reference=cached["reference"], ref768=cached["ref768"])
+    record: dict = dict(index=index, params=cached["params"], reference=cached["reference"])
+    if "ref768" in cached:  # the out-of-sample references have it at every third point only
+        record["ref768"] = cached["ref768"]
     _timed(run, params, 1.0, output_times=[], n_cells=8)  # the first run of a point is slower: not timed
     for name in ("today", "controlled") if index % 2 else ("controlled", "today"):
         start = time.process_time()
@@ -215,7 +220,10 @@ def evaluate_cached(job: tuple[int, dict]) -> dict:
         elif name == "today":
             record[name] = _probed(run, params, TODAY)
         else:
-            record[name] = _probed(run, params, dict(n_cells=int(raw.X.size - 1), grading=64.0))
+            # the accepted level exactly (bit for bit): its mesh, the controlled runs' time stepping and 4 h frames
+            mesh = dict(n_cells=int(raw.X.size - 1), grading=adaptivity.ADAPTIVE_GRADING)
+            frames = np.arange(0.0, T_END + 1e-9, adaptivity.FRAME_INTERVAL)
+            record[name] = _probed(run, params, {**mesh, **adaptivity.level_stepping(params)}, frames)
             record[name]["estimate"] = raw.spatial_error_estimate
             record[name]["fast_closure"] = raw.closure_time
     return record
@@ -371,10 +379,13 @@ def report(path: Path) -> None:
     )
 
 
-def cost(n_points: int, seed: int, repeats: int, front_resolution: float | None = None) -> None:
+def cost(n_points: int, seed: int, repeats: int, front_resolution: float | None = None, ab: bool = False) -> None:
     """Mean CPU time (process time, robust to other load) of today's mesh and the controlled run, one process.
 
     ``front_resolution``: another threshold of the front resolution test (``inf``: without it).
+    ``ab``: also the controlled run with the fixed mesh's time stepping (``adaptivity.level_stepping``
+    without its changes: Newton tolerance 1e-9 um, steps of at most 0.5 h; the code before helper
+    acc17d), interleaved in the same process.
     """
     import woundflow as wf
     from woundflow.solvers import adaptivity
@@ -386,21 +397,31 @@ def cost(n_points: int, seed: int, repeats: int, front_resolution: float | None 
 
     _warm_up()
     print(f"load average {os.getloadavg()}")
-    totals = {"today": 0.0, "controlled": 0.0}
+    names = ["today", "controlled"] + (["fixed stepping"] if ab else [])
+    totals = dict.fromkeys(names, 0.0)
+    stepping = adaptivity.NEWTON_TOL, adaptivity.STEP_MAX
     for index, point in enumerate(draw_points(n_points, seed)):
         params = wf.Params(**point)
         run(params, 1.0, output_times=[], n_cells=8)  # the first run of a point is slower: not timed
         for _ in range(repeats):
-            for name in ("today", "controlled") if index % 2 else ("controlled", "today"):
+            first = index % len(names)
+            for name in names[first:] + names[:first]:  # rotated, so that none gains from its place
+                adaptivity.NEWTON_TOL, adaptivity.STEP_MAX = (1e-9, 0.5) if name == "fixed stepping" else stepping
                 start = time.process_time()
                 _timed(run, params, T_END, output_times=[], **(TODAY if name == "today" else {}))
                 totals[name] += time.process_time() - start
+    adaptivity.NEWTON_TOL, adaptivity.STEP_MAX = stepping
     n = n_points * repeats
     print(f"load average {os.getloadavg()}")
     print(
         f"{n_points} points x {repeats}: mean CPU time today's fixed mesh {totals['today'] / n * 1e3:.1f} ms, "
         f"controlled {totals['controlled'] / n * 1e3:.1f} ms, ratio {totals['controlled'] / totals['today']:.2f}"
     )
+    if ab:
+        print(
+            f"controlled with the fixed mesh's time stepping (the code before acc17d) "
+            f"{totals['fixed stepping'] / n * 1e3:.1f} ms, ratio {totals['fixed stepping'] / totals['today']:.2f}"
+        )
 
 
 def eulerian(n_points: int, reference: Path, seed: int) -> None:
@@ -455,6 +476,7 @@ def main() -> None:
     cost_parser.add_argument("--repeats", type=int, default=2)
     cost_parser.add_argument("--seed", type=int, default=17)
     cost_parser.add_argument("--front-resolution", type=float, default=None, help="inf: without the front test")
+    cost_parser.add_argument("--ab", action="store_true", help="also the controlled run with the fixed mesh's stepping")
     eulerian_parser = sub.add_parser("eulerian")
     eulerian_parser.add_argument("--points", type=int, default=30)
     eulerian_parser.add_argument("--reference", type=Path, required=True)
@@ -486,7 +508,7 @@ def main() -> None:
     elif args.command == "reference":
         run_references(args.points, args.workers, args.out, args.seed)
     elif args.command == "cost":
-        cost(args.points, args.seed, args.repeats, args.front_resolution)
+        cost(args.points, args.seed, args.repeats, args.front_resolution, args.ab)
     elif args.command == "eulerian":
         eulerian(args.points, args.reference, args.seed)
     else:
