@@ -264,10 +264,115 @@ def fit(
     check_fit_inputs(observations, points, thickness, n_cells, tol, check_data, space_tol)
     free = [n for n, values in axes.items() if len(values) > 1]
     bounds = {n: (float(min(axes[n])), float(max(axes[n]))) for n in free}
-    refined_best: dict[str, Any]
-    starts: list[dict[str, Any]] = []
     uncertainty: dict[str, Any] | None = None
-    # one executor (its worker processes) for the grid search and the refinement's starts
+    grid, log, grid_best, refined_best, starts = _search_and_refine(
+        points,
+        axes,
+        base,
+        name,
+        out_dir,
+        objective,
+        observations,
+        free,
+        bounds,
+        refine=refine,
+        exhaustive=exhaustive,
+        top_k=top_k,
+        n_starts=n_starts,
+        max_nfev=max_nfev,
+        check_data=check_data,
+        sweep_options=sweep_options,
+    )
+    if refine and free:
+        uncertainty = _uncertainty(objective, refined_best, free, bounds)
+    likelihood = GaussianLikelihood(objective, weights, sigma)
+    statistics, profiles = _likelihood_summary(
+        likelihood, refined_best["params"], free, bounds, refine, profile, level, sweep_options
+    )
+    summary = _summary(
+        name, base, observations, after_closure, free, bounds, grid, log, grid_best, refined_best, starts
+    )
+    summary.update(
+        uncertainty=uncertainty,
+        likelihood=statistics,
+        intervals=None if profiles is None else profiles.intervals,
+    )
+    if profiles is not None:
+        profiles.table.to_csv(out_dir / "profiles.csv", index=False)
+    (out_dir / "fit.json").write_text(json.dumps(summary, indent=2, allow_nan=True))
+    if figures:
+        _draw_figures(
+            objective,
+            Params(**refined_best["params"]),
+            grid,
+            free,
+            out_dir,
+            name,
+            profiles,
+            (uncertainty or {}).get("standard_errors"),
+        )
+    return FitResult(grid_best, refined_best, grid, summary, out_dir, profiles)
+
+
+def _summary(
+    name: str | None,
+    base: Params,
+    observations: LayerObservations,
+    after_closure: str,
+    free: list[str],
+    bounds: dict[str, tuple[float, float]],
+    grid: pd.DataFrame,
+    log: dict[str, Any],
+    grid_best: dict[str, Any],
+    refined_best: dict[str, Any],
+    starts: list[dict[str, Any]],
+) -> dict[str, Any]:
+    """The search's part of ``fit.json`` (:func:`fit` adds the uncertainty, likelihood and intervals)."""
+    n_obs = len(observations)
+    return {
+        "model": name,
+        "grid_best": grid_best,
+        "refined_best": refined_best,
+        # what `woundflow simulate --from-fit` needs to run the best fit: the fixed values too
+        "base_parameters": base.model_dump(),
+        "free_parameters": free,
+        "bounds": bounds,
+        "n_observations": n_obs,
+        "n_grid_points": len(grid),
+        "n_failed": log["n_failed"],
+        "search": log,
+        "information_criteria": information_criteria(refined_best["error"], n_obs, len(free)),
+        "after_closure": after_closure,
+        "data": observations.source,
+        "refinement_starts": starts,
+    }
+
+
+def _search_and_refine(
+    points: list[dict[str, float]],
+    axes: Mapping[str, Sequence[float]],
+    base: Params,
+    name: str | None,
+    out_dir: Path,
+    objective: LayerObjective,
+    observations: LayerObservations,
+    free: list[str],
+    bounds: dict[str, tuple[float, float]],
+    *,
+    refine: bool,
+    exhaustive: bool,
+    top_k: int,
+    n_starts: int,
+    max_nfev: int,
+    check_data: bool,
+    sweep_options: dict[str, Any],
+) -> tuple[pd.DataFrame, dict[str, Any], dict[str, Any], dict[str, Any], list[dict[str, Any]]]:
+    """The grid search and the refinement's starts of :func:`fit`, on one executor (its worker processes).
+
+    Returns:
+        The grid table, the search log, the grid's best entry, the refined best entry and the starts.
+    """
+    starts: list[dict[str, Any]] = []
     owned = sweep_options.get("executor") is None
     if owned:
         options = {k: sweep_options.get(k) for k in ("workers", "scheduler", "client")}
@@ -287,48 +392,7 @@ def fit(
     finally:
         if owned:
             sweep_options.pop("executor").close()
-    if refine and free:
-        uncertainty = _uncertainty(objective, refined_best, free, bounds)
-    n_obs = len(observations)
-    likelihood = GaussianLikelihood(objective, weights, sigma)
-    statistics, profiles = _likelihood_summary(
-        likelihood, refined_best["params"], free, bounds, refine, profile, level, sweep_options
-    )
-    summary = {
-        "model": name,
-        "grid_best": grid_best,
-        "refined_best": refined_best,
-        # what `woundflow simulate --from-fit` needs to run the best fit: the fixed values too
-        "base_parameters": base.model_dump(),
-        "free_parameters": free,
-        "bounds": bounds,
-        "n_observations": n_obs,
-        "n_grid_points": len(grid),
-        "n_failed": log["n_failed"],
-        "search": log,
-        "information_criteria": information_criteria(refined_best["error"], n_obs, len(free)),
-        "after_closure": after_closure,
-        "data": observations.source,
-        "refinement_starts": starts,
-        "uncertainty": uncertainty,
-        "likelihood": statistics,
-        "intervals": None if profiles is None else profiles.intervals,
-    }
-    if profiles is not None:
-        profiles.table.to_csv(out_dir / "profiles.csv", index=False)
-    (out_dir / "fit.json").write_text(json.dumps(summary, indent=2, allow_nan=True))
-    if figures:
-        _draw_figures(
-            objective,
-            Params(**refined_best["params"]),
-            grid,
-            free,
-            out_dir,
-            name,
-            profiles,
-            (uncertainty or {}).get("standard_errors"),
-        )
-    return FitResult(grid_best, refined_best, grid, summary, out_dir, profiles)
+    return grid, log, grid_best, refined_best, starts
 
 
 def _refine_starts(
