@@ -66,22 +66,45 @@ from woundflow.explorer.page import _LAYER_PALETTE, DEBOUNCE_MS, SETTLE_MS, Expl
 from woundflow.fitting import LayerObjective, LayerObservations, synthesize
 
 
+class _GCClock:
+    """Total time (ms) the interpreter has spent in garbage collections since :meth:`install`."""
+
+    total = 0.0
+    _started = 0.0
+
+    @classmethod
+    def install(cls) -> None:
+        import gc
+
+        if cls._callback not in gc.callbacks:
+            gc.callbacks.append(cls._callback)
+
+    @classmethod
+    def _callback(cls, phase: str, info: dict) -> None:
+        if phase == "start":
+            cls._started = time.perf_counter()
+        else:
+            cls.total += 1000 * (time.perf_counter() - cls._started)
+
+
 class _Timed:
     """Records, on the epoch clock the page's ``performance.timeOrigin + now()`` also keeps (ms),
-    when the server heard of each change and when each live redraw callback started and ended."""
+    when the server heard of each change and when each live redraw callback started and ended,
+    with its compute (``run.seconds``) and the garbage collections within it (any thread's)."""
 
     changes: list[float]
-    fires: list[tuple[float, float, float]]
+    fires: list[tuple[float, float, float, float]]
 
     def _changed(self, attr, old, new) -> None:
         self.changes.append(1000 * time.time())
         super()._changed(attr, old, new)  # type: ignore[misc]
 
     def _fire(self) -> None:
-        started = 1000 * time.time()
+        _GCClock.install()
+        started, collected = 1000 * time.time(), _GCClock.total
         super()._fire()  # type: ignore[misc]
         run = self.run  # type: ignore[attr-defined]
-        self.fires.append((started, 1000 * time.time(), 1000 * run.seconds))
+        self.fires.append((started, 1000 * time.time(), 1000 * run.seconds, _GCClock.total - collected))
 
 
 #: The commit whose page is the "before" path: main before the one-message redraw (page.py
@@ -450,7 +473,7 @@ def end_to_end(presses: int, chromium: str, observations_path, page_class) -> di
     page_module.ExplorerPage = page_class  # what Explorer.modify_doc builds
     server = wf.explore("control-fiber", data=observations_path).start_in_background()
     live, shown, converged, overlapped, frames, received = [], [], [], [], [], []
-    heard, waited, callback, computed, delivered = [], [], [], [], []
+    heard, waited, callback, computed, collected, delivered = [], [], [], [], [], []
     try:
         with sync_playwright() as playwright:
             browser = playwright.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
@@ -479,6 +502,7 @@ def end_to_end(presses: int, chromium: str, observations_path, page_class) -> di
                 waited.append(fire[0] - change)
                 callback.append(fire[1] - fire[0])
                 computed.append(fire[2])
+                collected.append(fire[3])
                 delivered.append(status - fire[1])
                 messages = [e for e in ev if e[1] == "recv" and key < e[0] <= status]
                 frames.append(len(messages))
@@ -504,6 +528,7 @@ def end_to_end(presses: int, chromium: str, observations_path, page_class) -> di
         waited=np.array(waited),
         callback=np.array(callback),
         computed=np.array(computed),
+        collected=np.array(collected),
         delivered=np.array(delivered),
     )
 
@@ -551,13 +576,14 @@ def _report(path: str, r: dict[str, np.ndarray]) -> None:
         ("debounce", r["waited"]),
         ("redraw callback", r["callback"]),
         ("of which compute", r["computed"]),
+        ("of which GC", r["collected"]),
         ("to the browser + applied", r["delivered"]),
         ("to painted", live - r["shown"]),
     )
     print("       split, median/max (ms): " + "; ".join(f"{name} {_cell(ms)}" for name, ms in parts))
     print(
         "       pressed during a controlled run, split: "
-        + "; ".join(f"{name} {_cell(ms[during])}" for name, ms in parts[:5])
+        + "; ".join(f"{name} {_cell(ms[during])}" for name, ms in parts[:6])
         + f"; to painted {_cell((live - r['shown'])[during])}"
     )
     print(
@@ -602,7 +628,8 @@ def main() -> None:
         if runs is not None and not runs.wait_ready(300):
             raise RuntimeError("the explorer's controlled-run process did not start")
         print(
-            f"\nend to end in Chromium, {args.presses} key presses on beta (debounce {DEBOUNCE_MS} ms included), "
+            f"\nend to end in Chromium, {args.presses} key presses on beta per block "
+            f"(the debounce included: {DEBOUNCE_MS} ms on this page), "
             f"live redraw on {model.INTERACTIVE_CELLS} cells:"
         )
         results: dict[str, dict[str, np.ndarray]] = {}

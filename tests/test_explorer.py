@@ -143,8 +143,7 @@ def test_page_redraws_and_downloads_without_a_browser(data_file, tmp_path):
     expected = wf.simulate(wf.preset("control-fiber", beta=0.02, gamma=0.018), 48.0, dt_output=model.DT_OUTPUT)
     assert run.closure_time == expected.attrs["closure_time"]
     assert f"{expected.attrs['closure_time']:.2f}</span> h" in page.status.text
-    assert [k for k in page.r_source.data if k.startswith("v")] == [f"v{k}" for k in range(1, 11)]
-    assert len(page.data_source.data["time"]) > 0
+    assert len(page.layer_source.data["xs"]) == 10 and len(page.data_source.data["time"]) > 0
     assert page.closure_span.location == run.closure_time and page.onset_span.location == run.onset_time
     contents = {}
     for kind in ("toml", "png", "nc"):
@@ -209,11 +208,12 @@ def test_a_live_redraw_updates_the_plots_in_place_and_sends_only_what_changed(da
     # the same renderers and sources, new data in them; the layer data (unchanged) are not resent
     after = {id(r) for fig in (page.fig_r, page.fig_layers, page.fig_map, page.fig_sub) for r in fig.renderers}
     assert after == renderers and page.data_source not in {e.model for e in events}
-    assert {page.r_source, page.map_source, page.sub_source} <= {e.model for e in events}
-    # what is drawn against time (R and the 10 layers) is one source change; float32 arrays (binary)
-    assert sum(e.model is page.r_source for e in events) == 1
-    assert all(np.asarray(v).dtype == np.float32 for v in page.r_source.data.values())
-    assert np.array_equal(page.r_source.data["v3"], page.run.layer_velocity[2].astype(np.float32))
+    assert {page.r_source, page.layer_source, page.map_source, page.sub_source} <= {e.model for e in events}
+    # one change per source, of float32 arrays (binary buffers, half the bytes of float64)
+    assert all(sum(e.model is s for e in events) == 1 for s in (page.r_source, page.layer_source, page.sub_source))
+    for values in (*page.r_source.data.values(), *page.layer_source.data["ys"], *page.sub_source.data.values()):
+        assert values.dtype == np.float32
+    assert np.array_equal(page.layer_source.data["ys"][2], page.run.layer_velocity[2].astype(np.float32))
     assert np.array_equal(page.r_source.data["R"], page.run.ds["R"].values.astype(np.float32))
     # nothing that makes BokehJS lay out the plots again: no title, no slider range
     assert not [c for c in changed if c[0] in ("Title", "Slider")], changed
@@ -225,7 +225,7 @@ def test_a_live_redraw_updates_the_plots_in_place_and_sends_only_what_changed(da
     assert first_data > next(i for i, e in enumerate(events) if getattr(e, "attr", None) == "hold_render")
     last_data = max(i for i, e in enumerate(events) if e.model in (page.r_source, page.map_source, page.sub_source))
     assert last_data < next(i for i, e in enumerate(events) if getattr(e, "attr", None) == "hold_render" and not e.new)
-    assert len(page.r_source.data["v1"]) == page.run.ds.sizes["time"]  # frames every LIVE_DT_OUTPUT h
+    assert len(page.layer_source.data["xs"][0]) == page.run.ds.sizes["time"]  # frames every LIVE_DT_OUTPUT h
     assert page.run.ds.sizes["time"] == pytest.approx(page.run.closure_time / model.LIVE_DT_OUTPUT, abs=2)
     # a new data file is sent once
     page.observations = LayerObservations.read(data_file)
@@ -277,11 +277,11 @@ def test_a_served_redraw_reaches_the_browser_as_one_message(data_file, monkeypat
     redraw = [m for m in sent if m.msgtype == "PATCH-DOC"]
     assert len(redraw) == 2  # the slider's own change, then the whole redraw
     assert len(redraw[1].content["events"]) == len(events) - 1 > 10
-    # a map, 12 columns against time, 5 sub-flow columns: binary buffers, not JSON lists
-    assert len(redraw[1].buffers) == 1 + 12 + 5
+    # binary buffers, not JSON lists: the map, time and R, 10 x (time, layer velocity), 5 sub-flows
+    assert len(redraw[1].buffers) == 1 + 2 + 20 + 5
     for message in redraw:
         message.apply_to_document(browser)
-    for source in (page.r_source, page.sub_source):
+    for source in (page.r_source, page.sub_source, page.map_source):
         for column, values in source.data.items():
             assert np.array_equal(browser.get_model_by_id(source.id).data[column], values)
     assert browser.get_model_by_id(page.status.id).text == page.status.text
@@ -299,6 +299,22 @@ def test_a_served_redraw_reaches_the_browser_as_one_message(data_file, monkeypat
 
 async def _current_loop(io_loop_class):
     return io_loop_class.current()
+
+
+def test_freeze_heap_puts_the_survivors_out_of_the_collectors_way():
+    import gc
+
+    from woundflow.explorer.page import freeze_heap
+
+    kept = [[i] for i in range(30_000)]  # tracked containers that outlive the collections
+    gc.collect()  # now in the oldest generation
+    assert freeze_heap(above=len(gc.get_objects(generation=2)) + 1) is False  # not grown enough: nothing
+    frozen = gc.get_freeze_count()
+    try:
+        assert freeze_heap(above=20_000) is True
+        assert gc.get_freeze_count() >= frozen + len(kept) and len(gc.get_objects(generation=2)) == 0
+    finally:
+        gc.unfreeze()  # back in the oldest generation: this test process collects as before
 
 
 def test_the_map_is_coloured_as_bokehjs_colours_it():

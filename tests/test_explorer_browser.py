@@ -7,6 +7,7 @@ The server is ``wf.explore(...)`` on 127.0.0.1 and a free port. Every request th
 
 from __future__ import annotations
 
+import gc
 import os
 import re
 import shutil
@@ -212,6 +213,8 @@ def test_a_press_during_a_controlled_run_redraws_and_ends_with_the_controlled_ru
     assert (round(beta + 0.001, 12), False) not in drawn  # the killed run never reached the page
     assert (round(beta + 0.002, 12), True) in drawn  # the live redraw of the press came first
     assert drawn[-1] == (round(beta + 0.002, 12), False)
+    # a served page freezes the server's heap (at start and at rest): no full collection walks it
+    assert session.freeze_heap and gc.get_freeze_count() > 10_000
     ds = wf.simulate(wf.Params(**_shown_params(page)), 48.0, dt_output=DT_OUTPUT)
     assert _resolution(page) == f"converged within space_tol = {ds.attrs['space_tol']:g} ({ds.attrs['n_cells']} cells)"
     assert page.locator(".wf-closure").inner_text() == f"{ds.attrs['closure_time']:.2f}"

@@ -104,6 +104,8 @@ class Explorer:
         self.observations = LayerObservations.read(data, condition) if data is not None else None
         #: The most recent pages (sessions), newest last: for inspection from a notebook or a test.
         self.pages: deque = deque(maxlen=8)
+        #: True once :meth:`server` made the server: its pages freeze the heap at rest.
+        self.served = False
 
     def modify_doc(self, doc) -> None:
         """Build a page on a Bokeh Document (the Bokeh ``FunctionHandler`` entry point)."""
@@ -120,7 +122,9 @@ class Explorer:
             preset_name, overrides, t_end, problem = self.preset, {}, None, f"ParameterError in the URL: {exc}"
         settle = SETTLE_MS if self.settle_ms is None else self.settle_ms
         t_end = self.t_end if t_end is None else t_end
-        page = ExplorerPage(doc, preset_name, self.observations, overrides, t_end, settle_ms=settle)
+        page = ExplorerPage(
+            doc, preset_name, self.observations, overrides, t_end, settle_ms=settle, freeze_heap=self.served
+        )
         if problem:
             page._show_message(problem)
         self.pages.append(page)
@@ -138,8 +142,11 @@ class Explorer:
         from bokeh.server.server import Server
 
         from woundflow.explorer import worker
+        from woundflow.explorer.page import freeze_heap
 
         worker.shared()  # the controlled runs' zygote warms up (seconds) while the browser opens the page
+        self.served = True
+        freeze_heap()  # the imports' objects: no later collection walks them (inside a redraw)
         origins = [f"{address}:{port}", f"localhost:{port}", f"127.0.0.1:{port}"]
         return Server({"/": self.application}, port=port, address=address, allow_websocket_origin=origins, num_procs=1)
 

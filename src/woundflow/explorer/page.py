@@ -36,12 +36,19 @@ from woundflow.explorer import model, view2d
 from woundflow.explorer import worker as _worker
 from woundflow.explorer.model import SLIDERS, ExplorerRun, SliderSpec
 
-__all__ = ["ExplorerPage", "View2D", "DEBOUNCE_MS", "SETTLE_MS", "TITLE", "one_message"]
+__all__ = ["ExplorerPage", "View2D", "DEBOUNCE_MS", "SETTLE_MS", "TITLE", "FREEZE_ABOVE", "freeze_heap", "one_message"]
 
-#: Delay between a widget change and the live redraw it triggers (ms).
-DEBOUNCE_MS = 60
+#: Delay between a widget change and the live redraw it triggers (ms). Changes made together
+#: (a reset moves every slider in one callback) and those arriving while a redraw computes
+#: (the event loop is busy) join one redraw whatever its length; it was 60 ms until 17 Dec 2026,
+#: 30 ms of every press's latency (benchmarks/bench_explorer.py).
+DEBOUNCE_MS = 30
 #: Rest after a live redraw before the controlled run starts (ms).
 SETTLE_MS = 250
+#: Objects in the garbage collector's oldest generation above which a served page at rest
+#: freezes the heap (:func:`freeze_heap`): a full collection walks every one of them (0.7 to
+#: 1 s for the server's ~300 000 at load 14, inside whichever redraw set it off).
+FREEZE_ABOVE = 20_000
 #: Page title and header.
 TITLE = "woundflow explorer"
 #: Radii of the areal-rate map's image (columns): about the width of its plot in pixels.
@@ -99,14 +106,6 @@ def _diverging_palette(n: int = 256) -> list[str]:
     from matplotlib.colors import to_hex
 
     return [to_hex(c) for c in matplotlib.colormaps["RdBu_r"](np.linspace(0.0, 1.0, n))]
-
-
-#: The paper's layers drawn (1 to 10, innermost first) and their columns in the run source.
-_LAYERS = range(1, len(_LAYER_PALETTE) + 1)
-
-
-def _layer_column(k: int) -> str:
-    return f"v{k}"
 
 
 def _rgba_table(palette) -> np.ndarray:
@@ -210,6 +209,33 @@ def one_message(doc) -> Iterator[None]:
                 session._pending_writes.append(connection._socket.send_message(message))
 
 
+def freeze_heap(above: int = 0) -> bool:
+    """Collect the process's garbage, then put every surviving object out of the collector's way.
+
+    Python's full collection walks every object the collector tracks: in the explorer's server
+    (Bokeh, tornado, numba's compiled kernels, xarray, the pages) about 300 000, 0.7 to 1 s at
+    load 14, and it runs whenever allocations set it off, i.e. mostly inside a live redraw.
+    ``gc.freeze()`` moves the long-lived objects into a generation that no collection walks
+    (they are still freed by reference counting), so later collections walk only what was made
+    since. Done once when a server starts (:meth:`woundflow.explorer.Explorer.server`) and
+    again when a page is at rest and the collector's oldest generation has grown past ``above``
+    objects (the kernels compiled by the first runs, new pages). The cost: should objects
+    frozen here later become unreachable reference cycles, no collection frees them (reference
+    counting still frees the rest); the heap is frozen again only once it has grown by ``above``.
+
+    Returns:
+        True when it collected and froze; False when the oldest generation held ``above``
+        objects or fewer.
+    """
+    import gc
+
+    if above > 0 and len(gc.get_objects(generation=2)) <= above:
+        return False
+    gc.collect()
+    gc.freeze()
+    return True
+
+
 class ExplorerPage:
     """One browser session's page (built on a Bokeh Document).
 
@@ -225,6 +251,11 @@ class ExplorerPage:
         controlled_in: Where a background controlled run computes: ``"process"`` (a fork of
             :func:`woundflow.explorer.worker.shared`'s zygote, killed by a newer change; a
             thread where forking is not available) or ``"thread"``.
+        freeze_heap: Once a controlled run is drawn (the page at rest), collect the process's
+            garbage and freeze what survives (:func:`freeze_heap`) when the collector's oldest
+            generation has grown past :data:`FREEZE_ABOVE` objects. A served page (``woundflow
+            explore``, :meth:`~woundflow.explorer.Explorer.server`) does; a notebook's does not
+            (it would freeze the kernel's other objects too).
     """
 
     def __init__(
@@ -237,6 +268,7 @@ class ExplorerPage:
         settle_ms: float = SETTLE_MS,
         threaded: bool = True,
         controlled_in: str = "process",
+        freeze_heap: bool = False,
     ) -> None:
         self.doc = doc
         self.preset_name = preset_name
@@ -248,6 +280,7 @@ class ExplorerPage:
         if controlled_in not in ("process", "thread"):
             raise ParameterError(f"controlled_in must be 'process' or 'thread', got {controlled_in!r}")
         self.controlled_in = controlled_in
+        self.freeze_heap = freeze_heap
         #: The forked controlled run under way (its zygote and job number), or None.
         self._job: tuple[_worker.ControlledRuns, int] | None = None
         #: Counts parameter changes; a controlled run computed for an older count is dropped.
@@ -340,10 +373,7 @@ class ExplorerPage:
         from bokeh.plotting import figure
 
         size = dict(width=470, height=300, tools="pan,wheel_zoom,box_zoom,reset,save")
-        #: One source for everything drawn against the output times: R(t) (here and on the map)
-        #: and the layer velocities ``v1`` ... ``v10``, float32: one data change per redraw, one
-        #: binary buffer per column (see _draw_sources).
-        self.r_source = ColumnDataSource(data=dict(time=[], R=[], **{_layer_column(k): [] for k in _LAYERS}))
+        self.r_source = ColumnDataSource(data=dict(time=[], R=[]))
         self.fig_r = figure(title="gap radius R(t)", x_axis_label="time (h)", y_axis_label="R (μm)", **size)
         self.fig_r.line("time", "R", source=self.r_source, line_width=2, color="black")
         self.closure_span = Span(dimension="height", line_color="firebrick", line_width=2, visible=False)
@@ -378,6 +408,7 @@ class ExplorerPage:
         for item in (self.closure_span, self.onset_span, self.closure_label, self.onset_label, self.resolution_label):
             self.fig_r.add_layout(item)
 
+        self.layer_source = ColumnDataSource(data=dict(xs=[], ys=[], color=[], layer=[]))
         self.data_source = ColumnDataSource(data=dict(time=[], velocity=[], color=[], layer=[]))
         self.fig_layers = figure(
             title="layer velocities (lines: model, circles: data)",
@@ -385,10 +416,8 @@ class ExplorerPage:
             y_axis_label="inward velocity (μm/h)",
             **size,
         )
-        for k in _LAYERS:  # ten lines on the shared time column (a multi_line sends every x again)
-            self.fig_layers.line(
-                "time", _layer_column(k), source=self.r_source, color=_LAYER_PALETTE[k - 1], line_width=1.6
-            )
+        # one renderer for the ten lines: BokehJS sets up every renderer's styles on every paint
+        self.fig_layers.multi_line("xs", "ys", color="color", source=self.layer_source, line_width=1.6)
         self.fig_layers.scatter("time", "velocity", color="color", source=self.data_source, size=5, fill_alpha=0.25)
         self.fig_layers.x_range.range_padding = 0.02
 
@@ -505,6 +534,12 @@ class ExplorerPage:
     def _controlled(self, generation: int, run: ExplorerRun) -> None:
         if generation == self.generation:  # else the sliders moved on while it ran
             self._show(run)
+            self._at_rest()
+
+    def _at_rest(self) -> None:
+        """The converged run is drawn: tidy the server's heap now, not during a later redraw."""
+        if self.freeze_heap:  # after this callback has sent the run to the browser
+            self.doc.add_next_tick_callback(lambda: freeze_heap(FREEZE_ABOVE))
 
     def _controlled_or_failed(self, generation: int, run: ExplorerRun | None, error: str | None) -> None:
         if generation != self.generation:
@@ -512,6 +547,7 @@ class ExplorerPage:
         self._job = None
         if run is not None:
             self._show(run)
+            self._at_rest()
         else:
             self._show_message(f"the controlled run failed: {error}")
 
@@ -645,12 +681,16 @@ class ExplorerPage:
         velocity = run.layer_velocity
         assert velocity is not None  # compute samples the layers right after the Dataset
         # float32: half the bytes, and plenty for a curve on the screen
-        self.r_source.data = dict(
-            time=t.astype(np.float32),
-            R=np.asarray(ds["R"].values, dtype=np.float32),
-            **{_layer_column(k): velocity[k - 1].astype(np.float32) for k in _LAYERS},
-        )
+        t32 = t.astype(np.float32)
+        self.r_source.data = dict(time=t32, R=np.asarray(ds["R"].values, dtype=np.float32))
         self._mark_times(run)
+        layers = range(1, velocity.shape[0] + 1)
+        self.layer_source.data = dict(
+            xs=[t32] * velocity.shape[0],  # one array, sent once per line (Bokeh has no sharing)
+            ys=list(velocity.astype(np.float32)),
+            color=[_LAYER_PALETTE[(k - 1) % 10] for k in layers],
+            layer=list(layers),
+        )
         obs = self.observations
         if obs is not self._drawn_observations:  # the data change only with an upload
             self._drawn_observations = obs
