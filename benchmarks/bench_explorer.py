@@ -227,8 +227,12 @@ def legacy_page_class(before):
 def _timed(name: str, base, **fixed):
     """``base`` with the _Timed clock (and fixed keyword arguments, e.g. controlled_in)."""
 
-    def __init__(self, *args, **kwargs) -> None:
-        base.__init__(self, *args, **{**kwargs, **fixed})
+    import inspect
+
+    accepted = inspect.signature(base.__init__).parameters
+
+    def __init__(self, *args, **kwargs) -> None:  # an older page leaves out the arguments it lacks
+        base.__init__(self, *args, **{k: v for k, v in {**kwargs, **fixed}.items() if k in accepted})
 
     return type(name, (_Timed, base), {"changes": [], "fires": [], "__init__": __init__})
 
