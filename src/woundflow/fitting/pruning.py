@@ -44,6 +44,7 @@ uninterrupted one.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import time
@@ -67,7 +68,9 @@ from woundflow.fitting.screening import (
     SCREEN_STEPPING,
     ScreenBound,
     k_h_class,
+    k_h_classes,
     screen_bound_valid,
+    screen_valid_mask,
 )
 from woundflow.params import Params
 from woundflow.sweeps.engine import run_points
@@ -119,8 +122,9 @@ class BoundedLayerError:
         if self.mode == "probe":
             if not screens:
                 return {"screen_error": math.nan}
-            # the first half of the data times: a cheap ranking of candidates for the incumbents
-            bound, _, info = screens[0].screen(p, self._points(p), math.inf, limit=(screens[0].usable + 1) // 2)
+            # every data time the margin covers: a cheap ranking of candidates for the incumbents (over the first
+            # half only, the incumbents' k-th best error was 1.8 times the final one on the paper's fiber grid)
+            bound, _, info = screens[0].screen(p, self._points(p), math.inf)
             return {"screen_error": float(info.get("screen_error", math.nan))}
         if self.mode == "audit":
             return self._audit(params, p, screens)
@@ -156,13 +160,34 @@ class BoundedLayerError:
         objective = self.objective
         if not screen_bound_valid(p, self._points(p), objective.n_cells, objective.tol):
             return None
+        return self._stage(p, cells, k_h_class(p.k_h))
+
+    def _stage(self, p: Params, cells: int, klass: int) -> ScreenBound | None:
+        """The screening bound on ``cells`` cells for fiber class ``klass`` (None if it covers no data time)."""
         bounds = self.__dict__.setdefault("_bounds", {})
-        key = (cells, k_h_class(p.k_h))
+        key = (cells, klass)
         if key not in bounds:
-            bounds[key] = ScreenBound(
-                objective._blocks, self._times(), self._points(p), p.r0, cells, self.safety, key[1]
-            )
+            X_points = self._points(p)
+            shared = (*key, self.safety, float(p.r0), X_points.tobytes(), self._data_digest())
+            if shared not in _STAGES:
+                if len(_STAGES) > 64:
+                    _STAGES.clear()
+                _STAGES[shared] = ScreenBound(
+                    self.objective._blocks, self._times(), X_points, p.r0, cells, self.safety, klass
+                )
+            bounds[key] = _STAGES[shared]
         return bounds[key] if bounds[key].usable else None
+
+    def _data_digest(self) -> str:
+        """A digest of the observations' blocks (times, velocities, layers, weights) the screening uses."""
+        if "_digest" not in self.__dict__:
+            digest = hashlib.sha1(np.ascontiguousarray(self._times(), dtype=float).tobytes())
+            for velocity, layer, scale in self.objective._blocks:
+                for array in (velocity, layer, np.broadcast_to(scale, np.shape(velocity))):
+                    digest.update(np.ascontiguousarray(array, dtype=float).tobytes())
+                digest.update(b"|")
+            self.__dict__["_digest"] = digest.hexdigest()
+        return str(self.__dict__["_digest"])
 
     def _audit(self, params: dict[str, float], p: Params, screens: list[ScreenBound]) -> dict[str, float]:
         """The exact record, plus the largest ratio, over the screening stages and the observations passed, of
@@ -190,16 +215,29 @@ class BoundedLayerError:
         if self.mode != "bound":
             spec.update(
                 mode=self.mode,
+                probe="covered-times",  # a probe's error is over every covered data time (before: the first half)
                 safety=self.safety,
                 stages=list(SCREEN_STAGES),
-                margin=hashlib.sha1(
-                    repr(
-                        [K_H_EDGES, SCREEN_STEPPING, MARGIN_FLOOR, *(DELTA.get(cells) for cells in SCREEN_STAGES)]
-                    ).encode()
-                ).hexdigest()[:12],
+                margin=_margin_digest(),
             )
         return spec
 
+
+@functools.cache
+def _margin_digest() -> str:
+    """A digest of the screening margin (classes, stepping, floor, tables): a round resumes only with the same.
+    Once per process: the tables' repr is large."""
+    tables = [K_H_EDGES, SCREEN_STEPPING, MARGIN_FLOOR, *(DELTA.get(cells) for cells in SCREEN_STAGES)]
+    return hashlib.sha1(repr(tables).encode()).hexdigest()[:12]
+
+
+#: Screening bounds of this process by what they depend on (:meth:`BoundedLayerError._stage`): a screening
+#: round's point function is unpickled afresh with every task, and a bound's margin table takes milliseconds.
+_STAGES: dict[tuple, ScreenBound] = {}
+
+
+#: The parameters a tile may vary over to be screened in compiled batches (:meth:`TileScreen._batched`).
+BATCHED = ("gamma", "beta", "zeta", "eta", "k_h")
 
 #: Grid points per task of a screening round (a *tile*): one record of the sweep engine per tile, not per
 #: point, since most screening runs take less time than the engine's bookkeeping of one record.
@@ -215,8 +253,8 @@ class TileScreen:
     ``NAME.j`` for each parameter that varies over the grid (the others are ``base``'s). Per position
     the outcome is ``bound.j`` (the screening bound, -inf where nothing was claimed), ``used.j`` (data
     times used), ``cells.j`` (the stage that pruned it, 0: not pruned) and ``screened.j`` (hours run on
-    the screening meshes); in ``probe`` mode ``screen_error.j`` (the 32-cell error over the first half of
-    the data times). A point the screening does not prune is run in full by the caller.
+    the screening meshes); in ``probe`` mode ``screen_error.j`` (the 32-cell error over every data
+    time the margin covers). A point the screening does not prune is run in full by the caller.
 
     Attributes:
         objective: The fit's objective.
@@ -237,6 +275,60 @@ class TileScreen:
     names: tuple[str, ...] = ()
 
     def __call__(self, tile: dict[str, float]) -> dict[str, float]:
+        if set(self.names) <= set(BATCHED):
+            try:
+                batched = self._batched(tile)
+            except Exception:  # noqa: BLE001 - e.g. an invalid first point: the per-point path decides
+                batched = None
+            if batched is not None:
+                return batched
+        return self._point_by_point(tile)
+
+    def _batched(self, tile: dict[str, float]) -> dict[str, float] | None:
+        """The tile screened per fiber class and stage in one compiled call each
+        (:meth:`~woundflow.fitting.screening.ScreenBound.screen_many`): the same outcomes as
+        :meth:`_point_by_point`, bit for bit, without a Python loop over the points."""
+        n = int(tile["n"])
+        if n == 0:
+            return {}
+        values = {name: np.array([tile[f"{name}.{j}"] for j in range(n)], dtype=float) for name in self.names}
+        first = Params(**self.base, **{name: float(column[0]) for name, column in values.items()})
+        point = BoundedLayerError(self.objective, self.prune_above, self.grid, "screen", self.safety)
+        X = point._points(first)
+        valid = screen_valid_mask(first, X, self.objective.n_cells, self.objective.tol, values)
+        classes = k_h_classes(values["k_h"] if "k_h" in values else np.full(n, first.k_h))
+        times = self.objective.observations.times
+        probe = self.mode == "probe"
+        error, bound = np.full(n, math.nan), np.full(n, -math.inf)
+        used, cells, screened = np.zeros(n, np.int64), np.zeros(n), np.zeros(n)
+        for klass in np.unique(classes[valid]):
+            active = np.flatnonzero(valid & (classes == klass))
+            stages = [s for c in SCREEN_STAGES if (s := point._stage(first, c, int(klass))) is not None]
+            if probe and stages:
+                part = {name: column[active] for name, column in values.items()}
+                error[active] = stages[0].screen_many(first, X, math.inf, part)[2]
+                continue
+            for screen in stages if math.isfinite(self.prune_above) else []:  # the coarsest first
+                if not active.size:
+                    break
+                part = {name: column[active] for name, column in values.items()}
+                got, k, _ = screen.screen_many(first, X, self.prune_above, part)
+                bound[active], used[active] = got, k
+                screened[active] += np.where(k > 0, times[np.maximum(k, 1) - 1], 0.0)
+                pruned = got > self.prune_above
+                cells[active[pruned]] = screen.cells
+                active = active[~pruned]
+        out: dict[str, float] = {}
+        for j in range(n):
+            if probe:
+                out[f"screen_error.{j}"] = float(error[j])
+            else:
+                out.update({f"bound.{j}": float(bound[j]), f"used.{j}": float(used[j]), f"cells.{j}": float(cells[j]),
+                            f"screened.{j}": float(screened[j])})  # fmt: skip
+        return out
+
+    def _point_by_point(self, tile: dict[str, float]) -> dict[str, float]:
+        """The tile screened one point after the other (any grid)."""
         point = BoundedLayerError(self.objective, self.prune_above, self.grid, "screen", self.safety)
         names = self.names
         times = self.objective.observations.times
@@ -253,8 +345,7 @@ class TileScreen:
             if self.mode == "probe":
                 error = math.nan
                 if screens:
-                    limit = (screens[0].usable + 1) // 2
-                    error = float(screens[0].screen(p, point._points(p), math.inf, limit)[2].get("screen_error", error))
+                    error = float(screens[0].screen(p, point._points(p), math.inf)[2].get("screen_error", error))
                 out[f"screen_error.{j}"] = error
                 continue
             bound, used, cells, screened = -math.inf, 0, 0, 0.0
@@ -658,7 +749,7 @@ class _Search:
 
     def descend(self, max_rounds: int) -> list[int]:
         """Candidates for the incumbents, found on the screening runs alone (cheap, ranked by their error
-        over the first half of the data times): a spread sample, then the grid neighbours of the best k
+        over every data time the margin covers): a spread sample, then the grid neighbours of the best k
         until they have all been probed. Returns the best 2k probed points."""
         probed: dict[int, float] = {}
 
