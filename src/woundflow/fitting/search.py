@@ -413,7 +413,8 @@ def _refine_starts(
     refined_best = dict(grid_best)
     starts = []
     rows = [row for _, row in best.iterrows()]
-    bases = [{**fixed, **{n: float(row[n]) for n in MODEL_PARAMETERS}} for row in rows]
+    # the free values too: a start reads them from its base (a free parameter need not be a model one)
+    bases = [{**fixed, **{n: float(row[n]) for n in dict.fromkeys([*MODEL_PARAMETERS, *free])}} for row in rows]
     task = _RefineStart(objective, tuple(free), dict(bounds), int(max_nfev))
     chunks = [[(str(i), point_base)] for i, point_base in enumerate(bases)]
     records: dict[str, dict[str, Any]] = {}
