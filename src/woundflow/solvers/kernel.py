@@ -200,6 +200,41 @@ def element_fields(r, X, a, b, mu, eta, k_h, tension_only):
     return h, r_mid, dr, inv_g_r, inv_g_th, f_er, f_eth, s_rr, s_tt
 
 
+@_jit
+def element_terms(X_l, X_r, r_l, r_r, a, b, mu, eta, k_h, tension_only):
+    """One element's stresses and its block of the equilibrium Jacobian, d(res_l, res_r)/d(r_l, r_r).
+
+    For an element [X_l, X_r] with nodal radii r_l, r_r and log-stretches a, b (one-point quadrature at the
+    midpoint). One source for :func:`residual_jacobian`'s loop and :func:`velocity`'s split of the element
+    that holds the tension-only kink.
+
+    Returns:
+        (r_mid, dr, s_rr, s_tt, j_ll, j_lr, j_rl, j_rr, f_er, f_eth, and the stress tangent
+        drr_der, drr_deth, dtt_der, dtt_deth).
+    """
+    h = X_r - X_l
+    X_mid = 0.5 * (X_r + X_l)
+    r_mid = 0.5 * (r_r + r_l)
+    dr = r_r - r_l
+    inv_g_r = math.exp(-a)
+    inv_g_th = math.exp(-b)
+    f_er = dr / h * inv_g_r
+    f_eth = r_mid / X_mid * inv_g_th
+    s_rr, s_tt = stresses(f_er, f_eth, mu, eta, k_h, tension_only)
+    drr_der, drr_deth, dtt_der, dtt_deth = stress_tangent(f_er, f_eth, mu, eta, k_h, tension_only)
+    dfer = inv_g_r / h
+    dfeth = 0.5 * inv_g_th / X_mid
+    dsrr_l = -drr_der * dfer + drr_deth * dfeth
+    dsrr_r = drr_der * dfer + drr_deth * dfeth
+    dstt_l = -dtt_der * dfer + dtt_deth * dfeth
+    dstt_r = dtt_der * dfer + dtt_deth * dfeth
+    j_ll = -0.5 * s_rr - r_mid * dsrr_l + 0.5 * dr * dstt_l - 0.5 * s_tt
+    j_lr = -0.5 * s_rr - r_mid * dsrr_r + 0.5 * dr * dstt_r + 0.5 * s_tt
+    j_rl = 0.5 * s_rr + r_mid * dsrr_l + 0.5 * dr * dstt_l - 0.5 * s_tt
+    j_rr = 0.5 * s_rr + r_mid * dsrr_r + 0.5 * dr * dstt_r + 0.5 * s_tt
+    return r_mid, dr, s_rr, s_tt, j_ll, j_lr, j_rl, j_rr, f_er, f_eth, drr_der, drr_deth, dtt_der, dtt_deth
+
+
 def _residual_jacobian_loops(r, X, a, b, mu, eta, k_h, tension_only, border_tension):
     """Nodal residual (free nodes 0..n-1) of the weak equilibrium and its tridiagonal Jacobian.
 
@@ -212,29 +247,15 @@ def _residual_jacobian_loops(r, X, a, b, mu, eta, k_h, tension_only, border_tens
     lower = np.empty(n - 1)
     upper = np.empty(n - 1)
     for e in range(n):
-        h = X[e + 1] - X[e]
-        X_mid = 0.5 * (X[e + 1] + X[e])
-        r_mid = 0.5 * (r[e + 1] + r[e])
-        dr = r[e + 1] - r[e]
-        inv_g_r = math.exp(-a[e])
-        inv_g_th = math.exp(-b[e])
-        f_er = dr / h * inv_g_r
-        f_eth = r_mid / X_mid * inv_g_th
-        s_rr, s_tt = stresses(f_er, f_eth, mu, eta, k_h, tension_only)
-        drr_der, drr_deth, dtt_der, dtt_deth = stress_tangent(f_er, f_eth, mu, eta, k_h, tension_only)
-        dfer = inv_g_r / h
-        dfeth = 0.5 * inv_g_th / X_mid
-        dsrr_l = -drr_der * dfer + drr_deth * dfeth
-        dsrr_r = drr_der * dfer + drr_deth * dfeth
-        dstt_l = -dtt_der * dfer + dtt_deth * dfeth
-        dstt_r = dtt_der * dfer + dtt_deth * dfeth
+        terms = element_terms(X[e], X[e + 1], r[e], r[e + 1], a[e], b[e], mu, eta, k_h, tension_only)
+        r_mid, dr, s_rr, s_tt, j_ll, j_lr, j_rl, j_rr = terms[:8]
         res[e] += -r_mid * s_rr + 0.5 * s_tt * dr
         res[e + 1] += r_mid * s_rr + 0.5 * s_tt * dr
-        diag[e] += -0.5 * s_rr - r_mid * dsrr_l + 0.5 * dr * dstt_l - 0.5 * s_tt
-        diag[e + 1] += 0.5 * s_rr + r_mid * dsrr_r + 0.5 * dr * dstt_r + 0.5 * s_tt
+        diag[e] += j_ll
+        diag[e + 1] += j_rr
         if e < n - 1:
-            upper[e] = -0.5 * s_rr - r_mid * dsrr_r + 0.5 * dr * dstt_r + 0.5 * s_tt
-            lower[e] = 0.5 * s_rr + r_mid * dsrr_l + 0.5 * dr * dstt_l - 0.5 * s_tt
+            upper[e] = j_lr
+            lower[e] = j_rl
     res[0] += border_tension
     return res[:n], lower, diag[:n], upper
 
@@ -334,29 +355,12 @@ def kink_roots(r, X, a, b, k_h):
 def _element_velocity_terms(X_l, X_r, r_l, r_r, a, b, a_dot, b_dot, mu, eta, k_h, tension_only):
     """One element's velocity-problem terms: d(res_l, res_r)/d(r_l, r_r) and d/dt at fixed r.
 
-    The element terms of :func:`residual_jacobian` (``J``: ll, lr, rl, rr) and of :func:`velocity`'s
-    forcing (``F``: l, r), for an element [X_l, X_r] with nodal radii r_l, r_r and log-stretches a, b.
+    The element terms of :func:`residual_jacobian` (``J``: ll, lr, rl, rr; :func:`element_terms`) and of
+    :func:`velocity`'s forcing (``F``: l, r), for an element [X_l, X_r] with nodal radii r_l, r_r and
+    log-stretches a, b.
     """
-    h = X_r - X_l
-    X_mid = 0.5 * (X_r + X_l)
-    r_mid = 0.5 * (r_r + r_l)
-    dr = r_r - r_l
-    inv_g_r = math.exp(-a)
-    inv_g_th = math.exp(-b)
-    f_er = dr / h * inv_g_r
-    f_eth = r_mid / X_mid * inv_g_th
-    s_rr, s_tt = stresses(f_er, f_eth, mu, eta, k_h, tension_only)
-    drr_der, drr_deth, dtt_der, dtt_deth = stress_tangent(f_er, f_eth, mu, eta, k_h, tension_only)
-    dfer = inv_g_r / h
-    dfeth = 0.5 * inv_g_th / X_mid
-    dsrr_l = -drr_der * dfer + drr_deth * dfeth
-    dsrr_r = drr_der * dfer + drr_deth * dfeth
-    dstt_l = -dtt_der * dfer + dtt_deth * dfeth
-    dstt_r = dtt_der * dfer + dtt_deth * dfeth
-    j_ll = -0.5 * s_rr - r_mid * dsrr_l + 0.5 * dr * dstt_l - 0.5 * s_tt
-    j_lr = -0.5 * s_rr - r_mid * dsrr_r + 0.5 * dr * dstt_r + 0.5 * s_tt
-    j_rl = 0.5 * s_rr + r_mid * dsrr_l + 0.5 * dr * dstt_l - 0.5 * s_tt
-    j_rr = 0.5 * s_rr + r_mid * dsrr_r + 0.5 * dr * dstt_r + 0.5 * s_tt
+    terms = element_terms(X_l, X_r, r_l, r_r, a, b, mu, eta, k_h, tension_only)
+    r_mid, dr, _, _, j_ll, j_lr, j_rl, j_rr, f_er, f_eth, drr_der, drr_deth, dtt_der, dtt_deth = terms
     srr_dot = -(drr_der * f_er * a_dot + drr_deth * f_eth * b_dot)
     stt_dot = -(dtt_der * f_er * a_dot + dtt_deth * f_eth * b_dot)
     f_l = -r_mid * srr_dot + 0.5 * dr * stt_dot
