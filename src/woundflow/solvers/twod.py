@@ -211,13 +211,19 @@ def border_speed_modes(problem: fem2d.Problem, state: fem2d.State, n_modes: int 
     normal = np.column_stack([tangent[:, 1], -tangent[:, 0]])  # into the gap for a CCW border... outward of it
     normal /= np.linalg.norm(normal, axis=1)[:, None]
     speed = -np.sum(v * normal, axis=1)  # inward (toward the gap interior) positive
+    return _border_fourier(x, tangent, speed, n_modes)
+
+
+def _border_fourier(x: np.ndarray, tangent: np.ndarray, values: np.ndarray, n_modes: int) -> tuple[float, np.ndarray]:
+    """Arc-length mean of ``values`` on the border nodes ``x`` (``tangent``: next minus previous node) and the
+    amplitudes of its Fourier modes 1..n_modes in the angle about the border nodes' centroid."""
     center = x.mean(axis=0)
     theta = np.arctan2(x[:, 1] - center[1], x[:, 0] - center[0])
     weights = np.linalg.norm(tangent, axis=1) / 2
     total = weights.sum()
-    mean = float(np.sum(weights * speed) / total)
+    mean = float(np.sum(weights * values) / total)
     n = np.arange(1, n_modes + 1)[:, None]
-    coeff = 2 * np.sum(weights * (speed - mean) * np.exp(-1j * n * theta), axis=1) / total
+    coeff = 2 * np.sum(weights * (values - mean) * np.exp(-1j * n * theta), axis=1) / total
     return mean, np.abs(coeff)
 
 
@@ -254,13 +260,7 @@ def border_radius_modes(problem: fem2d.Problem, state: fem2d.State, n_modes: int
     x = state.x[problem.border]
     tangent = np.roll(x, -1, axis=0) - np.roll(x, 1, axis=0)
     offset = x - x.mean(axis=0)
-    radius = np.hypot(offset[:, 0], offset[:, 1])
-    theta = np.arctan2(offset[:, 1], offset[:, 0])
-    weights = np.linalg.norm(tangent, axis=1) / 2
-    total = weights.sum()
-    mean = float(np.sum(weights * radius) / total)
-    n = np.arange(1, n_modes + 1)[:, None]
-    return mean, np.abs(2 * np.sum(weights * (radius - mean) * np.exp(-1j * n * theta), axis=1) / total)
+    return _border_fourier(x, tangent, np.hypot(offset[:, 0], offset[:, 1]), n_modes)
 
 
 def _check_state(
