@@ -175,7 +175,8 @@ def equilibrium_residual(
 
     Entry 0 is sigma_rr extrapolated to the front minus tau / R (`eq:bc`, must be 0); entries
     1..N-1 are d(r sigma_rr)/dr - sigma_thth at the interior nodes (flux form of the
-    equilibrium line of `eq:radial_system`).
+    equilibrium line of `eq:radial_system`); with tension-only fibers the row whose cells straddle the
+    kink takes the hoop mean over its two parts (:func:`.eulerian_kernel.kink_hoop_rows`).
 
     Args:
         params: Model parameters.
@@ -188,7 +189,12 @@ def equilibrium_residual(
     p = params
     rho = state.R + grid.sc * (p.r_out - state.R)
     a, b = constitutive.stresses(state.f_er, state.f_eth, p.mu, p.eta, p.k_h, p.tension_only)
-    return _KERNEL.residual(float(state.R), a, b, rho, grid.w0, grid.w1, p.border_tension)
+    res = _KERNEL.residual(float(state.R), a, b, rho, grid.w0, grid.w1, p.border_tension)
+    if p.tension_only and p.eta > 0.0:
+        eta_cells = _KERNEL.fiber_moduli(state.f_er, state.f_eth, p.eta, p.k_h)
+        kinks = _KERNEL.kink_roots(state.f_er, state.f_eth, grid.sc, grid.hs, p.k_h, eta_cells)
+        _KERNEL.kink_hoop_rows(grid.sc, kinks, b, res)
+    return res
 
 
 def _rhs(
@@ -260,18 +266,37 @@ def project_equilibrium(
     rho = state.R + grid.sc * (p.r_out - state.R)
     f_er = state.f_er.copy()
     drho = rho[1:] - rho[:-1]
+    kink_aware = p.tension_only and p.eta > 0.0
     for _ in range(max_iter):
         res = equilibrium_residual(p, state._replace(f_er=f_er), grading=None, grid=grid)
         if np.max(np.abs(res)) <= tol * (p.mu + p.eta):
             break
         a11, _, a21, _ = constitutive.stress_tangent(f_er, state.f_eth, p.mu, p.eta, p.k_h, p.tension_only)
-        ab = np.zeros((3, f_er.size))
-        ab[1, 0] = grid.w0 * a11[0]
-        ab[0, 1] = grid.w1 * a11[1]
-        ab[1, 1:] = rho[1:] * a11[1:] / drho - 0.5 * a21[1:]
-        ab[2, :-1] = -rho[:-1] * a11[:-1] / drho - 0.5 * a21[:-1]
-        f_er = f_er - solve_banded((1, 1), ab, res)
+        w = eulerian_kernel.KINK_WINDOW if kink_aware else 1
+        ab = np.zeros((2 * w + 1, f_er.size))
+        ab[w, 0] = grid.w0 * a11[0]
+        ab[w - 1, 1] = grid.w1 * a11[1]
+        ab[w, 1:] = rho[1:] * a11[1:] / drho - 0.5 * a21[1:]
+        ab[w + 1, :-1] = -rho[:-1] * a11[:-1] / drho - 0.5 * a21[:-1]
+        if kink_aware:
+            _kink_jacobian(p, grid, f_er, state.f_eth, ab, w)
+        f_er = f_er - solve_banded((w, w), ab, res)
     return state._replace(f_er=f_er)
+
+
+def _kink_jacobian(p: Params, grid: _Grid, f_er: np.ndarray, f_eth: np.ndarray, ab: np.ndarray, w: int) -> None:
+    """Add the kink rows' dependence (:func:`.eulerian_kernel.kink_row_gradients`) to the banded
+    Jacobian ``ab`` (``w`` bands each side) of :func:`project_equilibrium`, in place."""
+    eta_cells = _KERNEL.fiber_moduli(f_er, f_eth, p.eta, p.k_h)
+    _, b = constitutive.stresses(f_er, f_eth, p.mu, p.eta, p.k_h, p.tension_only)
+    kinks = _KERNEL.kink_roots(f_er, f_eth, grid.sc, grid.hs, p.k_h, eta_cells)
+    wm = _KERNEL.kink_hoop_rows(grid.sc, kinks, b, np.zeros(f_er.size))
+    rows, first, g_er, _ = _KERNEL.kink_row_gradients(f_er, f_eth, grid.sc, grid.hs, p.mu, eta_cells, p.k_h, wm)
+    for i, lo, g in zip(rows, first, g_er, strict=True):
+        for c in range(g.size):
+            j = int(lo) + c
+            if j < f_er.size and abs(int(i) - j) <= w:
+                ab[w + int(i) - j, j] += g[c]
 
 
 def velocity_field(

@@ -23,15 +23,29 @@ from types import ModuleType
 import numpy as np
 
 from woundflow import constitutive
-from woundflow.solvers import backends
+from woundflow.solvers import backends, kernel
 
-__all__ = ["rhs", "stage_rhs", "fiber_moduli", "rk4", "areal_minimum", "lagrange4", "valid", "load_backend"]
+__all__ = [
+    "rhs",
+    "stage_rhs",
+    "fiber_moduli",
+    "kink_roots",
+    "kink_cells",
+    "kink_hoop_rows",
+    "side_gradient",
+    "rk4",
+    "areal_minimum",
+    "lagrange4",
+    "valid",
+    "load_backend",
+]
 
 _jit = backends.jit_decorator(globals())
 
 stresses = _jit(constitutive.stresses)
 stress_tangent = _jit(constitutive.stress_tangent)
 rearrangement_rates = _jit(constitutive.rearrangement_rates)
+kink_roots_at = _jit(kernel.kink_roots_at)
 
 
 @_jit
@@ -48,6 +62,30 @@ def gradient(f, x, out):
     a = x[n - 1] - x[n - 2]
     b = x[n - 2] - x[n - 3]
     out[n - 1] = (2 * a + b) / (a * (a + b)) * f[n - 1] - (a + b) / (a * b) * f[n - 2] + a / (b * (a + b)) * f[n - 3]
+
+
+@_jit
+def side_gradient(f, x, eta_cells, out):
+    """:func:`gradient` of a field whose slope jumps between cells on different sides of the kink: where
+    the centred stencil of a cell holds a cell of the other side, the 3-point one-sided stencil on the
+    cell's own side (second order on that side's smooth branch), in place."""
+    n = f.shape[0]
+    for j in range(1, n - 1):
+        own = eta_cells[j] > 0.0
+        if ((eta_cells[j - 1] > 0.0) == own) and ((eta_cells[j + 1] > 0.0) == own):
+            continue
+        if j + 2 < n and (eta_cells[j + 1] > 0.0) == own and (eta_cells[j + 2] > 0.0) == own:
+            i1, i2 = j + 1, j + 2
+        elif j >= 2 and (eta_cells[j - 1] > 0.0) == own and (eta_cells[j - 2] > 0.0) == own:
+            i1, i2 = j - 1, j - 2
+        else:
+            continue
+        x0, x1, x2 = x[j], x[i1], x[i2]
+        out[j] = (
+            f[j] * (2.0 * x0 - x1 - x2) / ((x0 - x1) * (x0 - x2))
+            + f[i1] * (x0 - x2) / ((x1 - x0) * (x1 - x2))
+            + f[i2] * (x0 - x1) / ((x2 - x0) * (x2 - x1))
+        )
 
 
 @_jit
@@ -84,6 +122,241 @@ def stretch_rates(f_er, f_eth, ger, geth, rho, sc, hs, dR, inv, a11, a12, a21, a
         b_z[j] = a21[j] * er_z[j] + a22[j] * et_z[j]
         b_c[j] = a21[j] * er_c[j] + a22[j] * et_c[j]
     return (er_l, er_r, er_z, er_c, et_l, et_z, et_c), (a_l, a_r, a_z, a_c), (b_l, b_r, b_z, b_c)
+
+
+@_jit
+def kink_roots(f_er, f_eth, sc, hs, k_h, eta_cells):
+    """Where the kink I_k = 1 lies inside a cell (r~, else NaN) and whether the part left of it is on the
+    tension side: :func:`.kernel.kink_roots_at` on the cell centres' I_k - 1, signed by the cells' held
+    sides ``eta_cells`` (a Runge-Kutta stage may pass the kink by round-off)."""
+    n = sc.shape[0]
+    s = np.empty(n + 1)  # the nodes
+    s[:n] = sc - 0.5 * hs
+    s[n] = sc[n - 1] + 0.5 * hs[n - 1]
+    g = np.empty(n)
+    side = np.empty(n, dtype=np.bool_)
+    for j in range(n):
+        g[j] = (1.0 - k_h) * f_er[j] * f_er[j] + k_h * f_eth[j] * f_eth[j] - 1.0
+        side[j] = eta_cells[j] > 0.0
+    return kink_roots_at(g, sc, s, True, side)
+
+
+@_jit
+def kink_cells(f_er, f_eth, sc, hs, rho, dR, mu, eta, k_h, eta_cells, kinks, tangent, stretch, sigma_rates):
+    """The exact cell across the tension-only kink: its stretch and stress rates, in place.
+
+    Where I_k - 1 changes sign between two cell centres, its root (:func:`.kernel.kink_roots_at`, the
+    Lagrangian elements' rule) lies in one cell, at the fraction theta of it from its left node. The
+    stress tangent jumps there, so dv/dr does: the chord slope (v_r - v_l) / h of that cell is theta
+    sigma_L + (1 - theta) sigma_R, not the slope at its centre. With v linear on each part, the cell's
+    state and each part's law (``eta_cells`` for the centre's side, the other side's the continuation),
+    the material sigma_rr rate q = A11 (f_er sigma / dR - (gamma + g_Dr) f_er) + A12 D f_eth / Dt is
+    the same on both parts (sigma_rr is C^1 across the kink); eliminating sigma_L and sigma_R gives
+    q = H (f_er c / dR - (gamma + g_Dr) f_er) + H K D f_eth / Dt, with c the chord slope, H the
+    theta-weighted harmonic mean of the two A11 and K = theta A12_L / A11_L + (1 - theta) A12_R / A11_R
+    (docs/well-posedness.md section 5). The centre's material f_er rate then uses its own side's slope,
+    omega (f_er c / dR - (gamma + g_Dr) f_er) + kappa D f_eth / Dt with omega = H / A11 and
+    kappa = (H K - A12) / A11 of the centre's side; its sigma_rr and sigma_thth rates follow from it
+    through its own tangent, as everywhere else. So the velocity rows stay the exact time derivative of
+    the discrete equilibrium, and the state moves with the velocity they give. The advection of f_er near
+    the kink takes :func:`side_gradient`; the straddled row's hoop term, :func:`kink_hoop_rows`.
+
+    Args:
+        f_er, f_eth, sc, hs, rho, dR, mu, eta, k_h: The state, the grid (cell centres and widths in r~,
+            centre radii, R_out - R) and the fiber law's parameters.
+        eta_cells: The side of each cell (:func:`fiber_moduli` of the step's start).
+        kinks: :func:`kink_roots`.
+        tangent: (a11, a12, a21, a22) of the cells, on their sides.
+        stretch, sigma_rates: :func:`stretch_rates`' coefficients, changed in place in the kink cells.
+    """
+    n = sc.shape[0]
+    a11, a12, a21, a22 = tangent
+    er_l, er_r, er_z, er_c, et_l, et_z, et_c = stretch
+    (a_l, a_r, a_z, a_c), (b_l, b_r, b_z, b_c) = sigma_rates
+    root, left_on = kinks
+    for j in range(n):
+        if np.isnan(root[j]):
+            continue
+        theta = (root[j] - (sc[j] - 0.5 * hs[j])) / hs[j]
+        other = stress_tangent(f_er[j], f_eth[j], mu, eta - eta_cells[j], k_h, False)
+        if (eta_cells[j] > 0.0) == left_on[j]:  # the centre is on the left part
+            a11_l, a12_l, a11_r, a12_r = a11[j], a12[j], other[0], other[1]
+        else:
+            a11_l, a12_l, a11_r, a12_r = other[0], other[1], a11[j], a12[j]
+        harmonic = 1.0 / (theta / a11_l + (1.0 - theta) / a11_r)
+        k = theta * a12_l / a11_l + (1.0 - theta) * a12_r / a11_r
+        omega = harmonic / a11[j]
+        kappa = (harmonic * k - a12[j]) / a11[j]
+        chord = f_er[j] / (hs[j] * dR)
+        hoop = 0.5 * f_eth[j] / rho[j]
+        er_l[j] += (1.0 - omega) * chord + kappa * hoop
+        er_r[j] += -(1.0 - omega) * chord + kappa * hoop
+        er_c[j] = omega * er_c[j] + kappa * et_c[j]
+        a_l[j] = a11[j] * er_l[j] + a12[j] * et_l[j]
+        a_r[j] = a11[j] * er_r[j] + a12[j] * et_l[j]
+        a_c[j] = a11[j] * er_c[j] + a12[j] * et_c[j]
+        b_l[j] = a21[j] * er_l[j] + a22[j] * et_l[j]
+        b_r[j] = a21[j] * er_r[j] + a22[j] * et_l[j]
+        b_c[j] = a21[j] * er_c[j] + a22[j] * et_c[j]
+
+
+@_jit
+def kink_hoop_rows(sc, kinks, b, res):
+    """The row whose two cell centres straddle the kink: its hoop term over the two parts, in place.
+
+    sigma_thth has a kink there that moves, so its rate at fixed r~ jumps: the row's mean
+    (b_m + b_j) / 2, and its time derivative in the velocity rows, err by O(1) (an O(h) velocity).
+    The residual takes the mean over the parts [r~_m, r~_k] and [r~_k, r~_j] with sigma_thth at the
+    kink extrapolated linearly from each side (averaged), phi (b_m + b_k) / 2 + (1 - phi) (b_k + b_j) / 2
+    with phi = (r~_k - r~_m) / (r~_j - r~_m): O(h^2) like the other rows. The velocity rows take the
+    parts' weights phi, 1 - phi of the cells' hoop rates (:func:`velocity_rows`), which is its time
+    derivative up to O(h) in that row (an O(h^2) velocity).
+
+    Returns:
+        phi per row (NaN where no kink lies between the row's cells).
+    """
+    n = sc.shape[0]
+    root = kinks[0]
+    wm = np.full(n, np.nan)
+    for h in range(n):
+        if np.isnan(root[h]):
+            continue
+        i = h + 1 if root[h] >= sc[h] else h
+        if i < 1 or i >= n:
+            continue
+        m, j = i - 1, i
+        x = root[h]
+        phi = (x - sc[m]) / (sc[j] - sc[m])
+        wm[i] = phi
+        if m >= 1 and j + 1 < n:
+            left = b[m] + (x - sc[m]) * (b[m] - b[m - 1]) / (sc[m] - sc[m - 1])
+            right = b[j] + (x - sc[j]) * (b[j + 1] - b[j]) / (sc[j + 1] - sc[j])
+            b_k = (1.0 - phi) * left + phi * right
+        elif m >= 1:
+            b_k = b[m] + (x - sc[m]) * (b[m] - b[m - 1]) / (sc[m] - sc[m - 1])
+        elif j + 1 < n:
+            b_k = b[j] + (x - sc[j]) * (b[j + 1] - b[j]) / (sc[j + 1] - sc[j])
+        else:
+            b_k = 0.5 * (b[m] + b[j])
+        res[i] += 0.5 * (b[j] + b[m]) - (phi * 0.5 * (b[m] + b_k) + (1.0 - phi) * 0.5 * (b_k + b[j]))
+    return wm
+
+
+KINK_WINDOW = 4
+"""Cells on each side of a kink row that its kink-aware hoop term can depend on (the root's two
+midpoints per side, the extrapolations' neighbours), with one to spare."""
+
+KINK_FD_STEP = 1e-7
+"""Relative central-difference step of :func:`kink_row_gradients`."""
+
+
+@_jit
+def _kink_correction(f_er, f_eth, sc, hs, mu, eta_cells, k_h, row):
+    """The kink-aware change of one row of the residual (:func:`kink_hoop_rows`) on a window of cells."""
+    a, b = stresses(f_er, f_eth, mu, eta_cells, k_h, False)
+    kinks = kink_roots(f_er, f_eth, sc, hs, k_h, eta_cells)
+    res = np.zeros(sc.shape[0])
+    kink_hoop_rows(sc, kinks, b, res)
+    return res[row]
+
+
+@_jit
+def kink_row_gradients(f_er, f_eth, sc, hs, mu, eta_cells, k_h, wm):
+    """d/d(f_er, f_eth) of the kink rows' change (:func:`kink_hoop_rows`), by central differences.
+
+    The kink-aware hoop term of a row depends on the stretches of the cells around it through the
+    stresses and through the located root. Its gradient, on the window of :data:`KINK_WINDOW` cells
+    each side, makes the velocity rows the time derivative of that residual row (:func:`stage_rhs`)
+    and the projection's Jacobian complete (``eulerian.project_equilibrium``).
+
+    Returns:
+        (rows, first cell of each window, d/df_er and d/df_eth per row and window cell).
+    """
+    n = sc.shape[0]
+    count = 0
+    for i in range(n):
+        if not np.isnan(wm[i]):
+            count += 1
+    width = 2 * KINK_WINDOW
+    rows = np.empty(count, dtype=np.int64)
+    first = np.empty(count, dtype=np.int64)
+    g_er = np.zeros((count, width))
+    g_eth = np.zeros((count, width))
+    k = 0
+    for i in range(n):
+        if np.isnan(wm[i]):
+            continue
+        lo = max(0, i - KINK_WINDOW)
+        hi = min(n, i + KINK_WINDOW)
+        rows[k], first[k] = i, lo
+        x_er = f_er[lo:hi].copy()
+        x_eth = f_eth[lo:hi].copy()
+        s_w, h_w, e_w = sc[lo:hi], hs[lo:hi], eta_cells[lo:hi]
+        for c in range(hi - lo):
+            for which in range(2):
+                x = x_er if which == 0 else x_eth
+                x0 = x[c]
+                step = KINK_FD_STEP * max(abs(x0), 1.0)
+                x[c] = x0 + step
+                up = _kink_correction(x_er, x_eth, s_w, h_w, mu, e_w, k_h, i - lo)
+                x[c] = x0 - step
+                down = _kink_correction(x_er, x_eth, s_w, h_w, mu, e_w, k_h, i - lo)
+                x[c] = x0
+                if which == 0:
+                    g_er[k, c] = (up - down) / (2.0 * step)
+                else:
+                    g_eth[k, c] = (up - down) / (2.0 * step)
+        k += 1
+    return rows, first, g_er, g_eth
+
+
+@_jit
+def kink_rows_solve(lower, diag, upper, rhs1, rhs2, stretch, kink_rows):
+    """:func:`bordered_solve` with the kink rows completed (Sherman-Morrison-Woodbury).
+
+    Row i of the velocity system is d/dt of residual row i; where :func:`kink_hoop_rows` changed that
+    row, its time derivative gains sum_c g_er[c] df_er_c/dt + g_eth[c] df_eth_c/dt over the window
+    (:func:`kink_row_gradients`), affine in the nodal velocity and dR/dt = v_0. Each such row is a
+    rank-one change of the bordered tridiagonal system, solved through it.
+    """
+    rows, first, g_er, g_eth = kink_rows
+    er_l, er_r, er_z, er_c, et_l, et_z, et_c = stretch
+    n = diag.shape[0]
+    count = rows.shape[0]
+    rhs = rhs1.copy()
+    coef = np.zeros((count, n))
+    for k in range(count):
+        i = rows[k]
+        for c in range(g_er.shape[1]):
+            j = first[k] + c
+            if j >= n:
+                break
+            ge, gt = g_er[k, c], g_eth[k, c]
+            coef[k, j] += ge * er_l[j] + gt * et_l[j]
+            if j + 1 < n:
+                coef[k, j + 1] += ge * er_r[j] + gt * et_l[j]
+            coef[k, 0] += ge * er_z[j] + gt * et_z[j]
+            rhs[i] -= ge * er_c[j] + gt * et_c[j]
+    dR_dt, v = bordered_solve(lower, diag, upper, rhs, rhs2)
+    if count == 0:
+        return dR_dt, v
+    z = np.zeros((count, n))
+    for k in range(count):
+        e = np.zeros(n)
+        e[rows[k]] = 1.0
+        _, w = bordered_solve(lower, diag, upper, e, rhs2)
+        z[k] = w[:n]
+    small = np.eye(count)
+    cy = np.zeros(count)
+    for k in range(count):
+        cy[k] = np.dot(coef[k], v[:n])
+        for q in range(count):
+            small[k, q] += np.dot(coef[k], z[q])
+    alpha = np.linalg.solve(small, cy)
+    for k in range(count):
+        for j in range(n):
+            v[j] -= alpha[k] * z[k, j]
+    return v[0], v
 
 
 @_jit
@@ -238,14 +511,28 @@ def stage_rhs(
     gradient(f_er, sc, ger)
     gradient(f_eth, sc, geth)
     gradient(y, sc, gy)
+    if tension_only and eta > 0.0:
+        side_gradient(f_er, sc, eta_cells, ger)
     stretch, sigma_rr_rates, sigma_thth_rates = stretch_rates(
         f_er, f_eth, ger, geth, rho, sc, hs, dR, inv, a11, a12, a21, a22, g_dr, g_dth, gamma
     )
     res = residual(R, a, b, rho, w0, w1, border_tension)
+    wm = np.full(n, np.nan)
+    if tension_only and eta > 0.0:
+        kinks = kink_roots(f_er, f_eth, sc, hs, k_h, eta_cells)
+        kink_cells(
+            f_er, f_eth, sc, hs, rho, dR, mu, eta, k_h, eta_cells, kinks, (a11, a12, a21, a22), stretch,
+            (sigma_rr_rates, sigma_thth_rates),
+        )  # fmt: skip
+        wm = kink_hoop_rows(sc, kinks, b, res)
     lower, diag, upper, rhs1, rhs2 = velocity_rows(
         R, a, rho, sc, w0, w1, border_tension, (sigma_rr_rates, sigma_thth_rates), res, lam, forcing, use_forcing
     )
-    dR_dt, v = bordered_solve(lower, diag, upper, rhs1, rhs2)
+    if tension_only and eta > 0.0:
+        kink_rows = kink_row_gradients(f_er, f_eth, sc, hs, mu, eta_cells, k_h, wm)
+        dR_dt, v = kink_rows_solve(lower, diag, upper, rhs1, rhs2, stretch, kink_rows)
+    else:
+        dR_dt, v = bordered_solve(lower, diag, upper, rhs1, rhs2)
     er_l, er_r, er_z, er_c, et_l, et_z, et_c = stretch
     df_er, df_eth, dy = np.empty(n), np.empty(n), np.empty(n)
     for j in range(n):
