@@ -32,6 +32,8 @@ __all__ = [
     "kink_roots",
     "kink_cells",
     "kink_hoop_rows",
+    "kink_row_gradients",
+    "kink_row_gradients_fd",
     "side_gradient",
     "rk4",
     "areal_minimum",
@@ -247,7 +249,7 @@ KINK_WINDOW = 4
 midpoints per side, the extrapolations' neighbours), with one to spare."""
 
 KINK_FD_STEP = 1e-7
-"""Relative central-difference step of :func:`kink_row_gradients`."""
+"""Relative central-difference step of :func:`kink_row_gradients_fd`."""
 
 
 @_jit
@@ -261,13 +263,11 @@ def _kink_correction(f_er, f_eth, sc, hs, mu, eta_cells, k_h, row):
 
 
 @_jit
-def kink_row_gradients(f_er, f_eth, sc, hs, mu, eta_cells, k_h, wm):
-    """d/d(f_er, f_eth) of the kink rows' change (:func:`kink_hoop_rows`), by central differences.
+def kink_row_gradients_fd(f_er, f_eth, sc, hs, mu, eta_cells, k_h, wm):
+    """:func:`kink_row_gradients` by central differences (step :data:`KINK_FD_STEP`): its check.
 
-    The kink-aware hoop term of a row depends on the stretches of the cells around it through the
-    stresses and through the located root. Its gradient, on the window of :data:`KINK_WINDOW` cells
-    each side, makes the velocity rows the time derivative of that residual row (:func:`stage_rhs`)
-    and the projection's Jacobian complete (``eulerian.project_equilibrium``).
+    Near an event (a cell within the step of the kink) a difference can straddle the root's clamp
+    and errs by O(1) there; the solver uses the analytic gradient.
 
     Returns:
         (rows, first cell of each window, d/df_er and d/df_eth per row and window cell).
@@ -306,6 +306,148 @@ def kink_row_gradients(f_er, f_eth, sc, hs, mu, eta_cells, k_h, wm):
                     g_er[k, c] = (up - down) / (2.0 * step)
                 else:
                     g_eth[k, c] = (up - down) / (2.0 * step)
+        k += 1
+    return rows, first, g_er, g_eth
+
+
+@_jit
+def _root_gradient(g, xm, on, e, dx):
+    """The root of :func:`.kernel.kink_roots_at` (``weighted``) between the midpoints e and e + 1, and
+    its derivative with respect to g[e - 1], g[e], g[e + 1], g[e + 2] (into ``dx``, zero where a cell
+    is not used).
+
+    The branch is the one the state selects (which one-sided estimates exist, by the held sides
+    ``on``); inside it the root is an explicit rational function of the four g. Where the clamp to
+    the two midpoints is active the root does not move: its derivative is 0.
+    """
+    n = g.shape[0]
+    for c in range(4):
+        dx[c] = 0.0
+    s_left = 1.0 if on[e + 1] else -1.0  # the weight of the left estimate is the right midpoint's |g|
+    s_right = 1.0 if on[e] else -1.0
+    w_left = s_left * g[e + 1]
+    w_right = s_right * g[e]
+    x_left, dl_m, dl_e = xm[e], 0.0, 0.0  # the left estimate, d/dg[e - 1], d/dg[e]
+    if e >= 1 and on[e - 1] == on[e] and g[e - 1] != g[e]:
+        d = xm[e] - xm[e - 1]
+        q = g[e] - g[e - 1]
+        x_left = xm[e] - g[e] * d / q
+        dl_m = -d * g[e] / (q * q)
+        dl_e = d * g[e - 1] / (q * q)
+    x_right, dr_p, dr_pp = xm[e + 1], 0.0, 0.0  # the right estimate, d/dg[e + 1], d/dg[e + 2]
+    if e + 2 < n and on[e + 2] == on[e + 1] and g[e + 2] != g[e + 1]:
+        d = xm[e + 2] - xm[e + 1]
+        q = g[e + 2] - g[e + 1]
+        x_right = xm[e + 1] - g[e + 1] * d / q
+        dr_p = -d * g[e + 2] / (q * q)
+        dr_pp = d * g[e + 1] / (q * q)
+    total = w_left + w_right
+    if total > 0.0:
+        x = (w_left * x_left + w_right * x_right) / total
+        dx[0] = w_left / total * dl_m
+        dx[1] = w_left / total * dl_e + s_right * (x_right - x) / total
+        dx[2] = w_right / total * dr_p + s_left * (x_left - x) / total
+        dx[3] = w_right / total * dr_pp
+    else:  # the chord
+        d = xm[e + 1] - xm[e]
+        q = g[e + 1] - g[e]
+        x = xm[e] - g[e] * d / q
+        dx[1] = -d * g[e + 1] / (q * q)
+        dx[2] = d * g[e] / (q * q)
+    if x < xm[e] or x > xm[e + 1]:
+        for c in range(4):
+            dx[c] = 0.0
+    return x
+
+
+@_jit
+def kink_row_gradients(f_er, f_eth, sc, hs, mu, eta_cells, k_h, wm):
+    """d/d(f_er, f_eth) of the kink rows' change (:func:`kink_hoop_rows`), analytic.
+
+    The kink-aware hoop term of a row i (cells m = i - 1 and j = i on the two sides) changes the row
+    by C = ((1 - phi) b_m + phi b_j - b_k) / 2, with b_k the sigma_thth at the root extrapolated from
+    both sides; with two cells on each side C = D phi (1 - phi) (s_R - s_L) / 2 (D = r~_j - r~_m,
+    s_L, s_R the one-sided slopes of sigma_thth). It depends on the stretches of the cells around it
+    through their sigma_thth (on their held sides ``eta_cells``: the tangent a21, a22) and through the
+    located root phi (:func:`_root_gradient`: g = I_k - 1 of cells i - 2 ... i + 1). Its gradient, on
+    the window of :data:`KINK_WINDOW` cells each side, makes the velocity rows the time derivative of
+    that residual row (:func:`stage_rhs`) and the projection's Jacobian complete
+    (``eulerian.project_equilibrium``); :func:`kink_row_gradients_fd` checks it.
+
+    Returns:
+        (rows, first cell of each window, d/df_er and d/df_eth per row and window cell).
+    """
+    n = sc.shape[0]
+    count = 0
+    for i in range(n):
+        if not np.isnan(wm[i]):
+            count += 1
+    width = 2 * KINK_WINDOW
+    rows = np.empty(count, dtype=np.int64)
+    first = np.empty(count, dtype=np.int64)
+    g_er = np.zeros((count, width))
+    g_eth = np.zeros((count, width))
+    g = np.empty(n)
+    on = np.empty(n, dtype=np.bool_)
+    for c in range(n):
+        g[c] = (1.0 - k_h) * f_er[c] * f_er[c] + k_h * f_eth[c] * f_eth[c] - 1.0
+        on[c] = eta_cells[c] > 0.0
+    _, b = stresses(f_er, f_eth, mu, eta_cells, k_h, False)
+    _, _, a21, a22 = stress_tangent(f_er, f_eth, mu, eta_cells, k_h, False)
+    dx = np.zeros(4)
+    db = np.zeros(4)  # dC/db of cells m - 1, m, j, j + 1
+    k = 0
+    for i in range(n):
+        if np.isnan(wm[i]):
+            continue
+        lo = max(0, i - KINK_WINDOW)
+        rows[k], first[k] = i, lo
+        m, j = i - 1, i
+        if on[m] == on[j]:  # the root sits on a centre (phi = 0 or 1): no pair to differentiate
+            k += 1
+            continue
+        x = _root_gradient(g, sc, on, m, dx)
+        d = sc[j] - sc[m]
+        phi = (x - sc[m]) / d
+        for c in range(4):
+            db[c] = 0.0
+        if m >= 1 and j + 1 < n:
+            d_left = sc[m] - sc[m - 1]
+            d_right = sc[j + 1] - sc[j]
+            s_left = (b[m] - b[m - 1]) / d_left
+            s_right = (b[j + 1] - b[j]) / d_right
+            dc_dphi = 0.5 * d * (1.0 - 2.0 * phi) * (s_right - s_left)
+            kk = 0.5 * d * phi * (1.0 - phi)
+            db[0] = kk / d_left
+            db[1] = -kk / d_left
+            db[2] = -kk / d_right
+            db[3] = kk / d_right
+        elif m >= 1:
+            d_left = sc[m] - sc[m - 1]
+            s_left = (b[m] - b[m - 1]) / d_left
+            dc_dphi = 0.5 * (b[j] - b[m] - d * s_left)
+            db[0] = 0.5 * phi * d / d_left
+            db[1] = -0.5 * phi * (1.0 + d / d_left)
+            db[2] = 0.5 * phi
+        elif j + 1 < n:
+            d_right = sc[j + 1] - sc[j]
+            s_right = (b[j + 1] - b[j]) / d_right
+            dc_dphi = -0.5 * (b[m] - b[j] + d * s_right)
+            db[1] = 0.5 * (1.0 - phi)
+            db[2] = -0.5 * (1.0 - phi) * (1.0 + d / d_right)
+            db[3] = 0.5 * (1.0 - phi) * d / d_right
+        else:
+            dc_dphi = -0.5 * (b[m] - b[j])
+            db[1] = 0.5 * (0.5 - phi)
+            db[2] = -0.5 * (0.5 - phi)
+        for c in range(4):
+            cell = m - 1 + c
+            if cell < 0 or cell >= n:
+                continue
+            col = cell - lo
+            dc_dg = dc_dphi * dx[c] / d
+            g_er[k, col] += db[c] * a21[cell] + dc_dg * 2.0 * (1.0 - k_h) * f_er[cell]
+            g_eth[k, col] += db[c] * a22[cell] + dc_dg * 2.0 * k_h * f_eth[cell]
         k += 1
     return rows, first, g_er, g_eth
 
