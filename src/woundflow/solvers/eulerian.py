@@ -88,6 +88,9 @@ INITIAL_TOL = 1e-12
 #: Distance |I_k - 1| from the tension-only law's kink at which a crossing counts as located.
 KINK_TOL = 1e-11
 
+#: Distance (in r~) of the located kink from a node at which its crossing of the node counts as located.
+HOLDER_TOL = 1e-12
+
 #: The compiled kernel, for the interpolation of the sampling and the state check (both backends).
 _KERNEL = eulerian_kernel.load_backend("numba")
 
@@ -403,6 +406,7 @@ class EulerianStepper(Stepper):
         # The tension-only law's kink I_k = 1: steps end where a cell crosses it (event location,
         # :meth:`_kink_step`), and each step is projected back onto the equilibrium.
         self._project = p.tension_only and p.eta > 0.0
+        self._holder_events = self._project
         self.n_kink_events = 0
         self._no_forcing = np.zeros(grid.sc.size)
         self.state = initial_state(p, int(options["n_points"]), float(options["grading"]))
@@ -526,33 +530,46 @@ class EulerianStepper(Stepper):
         ``KINK_TOL`` of the kink is not an event (it has just crossed: no chattering).
         """
         g0 = self._fiber_excess(self.state)
-        settled = np.abs(g0) > KINK_TOL
         side0 = g0 > 0.0
+        pairs = np.flatnonzero(side0[:-1] != side0[1:]) if self._holder_events else np.zeros(0, dtype=int)
 
-        def crossed(st: EulerianState) -> np.ndarray:
-            return settled & ((self._fiber_excess(st) > 0.0) != side0)
+        def events(st: EulerianState) -> np.ndarray:
+            g = self._fiber_excess(st)
+            if pairs.size == 0:
+                return g
+            x = self.kernel.kink_pair_roots(g, self.grid.sc, side0)
+            return np.concatenate((g, x[pairs] - self.grid.s[pairs + 1]))
 
-        if not np.any(crossed(new)):
+        z0 = events(self.state)
+        tol = np.concatenate((np.full(g0.size, KINK_TOL), np.full(pairs.size, HOLDER_TOL)))
+        settled = np.abs(z0) > tol
+        sign0 = z0 > 0.0
+
+        def crossed(z: np.ndarray) -> np.ndarray:
+            return settled & ((z > 0.0) != sign0)
+
+        z_hi = events(new)
+        if not np.any(crossed(z_hi)):
             return new, step
         lo, hi = 0.0, step
-        g_lo, g_hi = g0, self._fiber_excess(new)
+        z_lo = z0
         at_hi = new
         w_lo = w_hi = 1.0  # Illinois weights: the bracket end that stays has its values halved
         for _iteration in range(60):
-            cells = np.nonzero(settled & ((g_hi > 0.0) != side0))[0]
-            if np.max(np.abs(g_hi[cells])) <= KINK_TOL or hi - lo <= 1e-13 * max(1.0, self._t):
+            cells = np.nonzero(crossed(z_hi))[0]
+            if np.all(np.abs(z_hi[cells]) <= tol[cells]) or hi - lo <= 1e-13 * max(1.0, self._t):
                 break
-            # The first crossing within [lo, hi], each cell's I_k - 1 taken linear in time.
-            a, b = w_lo * g_lo[cells], w_hi * g_hi[cells]
+            # The first crossing within [lo, hi], each event function taken linear in time.
+            a, b = w_lo * z_lo[cells], w_hi * z_hi[cells]
             frac = float(np.min(a / (a - b)))
             trial = lo + (hi - lo) * min(max(frac, 1e-6), 1.0 - 1e-6)
             cand = self._rk4(trial)
-            g = self._fiber_excess(cand)
-            if np.any(crossed(cand)):
-                hi, g_hi, at_hi = trial, g, cand
+            z = events(cand)
+            if np.any(crossed(z)):
+                hi, z_hi, at_hi = trial, z, cand
                 w_hi, w_lo = 1.0, 0.5 * w_lo
             else:
-                lo, g_lo = trial, g
+                lo, z_lo = trial, z
                 w_lo, w_hi = 1.0, 0.5 * w_hi
         self.n_kink_events += 1
         return at_hi, hi

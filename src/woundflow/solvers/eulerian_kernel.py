@@ -32,6 +32,7 @@ __all__ = [
     "kink_roots",
     "kink_cells",
     "kink_hoop_rows",
+    "kink_pair_roots",
     "kink_row_gradients",
     "kink_row_gradients_fd",
     "side_gradient",
@@ -358,6 +359,21 @@ def _root_gradient(g, xm, on, e, dx):
         for c in range(4):
             dx[c] = 0.0
     return x
+
+
+@_jit
+def kink_pair_roots(g, sc, on):
+    """The located root (:func:`.kernel.kink_roots_at`, ``weighted``, clamped) of every pair of
+    neighbouring cells on different held sides ``on``, by the pair's left cell (NaN elsewhere): the
+    stepper's holder events (``EulerianStepper._kink_step``)."""
+    n = sc.shape[0]
+    out = np.full(n - 1, np.nan)
+    dx = np.zeros(4)
+    for e in range(n - 1):
+        if on[e] != on[e + 1]:
+            x = _root_gradient(g, sc, on, e, dx)
+            out[e] = min(max(x, sc[e]), sc[e + 1])
+    return out
 
 
 @_jit

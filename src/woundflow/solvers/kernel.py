@@ -358,7 +358,7 @@ def kink_roots_at(g, xm, X, weighted, side):
         x = min(max(x, xm[e]), xm[e + 1])
         holder = e if x <= X[e + 1] else e + 1
         fraction = (x - X[holder]) / (X[holder + 1] - X[holder])
-        if np.isnan(root[holder]) and KINK_SPLIT_MIN < fraction < 1.0 - KINK_SPLIT_MIN:
+        if np.isnan(root[holder]) and (weighted or KINK_SPLIT_MIN < fraction < 1.0 - KINK_SPLIT_MIN):
             root[holder] = x
             left_on[holder] = on[e]
     return root, left_on
