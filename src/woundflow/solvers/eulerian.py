@@ -196,7 +196,7 @@ def equilibrium_residual(
     if p.tension_only and p.eta > 0.0:
         eta_cells = _KERNEL.fiber_moduli(state.f_er, state.f_eth, p.eta, p.k_h)
         kinks = _KERNEL.kink_roots(state.f_er, state.f_eth, grid.sc, grid.hs, p.k_h, eta_cells)
-        _KERNEL.kink_hoop_rows(grid.sc, kinks, b, res)
+        _KERNEL.kink_hoop_rows(grid.sc, kinks, b, res, eta_cells)
     return res
 
 
@@ -293,7 +293,7 @@ def _kink_jacobian(p: Params, grid: _Grid, f_er: np.ndarray, f_eth: np.ndarray, 
     eta_cells = _KERNEL.fiber_moduli(f_er, f_eth, p.eta, p.k_h)
     _, b = constitutive.stresses(f_er, f_eth, p.mu, p.eta, p.k_h, p.tension_only)
     kinks = _KERNEL.kink_roots(f_er, f_eth, grid.sc, grid.hs, p.k_h, eta_cells)
-    wm = _KERNEL.kink_hoop_rows(grid.sc, kinks, b, np.zeros(f_er.size))
+    wm = _KERNEL.kink_hoop_rows(grid.sc, kinks, b, np.zeros(f_er.size), eta_cells)
     rows, first, g_er, _ = _KERNEL.kink_row_gradients(f_er, f_eth, grid.sc, grid.hs, p.mu, eta_cells, p.k_h, wm)
     for i, lo, g in zip(rows, first, g_er, strict=True):
         for c in range(g.size):

@@ -23,7 +23,7 @@ from types import ModuleType
 import numpy as np
 
 from woundflow import constitutive
-from woundflow.solvers import backends, kernel
+from woundflow.solvers import backends
 
 __all__ = [
     "rhs",
@@ -48,7 +48,6 @@ _jit = backends.jit_decorator(globals())
 stresses = _jit(constitutive.stresses)
 stress_tangent = _jit(constitutive.stress_tangent)
 rearrangement_rates = _jit(constitutive.rearrangement_rates)
-kink_roots_at = _jit(kernel.kink_roots_at)
 
 
 @_jit
@@ -130,26 +129,40 @@ def stretch_rates(f_er, f_eth, ger, geth, rho, sc, hs, dR, inv, a11, a12, a21, a
 @_jit
 def kink_roots(f_er, f_eth, sc, hs, k_h, eta_cells):
     """Where the kink I_k = 1 lies inside a cell (r~, else NaN) and whether the part left of it is on the
-    tension side: :func:`.kernel.kink_roots_at` on the cell centres' I_k - 1, signed by the cells' held
-    sides ``eta_cells`` (a Runge-Kutta stage may pass the kink by round-off)."""
+    tension side.
+
+    Between two neighbouring cell centres on different held sides ``eta_cells`` (a Runge-Kutta stage may
+    pass the kink by round-off), the root of g = I_k - 1 is :func:`_root_gradient`'s; the cell that holds
+    it gets it (a second root in one cell is left out). The root is not clamped to the two centres: a
+    stage past a crossing by its stage error continues it smoothly (the held sides keep the pair). Unlike the
+    Lagrangian elements (:func:`.kernel.kink_roots`), a root next to a node is kept: the residual's kink
+    rows must stay continuous in the state.
+    """
     n = sc.shape[0]
-    s = np.empty(n + 1)  # the nodes
-    s[:n] = sc - 0.5 * hs
-    s[n] = sc[n - 1] + 0.5 * hs[n - 1]
     g = np.empty(n)
-    side = np.empty(n, dtype=np.bool_)
+    on = np.empty(n, dtype=np.bool_)
     for j in range(n):
         g[j] = (1.0 - k_h) * f_er[j] * f_er[j] + k_h * f_eth[j] * f_eth[j] - 1.0
-        side[j] = eta_cells[j] > 0.0
-    return kink_roots_at(g, sc, s, True, side)
+        on[j] = eta_cells[j] > 0.0
+    root = np.full(n, np.nan)
+    left_on = np.zeros(n, dtype=np.bool_)
+    dx = np.zeros(4)
+    for e in range(n - 1):
+        if on[e] == on[e + 1]:
+            continue
+        x = _root_gradient(g, sc, on, e, dx)
+        holder = e if x <= sc[e + 1] - 0.5 * hs[e + 1] else e + 1
+        if np.isnan(root[holder]):
+            root[holder] = x
+            left_on[holder] = on[e]
+    return root, left_on
 
 
 @_jit
 def kink_cells(f_er, f_eth, sc, hs, rho, dR, mu, eta, k_h, eta_cells, kinks, tangent, stretch, sigma_rates):
     """The exact cell across the tension-only kink: its stretch and stress rates, in place.
 
-    Where I_k - 1 changes sign between two cell centres, its root (:func:`.kernel.kink_roots_at`, the
-    Lagrangian elements' rule) lies in one cell, at the fraction theta of it from its left node. The
+    Where I_k - 1 changes sign between two cell centres, its root (:func:`kink_roots`) lies in one cell, at the fraction theta of it from its left node. The
     stress tangent jumps there, so dv/dr does: the chord slope (v_r - v_l) / h of that cell is theta
     sigma_L + (1 - theta) sigma_R, not the slope at its centre. With v linear on each part, the cell's
     state and each part's law (``eta_cells`` for the centre's side, the other side's the continuation),
@@ -204,7 +217,7 @@ def kink_cells(f_er, f_eth, sc, hs, rho, dR, mu, eta, k_h, eta_cells, kinks, tan
 
 
 @_jit
-def kink_hoop_rows(sc, kinks, b, res):
+def kink_hoop_rows(sc, kinks, b, res, eta_cells):
     """The row whose two cell centres straddle the kink: its hoop term over the two parts, in place.
 
     sigma_thth has a kink there that moves, so its rate at fixed r~ jumps: the row's mean
@@ -219,12 +232,12 @@ def kink_hoop_rows(sc, kinks, b, res):
         phi per row (NaN where no kink lies between the row's cells).
     """
     n = sc.shape[0]
-    root = kinks[0]
+    root, left_on = kinks
     wm = np.full(n, np.nan)
     for h in range(n):
         if np.isnan(root[h]):
             continue
-        i = h + 1 if root[h] >= sc[h] else h
+        i = h + 1 if (eta_cells[h] > 0.0) == left_on[h] else h  # the row between the pair's two cells
         if i < 1 or i >= n:
             continue
         m, j = i - 1, i
@@ -259,7 +272,7 @@ def _kink_correction(f_er, f_eth, sc, hs, mu, eta_cells, k_h, row):
     a, b = stresses(f_er, f_eth, mu, eta_cells, k_h, False)
     kinks = kink_roots(f_er, f_eth, sc, hs, k_h, eta_cells)
     res = np.zeros(sc.shape[0])
-    kink_hoop_rows(sc, kinks, b, res)
+    kink_hoop_rows(sc, kinks, b, res, eta_cells)
     return res[row]
 
 
@@ -313,57 +326,93 @@ def kink_row_gradients_fd(f_er, f_eth, sc, hs, mu, eta_cells, k_h, wm):
 
 @_jit
 def _root_gradient(g, xm, on, e, dx):
-    """The root of :func:`.kernel.kink_roots_at` (``weighted``) between the midpoints e and e + 1, and
-    its derivative with respect to g[e - 1], g[e], g[e + 1], g[e + 2] (into ``dx``, zero where a cell
-    is not used).
+    """The root of g = I_k - 1 between the midpoints e and e + 1 (on different sides ``on``) and its
+    derivatives with respect to g[e - 1], g[e], g[e + 1], g[e + 2] (into ``dx``).
 
-    The branch is the one the state selects (which one-sided estimates exist, by the held sides
-    ``on``); inside it the root is an explicit rational function of the four g. Where the clamp to
-    the two midpoints is active the root does not move: its derivative is 0.
+    g is smooth on either side of the kink but its slope jumps there, so a chord across it would
+    misplace the root by O(h): the root is extrapolated linearly from each side (its two nearest
+    midpoints), x_L from e - 1, e and x_R from e + 1, e + 2 (O(h^2) each), and the two are blended,
+    x_L weighted by the distance of midpoint e + 1 from the root (x_R's) and x_R by that of midpoint e
+    (x_L's). Both weights move linearly in time as the root does, so the blend is smooth over a step,
+    and as a midpoint's g vanishes the root goes to that midpoint, so it moves continuously when a cell
+    changes side (the kink-aware residual, :func:`kink_hoop_rows`, must be continuous in the state). A
+    side without two midpoints gives its nearest midpoint, weighted by |g| over the other side's slope
+    (a zone of one cell is born at that midpoint); with neither, |g| (a one-cell zone next to one).
+    Inside the branch that the state selects the root is an explicit rational function of the four g.
     """
     n = g.shape[0]
-    for c in range(4):
-        dx[c] = 0.0
-    s_left = 1.0 if on[e + 1] else -1.0  # the weight of the left estimate is the right midpoint's |g|
+    s_left = 1.0 if on[e + 1] else -1.0  # the side's sign: the right midpoint's g
     s_right = 1.0 if on[e] else -1.0
-    w_left = s_left * g[e + 1]
-    w_right = s_right * g[e]
-    x_left, dl_m, dl_e = xm[e], 0.0, 0.0  # the left estimate, d/dg[e - 1], d/dg[e]
-    if e >= 1 and on[e - 1] == on[e] and g[e - 1] != g[e]:
+    # The one-sided estimates and their derivatives (entries: g[e - 1], g[e], g[e + 1], g[e + 2]).
+    x_l, dl0, dl1 = xm[e], 0.0, 0.0
+    has_l = e >= 1 and on[e - 1] == on[e] and g[e - 1] != g[e]
+    q_l = 1.0
+    if has_l:
         d = xm[e] - xm[e - 1]
-        q = g[e] - g[e - 1]
-        x_left = xm[e] - g[e] * d / q
-        dl_m = -d * g[e] / (q * q)
-        dl_e = d * g[e - 1] / (q * q)
-    x_right, dr_p, dr_pp = xm[e + 1], 0.0, 0.0  # the right estimate, d/dg[e + 1], d/dg[e + 2]
-    if e + 2 < n and on[e + 2] == on[e + 1] and g[e + 2] != g[e + 1]:
+        q_l = (g[e] - g[e - 1]) / d  # the left slope
+        x_l = xm[e] - g[e] / q_l
+        dl0 = -g[e] / (q_l * q_l * d)
+        dl1 = -1.0 / q_l + g[e] / (q_l * q_l * d)
+    x_r, dr2, dr3 = xm[e + 1], 0.0, 0.0
+    has_r = e + 2 < n and on[e + 2] == on[e + 1] and g[e + 2] != g[e + 1]
+    q_r = 1.0
+    if has_r:
         d = xm[e + 2] - xm[e + 1]
-        q = g[e + 2] - g[e + 1]
-        x_right = xm[e + 1] - g[e + 1] * d / q
-        dr_p = -d * g[e + 2] / (q * q)
-        dr_pp = d * g[e + 1] / (q * q)
-    total = w_left + w_right
+        q_r = (g[e + 2] - g[e + 1]) / d
+        x_r = xm[e + 1] - g[e + 1] / q_r
+        dr2 = -1.0 / q_r - g[e + 1] / (q_r * q_r * d)
+        dr3 = g[e + 1] / (q_r * q_r * d)
+    # The weights: w_l of x_l is midpoint e + 1's distance from the root, w_r of x_r midpoint e's.
+    wl0, wl1, wl2, wl3 = 0.0, 0.0, 0.0, 0.0
+    wr0, wr1, wr2, wr3 = 0.0, 0.0, 0.0, 0.0
+    if has_r:
+        w_l = xm[e + 1] - x_r
+        wl2, wl3 = -dr2, -dr3
+    elif has_l:
+        a_l = abs(q_l)
+        w_l = s_left * g[e + 1] / a_l
+        wl2 = s_left / a_l
+        sg = 1.0 if q_l > 0.0 else -1.0
+        d = xm[e] - xm[e - 1]
+        wl1 = -w_l * sg / (a_l * d)
+        wl0 = w_l * sg / (a_l * d)
+    else:
+        w_l = s_left * g[e + 1]
+        wl2 = s_left
+    if has_l:
+        w_r = x_l - xm[e]
+        wr0, wr1 = dl0, dl1
+    elif has_r:
+        a_r = abs(q_r)
+        w_r = s_right * g[e] / a_r
+        wr1 = s_right / a_r
+        sg = 1.0 if q_r > 0.0 else -1.0
+        d = xm[e + 2] - xm[e + 1]
+        wr3 = -w_r * sg / (a_r * d)
+        wr2 = w_r * sg / (a_r * d)
+    else:
+        w_r = s_right * g[e]
+        wr1 = s_right
+    total = w_l + w_r
     if total > 0.0:
-        x = (w_left * x_left + w_right * x_right) / total
-        dx[0] = w_left / total * dl_m
-        dx[1] = w_left / total * dl_e + s_right * (x_right - x) / total
-        dx[2] = w_right / total * dr_p + s_left * (x_left - x) / total
-        dx[3] = w_right / total * dr_pp
+        x = (w_l * x_l + w_r * x_r) / total
+        dx[0] = (wl0 * (x_l - x) + wr0 * (x_r - x) + w_l * dl0) / total
+        dx[1] = (wl1 * (x_l - x) + wr1 * (x_r - x) + w_l * dl1) / total
+        dx[2] = (wl2 * (x_l - x) + wr2 * (x_r - x) + w_r * dr2) / total
+        dx[3] = (wl3 * (x_l - x) + wr3 * (x_r - x) + w_r * dr3) / total
     else:  # the chord
         d = xm[e + 1] - xm[e]
         q = g[e + 1] - g[e]
         x = xm[e] - g[e] * d / q
+        dx[0], dx[3] = 0.0, 0.0
         dx[1] = -d * g[e + 1] / (q * q)
         dx[2] = d * g[e] / (q * q)
-    if x < xm[e] or x > xm[e + 1]:
-        for c in range(4):
-            dx[c] = 0.0
     return x
 
 
 @_jit
 def kink_pair_roots(g, sc, on):
-    """The located root (:func:`.kernel.kink_roots_at`, ``weighted``, clamped) of every pair of
+    """The located root (:func:`_root_gradient`, as :func:`kink_roots`) of every pair of
     neighbouring cells on different held sides ``on``, by the pair's left cell (NaN elsewhere): the
     stepper's holder events (``EulerianStepper._kink_step``)."""
     n = sc.shape[0]
@@ -371,8 +420,7 @@ def kink_pair_roots(g, sc, on):
     dx = np.zeros(4)
     for e in range(n - 1):
         if on[e] != on[e + 1]:
-            x = _root_gradient(g, sc, on, e, dx)
-            out[e] = min(max(x, sc[e]), sc[e + 1])
+            out[e] = _root_gradient(g, sc, on, e, dx)
     return out
 
 
@@ -682,7 +730,7 @@ def stage_rhs(
             f_er, f_eth, sc, hs, rho, dR, mu, eta, k_h, eta_cells, kinks, (a11, a12, a21, a22), stretch,
             (sigma_rr_rates, sigma_thth_rates),
         )  # fmt: skip
-        wm = kink_hoop_rows(sc, kinks, b, res)
+        wm = kink_hoop_rows(sc, kinks, b, res, eta_cells)
     lower, diag, upper, rhs1, rhs2 = velocity_rows(
         R, a, rho, sc, w0, w1, border_tension, (sigma_rr_rates, sigma_thth_rates), res, lam, forcing, use_forcing
     )

@@ -311,73 +311,44 @@ def rates(r, X, a, b, gamma, beta, zeta, mu, eta, k_h, tension_only):
 KINK_SPLIT_MIN = 1e-6
 
 
-def kink_roots_at(g, xm, X, weighted, side):
-    """Where ``g`` = I_k - 1, given at the midpoints ``xm`` of the cells [X_e, X_e+1], crosses the kink 0.
-
-    Between two neighbouring midpoints where g changes sign, the root is extrapolated linearly from each
-    side (the two nearest midpoints on that side: g is smooth on either side, but its slope jumps at the
-    kink, so a chord across it would misplace the root by O(h)), the mean of the two estimates (one where
-    only one side has two points; the chord where neither has), clamped to the two midpoints; the cell
-    that holds it gets it. The root is O(h^2) accurate. Roots within :data:`KINK_SPLIT_MIN` of a cell's
-    node, and a second root in one cell, are left out. Plain loops, so that both kernels compile it (the
-    Lagrangian elements, :func:`kink_roots`; the Eulerian cells, ``eulerian_kernel.kink_cells``).
-    ``weighted``: the two estimates are weighted by the other midpoint's |g| instead of averaged, so that the
-    root is the midpoint whose g vanishes and moves continuously when a midpoint's g changes sign (the
-    Eulerian cells, whose kink-aware residual must be continuous in the state for the projection); a side
-    without two midpoints then gives its nearest midpoint (a zone of one cell is born at that midpoint).
-    ``side``: the midpoints' sides (tension: True), or empty for g > 0; given, g may be off its side by
-    round-off and stays smooth in the state (the weights are g times the side's sign).
-
-    Returns:
-        (root per cell or NaN, whether the part left of the root is on the tension side g > 0).
-    """
-    n_el = X.shape[0] - 1
-    root = np.full(n_el, np.nan)
-    left_on = np.zeros(n_el, dtype=np.bool_)
-    on = side if side.shape[0] == n_el else g > 0.0
-    for e in range(n_el - 1):
-        if on[e] == on[e + 1]:
-            continue
-        total = 0.0
-        count = 0.0
-        w_left = (g[e + 1] if on[e + 1] else -g[e + 1]) if weighted else 1.0
-        w_right = (g[e] if on[e] else -g[e]) if weighted else 1.0
-        if e >= 1 and on[e - 1] == on[e] and g[e - 1] != g[e]:
-            total += w_left * (xm[e] - g[e] * (xm[e] - xm[e - 1]) / (g[e] - g[e - 1]))
-            count += w_left
-        elif weighted:
-            total += w_left * xm[e]
-            count += w_left
-        if e + 2 < n_el and on[e + 2] == on[e + 1] and g[e + 2] != g[e + 1]:
-            total += w_right * (xm[e + 1] - g[e + 1] * (xm[e + 2] - xm[e + 1]) / (g[e + 2] - g[e + 1]))
-            count += w_right
-        elif weighted:
-            total += w_right * xm[e + 1]
-            count += w_right
-        x = total / count if count > 0.0 else xm[e] - g[e] * (xm[e + 1] - xm[e]) / (g[e + 1] - g[e])
-        x = min(max(x, xm[e]), xm[e + 1])
-        holder = e if x <= X[e + 1] else e + 1
-        fraction = (x - X[holder]) / (X[holder + 1] - X[holder])
-        if np.isnan(root[holder]) and (weighted or KINK_SPLIT_MIN < fraction < 1.0 - KINK_SPLIT_MIN):
-            root[holder] = x
-            left_on[holder] = on[e]
-    return root, left_on
-
-
-_kink_roots_at = _jit(kink_roots_at)
-
-
 @_jit
 def kink_roots(r, X, a, b, k_h):
     """Where the tension-only fibers' kink I_k = 1 lies inside an element: its X, else NaN.
 
-    :func:`kink_roots_at` on the elements' I_k - 1 (:func:`kink_excess`) at their midpoints.
+    Between two neighbouring midpoints where I_k - 1 changes sign, the root is extrapolated linearly
+    from each side (the two nearest midpoints on that side: I_k - 1 is smooth on either side, but its
+    slope in X jumps at the kink, so a chord across it would misplace the root by O(h)), the mean of
+    the two estimates (one where only one side has two points; the chord where neither has), clamped
+    to the two midpoints; the element that holds it gets it. The root is O(h^2) accurate. Roots within
+    :data:`KINK_SPLIT_MIN` of an element's node, and a second root in one element, are left out.
 
     Returns:
         (root X per element or NaN, whether the part left of the root is on the tension side I_k > 1).
     """
+    n_el = X.shape[0] - 1
     g = kink_excess(r, np.concatenate((a, b)), X, k_h)
-    return _kink_roots_at(g, 0.5 * (X[1:] + X[:-1]), X, False, np.zeros(0, dtype=np.bool_))
+    xm = 0.5 * (X[1:] + X[:-1])
+    root = np.full(n_el, np.nan)
+    left_on = np.zeros(n_el, dtype=np.bool_)
+    for e in range(n_el - 1):
+        if (g[e] > 0.0) == (g[e + 1] > 0.0):
+            continue
+        total = 0.0
+        count = 0
+        if e >= 1 and (g[e - 1] > 0.0) == (g[e] > 0.0) and g[e - 1] != g[e]:
+            total += xm[e] - g[e] * (xm[e] - xm[e - 1]) / (g[e] - g[e - 1])
+            count += 1
+        if e + 2 < n_el and (g[e + 2] > 0.0) == (g[e + 1] > 0.0) and g[e + 2] != g[e + 1]:
+            total += xm[e + 1] - g[e + 1] * (xm[e + 2] - xm[e + 1]) / (g[e + 2] - g[e + 1])
+            count += 1
+        x = total / count if count > 0 else xm[e] - g[e] * (xm[e + 1] - xm[e]) / (g[e + 1] - g[e])
+        x = min(max(x, xm[e]), xm[e + 1])
+        holder = e if x <= X[e + 1] else e + 1
+        fraction = (x - X[holder]) / (X[holder + 1] - X[holder])
+        if np.isnan(root[holder]) and KINK_SPLIT_MIN < fraction < 1.0 - KINK_SPLIT_MIN:
+            root[holder] = x
+            left_on[holder] = g[e] > 0.0
+    return root, left_on
 
 
 @_jit
