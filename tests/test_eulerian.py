@@ -106,6 +106,39 @@ def test_discrete_constraint_is_differentiated_exactly():
     assert np.max(np.abs(d_res + lam * res)) < 1e-6 * np.max(np.abs(lam * res))
 
 
+def test_discrete_constraint_is_differentiated_exactly_across_the_kink():
+    # The same with tension-only fibers: the row whose cells straddle the kink takes its hoop
+    # term over its two parts (eulerian_kernel.kink_hoop_rows), a function of the located root;
+    # its velocity row adds that row's analytic gradient times the stretch rates.
+    from woundflow.solvers import eulerian_kernel as ek
+
+    p = wf.preset("control-fiber", fiber_law="tension-only", border_tension=600.0)
+    stepper = eu.Eulerian().start(p, 8.0, eu.Eulerian().check(dict(eu.Eulerian.options, n_points=61)))
+    stepper.advance(6.0)
+    grid, state = stepper.grid, stepper.state
+    bump = 1.0 + 1e-3 * np.sin(np.linspace(0.0, 7.0, state.f_er.size))
+    state = eu.EulerianState(state.R, state.f_er * bump, state.f_eth, state.y)
+    eta = ek.fiber_moduli(state.f_er, state.f_eth, p.eta, p.k_h)
+    kinks = ek.kink_roots(state.f_er, state.f_eth, grid.sc, grid.hs, p.k_h, eta)
+    b = constitutive.stresses(state.f_er, state.f_eth, p.mu, eta, p.k_h, False)[1]
+    rows = np.flatnonzero(~np.isnan(ek.kink_hoop_rows(grid.sc, kinks, b, np.zeros(b.size), eta)))
+    assert rows.size == 1
+    lam = 3.0
+    k = eu._rhs(p, grid, state.R, state.f_er, state.f_eth, state.y, lam)
+    eps = 1e-5
+
+    def shifted(sign):
+        return eu.EulerianState(*(x + sign * eps * dx for x, dx in zip(state, k[:4], strict=False)))
+
+    d_res = (eu.equilibrium_residual(p, shifted(+1), grid=grid) - eu.equilibrium_residual(p, shifted(-1), grid=grid)) / (
+        2 * eps
+    )
+    res = eu.equilibrium_residual(p, state, grid=grid)
+    assert np.max(np.abs(res)) > 1e-4
+    assert np.max(np.abs(d_res + lam * res)) < 1e-6 * np.max(np.abs(lam * res))
+    assert abs(d_res[rows[0]] + lam * res[rows[0]]) < 1e-6 * np.max(np.abs(lam * res))
+
+
 def test_drift_control_damps_a_perturbed_constraint():
     # Start off the constraint: with drift rate lambda the residual decays as exp(-lambda t).
     p = wf.preset("reference")
@@ -229,6 +262,78 @@ def test_numba_and_numpy_backends_agree_across_the_kink():
     assert a.n_steps == b.n_steps > 40  # 40 steps of dt = 0.2 h plus the crossings
     for name_ in ("r", "v", "f_er", "f_eth"):
         assert np.allclose(getattr(a, name_), getattr(b, name_), rtol=1e-9, atol=1e-9)
+
+
+def _kink_state(g_cells: np.ndarray, k_h: float, n: int):
+    """Stretches at the cell centres of an n-node grid whose I_k - 1 is ``g_cells`` (f_eth given)."""
+    grid = eu._make_grid(n, eu.DEFAULT_GRADING)
+    f_eth = 1.0 + 0.02 * np.cos(3.0 * grid.sc)
+    f_er = np.sqrt((g_cells + 1.0 - k_h * f_eth**2) / (1.0 - k_h))
+    return grid, f_er, f_eth
+
+
+@pytest.mark.parametrize("zone", ["two sides", "one-cell zone"])
+def test_kink_row_gradient_is_the_derivative_of_the_kink_row(zone):
+    # The velocity rows and the projection take the kink row's gradient analytically
+    # (eulerian_kernel.kink_row_gradients: through sigma_thth and the located root); against
+    # central differences of the row itself (kink_row_gradients_fd) it must agree to the
+    # differences' own error. Both root branches: two cells on each side, and a zone of one cell
+    # (its side has a single midpoint).
+    from woundflow.solvers import eulerian_kernel as ek
+
+    p = wf.preset("control-fiber", fiber_law="tension-only")
+    grid = eu._make_grid(61, eu.DEFAULT_GRADING)
+    x = grid.sc
+    if zone == "two sides":
+        g = np.where(x < 0.31, 0.03 * (0.31 - x), 0.11 * (0.31 - x)) + 0.02 * (x - 0.31) ** 2
+    else:
+        e = np.searchsorted(x, 0.4)  # the zone: g < 0 in cell e only, its roots in cells e - 1 and e + 1
+        g = 0.05 * (np.abs(x - x[e]) - 0.85 * (x[e + 1] - x[e])) + 0.01 * (x - x[e]) ** 2
+    _, f_er, f_eth = _kink_state(g, p.k_h, 61)
+    kernel = ek.load_backend("numba")
+    eta = kernel.fiber_moduli(f_er, f_eth, p.eta, p.k_h)
+    kinks = kernel.kink_roots(f_er, f_eth, grid.sc, grid.hs, p.k_h, eta)
+    b = kernel.stresses(f_er, f_eth, p.mu, eta, p.k_h, False)[1]
+    wm = kernel.kink_hoop_rows(grid.sc, kinks, b, np.zeros(f_er.size), eta)
+    rows = np.flatnonzero(~np.isnan(wm))
+    assert rows.size == (1 if zone == "two sides" else 2), rows
+    exact = kernel.kink_row_gradients(f_er, f_eth, grid.sc, grid.hs, p.mu, eta, p.k_h, wm)
+    fd = kernel.kink_row_gradients_fd(f_er, f_eth, grid.sc, grid.hs, p.mu, eta, p.k_h, wm)
+    assert np.array_equal(exact[0], rows) and np.array_equal(exact[0], fd[0])
+    for k in range(rows.size):
+        scale = max(np.max(np.abs(exact[2][k])), np.max(np.abs(exact[3][k])))
+        assert np.count_nonzero(exact[2][k]) >= 3 and scale > 0.1 * (p.mu + p.eta)
+        for analytic, differenced in zip(exact[2:], fd[2:], strict=True):
+            assert np.max(np.abs(analytic[k] - differenced[k])) < 1e-6 * scale
+    interpreted = ek.load_backend("numpy").kink_row_gradients(f_er, f_eth, grid.sc, grid.hs, p.mu, eta, p.k_h, wm)
+    assert np.allclose(interpreted[2], exact[2], rtol=1e-12, atol=1e-12 * scale)
+
+
+@pytest.mark.slow
+def test_front_velocity_is_second_order_at_the_tension_only_kink():
+    # The kink-aware rows (the exact kink cell, one-sided f_er gradients, the straddled row's
+    # hoop term over its two parts with its analytic gradient) make v_front second order across
+    # the kink; before them it was first order (main: L2 errors 0.0171, 0.00919, 0.00855 um/h at
+    # 100, 200, 400 cells, order 0.5 over both refinements). Measured with them (control-fiber,
+    # tension-only, tau 600, dt 0.025 h, every 0.05 h to 18 h, against 1600 cells): L2 0.0131,
+    # 0.00287, 7.99e-4 um/h (orders 2.19, 1.85; 2.02 over both); R max 0.0405, 0.0103, 0.00247 um.
+    # The bounds: the measured orders less 0.25.
+    from woundflow.solvers.base import run
+
+    p = wf.preset("control-fiber", fiber_law="tension-only", border_tension=600.0)
+    times = np.arange(0.0, 18.0 + 1e-9, 0.05)
+
+    def front(n):
+        raw = run("eulerian", p, 80.0, output_times=times, n_cells=n, dt=0.025)
+        return raw.r[: times.size, 0], raw.v[: times.size, 0]
+
+    R_ref, v_ref = front(1600)
+    runs = [front(n) for n in (100, 200, 400)]
+    l2 = [float(np.sqrt(np.mean((v - v_ref) ** 2))) for _, v in runs]
+    r_max = [float(np.max(np.abs(R - R_ref))) for R, _ in runs]
+    assert 0.5 * math.log2(l2[0] / l2[2]) > 1.77, l2
+    assert np.all(observed_order(l2) > 1.6), l2
+    assert 0.5 * math.log2(r_max[0] / r_max[2]) > 1.8, r_max
 
 
 @pytest.mark.slow
