@@ -130,9 +130,9 @@ def test_discrete_constraint_is_differentiated_exactly_across_the_kink():
     def shifted(sign):
         return eu.EulerianState(*(x + sign * eps * dx for x, dx in zip(state, k[:4], strict=False)))
 
-    d_res = (eu.equilibrium_residual(p, shifted(+1), grid=grid) - eu.equilibrium_residual(p, shifted(-1), grid=grid)) / (
-        2 * eps
-    )
+    d_res = (
+        eu.equilibrium_residual(p, shifted(+1), grid=grid) - eu.equilibrium_residual(p, shifted(-1), grid=grid)
+    ) / (2 * eps)
     res = eu.equilibrium_residual(p, state, grid=grid)
     assert np.max(np.abs(res)) > 1e-4
     assert np.max(np.abs(d_res + lam * res)) < 1e-6 * np.max(np.abs(lam * res))

@@ -516,18 +516,25 @@ class EulerianStepper(Stepper):
         return constitutive.fiber_invariant(st.f_er, st.f_eth, self.params.k_h) - 1.0
 
     def _kink_step(self, step: float, new: EulerianState) -> tuple[EulerianState, float]:
-        """Shorten a step to the first time a cell crosses the kink I_k = 1 of the tension-only law.
+        """Shorten a step to the first time a cell crosses the kink I_k = 1 of the tension-only law,
+        or the located kink crosses a node.
 
         The velocity follows from the time-differentiated equilibrium, which contains the stress
         tangent: it jumps where a cell crosses the kink, and a Runge-Kutta step across a
         crossing commits an O(step) error that no order of the scheme removes. Ending the step
         at the crossing keeps every step on one side of the kink in every cell (the stages hold
         the start's sides, :func:`.eulerian_kernel.stage_rhs`); the next step starts on the new
-        side. The crossing is bracketed by the step length, ``lo`` (no cell changed side) and
-        ``hi`` (one did); regula falsi (Illinois) on the cells' I_k - 1, each trial an RK4 step
-        from the start, until the cells past the kink are within ``KINK_TOL`` of it, or 60
-        trials. The step kept ends just past the crossing (``hi``). A cell that starts within
-        ``KINK_TOL`` of the kink is not an event (it has just crossed: no chattering).
+        side. The kink-aware rows (:func:`.eulerian_kernel.kink_cells`) put the exact kink cell
+        in the cell that holds the located root: when the root crosses the node between its two
+        cells the correction moves to the other cell, continuously but with a jump of its
+        derivative, so those crossings are events too (``HOLDER_TOL`` in r~; without them
+        R(dt) - R(dt/2) was 4.4e-5 instead of 2.9e-6 um, tests/test_eulerian.py). The crossing is
+        bracketed by the step length, ``lo`` (no event) and ``hi`` (one); regula falsi
+        (Illinois) on the event functions (the cells' I_k - 1, the roots' offsets from those
+        nodes), each trial an RK4 step from the start, until those past their zero are within
+        tolerance of it, or 60 trials. The step kept ends just past the crossing (``hi``). An
+        event function that starts within its tolerance of zero is not an event (it has just
+        crossed: no chattering).
         """
         g0 = self._fiber_excess(self.state)
         side0 = g0 > 0.0

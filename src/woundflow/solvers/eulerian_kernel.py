@@ -162,11 +162,12 @@ def kink_roots(f_er, f_eth, sc, hs, k_h, eta_cells):
 def kink_cells(f_er, f_eth, sc, hs, rho, dR, mu, eta, k_h, eta_cells, kinks, tangent, stretch, sigma_rates):
     """The exact cell across the tension-only kink: its stretch and stress rates, in place.
 
-    Where I_k - 1 changes sign between two cell centres, its root (:func:`kink_roots`) lies in one cell, at the fraction theta of it from its left node. The
-    stress tangent jumps there, so dv/dr does: the chord slope (v_r - v_l) / h of that cell is theta
-    sigma_L + (1 - theta) sigma_R, not the slope at its centre. With v linear on each part, the cell's
-    state and each part's law (``eta_cells`` for the centre's side, the other side's the continuation),
-    the material sigma_rr rate q = A11 (f_er sigma / dR - (gamma + g_Dr) f_er) + A12 D f_eth / Dt is
+    Where I_k - 1 changes sign between two cell centres, its root (:func:`kink_roots`) lies in one
+    cell, at the fraction theta of it from its left node. The stress tangent jumps there, so dv/dr
+    does: the chord slope (v_r - v_l) / h of that cell is theta sigma_L + (1 - theta) sigma_R, not the
+    slope at its centre. With v linear on each part, the cell's state and each part's law
+    (``eta_cells`` for the centre's side, the other side's the continuation), the material sigma_rr
+    rate q = A11 (f_er sigma / dR - (gamma + g_Dr) f_er) + A12 D f_eth / Dt is
     the same on both parts (sigma_rr is C^1 across the kink); eliminating sigma_L and sigma_R gives
     q = H (f_er c / dR - (gamma + g_Dr) f_er) + H K D f_eth / Dt, with c the chord slope, H the
     theta-weighted harmonic mean of the two A11 and K = theta A12_L / A11_L + (1 - theta) A12_R / A11_R
@@ -223,10 +224,16 @@ def kink_hoop_rows(sc, kinks, b, res, eta_cells):
     sigma_thth has a kink there that moves, so its rate at fixed r~ jumps: the row's mean
     (b_m + b_j) / 2, and its time derivative in the velocity rows, err by O(1) (an O(h) velocity).
     The residual takes the mean over the parts [r~_m, r~_k] and [r~_k, r~_j] with sigma_thth at the
-    kink extrapolated linearly from each side (averaged), phi (b_m + b_k) / 2 + (1 - phi) (b_k + b_j) / 2
-    with phi = (r~_k - r~_m) / (r~_j - r~_m): O(h^2) like the other rows. The velocity rows take the
-    parts' weights phi, 1 - phi of the cells' hoop rates (:func:`velocity_rows`), which is its time
-    derivative up to O(h) in that row (an O(h^2) velocity).
+    kink extrapolated linearly from each side (b_k: the two extrapolations weighted 1 - phi, phi),
+    phi (b_m + b_k) / 2 + (1 - phi) (b_k + b_j) / 2 with phi = (r~_k - r~_m) / (r~_j - r~_m): O(h^2) like
+    the other rows. That changes the row by C = D phi (1 - phi) (s_R - s_L) / 2 (D = r~_j - r~_m,
+    s_L, s_R the slopes of sigma_thth from cells m - 1, m and j, j + 1; at the grid's ends a missing
+    slope is 0), which vanishes when the root reaches either centre: the residual stays continuous
+    when a cell changes side, also where a zone is born at the first or last cell. The row is the one between
+    the root's pair of cells on different held sides ``eta_cells`` (not chosen by where the root lies,
+    which a stage past a crossing may move beyond a centre). Its time derivative in the velocity rows
+    is exact: the row's analytic gradient (:func:`kink_row_gradients`) times the stretch rates
+    (:func:`kink_rows_solve`).
 
     Returns:
         phi per row (NaN where no kink lies between the row's cells).
@@ -244,17 +251,9 @@ def kink_hoop_rows(sc, kinks, b, res, eta_cells):
         x = root[h]
         phi = (x - sc[m]) / (sc[j] - sc[m])
         wm[i] = phi
-        if m >= 1 and j + 1 < n:
-            left = b[m] + (x - sc[m]) * (b[m] - b[m - 1]) / (sc[m] - sc[m - 1])
-            right = b[j] + (x - sc[j]) * (b[j + 1] - b[j]) / (sc[j + 1] - sc[j])
-            b_k = (1.0 - phi) * left + phi * right
-        elif m >= 1:
-            b_k = b[m] + (x - sc[m]) * (b[m] - b[m - 1]) / (sc[m] - sc[m - 1])
-        elif j + 1 < n:
-            b_k = b[j] + (x - sc[j]) * (b[j + 1] - b[j]) / (sc[j + 1] - sc[j])
-        else:
-            b_k = 0.5 * (b[m] + b[j])
-        res[i] += 0.5 * (b[j] + b[m]) - (phi * 0.5 * (b[m] + b_k) + (1.0 - phi) * 0.5 * (b_k + b[j]))
+        s_left = (b[m] - b[m - 1]) / (sc[m] - sc[m - 1]) if m >= 1 else 0.0
+        s_right = (b[j + 1] - b[j]) / (sc[j + 1] - sc[j]) if j + 1 < n else 0.0
+        res[i] += 0.5 * (sc[j] - sc[m]) * phi * (1.0 - phi) * (s_right - s_left)
     return wm
 
 
@@ -280,8 +279,10 @@ def _kink_correction(f_er, f_eth, sc, hs, mu, eta_cells, k_h, row):
 def kink_row_gradients_fd(f_er, f_eth, sc, hs, mu, eta_cells, k_h, wm):
     """:func:`kink_row_gradients` by central differences (step :data:`KINK_FD_STEP`): its check.
 
-    Near an event (a cell within the step of the kink) a difference can straddle the root's clamp
-    and errs by O(1) there; the solver uses the analytic gradient.
+    The root moves by g / (its slope) and g = I_k - 1 is small next to the kink (~1e-4 of f in the
+    presets), so a step of 1e-7 in f is ~1e-3 of g: the differences err by ~1e-6 relative (second
+    order in the step), which is what the solver's former use of them cost its time convergence; the
+    solver uses the analytic gradient.
 
     Returns:
         (rows, first cell of each window, d/df_er and d/df_eth per row and window cell).
@@ -429,9 +430,9 @@ def kink_row_gradients(f_er, f_eth, sc, hs, mu, eta_cells, k_h, wm):
     """d/d(f_er, f_eth) of the kink rows' change (:func:`kink_hoop_rows`), analytic.
 
     The kink-aware hoop term of a row i (cells m = i - 1 and j = i on the two sides) changes the row
-    by C = ((1 - phi) b_m + phi b_j - b_k) / 2, with b_k the sigma_thth at the root extrapolated from
-    both sides; with two cells on each side C = D phi (1 - phi) (s_R - s_L) / 2 (D = r~_j - r~_m,
-    s_L, s_R the one-sided slopes of sigma_thth). It depends on the stretches of the cells around it
+    by C = ((1 - phi) b_m + phi b_j - b_k) / 2 = D phi (1 - phi) (s_R - s_L) / 2, with b_k the
+    sigma_thth at the root extrapolated from both sides (D = r~_j - r~_m, s_L, s_R the one-sided slopes
+    of sigma_thth; at the grid's ends a missing slope is 0). It depends on the stretches of the cells around it
     through their sigma_thth (on their held sides ``eta_cells``: the tangent a21, a22) and through the
     located root phi (:func:`_root_gradient`: g = I_k - 1 of cells i - 2 ... i + 1). Its gradient, on
     the window of :data:`KINK_WINDOW` cells each side, makes the velocity rows the time derivative of
@@ -475,35 +476,19 @@ def kink_row_gradients(f_er, f_eth, sc, hs, mu, eta_cells, k_h, wm):
         phi = (x - sc[m]) / d
         for c in range(4):
             db[c] = 0.0
-        if m >= 1 and j + 1 < n:
+        s_left, s_right = 0.0, 0.0
+        kk = 0.5 * d * phi * (1.0 - phi)  # C = kk (s_R - s_L)
+        if m >= 1:
             d_left = sc[m] - sc[m - 1]
-            d_right = sc[j + 1] - sc[j]
             s_left = (b[m] - b[m - 1]) / d_left
-            s_right = (b[j + 1] - b[j]) / d_right
-            dc_dphi = 0.5 * d * (1.0 - 2.0 * phi) * (s_right - s_left)
-            kk = 0.5 * d * phi * (1.0 - phi)
             db[0] = kk / d_left
             db[1] = -kk / d_left
-            db[2] = -kk / d_right
-            db[3] = kk / d_right
-        elif m >= 1:
-            d_left = sc[m] - sc[m - 1]
-            s_left = (b[m] - b[m - 1]) / d_left
-            dc_dphi = 0.5 * (b[j] - b[m] - d * s_left)
-            db[0] = 0.5 * phi * d / d_left
-            db[1] = -0.5 * phi * (1.0 + d / d_left)
-            db[2] = 0.5 * phi
-        elif j + 1 < n:
+        if j + 1 < n:
             d_right = sc[j + 1] - sc[j]
             s_right = (b[j + 1] - b[j]) / d_right
-            dc_dphi = -0.5 * (b[m] - b[j] + d * s_right)
-            db[1] = 0.5 * (1.0 - phi)
-            db[2] = -0.5 * (1.0 - phi) * (1.0 + d / d_right)
-            db[3] = 0.5 * (1.0 - phi) * d / d_right
-        else:
-            dc_dphi = -0.5 * (b[m] - b[j])
-            db[1] = 0.5 * (0.5 - phi)
-            db[2] = -0.5 * (0.5 - phi)
+            db[2] = -kk / d_right
+            db[3] = kk / d_right
+        dc_dphi = 0.5 * d * (1.0 - 2.0 * phi) * (s_right - s_left)
         for c in range(4):
             cell = m - 1 + c
             if cell < 0 or cell >= n:
