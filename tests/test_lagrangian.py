@@ -340,15 +340,62 @@ def test_tension_only_onset_is_second_order_in_space():
     assert all(raw.onset_X == 850.0 for raw in raws)
 
 
+def test_reference_tension_only_onset_is_converged_from_96_cells():
+    # The reference preset's front engages its fibers at 10.52686 h with the areal rate still positive
+    # (+3.155e-5 1/h); the rate reaches 0 at 10.54924 h. While the kink lies between the front and
+    # element 0's midpoint, kernel.velocity splits element 0 there (kernel.kink_roots: the root
+    # extrapolated from the first two midpoints), the front's state comes from the traction condition
+    # (kernel.front_stretches) and the front's crossing ends a step (kernel.locate_kink). Measured (tol
+    # 1e-9): 10.549297, 10.549240 h on 96, 192 cells (10.549247, 10.549239 on 384, 768). Before:
+    # 10.540104, 10.540070 h (element 0 unsplit and the front's state extrapolated across the kink).
+    p = wf.preset("reference", fiber_law="tension-only", border_tension=0.0)
+    for n in (96, 192):
+        raw = run(p, 11.0, output_times=[], n_cells=n, tol=1e-9)
+        assert abs(raw.onset_time - 10.54924) < 1e-4, (n, raw.onset_time)
+        assert raw.onset_X == 850.0
+
+
+def test_kink_between_the_front_and_the_first_midpoint_splits_element_0():
+    # Between the front and element 0's midpoint no midpoint lies on the front's side of the kink:
+    # kernel.kink_roots extrapolates the root from midpoints 0 and 1, and kernel.velocity splits element
+    # 0 there, as on a mesh fitted to the kink (assembled densely here). Reference preset, 96 cells,
+    # t = 10.535 h (the front engaged at 10.5274 h, element 0's midpoint not yet). Measured: the root at
+    # 0.061 of element 0; the fitted mesh's velocity to 1.1e-12 of max |v|; with element 0 unsplit (as
+    # before) v_front differs by 1.9e-3 um/h.
+    from woundflow.constitutive import fiber_invariant
+    from woundflow.solvers import kernel
+    from woundflow.solvers.lagrangian import DEFAULTS, LagrangianStepper
+
+    p = wf.preset("reference", fiber_law="tension-only", border_tension=0.0)
+    stepper = LagrangianStepper(p, dict(DEFAULTS, n_cells=96, tol=1e-9))
+    stepper.advance(10.535)
+    X, r, n = stepper.X, stepper.r, stepper.n_el
+    a, b = stepper.y[:n], stepper.y[n:]
+    f_er, f_eth = kernel.front_stretches(r, stepper.y, X, p.mu, p.eta, p.k_h, 0.0)
+    assert fiber_invariant(f_er, f_eth, p.k_h) > 1.0 > kernel.kink_excess(r, stepper.y, X, p.k_h)[0] + 1.0
+    roots, left_on = kernel.kink_roots(r, X, a, b, p.k_h)
+    assert np.sum(np.isfinite(roots)) == 1 and X[0] < roots[0] < 0.5 * (X[0] + X[1]) and left_on[0], roots[:3]
+    a_dot, b_dot = kernel.rates(r, X, a, b, p.gamma, p.beta, p.zeta, p.mu, p.eta, p.k_h, True)
+    v = kernel.velocity(r, X, a, b, a_dot, b_dot, p.mu, p.eta, p.k_h, True)
+    x = roots[0]
+    nodes = np.concatenate(([X[0], x], X[1:]))
+    radii = np.concatenate(([r[0], r[0] + (x - X[0]) / (X[1] - X[0]) * (r[1] - r[0])], r[1:]))
+    parts = [(0, p.eta, False), (0, 0.0, False)] + [(e, p.eta, True) for e in range(1, n)]
+    fitted = _assembled_velocity(nodes, radii, parts, a, b, a_dot, b_dot, p)
+    assert np.max(np.abs(v - np.delete(fitted, 1))) < 1e-9 * np.max(np.abs(v)), np.max(np.abs(v - np.delete(fitted, 1)))
+    one_sided = _assembled_velocity(X, r, [(e, p.eta, True) for e in range(n)], a, b, a_dot, b_dot, p)
+    assert abs(v[0] - one_sided[0]) > 1e-4, abs(v[0] - one_sided[0])
+
+
 @pytest.mark.slow
 def test_tension_only_onsets_converge_in_space():
     # benchmarks/studies/onset_space_orders.py, tol 1e-9. control-fiber: 96-1536 cells, orders of
     # the differences 1.99, 1.99, 2.00. treated-fiber: 8.219142, 8.219125, 8.219135, 8.219145 h on
     # 192-1536 cells, within the time error (tol 1e-9 to 1e-11 move it by 3e-5 h). reference: the
     # rate just after the front's fibers engage (10.52686 h) is +3.155e-5 1/h, positive on every
-    # mesh, and reaches 0 at 10.5492 h; meshes up to 384 cells find 10.540-10.542 h instead, since
-    # element 0's midpoint engages its fibers (which turns the rate's slope) only after that: 768,
-    # 1536 and 3072 cells give 10.549026, 10.549243, 10.549243 h.
+    # mesh, and reaches 0 at 10.5492 h. Until 17 Dec (wp18k) meshes up to 384 cells found 10.540-10.542 h
+    # (element 0 unsplit while the kink lay in its front half, and the front's state extrapolated
+    # across the kink); now 10.549297, 10.549240, 10.549247, 10.549239 h on 96 ... 768 cells.
     levels = (96, 192, 384, 768, 1536)
     onsets = {}
     for name in ("control-fiber", "treated-fiber", "reference"):
@@ -358,7 +405,7 @@ def test_tension_only_onsets_converge_in_space():
     assert np.all(np.abs(orders - 2.0) < 0.15), (onsets["control-fiber"], orders)
     assert np.ptp(onsets["treated-fiber"][1:]) < 5e-5, onsets["treated-fiber"]
     assert abs(onsets["treated-fiber"][-1] - 8.21914) < 5e-5, onsets["treated-fiber"]
-    assert np.all(np.abs(onsets["reference"][3:] - 10.5492) < 5e-4), onsets["reference"]
+    assert np.all(np.abs(onsets["reference"] - 10.54924) < 1e-4), onsets["reference"]
 
 
 def _assembled_velocity(nodes, radii, parts, a, b, a_dot, b_dot, p):

@@ -348,6 +348,15 @@ def kink_roots(r, X, a, b, k_h):
         if np.isnan(root[holder]) and KINK_SPLIT_MIN < fraction < 1.0 - KINK_SPLIT_MIN:
             root[holder] = x
             left_on[holder] = g[e] > 0.0
+    # Between the front node and the first midpoint no midpoint lies on the front's side: the root is
+    # extrapolated from the first two midpoints (both on the other side), where it falls inside the first
+    # element's front half.
+    if n_el >= 2 and np.isnan(root[0]) and (g[0] > 0.0) == (g[1] > 0.0) and g[1] != g[0]:
+        x = xm[0] - g[0] * (xm[1] - xm[0]) / (g[1] - g[0])
+        fraction = (x - X[0]) / (X[1] - X[0])
+        if KINK_SPLIT_MIN < fraction < 0.5:
+            root[0] = x
+            left_on[0] = not g[0] > 0.0
     return root, left_on
 
 
@@ -495,7 +504,41 @@ def areal_minimum(r, v, X, front=np.nan):
 
 
 @_jit
-def front_areal_rates(r, v, X, y, k, mu, eta, k_h, border_tension):
+def front_stretches(r, y, X, mu, eta, k_h, border_tension):
+    """The tension-only law's elastic stretches (f_er, f_eth) at the front, from the front itself.
+
+    b extrapolated linearly in X from the first two midpoints (b is C^1 across the kink I_k = 1, where
+    the slopes of f_er and of the rates jump: O(h^2)), f_eth = (R / X_0) e^-b, and f_er the root of the
+    traction condition sigma_rr(f_er, f_eth) = tau / R (Newton's method from f_er's extrapolation).
+    """
+    n_el = X.shape[0] - 1
+    w = (X[0] - 0.5 * (X[0] + X[1])) / (0.5 * (X[2] - X[0]))  # -1/2 on a uniform mesh
+    f_eth = r[0] / X[0] * math.exp(-(y[n_el] + w * (y[n_el + 1] - y[n_el])))
+    first = (r[1] - r[0]) / (X[1] - X[0]) * math.exp(-y[0])
+    f_er = first + w * ((r[2] - r[1]) / (X[2] - X[1]) * math.exp(-y[1]) - first)
+    traction = border_tension / r[0]
+    for _ in range(50):
+        s_rr = stresses(f_er, f_eth, mu, eta, k_h, True)[0]
+        step = (s_rr - traction) / stress_tangent(f_er, f_eth, mu, eta, k_h, True)[0]
+        f_er -= step
+        if abs(step) <= 1e-14 * f_er:
+            break
+    return f_er, f_eth
+
+
+@_jit
+def event_excess(r, y, X, mu, eta, k_h, border_tension):
+    """:func:`kink_excess` of the elements, and I_k - 1 at the front (:func:`front_stretches`) last."""
+    n_el = X.shape[0] - 1
+    g = np.empty(n_el + 1)
+    g[:n_el] = kink_excess(r, y, X, k_h)
+    f_er, f_eth = front_stretches(r, y, X, mu, eta, k_h, border_tension)
+    g[n_el] = (1.0 - k_h) * f_er * f_er + k_h * f_eth * f_eth - 1.0
+    return g
+
+
+@_jit
+def front_areal_rates(r, v, X, y, flow, mu, eta, k_h, border_tension):
     """The areal rate dv/dr + v/r at the front on either side of the tension-only fibers' kink.
 
     The element rates on both sides of the kink I_k = 1 follow different laws, so their linear
@@ -504,35 +547,45 @@ def front_areal_rates(r, v, X, y, k, mu, eta, k_h, border_tension):
     the first midpoint crosses (half an element late: a first-order onset). Here dv/dr at the
     front comes from the time-differentiated traction condition, d sigma_rr/dt = -tau v / R^2
     (sigma_rr(R) = tau / R, `eq:radial_system`'s border condition with the line tension), with
-    d f_er/dt = f_er (dv/dr - da/dt) and d f_eth/dt = f_eth (v/R - db/dt): the front's state (f_er,
-    f_eth, da/dt, db/dt) extrapolated linearly in X from the first two midpoints (O(h^2)), the
-    stress tangent of either side's smooth law (the paper's law with the fibers on, the matrix alone
-    with them off).
+    d f_er/dt = f_er (dv/dr - da/dt) and d f_eth/dt = f_eth (v/R - db/dt), the stress tangent of
+    either side's smooth law (the paper's law with the fibers on, the matrix alone with them off).
+    The front's state comes from the front itself, not from the element midpoints (whose f_er, da/dt
+    and db/dt have a slope that jumps at the kink, so that their extrapolation to the front errs by
+    O(h) while the kink lies between the front and the second midpoint): (f_er, f_eth) of
+    :func:`front_stretches` (the traction condition), and (da/dt, db/dt) the flow rule `eq:GammaD2`
+    at those stresses.
 
-    ``y``: the log-stretches (a, b); ``k``: their rates (the run's ``k_first``).
+    ``y``: the log-stretches (a, b); ``flow``: (gamma, beta, zeta).
 
     Returns:
-        (rate with the fibers engaged, rate with them off, I_k - 1 at the front).
+        (rate with the fibers engaged, rate with them off, I_k - 1 at the front, and its time rates
+        with the fibers engaged and off: d I_k/dt = 2 (1 - k_h) f_er^2 (dv/dr - da/dt) + 2 k_h f_eth^2
+        (v/R - db/dt)).
     """
-    n_el = X.shape[0] - 1
-    first = element_terms(X[0], X[1], r[0], r[1], y[0], y[n_el], mu, eta, k_h, True)
-    second = element_terms(X[1], X[2], r[1], r[2], y[1], y[n_el + 1], mu, eta, k_h, True)
-    w = (X[0] - 0.5 * (X[0] + X[1])) / (0.5 * (X[2] - X[0]))  # -1/2 on a uniform mesh
-    f_er = first[8] + w * (second[8] - first[8])
-    f_eth = first[9] + w * (second[9] - first[9])
-    a_dot = k[0] + w * (k[1] - k[0])
-    b_dot = k[n_el] + w * (k[n_el + 1] - k[n_el])
+    gamma, beta, zeta = flow
+    f_er, f_eth = front_stretches(r, y, X, mu, eta, k_h, border_tension)
     R = r[0]
+    traction = border_tension / R
+    s_tt = stresses(f_er, f_eth, mu, eta, k_h, True)[1]
+    g_dr, g_dth = rearrangement_rates(traction, s_tt, beta, zeta)
+    a_dot = gamma + g_dr
+    b_dot = gamma + g_dth
     srr_dot = -border_tension * v[0] / (R * R)
     on = stress_tangent(f_er, f_eth, mu, eta, k_h, False)
     off = stress_tangent(f_er, f_eth, mu, 0.0, k_h, False)
-    rate_on = a_dot + (srr_dot - on[1] * f_eth * (v[0] / R - b_dot)) / (on[0] * f_er) + v[0] / R
-    rate_off = a_dot + (srr_dot - off[1] * f_eth * (v[0] / R - b_dot)) / (off[0] * f_er) + v[0] / R
-    return rate_on, rate_off, (1.0 - k_h) * f_er * f_er + k_h * f_eth * f_eth - 1.0
+    hoop = v[0] / R - b_dot  # d log f_eth / dt
+    radial_on = (srr_dot - on[1] * f_eth * hoop) / (on[0] * f_er)  # dv/dr - da/dt = d log f_er / dt
+    radial_off = (srr_dot - off[1] * f_eth * hoop) / (off[0] * f_er)
+    er2 = 2.0 * (1.0 - k_h) * f_er * f_er
+    eth2 = 2.0 * k_h * f_eth * f_eth
+    g = (1.0 - k_h) * f_er * f_er + k_h * f_eth * f_eth - 1.0
+    rate_on = a_dot + radial_on + v[0] / R
+    rate_off = a_dot + radial_off + v[0] / R
+    return rate_on, rate_off, g, er2 * radial_on + eth2 * hoop, er2 * radial_off + eth2 * hoop
 
 
 @_jit
-def onset_areal_rate(r, v, X, y, k, mu, eta, k_h, tension_only, border_tension):
+def onset_areal_rate(r, v, X, y, flow, mu, eta, k_h, tension_only, border_tension):
     """:func:`areal_minimum` of a run's state (the front's rate from :func:`front_areal_rates`, on the
     front's side of the kink, with tension-only fibers), and I_k - 1 at the front (NaN without that law).
 
@@ -542,7 +595,7 @@ def onset_areal_rate(r, v, X, y, k, mu, eta, k_h, tension_only, border_tension):
     if not (tension_only and eta > 0.0):
         best, where_X, where_r = areal_minimum(r, v, X)
         return best, where_X, where_r, np.nan
-    rate_on, rate_off, g = front_areal_rates(r, v, X, y, k, mu, eta, k_h, border_tension)
+    rate_on, rate_off, g, _, _ = front_areal_rates(r, v, X, y, flow, mu, eta, k_h, border_tension)
     best, where_X, where_r = areal_minimum(r, v, X, rate_on if g > 0.0 else rate_off)
     return best, where_X, where_r, g
 
@@ -660,15 +713,19 @@ def locate_kink(y, r, v, k_first, h, t, new, step_args, k_h):
     that (a grazing element, whose I_k - 1 touches 0 and turns, ends there by bisection). The step kept
     ends just past the crossing (``hi``); each stage solves the equilibrium with the true law, and
     a stage a round-off past the kink only changes the (continuous) stress by a round-off. An
-    element that starts within :data:`KINK_TOL` of the kink is not an event.
+    element that starts within :data:`KINK_TOL` of the kink is not an event. The front's crossing
+    (:func:`event_excess`, the last entry) is an event too: the rates do not kink there, but the front's
+    areal rate does (:func:`front_areal_rates`), and the onset (:func:`_track_onset`) interpolates
+    it linearly over a step.
 
     ``new``: the full step's (y, r, k_last, error vector). Returns the kept step's (y, r, k_last, error
     vector), its length and whether it was shortened.
     """
     X = step_args[0]
-    g0 = kink_excess(r, y, X, k_h)
+    mu, eta, border_tension = step_args[9], step_args[10], step_args[13]
+    g0 = event_excess(r, y, X, mu, eta, k_h, border_tension)
     settled = np.abs(g0) > KINK_TOL
-    g_hi = kink_excess(new[1], new[0], X, k_h)
+    g_hi = event_excess(new[1], new[0], X, mu, eta, k_h, border_tension)
     if not _crossed(g0, g_hi, settled):
         return new[0], new[1], new[2], new[3], h, False
     lo, hi = 0.0, h
@@ -701,7 +758,7 @@ def locate_kink(y, r, v, k_first, h, t, new, step_args, k_h):
         y_c, r_c, k_c, err_c, code_c, _ = rk_step(y, r, v, k_first, trial, *step_args)
         if code_c != STEP_OK:
             break
-        g = kink_excess(r_c, y_c, X, k_h)
+        g = event_excess(r_c, y_c, X, mu, eta, k_h, border_tension)
         if _crossed(g0, g, settled):
             t_after, g_after = hi, g_hi
             hi, g_hi, new = trial, g, (y_c, r_c, k_c, err_c)
@@ -736,27 +793,37 @@ def _fail(scalars, t, value, status):
 
 
 @_jit
-def _track_onset(scalars, t, h, old, new, X, law, border_tension):
+def _track_onset(scalars, t, h, old, new, X, flow, law, border_tension):
     """Constriction onset: the first time the areal rate turns negative somewhere (linear
     interpolation of its minimum between the two ends of the step from t to t + h).
 
-    ``old``, ``new``: the step's (r, v, y, k) at t and t + h. With tension-only fibers the front's
-    rate jumps where I_k - 1 there changes sign (:func:`front_areal_rates`): an onset at the front in
-    a step across that crossing is the zero of the new side's rate (linear between its values at
-    both ends), but not before the crossing (I_k - 1 linear over the step).
+    ``old``, ``new``: the step's (r, v, y) at t and t + h; ``flow``: (gamma, beta, zeta). With
+    tension-only fibers the front's rate jumps where I_k - 1 there changes sign (:func:`front_areal_rates`):
+    an onset at the front in a step across that crossing is the zero of the new side's rate (linear
+    between its values at both ends), but not before the crossing. The crossing is where I_k - 1's
+    tangent at t reaches 0 (its slope jumps at the crossing, by a factor of 5-10 for the fiber presets,
+    so the chord across the step would put it late), else the chord.
     """
-    r, v, y, k = old
-    r_new, v_new, y_new, k_new = new
+    r, v, y = old
+    r_new, v_new, y_new = new
     mu, eta, k_h, tension_only = law
-    areal_new, where_X, where_r, g_new = onset_areal_rate(r_new, v_new, X, y_new, k_new, *law, border_tension)
+    areal_new, where_X, where_r, g_new = onset_areal_rate(r_new, v_new, X, y_new, flow, *law, border_tension)
     if np.isnan(scalars[ONSET_TIME]) and areal_new < 0.0:
         areal_old = scalars[AREAL_MIN]
         fraction = crossing_fraction(areal_old, areal_new)
         if where_X == X[0] and not np.isnan(g_new):
-            rate_on, rate_off, g_old = front_areal_rates(r, v, X, y, k, mu, eta, k_h, border_tension)
+            rate_on, rate_off, g_old, g_dot_on, g_dot_off = front_areal_rates(
+                r, v, X, y, flow, mu, eta, k_h, border_tension
+            )
             if (g_old > 0.0) != (g_new > 0.0):
                 side_old = rate_on if g_new > 0.0 else rate_off  # the new side's rate at t
-                fraction = max(g_old / (g_old - g_new), crossing_fraction(side_old, areal_new))
+                # I_k - 1's slope jumps at the crossing: extrapolated from the old side (its rate at t)
+                g_dot = g_dot_off if g_new > 0.0 else g_dot_on
+                crossing = g_old / (g_old - g_new)  # the chord, where the tangent misses 0 in the step
+                tangent = -g_old / (h * g_dot) if g_dot != 0.0 else -1.0
+                if 0.0 <= tangent <= 1.0:
+                    crossing = tangent
+                fraction = max(crossing, crossing_fraction(side_old, areal_new))
         scalars[ONSET_TIME] = t + h * fraction
         scalars[ONSET_X] = where_X
         # The material point at where_X, moved back to the (interpolated) onset time.
@@ -897,7 +964,7 @@ def advance_dense(
         v_new = velocity(r_new, X, y_new[:n_el], y_new[n_el:], k_new[:n_el], k_new[n_el:], mu, eta, k_h, tension_only)
         t_new = t + h
         scalars[N_STEPS] += 1
-        _track_onset(scalars, t, h, (r, v, y, k_first), (r_new, v_new, y_new, k_new), X, law, border_tension)
+        _track_onset(scalars, t, h, (r, v, y), (r_new, v_new, y_new), X, (gamma, beta, zeta), law, border_tension)
         if r_new[0] <= closure_radius:
             new = (y_new, r_new, k_new, v_new)
             y_new, r_new, k_new, v_new, t_new, t_close = _land_on_closure(

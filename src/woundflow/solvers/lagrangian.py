@@ -237,7 +237,7 @@ class LagrangianStepper(Stepper):
             0.0,
         )
         areal0, where_X, where_r, _ = self.fns.onset_areal_rate(
-            self.r, self.v, self.X, self.y, self.k_first, *material, p.border_tension
+            self.r, self.v, self.X, self.y, (p.gamma, p.beta, p.zeta), *material, p.border_tension
         )
         scalars[_kernel.AREAL_MIN] = areal0
         if areal0 < 0:
