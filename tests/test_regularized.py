@@ -233,6 +233,88 @@ def test_sampling_across_a_kink_is_piecewise():
     assert np.array_equal(unchanged, np.ones((2, 3)))
 
 
+def test_the_one_spline_corrected_at_a_kink_samples_it_to_high_order():
+    # kink_correction (singularity subtraction): the one spline W @ f plus the correction at the kink,
+    # the jumps of the first three derivatives estimated from the two sides' cubics. Measured at points
+    # -0.9 ... 1.6 elements from the kink (at 0.37 of an element), 96, 192, 384 cells: a slope and a
+    # curvature jump 1.43e-6, 8.2e-8, 1.05e-8 (orders 4.1, 3.0); one spline across it 0.055, 0.028,
+    # 0.014 (order 1). In the first element (one node on the left: the slope from continuity) the
+    # correction is order 2 (6.2e-4, 1.5e-4, 3.8e-5), the piecewise splines order 1 (they need two nodes
+    # a side); two kinks three elements apart (three nodes between): order 3.1 (2.5e-5 at 96 cells).
+    from woundflow.analysis.material_points import kink_correction, sample_at_material_points, spline_weights
+
+    def orders(where, curvature):
+        across, corrected = [], []
+        for n in (96, 192, 384):
+            X = np.linspace(850.0, 1700.0, n + 1)
+            h = X[1] - X[0]
+            kinks = np.array([X[e] + f * h for e, f in where(n)])
+
+            def field(x, kinks=kinks):
+                out = np.sin(x / 150.0)
+                for j, kink in enumerate(kinks):
+                    s = np.maximum(x - kink, 0.0)
+                    out = out + (0.02 - 0.05 * j) * s + curvature * (np.cos(x / 90.0) - np.cos(kink / 90.0)) * (s > 0)
+                return out
+
+            offsets = np.array([-0.9, -0.4, -0.1, 0.0, 0.2, 0.7, 1.6]) * h
+            points = np.clip(np.concatenate([kink + offsets for kink in kinks]), X[0], X[-1])
+            values = np.stack([field(X), -3.0 * field(X)])  # two fields of one frame
+            exact = np.stack([field(points), -3.0 * field(points)])
+            W = spline_weights(X, points)
+            across.append(np.max(np.abs(values @ W.T - exact)))
+            row = np.full(n, np.nan)
+            row[[int(np.searchsorted(X, kink)) - 1 for kink in kinks]] = kinks  # one row of kink_positions
+            sampled = values @ W.T + kink_correction(X, values, points, row, W)
+            assert np.allclose(sampled, sample_at_material_points(X, values, points, row[None], method="subtract"))
+            corrected.append(np.max(np.abs(sampled - exact)))
+        return np.log2(np.array(across[:-1]) / across[1:]), np.log2(np.array(corrected[:-1]) / corrected[1:])
+
+    across, inside = orders(lambda n: [(n // 2, 0.37)], 1.0)
+    assert np.all(np.abs(across - 1.0) < 0.2) and np.all(inside > 2.8), (across, inside)
+    assert np.all(orders(lambda n: [(n // 2, 0.03)], 0.0)[1] > 3.5)  # a slope jump only, next to a node
+    assert np.all(np.abs(orders(lambda n: [(0, 0.4)], 1.0)[1] - 2.0) < 0.2)  # the front element
+    assert np.all(orders(lambda n: [(n // 2, 0.37), (n // 2 + 3, 0.6)], 0.0)[1] > 2.8)  # two kinks
+    X = np.linspace(850.0, 1700.0, 97)
+    assert np.array_equal(kink_correction(X, np.ones((2, 97)), X[3:6], np.full(96, np.nan)), np.zeros((2, 3)))
+
+
+def test_the_fits_sample_tension_only_layer_velocities_across_the_kink():
+    # The fits' objective samples v with the mesh's one spline W and, with tension-only fibers, the
+    # correction at each frame's kink (fitting.objective._inward_across_kinks), as analysis.layers does;
+    # the piecewise splines (sample_at_material_points(method="piecewise")) sample the same frames to
+    # within a tenth of what one spline across the kink misses. Measured (reference, tau 600, data every
+    # hour to 18 h): 96 cells: corrected - piecewise max 1.71e-3, L2 1.33e-4 um/h against one spline -
+    # piecewise 9.9e-3, 1.13e-3; 192 cells: 3.09e-4, 2.36e-5 against 5.95e-3, 5.02e-4.
+    from woundflow.analysis.layers import frame_kinks, layers
+    from woundflow.analysis.material_points import layer_model_points, sample_at_material_points, spline_weights
+    from woundflow.fitting import LayerObjective, LayerObservations, synthesize
+    from woundflow.fitting.objective import simulated_layer_velocities
+
+    p = wf.preset("reference", fiber_law="tension-only", border_tension=600.0)
+    times = np.arange(1.0, 18.0 + 1e-9, 1.0)
+    points = layer_model_points(p.r0, 10, 50.0)
+    for n, worst, mean in ((96, 0.3, 0.2), (192, 0.1, 0.1)):
+        fits = simulated_layer_velocities(p, times, n_cells=n, radius=False).inward
+        ds = wf.simulate(p, 18.0, output_times=times, n_cells=n)
+        X, v = ds["X"].values, ds["v"].transpose("time", "X").values
+        table = layers(ds).pivot(index="time", columns="layer", values="velocity").to_numpy()
+        assert np.allclose(table, fits, rtol=0.0, atol=1e-10), np.max(np.abs(table - fits))
+        piecewise = -sample_at_material_points(X, v, points, frame_kinks(ds, X), method="piecewise")
+        one = -(v @ spline_weights(X, points).T)
+        assert np.max(np.abs(fits - piecewise)) < worst * np.max(np.abs(one - piecewise)), n
+        assert np.sqrt(np.mean((fits - piecewise) ** 2)) < mean * np.sqrt(np.mean((one - piecewise) ** 2)), n
+    # the grid error reproduces the synthetic data bitwise, pruned or not
+    obs = LayerObservations.from_table(synthesize(p, times, n_cells=96), "synthetic")
+    objective = LayerObjective(obs, n_cells=96)
+    assert objective(p.model_dump())["error"] == 0.0
+    assert objective.bounded_error(p.model_dump(), prune_above=1e-12)["error"] == 0.0
+    assert np.array_equal(objective.residuals(p), np.zeros(len(obs)))
+    other = p.replace(eta=45.0).model_dump()
+    pruned = objective.bounded_error(other, prune_above=0.1)
+    assert math.isnan(pruned["error"]) and pruned["error_lower_bound"] <= objective(other)["error"]
+
+
 @pytest.mark.slow
 def test_layer_velocities_are_second_order_at_the_tension_only_kink():
     # analysis.layers samples v piecewise on each side of the kink (kink_positions); one spline across

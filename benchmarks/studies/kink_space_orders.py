@@ -7,12 +7,15 @@ dt = 0.025 h (shortened by the CFL guard on fine grids; its time error, ~1e-8 um
 space error). Outputs every 0.05 h from 0 to ``t_end`` (before closure); errors as the maximum and the
 root mean square ("L2") over time; the layer velocities are those of the ten layer model points
 (`analysis.material_points.layer_model_points`), the maximum and L2 over time and layers, sampled
-piecewise on each side of the tension-only kink (`analysis.material_points.kink_positions`;
-``--spline-across``: one spline across it, as before); orders level by level and the least-squares slope
+across the tension-only kink (`analysis.material_points.kink_positions`) as `analysis.layers` and the
+fits do, the one spline corrected there (``--kink-sampling subtract``, `kink_correction`), or piecewise
+on each side (``--kink-sampling piecewise``; ``--spline-across``: one spline across it); orders level by
+level and the least-squares slope
 (all levels, and from the third level). With ``--out`` the rows are written to a JSON file.
 
     python benchmarks/studies/kink_space_orders.py [--method lagrangian] [--preset control-fiber]
         [--law tension-only] [--tau 600] [--t-end 18] [--out kink_space.json] [--spline-across]
+        [--kink-sampling subtract|piecewise]
 """
 
 from __future__ import annotations
@@ -45,6 +48,12 @@ def main() -> None:
     parser.add_argument("--t-end", type=float, default=18.0)
     parser.add_argument("--out", default=None)
     parser.add_argument(
+        "--kink-sampling",
+        choices=("subtract", "piecewise"),
+        default="subtract",
+        help="how the layers are sampled across the kink (analysis.layers: subtract)",
+    )
+    parser.add_argument(
         "--spline-across", action="store_true", help="sample the layers with one spline across the kink (as before)"
     )
     args = parser.parse_args()
@@ -65,7 +74,7 @@ def main() -> None:
         kinks = None
         if p.tension_only and not args.spline_across:
             kinks = kink_positions(raw.X, raw.r[frames], raw.f_er[frames], raw.f_eth[frames], p.k_h)
-        layers = -sample_at_material_points(raw.X, raw.v[frames], points, kinks)
+        layers = -sample_at_material_points(raw.X, raw.v[frames], points, kinks, method=args.kink_sampling)
         results[n] = (raw.r[: times.size, 0], raw.v[: times.size, 0], float(raw.closure_time), layers)
         print(n, f"{time.perf_counter() - start:.1f} s, closure {raw.closure_time:.6f} h", flush=True)
     R0, V0, C0, L0 = results[n_ref]

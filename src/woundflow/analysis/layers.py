@@ -33,7 +33,7 @@ from woundflow.analysis.material_points import (
 from woundflow.errors import DataFileError, ParameterError
 from woundflow.io.layers import validate_layer_table
 
-__all__ = ["layers", "decay_distances", "fraction_label", "DEFAULT_FRACTIONS", "SUBFLOW_COLUMNS"]
+__all__ = ["layers", "decay_distances", "fraction_label", "frame_kinks", "DEFAULT_FRACTIONS", "SUBFLOW_COLUMNS"]
 
 #: Fractions of the border velocity whose distances the paper reports (`Fig1` c).
 DEFAULT_FRACTIONS: tuple[float, ...] = (1 / 2, 1 / 3, 1 / 4)
@@ -44,7 +44,7 @@ SUBFLOW_COLUMNS: tuple[str, ...] = ("v_g", "v_e", "v_D")
 _SIMULATION_VARIABLES = ("r", "v")
 
 
-def _kinks(ds: xr.Dataset, X_nodes: np.ndarray) -> np.ndarray | None:
+def frame_kinks(ds: xr.Dataset, X_nodes: np.ndarray) -> np.ndarray | None:
     """The tension-only fibers' kink per frame (:func:`kink_positions`), where the slopes of v and its
     sub-flows jump; None for the paper's fiber law, without fibers or without the stretches."""
     if (
@@ -90,9 +90,10 @@ def layers(
     the initial gap radius (``ds.X[0]``). With ``average="point"`` (the default for a radial
     run: the paper's `Sec.Fitting`, what the fits use) its values are those of the model point,
     the material point at the band's area-weighted mean initial radius, sampled with cubic
-    splines in the material coordinate X (with tension-only fibers piecewise, one on each side
-    of the kink I_k = 1, where the slope of v jumps:
-    :func:`~woundflow.analysis.material_points.kink_positions`). With ``average="band"`` they
+    splines in the material coordinate X (with tension-only fibers the one spline corrected at the
+    kink I_k = 1, where the slope of v jumps, as the fits sample:
+    :func:`~woundflow.analysis.material_points.kink_positions`,
+    :func:`~woundflow.analysis.material_points.kink_correction`). With ``average="band"`` they
     are the band's means weighted by initial area (X dX), as the tracked cells of a band are averaged
     (:func:`woundflow.experiments.tracks.tracks_to_layers`) and as the layers of a 2D run are
     defined (the only definition there): the two differ by up to ~1 um/h in the front band near
@@ -150,7 +151,11 @@ def layers(
     else:
         stacked = np.stack([ds[name].transpose("time", "X").values for name in names])
         sampled = dict(
-            zip(names, sample_at_material_points(X_nodes, stacked, points, _kinks(ds, X_nodes)), strict=True)
+            zip(
+                names,
+                sample_at_material_points(X_nodes, stacked, points, frame_kinks(ds, X_nodes), method="subtract"),
+                strict=True,
+            )
         )
     n_times = time.size
     columns: dict[str, np.ndarray] = {

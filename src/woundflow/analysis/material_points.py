@@ -9,7 +9,14 @@ from scipy.interpolate import CubicSpline
 
 from woundflow.errors import ParameterError
 
-__all__ = ["kink_positions", "layer_model_points", "sample_at_material_points", "spline_weights"]
+__all__ = [
+    "KINK_SAMPLING",
+    "kink_correction",
+    "kink_positions",
+    "layer_model_points",
+    "sample_at_material_points",
+    "spline_weights",
+]
 
 
 def layer_model_points(r0: float, n_layers: int = 10, thickness: float = 50.0) -> np.ndarray:
@@ -43,7 +50,9 @@ def _check_inside(X_nodes: np.ndarray, X_points: np.ndarray) -> None:
         )
 
 
-def kink_positions(X_nodes: np.ndarray, r: np.ndarray, f_er: np.ndarray, f_eth: np.ndarray, k_h: float) -> np.ndarray:
+def kink_positions(
+    X_nodes: np.ndarray, r: np.ndarray, f_er: np.ndarray, f_eth: np.ndarray, k_h: float, backend: str = "numba"
+) -> np.ndarray:
     """X of the tension-only fibers' kink I_k = 1 inside the elements of each frame, from nodal fields.
 
     The kink's position is the one the Lagrangian velocity solve uses (:func:`woundflow.solvers.kernel.
@@ -56,12 +65,16 @@ def kink_positions(X_nodes: np.ndarray, r: np.ndarray, f_er: np.ndarray, f_eth: 
         X_nodes: Material coordinates of the nodes (um), shape (nx,), nx >= 4.
         r, f_er, f_eth: Nodal radius (um) and elastic stretches, shape (..., nx).
         k_h: The fibers' hoop weight.
+        backend: The kernel's backend that locates the roots (``"numba"``: a hundredth of the
+            interpreted loop's cost per frame; ``"numpy"``).
 
     Returns:
         Array (..., nx - 1): the kink's X in an element, NaN in the others.
     """
     from woundflow.fields import derivative_along
-    from woundflow.solvers import kernel
+    from woundflow.solvers.lagrangian import get_kernel
+
+    kernel = get_kernel(backend)
 
     X = np.asarray(X_nodes, dtype=float)
     r = np.asarray(r, dtype=float)
@@ -79,8 +92,16 @@ def kink_positions(X_nodes: np.ndarray, r: np.ndarray, f_er: np.ndarray, f_eth: 
     return out.reshape(r.shape[:-1] + (X.size - 1,))
 
 
+#: How :func:`sample_at_material_points` samples across kinks.
+KINK_SAMPLING = ("piecewise", "subtract")
+
+
 def sample_at_material_points(
-    X_nodes: np.ndarray, values: np.ndarray, X_points: np.ndarray, kinks: np.ndarray | None = None
+    X_nodes: np.ndarray,
+    values: np.ndarray,
+    X_points: np.ndarray,
+    kinks: np.ndarray | None = None,
+    method: str = "piecewise",
 ) -> np.ndarray:
     """Interpolate nodal fields (..., nx) given on material nodes at material points.
 
@@ -89,7 +110,8 @@ def sample_at_material_points(
     inside an element (the tension-only fibers' kink: v, the sub-flows) would make a
     spline across it O(h) wrong there: with ``kinks`` the spline is piecewise, one through
     the nodes between two kinks each, used (extrapolated into the kink's element) up to
-    the kinks.
+    the kinks (``method="piecewise"``), or the one spline corrected at the kinks
+    (``method="subtract"``: :func:`kink_correction`).
 
     Args:
         X_nodes: Material coordinates of the nodes (um), shape (nx,).
@@ -97,6 +119,7 @@ def sample_at_material_points(
         X_points: Material points (um) inside [X_nodes[0], X_nodes[-1]].
         kinks: Optional X of the kinks per frame, shape (..., m) (or broadcast to it: one row
             per time for several fields stacked in front), NaN where none (:func:`kink_positions`).
+        method: ``"piecewise"`` or ``"subtract"`` (:data:`KINK_SAMPLING`), with ``kinks``.
 
     Returns:
         Array of shape (..., len(X_points)).
@@ -114,11 +137,16 @@ def sample_at_material_points(
     flat_out = out.reshape(-1, X_points.size)
     # frames with the same kinks (the fields of one time) share their splines
     rows, group = np.unique(np.where(np.isfinite(kinks), kinks, np.inf), axis=0, return_inverse=True)
+    if method not in KINK_SAMPLING:
+        raise ParameterError(f"method must be one of {', '.join(KINK_SAMPLING)}, got {method!r}")
     for g, row in enumerate(rows):
         breaks = row[np.isfinite(row)]
         if breaks.size == 0:
             continue
         members = np.flatnonzero(group.ravel() == g)
+        if method == "subtract":
+            flat_out[members] += kink_correction(X_nodes, flat_values[members], X_points, breaks)
+            continue
         edges = np.concatenate(([-np.inf], breaks, [np.inf]))
         for lo, hi in zip(edges[:-1], edges[1:], strict=True):
             nodes = (X_nodes > lo) & (X_nodes < hi)
@@ -148,3 +176,85 @@ def spline_weights(X_nodes: np.ndarray, X_points: np.ndarray) -> np.ndarray:
     X_points = np.ascontiguousarray(X_points, dtype=float)
     _check_inside(X_nodes, X_points)
     return _spline_weights(X_nodes.tobytes(), X_points.tobytes())
+
+
+def _one_sided(X: np.ndarray, values: np.ndarray, left: range, right: range, at: float) -> np.ndarray:
+    """Value and derivatives 1 to 3 at ``at`` of the two sides' polynomials through ``values`` (m, nx)
+    at the nodes ``left`` and ``right`` (1 to 4 each; the derivatives beyond a side's degree are 0):
+    shape (2, 4, m). Sides with as many nodes are solved together."""
+    out = np.zeros((2, _KINK_DEGREE + 1, values.shape[0]))
+    if len(left) == len(right):
+        count = len(left)
+        nodes = [*left, *right]
+        offsets = (X[nodes] - at).reshape(2, count, 1)
+        samples = values[:, nodes].T.reshape(2, count, values.shape[0])
+        out[:, :count] = np.linalg.solve(offsets ** _POWERS[:count], samples)
+    else:
+        for side, span in enumerate((left, right)):
+            count = len(span)
+            offsets = (X[span.start : span.stop] - at)[:, None]
+            out[side, :count] = np.linalg.solve(offsets ** _POWERS[:count], values[:, span.start : span.stop].T)
+    return out * _FACTORIALS[:, None]
+
+
+#: Degree of the two sides' polynomials at a kink (and the highest derivative jump subtracted).
+_KINK_DEGREE = 3
+_POWERS = np.arange(_KINK_DEGREE + 1)
+_FACTORIALS = np.array([1.0, 1.0, 2.0, 6.0])
+
+
+def kink_correction(
+    X_nodes: np.ndarray, values: np.ndarray, X_points: np.ndarray, kinks: np.ndarray, weights: np.ndarray | None = None
+) -> np.ndarray:
+    """What to add to the one spline across a frame's kinks, ``W @ values``, to sample it as if piecewise.
+
+    Singularity subtraction: at a kink X_k inside an element the jumps J_j of the field's derivatives
+    j = 1, 2, 3 are estimated from the two sides' polynomials through the four nearest nodes each
+    (fewer near the ends or another kink: then only the jumps up to the lower degree; with one node a
+    side's slope comes from the other side's value at X_k, the field being continuous); with
+    psi_j = (X - X_k)_+^j / j!, ``W @ (f - sum_j J_j psi_j) + sum_j J_j psi_j`` samples a remainder whose
+    jumps are the estimates' errors, O(h^(4-j)) in derivative j, which one spline interpolates to
+    O(h^4) (``W @ f``: O(h)). The correction, ``-sum_j J_j (W psi_j(X_nodes) - psi_j(X_points))`` summed
+    over the kinks, keeps the mesh's one weight matrix (:func:`spline_weights`) and costs a few
+    4 x 4 solves per kink.
+
+    Args:
+        X_nodes: Material coordinates of the nodes (um), shape (nx,).
+        values: Nodal values of the fields of one frame, shape (m, nx) or (nx,).
+        X_points: Material points (um) inside [X_nodes[0], X_nodes[-1]].
+        kinks: The frame's kinks' X (um), NaN entries ignored (e.g. one row of :func:`kink_positions`).
+        weights: ``spline_weights(X_nodes, X_points)`` if already at hand.
+
+    Returns:
+        The correction, shape (m, len(X_points)) or (len(X_points),).
+    """
+    X = np.asarray(X_nodes, dtype=float)
+    points = np.asarray(X_points, dtype=float)
+    values = np.asarray(values, dtype=float)
+    flat = values.reshape(-1, X.size)
+    out = np.zeros((flat.shape[0], points.size))
+    kinks = np.asarray(kinks, dtype=float).ravel()
+    kinks = np.sort(kinks[np.isfinite(kinks)])
+    if kinks.size == 0:
+        return out.reshape(values.shape[:-1] + (points.size,))
+    W = spline_weights(X, points) if weights is None else weights
+    below = np.searchsorted(X, kinks, "left").tolist()  # nodes [0, below) lie left of the kink
+    above = np.searchsorted(X, kinks, "right").tolist()  # nodes [above, nx) right of it
+    span = _KINK_DEGREE + 1
+    grid = np.concatenate((X, points))  # psi_j is evaluated at the nodes and at the points together
+    for i, at in enumerate(kinks.tolist()):
+        # the nearest nodes on each side, up to _KINK_DEGREE + 1, not beyond the neighbouring kinks
+        first = max(above[i - 1] if i > 0 else 0, below[i] - span)
+        stop = min(below[i + 1] if i + 1 < kinks.size else X.size, above[i] + span)
+        n_left, n_right = below[i] - first, stop - above[i]
+        if min(n_left, n_right) == 0 or n_left + n_right < 3:
+            continue
+        lo, hi = _one_sided(X, flat, range(first, below[i]), range(above[i], stop), at)
+        if n_left == 1:
+            lo[1] = (hi[0] - lo[0]) / (at - X[first])
+        if n_right == 1:
+            hi[1] = (hi[0] - lo[0]) / (X[stop - 1] - at)
+        degree = max(1, min(n_left, n_right) - 1)  # the jumps of derivatives 1 .. degree
+        psi = np.maximum(grid - at, 0.0)[:, None] ** _POWERS[1 : degree + 1] / _FACTORIALS[1 : degree + 1]
+        out -= (hi[1 : degree + 1] - lo[1 : degree + 1]).T @ (W @ psi[: X.size] - psi[X.size :]).T
+    return out.reshape(values.shape[:-1] + (points.size,))

@@ -255,7 +255,10 @@ def layer_velocities(ds: xr.Dataset, n_layers: int = 10, thickness: float = 50.0
     """Inward velocity of the paper's layers, shape (n_layers, time): ``woundflow.layers``'s alone.
 
     The same model points and cubic splines in X as :func:`woundflow.layers` (`Sec.Fitting`),
-    for the velocity only: a live redraw needs neither the other columns nor the table.
+    for the velocity only: a live redraw needs neither the other columns nor the table. With
+    tension-only fibers the one spline is corrected at the kink I_k = 1, where the slope of v jumps
+    (:func:`~woundflow.analysis.material_points.kink_correction`, the fits' sampling), so that the
+    velocities stay second order in space there.
 
     Raises:
         ParameterError: The layers reach beyond the outer boundary (as :func:`woundflow.layers`).
@@ -269,7 +272,11 @@ def layer_velocities(ds: xr.Dataset, n_layers: int = 10, thickness: float = 50.0
 
         layers(ds, n_layers, thickness)  # raises its ParameterError, which says why
     points = layer_model_points(r0, n_layers, thickness)
-    return -sample_at_material_points(X_nodes, ds["v"].transpose("time", "X").values, points).T
+    from woundflow.analysis.layers import frame_kinks
+
+    kinks = frame_kinks(ds, X_nodes)
+    v = ds["v"].transpose("time", "X").values
+    return -sample_at_material_points(X_nodes, v, points, kinks, method="subtract").T
 
 
 def _toml_value(value: Any) -> str:

@@ -27,7 +27,13 @@ from typing import Any, NamedTuple
 import numpy as np
 import pandas as pd
 
-from woundflow.analysis.material_points import layer_model_points, sample_at_material_points, spline_weights
+from woundflow.analysis.material_points import (
+    kink_correction,
+    kink_positions,
+    layer_model_points,
+    sample_at_material_points,
+    spline_weights,
+)
 from woundflow.errors import DataFileError, ParameterError
 from woundflow.io.layers import read_layer_table, validate_layer_table
 from woundflow.params import Params
@@ -223,7 +229,9 @@ def simulated_layer_velocities(
         **solver_options(n_cells, tol, space_tol=space_tol),
         **({} if grading is None else {"grading": float(grading)}),
     }
-    raw = run(params, float(times.max()), output_times=times, stretches=with_radius, **options)
+    kinked = _kinked(params)
+    stretches: bool | np.ndarray = with_radius or (times if kinked else False)
+    raw = run(params, float(times.max()), output_times=times, stretches=stretches, **options)
     X_points = layer_model_points(params.r0, n_layers, thickness)
     if X_points.max() > raw.X[-1]:
         raise ParameterError(f"{n_layers} layers of {thickness:g} um reach beyond r_out = {params.r_out:g} um")
@@ -240,7 +248,15 @@ def simulated_layer_velocities(
             # Row by row with the spline's weight matrix: the same arithmetic as the grid
             # error (LayerObjective.bounded_error), so synthetic data reproduce it bitwise.
             weights = spline_weights(raw.X, X_points)
-            inward[found] = [-(weights @ raw.v[row]) for row in rows[found]]
+            if kinked:  # the same arithmetic as _ErrorAccumulator's across the kinks
+                inward[found] = [
+                    _inward_across_kinks(
+                        weights, raw.X, X_points, raw.r[row], raw.v[row], raw.f_er[row], raw.f_eth[row], params.k_h
+                    )
+                    for row in rows[found]
+                ]
+            else:
+                inward[found] = [-(weights @ raw.v[row]) for row in rows[found]]
             if with_radius:
                 radii[found] = sample_at_material_points(raw.X, raw.r[rows[found]], X_points)
             gap[found] = raw.r[rows[found], 0]
@@ -256,24 +272,64 @@ def simulated_layer_velocities(
     )
 
 
-class _ErrorAccumulator:
-    """Stop hook of :meth:`LayerObjective.bounded_error`: the squared residuals, data time by data time."""
+def _kinked(params: Params) -> bool:
+    """Whether v's slope jumps inside the tissue (the tension-only fibers' kink I_k = 1): the layer
+    velocities are then sampled across it (:func:`_inward_across_kinks`)."""
+    return params.tension_only and params.eta > 0.0
 
-    def __init__(self, blocks: tuple, X_points: np.ndarray, prune_above: float) -> None:
+
+def _inward_across_kinks(
+    weights: np.ndarray,
+    X: np.ndarray,
+    X_points: np.ndarray,
+    r: np.ndarray,
+    v: np.ndarray,
+    f_er: np.ndarray,
+    f_eth: np.ndarray,
+    k_h: float,
+) -> np.ndarray:
+    """Inward velocity at ``X_points`` of one frame with tension-only fibers: the mesh's one spline
+    (``weights``) corrected at the frame's kinks (:func:`~woundflow.analysis.material_points.kink_positions`,
+    :func:`~woundflow.analysis.material_points.kink_correction`), so that it stays second order there."""
+    kinks = kink_positions(X, r, f_er, f_eth, k_h)
+    return -(weights @ v + kink_correction(X, v, X_points, kinks, weights))
+
+
+class _ErrorAccumulator:
+    """Stop hook of :meth:`LayerObjective.bounded_error`: the squared residuals, data time by data time.
+
+    With ``k_h`` (tension-only fibers) it takes the frames' nodal stretches (``takes_stretches``) and
+    samples across the kinks (:func:`_inward_across_kinks`); otherwise the mesh's one spline."""
+
+    def __init__(self, blocks: tuple, X_points: np.ndarray, prune_above: float, k_h: float | None = None) -> None:
         self.blocks = blocks  # per data time: (observed velocities, their layer indices, 1 / their weight)
         self.X_points = X_points
         self.prune_above = prune_above
+        self.k_h = k_h
+        self.takes_stretches = k_h is not None
         self.n_done = 0
         self.squares = 0.0
         self.stopped = False
         self._weights: np.ndarray | None = None
         self.inward: list[np.ndarray] | None = None  # set to a list to keep each data time's simulated velocities
 
-    def __call__(self, t: float, X: np.ndarray, r: np.ndarray, v: np.ndarray) -> bool:
+    def __call__(
+        self,
+        t: float,
+        X: np.ndarray,
+        r: np.ndarray,
+        v: np.ndarray,
+        f_er: np.ndarray | None = None,
+        f_eth: np.ndarray | None = None,
+    ) -> bool:
         if self._weights is None:
             self._weights = spline_weights(X, self.X_points)
         velocity, layer, scale = self.blocks[self.n_done]
-        every = -(self._weights @ v)
+        if self.k_h is None:
+            every = -(self._weights @ v)
+        else:
+            assert f_er is not None and f_eth is not None
+            every = _inward_across_kinks(self._weights, X, self.X_points, r, v, f_er, f_eth, self.k_h)
         if self.inward is not None:
             self.inward.append(every)
         simulated = every[layer]
@@ -417,14 +473,17 @@ class LayerObjective:
             )
         # A controlled mesh (n_cells None, issue 17) is chosen from whole runs: no early stop there.
         fixed_mesh = self.n_cells is not None
-        hook = _ErrorAccumulator(self._blocks, X_points, float(prune_above) if fixed_mesh else math.inf)
+        kinked = _kinked(p)
+        hook = _ErrorAccumulator(
+            self._blocks, X_points, float(prune_above) if fixed_mesh else math.inf, p.k_h if kinked else None
+        )
         hook.inward = inward
         raw = run(
             p,
             float(times.max()),
             output_times=times,
             stop=hook if fixed_mesh else None,
-            stretches=False,
+            stretches=times if kinked else False,  # the kinks' positions need the frames' stretches
             **solver_options(self.n_cells, self.tol, space_tol=self.space_tol),
             **({} if self.grading is None else {"grading": float(self.grading)}),
         )
@@ -447,7 +506,7 @@ class LayerObjective:
         for k in range(hook.n_done, times.size):  # frames the hook did not see, then after the closure
             row = int(np.searchsorted(raw.time, times[k]))
             if row < raw.time.size and raw.time[row] == times[k] and not (closed and times[k] > raw.closure_time):
-                hook(times[k], raw.X, raw.r[row], raw.v[row])
+                hook(times[k], raw.X, raw.r[row], raw.v[row], raw.f_er[row], raw.f_eth[row])
             else:
                 n_after += hook.add_after_closure()
         error = math.inf if (n_after and self.after_closure == "reject") else math.sqrt(hook.squares)

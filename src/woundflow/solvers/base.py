@@ -81,8 +81,9 @@ __all__ = [
 COMMON_OPTIONS = ("output_times", "dt_output", "progress")
 
 ProgressCallback = Callable[[float, float], None]
-#: ``stop(t, X, r, v) -> bool``: end a run after this output-time frame (see :func:`integrate`).
-StopCallback = Callable[[float, np.ndarray, np.ndarray, np.ndarray], bool]
+#: ``stop(t, X, r, v) -> bool``: end a run after this output-time frame (see :func:`integrate`); one
+#: with a true attribute ``takes_stretches`` is called as ``stop(t, X, r, v, f_er, f_eth)``.
+StopCallback = Callable[..., bool]
 #: One recorded state: (r, v, f_er, f_eth) at the material points X.
 Frame = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 
@@ -313,6 +314,14 @@ def crossing_fraction(before: float, after: float) -> float:
     return before / (before - after) if before > 0 else 0.0
 
 
+def _ask_stop(stop: StopCallback, stepper: Stepper, frame: tuple[np.ndarray, ...]) -> bool:
+    """Whether ``stop`` ends the run after ``frame``: ``stop(t, X, r, v)``, or with the frame's nodal
+    stretches too (NaN where the run records none) for a ``stop`` with a true ``takes_stretches``."""
+    if getattr(stop, "takes_stretches", False):
+        return bool(stop(stepper.t, stepper.X, *frame))
+    return bool(stop(stepper.t, stepper.X, frame[0], frame[1]))
+
+
 def integrate(
     stepper: Stepper,
     times: np.ndarray,
@@ -326,7 +335,8 @@ def integrate(
 
     Records a frame at every output time and at closure (the last frame), calls
     ``progress(t, R)`` after each output interval and stops at closure or ``t_end``, or
-    when ``stop(t, X, r, v)``, called after each output-time frame, returns True. The
+    when ``stop(t, X, r, v)``, called after each output-time frame, returns True (a ``stop`` with a true
+    attribute ``takes_stretches`` gets the frame's ``f_er, f_eth`` as well). The
     frames before such a stop are exactly those of the unstopped run: the steps up to an
     output time never depend on later ones. ``stretches=False`` records NaN stretches
     (:meth:`Stepper.kinematics`), for callers that need only r and v; an array of times
@@ -361,7 +371,7 @@ def integrate(
             if nan_row is None or nan_row.shape != r.shape:
                 nan_row = np.full_like(r, np.nan)
             frames.append((r, v, nan_row, nan_row))
-        return ask and stop is not None and bool(stop(stepper.t, stepper.X, frames[-1][0], frames[-1][1]))
+        return ask and stop is not None and _ask_stop(stop, stepper, frames[-1])
 
     targets = np.asarray(times, dtype=float)
     stopped = False
