@@ -88,8 +88,10 @@ INITIAL_TOL = 1e-12
 #: Distance |I_k - 1| from the tension-only law's kink at which a crossing counts as located.
 KINK_TOL = 1e-11
 
-#: Distance (in r~) of the located kink from a node at which its crossing of the node counts as located.
-HOLDER_TOL = 1e-12
+#: Distance (in r~) of the located kink from a node at which its crossing of the node counts as located
+#: (~3e-5 of a cell at the kink; the rates are continuous there, only their slope jumps: 1e-12 instead
+#: changes the time test's differences by < 1e-9 um and costs ~1500 more RK4 trials a run).
+HOLDER_TOL = 1e-7
 
 #: The compiled kernel, for the interpolation of the sampling and the state check (both backends).
 _KERNEL = eulerian_kernel.load_backend("numba")
@@ -172,7 +174,11 @@ def initial_state(params: Params, n_points: int = DEFAULT_N_POINTS, grading: flo
 
 
 def equilibrium_residual(
-    params: Params, state: EulerianState, grading: float | None = DEFAULT_GRADING, grid: _Grid | None = None
+    params: Params,
+    state: EulerianState,
+    grading: float | None = DEFAULT_GRADING,
+    grid: _Grid | None = None,
+    eta_cells: np.ndarray | None = None,
 ) -> np.ndarray:
     """Discrete equilibrium residuals of a state (units of mu).
 
@@ -186,15 +192,21 @@ def equilibrium_residual(
         state: A state of the scheme.
         grading: Grid grading the state was made with (ignored when ``grid`` is given).
         grid: The grid itself, if at hand.
+        eta_cells: With tension-only fibers, the sides of the kink to take the law on (per-cell fiber
+            modulus, :func:`.eulerian_kernel.fiber_moduli`; default: the state's own).
     """
     if grid is None:
         grid = _make_grid(state.f_er.size + 1, DEFAULT_GRADING if grading is None else grading)
     p = params
     rho = state.R + grid.sc * (p.r_out - state.R)
-    a, b = constitutive.stresses(state.f_er, state.f_eth, p.mu, p.eta, p.k_h, p.tension_only)
+    if p.tension_only and p.eta > 0.0 and eta_cells is not None:
+        a, b = constitutive.stresses(state.f_er, state.f_eth, p.mu, eta_cells, p.k_h, False)
+    else:
+        a, b = constitutive.stresses(state.f_er, state.f_eth, p.mu, p.eta, p.k_h, p.tension_only)
     res = _KERNEL.residual(float(state.R), a, b, rho, grid.w0, grid.w1, p.border_tension)
     if p.tension_only and p.eta > 0.0:
-        eta_cells = _KERNEL.fiber_moduli(state.f_er, state.f_eth, p.eta, p.k_h)
+        if eta_cells is None:
+            eta_cells = _KERNEL.fiber_moduli(state.f_er, state.f_eth, p.eta, p.k_h)
         kinks = _KERNEL.kink_roots(state.f_er, state.f_eth, grid.sc, grid.hs, p.k_h, eta_cells)
         _KERNEL.kink_hoop_rows(grid.sc, kinks, b, res, eta_cells)
     return res
@@ -252,7 +264,12 @@ def _kernel_args(p: Params, grid: _Grid, lam: float) -> tuple:
 
 
 def project_equilibrium(
-    params: Params, grid: _Grid, state: EulerianState, tol: float = 1e-10, max_iter: int = 20
+    params: Params,
+    grid: _Grid,
+    state: EulerianState,
+    tol: float = 1e-10,
+    max_iter: int = 20,
+    eta_cells: np.ndarray | None = None,
 ) -> EulerianState:
     """Newton projection of a state onto the discrete equilibrium E = 0 (f_er corrected, f_eth kept).
 
@@ -263,7 +280,10 @@ def project_equilibrium(
     (:meth:`EulerianStepper._kink_step`), and such runs still restore E = 0 after each step
     (then a correction of ~1e-10 of mu + eta); it also projects the initial state under a
     border tension. Row 0 couples cells 0 and 1, row i cells i - 1 and i: the Jacobian
-    in f_er is banded (one upper entry).
+    in f_er is banded (one upper entry; with tension-only fibers the kink rows' gradient widens
+    it). ``eta_cells``: the sides of the kink to hold (the step's start, for a state at a
+    crossing: E then stays smooth in the step length, which the event search needs), else the
+    state's own.
     """
     p = params
     rho = state.R + grid.sc * (p.r_out - state.R)
@@ -271,10 +291,13 @@ def project_equilibrium(
     drho = rho[1:] - rho[:-1]
     kink_aware = p.tension_only and p.eta > 0.0
     for _ in range(max_iter):
-        res = equilibrium_residual(p, state._replace(f_er=f_er), grading=None, grid=grid)
+        res = equilibrium_residual(p, state._replace(f_er=f_er), grading=None, grid=grid, eta_cells=eta_cells)
         if np.max(np.abs(res)) <= tol * (p.mu + p.eta):
             break
-        a11, _, a21, _ = constitutive.stress_tangent(f_er, state.f_eth, p.mu, p.eta, p.k_h, p.tension_only)
+        if kink_aware and eta_cells is not None:
+            a11, _, a21, _ = constitutive.stress_tangent(f_er, state.f_eth, p.mu, eta_cells, p.k_h, False)
+        else:
+            a11, _, a21, _ = constitutive.stress_tangent(f_er, state.f_eth, p.mu, p.eta, p.k_h, p.tension_only)
         w = eulerian_kernel.KINK_WINDOW if kink_aware else 1
         ab = np.zeros((2 * w + 1, f_er.size))
         ab[w, 0] = grid.w0 * a11[0]
@@ -282,16 +305,25 @@ def project_equilibrium(
         ab[w, 1:] = rho[1:] * a11[1:] / drho - 0.5 * a21[1:]
         ab[w + 1, :-1] = -rho[:-1] * a11[:-1] / drho - 0.5 * a21[:-1]
         if kink_aware:
-            _kink_jacobian(p, grid, f_er, state.f_eth, ab, w)
+            _kink_jacobian(p, grid, f_er, state.f_eth, ab, w, eta_cells)
         f_er = f_er - solve_banded((w, w), ab, res)
     return state._replace(f_er=f_er)
 
 
-def _kink_jacobian(p: Params, grid: _Grid, f_er: np.ndarray, f_eth: np.ndarray, ab: np.ndarray, w: int) -> None:
+def _kink_jacobian(
+    p: Params,
+    grid: _Grid,
+    f_er: np.ndarray,
+    f_eth: np.ndarray,
+    ab: np.ndarray,
+    w: int,
+    eta_cells: np.ndarray | None = None,
+) -> None:
     """Add the kink rows' dependence (:func:`.eulerian_kernel.kink_row_gradients`) to the banded
     Jacobian ``ab`` (``w`` bands each side) of :func:`project_equilibrium`, in place."""
-    eta_cells = _KERNEL.fiber_moduli(f_er, f_eth, p.eta, p.k_h)
-    _, b = constitutive.stresses(f_er, f_eth, p.mu, p.eta, p.k_h, p.tension_only)
+    if eta_cells is None:
+        eta_cells = _KERNEL.fiber_moduli(f_er, f_eth, p.eta, p.k_h)
+    _, b = constitutive.stresses(f_er, f_eth, p.mu, eta_cells, p.k_h, False)
     kinks = _KERNEL.kink_roots(f_er, f_eth, grid.sc, grid.hs, p.k_h, eta_cells)
     wm = _KERNEL.kink_hoop_rows(grid.sc, kinks, b, np.zeros(f_er.size), eta_cells)
     rows, first, g_er, _ = _KERNEL.kink_row_gradients(f_er, f_eth, grid.sc, grid.hs, p.mu, eta_cells, p.k_h, wm)
@@ -441,7 +473,10 @@ class EulerianStepper(Stepper):
                 *self.kernel.rk4(float(st.R), st.f_er, st.f_eth, st.y, float(h), *self._args, tuple(self.k1))
             )
             new = _checked(new)
-            return project_equilibrium(self.params, self.grid, new) if self._project else new
+            if not self._project:
+                return new
+            held = self.kernel.fiber_moduli(st.f_er, st.f_eth, self.params.eta, self.params.k_h)
+            return project_equilibrium(self.params, self.grid, new, eta_cells=held)
         except SolverError as exc:
             raise SolverError(
                 f"simulation failed at t = {self._t:.4g} h (R = {st.R:.4g} um): {exc}; "
@@ -579,7 +614,22 @@ class EulerianStepper(Stepper):
                 lo, z_lo = trial, z
                 w_lo, w_hi = 1.0, 0.5 * w_hi
         self.n_kink_events += 1
+        # The trials were projected on the start's sides (E smooth in the step length); the state kept
+        # is projected on its own, unless that takes a located crossing back (a correction past the
+        # tolerance; then the held sides' projection stays, off E = 0 by that much).
+        own = self._projected_own(at_hi)
+        if np.array_equal(crossed(events(own)), crossed(z_hi)):
+            at_hi = own
         return at_hi, hi
+
+    def _projected_own(self, st: EulerianState) -> EulerianState:
+        try:
+            return project_equilibrium(self.params, self.grid, st)
+        except SolverError as exc:
+            raise SolverError(
+                f"simulation failed at t = {self._t:.4g} h (R = {self.state.R:.4g} um): {exc}; "
+                f"parameters: {self.params.as_attrs()}"
+            ) from None
 
     def _check_constraint(self, t_now: float) -> None:
         # With the drift control the residual stays ~1e-8; a jump means the
