@@ -596,21 +596,38 @@ class EulerianStepper(Stepper):
         lo, hi = 0.0, step
         z_lo = z0
         at_hi = new
+        prev: tuple[float, np.ndarray] | None = None  # the previous trial on the lo side
         w_lo = w_hi = 1.0  # Illinois weights: the bracket end that stays has its values halved
         for _iteration in range(60):
             cells = np.nonzero(crossed(z_hi))[0]
             if np.all(np.abs(z_hi[cells]) <= tol[cells]) or hi - lo <= 1e-13 * max(1.0, self._t):
                 break
-            # The first crossing within [lo, hi], each event function taken linear in time.
-            a, b = w_lo * z_lo[cells], w_hi * z_hi[cells]
-            frac = float(np.min(a / (a - b)))
-            trial = lo + (hi - lo) * min(max(frac, 1e-6), 1.0 - 1e-6)
+            trial = math.nan
+            if prev is not None:
+                # An event function of the trial length can have a slope jump at its root (past a
+                # node the stages of a trial take the other holder; past a crossing the kept state's
+                # law changes), which makes regula falsi linear: the secant through two trials before
+                # it, where it is smooth, finds the root; aim a little past it (a twentieth of the
+                # tolerance on that slope). wp18h.
+                t_p, z_p = prev
+                slope = (z_lo[cells] - z_p[cells]) / (lo - t_p)
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    past = lo - (z_lo[cells] + 0.05 * np.sign(slope) * tol[cells]) / slope
+                past = past[np.isfinite(past) & (past > lo)]
+                if past.size and float(np.min(past)) < hi:
+                    trial = float(np.min(past))
+            if math.isnan(trial):
+                # The first crossing within [lo, hi], each event function taken linear in time.
+                a, b = w_lo * z_lo[cells], w_hi * z_hi[cells]
+                frac = float(np.min(a / (a - b)))
+                trial = lo + (hi - lo) * min(max(frac, 1e-6), 1.0 - 1e-6)
             cand = self._rk4(trial)
             z = events(cand)
             if np.any(crossed(z)):
                 hi, z_hi, at_hi = trial, z, cand
                 w_hi, w_lo = 1.0, 0.5 * w_lo
             else:
+                prev = (lo, z_lo)
                 lo, z_lo = trial, z
                 w_lo, w_hi = 1.0, 0.5 * w_hi
         self.n_kink_events += 1
