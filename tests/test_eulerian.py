@@ -316,7 +316,7 @@ def test_front_velocity_is_second_order_at_the_tension_only_kink():
     # the kink; before them it was first order (main: L2 errors 0.0171, 0.00919, 0.00855 um/h at
     # 100, 200, 400 cells, order 0.5 over both refinements). Measured with them (control-fiber,
     # tension-only, tau 600, dt 0.025 h, every 0.05 h to 18 h, against 1600 cells): L2 0.0131,
-    # 0.00287, 7.99e-4 um/h (orders 2.19, 1.85; 2.02 over both); R max 0.0405, 0.0103, 0.00247 um.
+    # 0.00287, 7.99e-4 um/h (orders 2.19, 1.85; 2.02 over both); R max 0.0406, 0.0103, 0.00247 um.
     # The bounds: the measured orders less 0.25.
     from woundflow.solvers.base import run
 
