@@ -235,7 +235,8 @@ def test_sampling_across_a_kink_is_piecewise():
 
 def test_the_one_spline_corrected_at_a_kink_samples_it_to_high_order():
     # kink_correction (singularity subtraction): the one spline W @ f plus the correction at the kink,
-    # the jumps of the first three derivatives estimated from the two sides' cubics. Measured at points
+    # the jumps of the first three derivatives estimated from the two sides' cubics (the compiled loop
+    # of analysis.kink_kernel, the interpreted one the same to 1e-14). Measured at points
     # -0.9 ... 1.6 elements from the kink (at 0.37 of an element), 96, 192, 384 cells: a slope and a
     # curvature jump 1.43e-6, 8.2e-8, 1.05e-8 (orders 4.1, 3.0); one spline across it 0.055, 0.028,
     # 0.014 (order 1). In the first element (one node on the left: the slope from continuity) the
@@ -265,7 +266,9 @@ def test_the_one_spline_corrected_at_a_kink_samples_it_to_high_order():
             across.append(np.max(np.abs(values @ W.T - exact)))
             row = np.full(n, np.nan)
             row[[int(np.searchsorted(X, kink)) - 1 for kink in kinks]] = kinks  # one row of kink_positions
-            sampled = values @ W.T + kink_correction(X, values, points, row, W)
+            correction = kink_correction(X, values, points, row, W)
+            assert np.allclose(kink_correction(X, values, points, row, W, backend="numpy"), correction, 0.0, 1e-14)
+            sampled = values @ W.T + correction
             assert np.allclose(sampled, sample_at_material_points(X, values, points, row[None], method="subtract"))
             corrected.append(np.max(np.abs(sampled - exact)))
         return np.log2(np.array(across[:-1]) / across[1:]), np.log2(np.array(corrected[:-1]) / corrected[1:])

@@ -178,33 +178,13 @@ def spline_weights(X_nodes: np.ndarray, X_points: np.ndarray) -> np.ndarray:
     return _spline_weights(X_nodes.tobytes(), X_points.tobytes())
 
 
-def _one_sided(X: np.ndarray, values: np.ndarray, left: range, right: range, at: float) -> np.ndarray:
-    """Value and derivatives 1 to 3 at ``at`` of the two sides' polynomials through ``values`` (m, nx)
-    at the nodes ``left`` and ``right`` (1 to 4 each; the derivatives beyond a side's degree are 0):
-    shape (2, 4, m). Sides with as many nodes are solved together."""
-    out = np.zeros((2, _KINK_DEGREE + 1, values.shape[0]))
-    if len(left) == len(right):
-        count = len(left)
-        nodes = [*left, *right]
-        offsets = (X[nodes] - at).reshape(2, count, 1)
-        samples = values[:, nodes].T.reshape(2, count, values.shape[0])
-        out[:, :count] = np.linalg.solve(offsets ** _POWERS[:count], samples)
-    else:
-        for side, span in enumerate((left, right)):
-            count = len(span)
-            offsets = (X[span.start : span.stop] - at)[:, None]
-            out[side, :count] = np.linalg.solve(offsets ** _POWERS[:count], values[:, span.start : span.stop].T)
-    return out * _FACTORIALS[:, None]
-
-
-#: Degree of the two sides' polynomials at a kink (and the highest derivative jump subtracted).
-_KINK_DEGREE = 3
-_POWERS = np.arange(_KINK_DEGREE + 1)
-_FACTORIALS = np.array([1.0, 1.0, 2.0, 6.0])
-
-
 def kink_correction(
-    X_nodes: np.ndarray, values: np.ndarray, X_points: np.ndarray, kinks: np.ndarray, weights: np.ndarray | None = None
+    X_nodes: np.ndarray,
+    values: np.ndarray,
+    X_points: np.ndarray,
+    kinks: np.ndarray,
+    weights: np.ndarray | None = None,
+    backend: str = "numba",
 ) -> np.ndarray:
     """What to add to the one spline across a frame's kinks, ``W @ values``, to sample it as if piecewise.
 
@@ -216,7 +196,7 @@ def kink_correction(
     jumps are the estimates' errors, O(h^(4-j)) in derivative j, which one spline interpolates to
     O(h^4) (``W @ f``: O(h)). The correction, ``-sum_j J_j (W psi_j(X_nodes) - psi_j(X_points))`` summed
     over the kinks, keeps the mesh's one weight matrix (:func:`spline_weights`) and costs a few
-    4 x 4 solves per kink.
+    4 x 4 solves per kink (a compiled loop, :mod:`woundflow.analysis.kink_kernel`).
 
     Args:
         X_nodes: Material coordinates of the nodes (um), shape (nx,).
@@ -224,37 +204,22 @@ def kink_correction(
         X_points: Material points (um) inside [X_nodes[0], X_nodes[-1]].
         kinks: The frame's kinks' X (um), NaN entries ignored (e.g. one row of :func:`kink_positions`).
         weights: ``spline_weights(X_nodes, X_points)`` if already at hand.
+        backend: The loop's backend (:mod:`woundflow.analysis.kink_kernel`): ``"numba"`` (compiled) or
+            ``"numpy"`` (interpreted).
 
     Returns:
         The correction, shape (m, len(X_points)) or (len(X_points),).
     """
-    X = np.asarray(X_nodes, dtype=float)
-    points = np.asarray(X_points, dtype=float)
+    from woundflow.analysis import kink_kernel
+
+    X = np.ascontiguousarray(X_nodes, dtype=float)
+    points = np.ascontiguousarray(X_points, dtype=float)
     values = np.asarray(values, dtype=float)
-    flat = values.reshape(-1, X.size)
-    out = np.zeros((flat.shape[0], points.size))
+    out = np.zeros((values.size // X.size, points.size))
     kinks = np.asarray(kinks, dtype=float).ravel()
     kinks = np.sort(kinks[np.isfinite(kinks)])
-    if kinks.size == 0:
-        return out.reshape(values.shape[:-1] + (points.size,))
-    W = spline_weights(X, points) if weights is None else weights
-    below = np.searchsorted(X, kinks, "left").tolist()  # nodes [0, below) lie left of the kink
-    above = np.searchsorted(X, kinks, "right").tolist()  # nodes [above, nx) right of it
-    span = _KINK_DEGREE + 1
-    grid = np.concatenate((X, points))  # psi_j is evaluated at the nodes and at the points together
-    for i, at in enumerate(kinks.tolist()):
-        # the nearest nodes on each side, up to _KINK_DEGREE + 1, not beyond the neighbouring kinks
-        first = max(above[i - 1] if i > 0 else 0, below[i] - span)
-        stop = min(below[i + 1] if i + 1 < kinks.size else X.size, above[i] + span)
-        n_left, n_right = below[i] - first, stop - above[i]
-        if min(n_left, n_right) == 0 or n_left + n_right < 3:
-            continue
-        lo, hi = _one_sided(X, flat, range(first, below[i]), range(above[i], stop), at)
-        if n_left == 1:
-            lo[1] = (hi[0] - lo[0]) / (at - X[first])
-        if n_right == 1:
-            hi[1] = (hi[0] - lo[0]) / (X[stop - 1] - at)
-        degree = max(1, min(n_left, n_right) - 1)  # the jumps of derivatives 1 .. degree
-        psi = np.maximum(grid - at, 0.0)[:, None] ** _POWERS[1 : degree + 1] / _FACTORIALS[1 : degree + 1]
-        out -= (hi[1 : degree + 1] - lo[1 : degree + 1]).T @ (W @ psi[: X.size] - psi[X.size :]).T
+    if kinks.size:
+        W = spline_weights(X, points) if weights is None else weights
+        flat = np.ascontiguousarray(values.reshape(-1, X.size))
+        kink_kernel.load_backend(backend).correction(X, flat, points, np.ascontiguousarray(W), kinks, out)
     return out.reshape(values.shape[:-1] + (points.size,))
