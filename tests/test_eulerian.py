@@ -309,6 +309,48 @@ def test_kink_row_gradient_is_the_derivative_of_the_kink_row(zone):
     assert np.allclose(interpreted[2], exact[2], rtol=1e-12, atol=1e-12 * scale)
 
 
+def test_sampling_across_a_kink_takes_each_side_s_stencil():
+    # The Dataset of a tension-only run samples v, f_er, f_eth (slope jump at the kink) at the
+    # material points with stencils on each query's side of the located kink
+    # (eulerian_kernel.lagrange4_sides). A field with a slope jump at x_k on the default graded nodes,
+    # worst case over 13 kink positions: the plain 4-point stencil is first order (measured max errors
+    # 0.0180, 0.0118, 0.00468 at 41, 81, 161 nodes, 0.97 over both halvings), the sided one fourth
+    # (2.77e-4, 2.95e-5, 2.62e-6: 3.35). The bounds: < 1.5 and > 3.
+    from woundflow.solvers import eulerian_kernel as ek
+
+    kernel = ek.load_backend("numba")
+
+    def field(x, xk):
+        return np.where(x < xk, np.sin(3.0 * x), np.sin(3.0 * xk) + 2.0 * (x - xk) + np.cos(x) - np.cos(xk))
+
+    xq = np.linspace(0.0, 1.0, 401)
+    plain, sided = [], []
+    for n in (41, 81, 161):
+        s = eu._make_grid(n, eu.DEFAULT_GRADING).s
+        ep = es = 0.0
+        for xk in np.linspace(0.2, 0.6, 13):
+            exact = field(xq, xk)
+            ep = max(ep, float(np.max(np.abs(kernel.lagrange4(s, field(s, xk)[None], xq)[0] - exact))))
+            got = kernel.lagrange4_sides(s, field(s, xk)[None], xq, np.array([xk]))[0]
+            es = max(es, float(np.max(np.abs(got - exact))))
+        plain.append(ep)
+        sided.append(es)
+    assert 0.5 * math.log2(plain[0] / plain[2]) < 1.5, plain
+    assert 0.5 * math.log2(sided[0] / sided[2]) > 3.0, sided
+    # Without cuts it is the plain stencil, bit for bit; a zone of two points between two cuts is
+    # interpolated linearly from them alone; the interpreted backend agrees.
+    x = np.linspace(0.0, 1.0, 11)
+    vals = np.stack((np.sin(x), np.cos(x)))
+    assert np.array_equal(kernel.lagrange4_sides(x, vals, xq, np.zeros(0)), kernel.lagrange4(x, vals, xq))
+    zone = np.where((x > 0.42) & (x < 0.63), 5.0 * x, 0.0)[None]
+    inside = np.linspace(0.45, 0.6, 7)
+    assert np.allclose(kernel.lagrange4_sides(x, zone, inside, np.array([0.42, 0.63]))[0], 5.0 * inside)
+    cuts = np.array([0.33, 0.77])
+    assert np.allclose(
+        ek.load_backend("numpy").lagrange4_sides(x, vals, xq, cuts), kernel.lagrange4_sides(x, vals, xq, cuts)
+    )
+
+
 @pytest.mark.slow
 def test_front_velocity_is_second_order_at_the_tension_only_kink():
     # The kink-aware rows (the exact kink cell, one-sided f_er gradients, the straddled row's

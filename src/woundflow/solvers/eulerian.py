@@ -402,18 +402,65 @@ def _extend(values_cells: np.ndarray, grid: _Grid, left: Any = None, right: Any 
     return s_ext, v_ext
 
 
+def _kink_cuts(p: Params, grid: _Grid, state: EulerianState) -> np.ndarray:
+    """The tension-only kink's positions in r~ (increasing; none for the paper's law or eta = 0).
+
+    The root of I_k - 1 between every two neighbouring cell centres on different sides
+    (:func:`.eulerian_kernel.kink_pair_roots`, the kernel's located kink), kept between the two
+    centres, so that each centre lies on its own side of it.
+    """
+    if not (p.tension_only and p.eta > 0.0):
+        return np.zeros(0)
+    g = constitutive.fiber_invariant(state.f_er, state.f_eth, p.k_h) - 1.0
+    on = g > 0.0
+    pairs = np.flatnonzero(on[:-1] != on[1:])
+    if pairs.size == 0:
+        return np.zeros(0)
+    roots = _KERNEL.kink_pair_roots(g, grid.sc, on)[pairs]
+    return np.clip(roots, grid.sc[pairs], grid.sc[pairs + 1])
+
+
+def _lagrange4_sides(x: np.ndarray, values: np.ndarray, xq: np.ndarray, cuts: np.ndarray) -> np.ndarray:
+    """:func:`_lagrange4`, each query's stencil on its side of ``cuts`` (:func:`.eulerian_kernel.lagrange4_sides`)."""
+    vals = np.asarray(values, dtype=float)
+    out = _KERNEL.lagrange4_sides(
+        np.ascontiguousarray(x, dtype=float),
+        np.ascontiguousarray(np.atleast_2d(vals)),
+        np.atleast_1d(np.asarray(xq, float)),
+        np.ascontiguousarray(cuts, dtype=float),
+    )
+    return out[0] if vals.ndim == 1 else out
+
+
 def _sample(p: Params, grid: _Grid, state: EulerianState, v: np.ndarray, X: np.ndarray):
-    """Fields at the material points X (initial radii) via the inverse reference map."""
+    """Fields at the material points X (initial radii) via the inverse reference map.
+
+    With tension-only fibers (eta > 0) the fields' slope jumps at the kink I_k = 1: there the reference
+    map, the nodal v and the cell-centred stretches are interpolated with stencils on each query's side
+    of the located kink (:func:`_kink_cuts`, :func:`_lagrange4_sides`), second order across it
+    (docs/verification.md section 2.1); a stencil across it is first order there.
+    """
+    cuts = _kink_cuts(p, grid, state)
     s_ext, y_ext = _extend(state.y, grid, p.r0, p.r_out)
     if np.any(np.diff(y_ext) <= 0):
         raise SolverError("the reference map y(r) lost monotonicity; reduce dt or increase n_points")
-    s_at = _lagrange4(y_ext, s_ext, X)
+    if cuts.size == 0:
+        s_at = _lagrange4(y_ext, s_ext, X)
+    else:
+        s_at = _lagrange4_sides(y_ext, s_ext, X, _lagrange4_sides(s_ext, y_ext, cuts, cuts))
     s_at[0], s_at[-1] = 0.0, 1.0
     s_at = np.clip(s_at, 0.0, 1.0)
     r = state.R + s_at * (p.r_out - state.R)
-    v_at = _lagrange4(grid.s, v, s_at)
-    s_ext, f_ext = _extend(np.stack((state.f_er, state.f_eth)), grid)
-    f_er, f_eth = _lagrange4(s_ext, f_ext, s_at)
+    f = np.stack((state.f_er, state.f_eth))
+    if cuts.size == 0:
+        v_at = _lagrange4(grid.s, v, s_at)
+        s_ext, f_ext = _extend(f, grid)
+        f_er, f_eth = _lagrange4(s_ext, f_ext, s_at)
+    else:
+        v_at = _lagrange4_sides(grid.s, v, s_at, cuts)
+        ends = _lagrange4_sides(grid.sc, f, np.array([0.0, 1.0]), cuts)
+        s_ext, f_ext = _extend(f, grid, ends[:, 0], ends[:, 1])
+        f_er, f_eth = _lagrange4_sides(s_ext, f_ext, s_at, cuts)
     return r, v_at, f_er, f_eth
 
 

@@ -4,7 +4,8 @@ The step of :mod:`woundflow.solvers.eulerian`: the time derivatives on the fixed
 the nodal velocity from the time-differentiated discrete equilibrium (:func:`rhs`), the
 classical RK4 step (:func:`rk4`), the minimum areal rate dv/dr + v/r that marks the
 constriction onset (:func:`areal_minimum`), the 4-point Lagrange interpolation of the
-sampling (:func:`lagrange4`) and the validity check of a state (:func:`valid`).
+sampling (:func:`lagrange4`; :func:`lagrange4_sides` across the tension-only kink) and the
+validity check of a state (:func:`valid`).
 
 The velocity system is tridiagonal plus one column (dR/dt = v(R)), solved by bordering and
 the Thomas algorithm with two right-hand sides: it is a discrete 1D elliptic operator,
@@ -39,6 +40,7 @@ __all__ = [
     "rk4",
     "areal_minimum",
     "lagrange4",
+    "lagrange4_sides",
     "valid",
     "load_backend",
 ]
@@ -805,6 +807,51 @@ def lagrange4(x, values, xq):
             else:
                 for r in range(m):
                     out[r, q] += w * values[r, i + k]
+    return out
+
+
+@_jit
+def lagrange4_sides(x, values, xq, cuts):
+    """:func:`lagrange4` with each query's stencil on its own side of the breakpoints ``cuts``.
+
+    The fields of a tension-only run are smooth on either side of the kink but their slope jumps there
+    (:func:`kink_roots`), so a stencil straddling it interpolates to O(h) only. Here the points x
+    between the two cuts around a query (a point on a cut counts on both sides) make its stencil: the 4
+    nearest of them (shifted away from the cut, an extrapolation of less than a point spacing), or all
+    of them where fewer than 4 lie there (a zone of 1 to 3 points). Without cuts it is
+    :func:`lagrange4`.
+
+    Args:
+        x: The points (n,), increasing.
+        values: The values at them (m, n), one field a row.
+        xq: The queries (q,).
+        cuts: The breakpoints (c,), increasing (c may be 0).
+
+    Returns:
+        The interpolated values (m, q).
+    """
+    n = x.shape[0]
+    m = values.shape[0]
+    nc = cuts.shape[0]
+    out = np.empty((m, xq.shape[0]))
+    for q in range(xq.shape[0]):
+        c = np.searchsorted(cuts, xq[q])
+        lo = 0 if c == 0 else np.searchsorted(x, cuts[c - 1], side="left")
+        hi = n if c == nc else np.searchsorted(x, cuts[c], side="right")
+        k = min(4, hi - lo)
+        if k <= 0:  # no point on this side (cuts closer than the points): the plain stencil
+            lo, hi, k = 0, n, min(4, n)
+        i = np.searchsorted(x, xq[q]) - k // 2
+        i = min(max(i, lo), hi - k)
+        for r in range(m):
+            out[r, q] = 0.0
+        for a in range(k):
+            w = 1.0
+            for b in range(k):
+                if b != a:
+                    w *= (xq[q] - x[i + b]) / (x[i + a] - x[i + b])
+            for r in range(m):
+                out[r, q] += w * values[r, i + a]
     return out
 
 
