@@ -203,6 +203,31 @@ def test_kink_positions_from_nodal_fields_are_the_solvers_kink_to_second_order()
     assert np.all(np.abs(orders - 2.0) < 0.3), (errors, orders)
 
 
+def test_kink_positions_from_eulerian_point_values_are_second_order():
+    # The Eulerian Dataset's f_er, f_eth are point values sampled on each side of the kink
+    # (solvers.eulerian._sample): kink_positions(point_values=True) takes the root of the nodal I_k - 1
+    # (one-sided extrapolations blended), where recovering the inelastic stretches from dr/dX, whose
+    # difference quotient straddles the kink, is O(h). Measured (reference, tension-only, tau 600,
+    # t = 6, 10, 14 h, default dt, max against 400 cells) on 50, 100, 200 cells: point values 1.82,
+    # 0.383, 0.117 um (order 1.98 over both), from r 4.24, 3.76, 0.51 um.
+    from woundflow.analysis.material_points import kink_positions
+    from woundflow.solvers.base import run
+
+    p = wf.preset("reference", fiber_law="tension-only", border_tension=600.0)
+    times = np.array([6.0, 10.0, 14.0])
+    point, from_r = {}, {}
+    for n in (50, 100, 200, 400):
+        raw = run("eulerian", p, 80.0, output_times=times, n_cells=n)
+        a = kink_positions(raw.X, raw.r[:3], raw.f_er[:3], raw.f_eth[:3], p.k_h, point_values=True)
+        b = kink_positions(raw.X, raw.r[:3], raw.f_er[:3], raw.f_eth[:3], p.k_h)
+        assert np.all(np.sum(np.isfinite(a), axis=1) == 1) and np.all(np.sum(np.isfinite(b), axis=1) == 1)
+        point[n], from_r[n] = np.nanmax(a, axis=1), np.nanmax(b, axis=1)
+    e_point = [float(np.max(np.abs(point[n] - point[400]))) for n in (50, 100, 200)]
+    e_r = [float(np.max(np.abs(from_r[n] - from_r[400]))) for n in (50, 100, 200)]
+    assert 0.5 * math.log2(e_point[0] / e_point[2]) > 1.7, e_point
+    assert all(a < 0.5 * b for a, b in zip(e_point, e_r, strict=True)), (e_point, e_r)
+
+
 def test_sampling_across_a_kink_is_piecewise():
     # A field whose slope jumps inside an element (at 0.37 of it): one spline across the kink errs by
     # O(h) near it, the piecewise splines (one per side, extrapolated up to the kink) by O(h^4).

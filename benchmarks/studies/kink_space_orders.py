@@ -56,6 +56,11 @@ def main() -> None:
     parser.add_argument(
         "--spline-across", action="store_true", help="sample the layers with one spline across the kink (as before)"
     )
+    parser.add_argument(
+        "--kinks-from-r",
+        action="store_true",
+        help="Eulerian: locate the kinks from dr/dX as for the Lagrangian (as before wp18m), not the nodal stretches",
+    )
     args = parser.parse_args()
     p = wf.preset(args.preset, fiber_law=args.law, border_tension=args.tau)
     times = np.arange(0.0, args.t_end + 1e-9, 0.05)
@@ -73,7 +78,14 @@ def main() -> None:
         frames = slice(0, times.size)
         kinks = None
         if p.tension_only and not args.spline_across:
-            kinks = kink_positions(raw.X, raw.r[frames], raw.f_er[frames], raw.f_eth[frames], p.k_h)
+            kinks = kink_positions(
+                raw.X,
+                raw.r[frames],
+                raw.f_er[frames],
+                raw.f_eth[frames],
+                p.k_h,
+                point_values=args.method == "eulerian" and not args.kinks_from_r,
+            )
         layers = -sample_at_material_points(raw.X, raw.v[frames], points, kinks, method=args.kink_sampling)
         results[n] = (raw.r[: times.size, 0], raw.v[: times.size, 0], float(raw.closure_time), layers)
         print(n, f"{time.perf_counter() - start:.1f} s, closure {raw.closure_time:.6f} h", flush=True)

@@ -57,7 +57,9 @@ def frame_kinks(ds: xr.Dataset, X_nodes: np.ndarray) -> np.ndarray | None:
     r, f_er, f_eth = (ds[name].transpose("time", "X").values for name in ("r", "f_er", "f_eth"))
     if not (np.all(np.isfinite(f_er)) and np.all(np.isfinite(f_eth))):
         return None  # frames without stretches (simulate(stretches=False))
-    return kink_positions(X_nodes, r, f_er, f_eth, float(ds.attrs["k_h"]))
+    # The Eulerian Dataset's stretches are point values, sampled on each side of the kink.
+    eulerian = ds.attrs.get("solver") == "eulerian"
+    return kink_positions(X_nodes, r, f_er, f_eth, float(ds.attrs["k_h"]), point_values=eulerian)
 
 
 def _require_variables(ds: xr.Dataset, names: Sequence[str]) -> None:

@@ -51,7 +51,13 @@ def _check_inside(X_nodes: np.ndarray, X_points: np.ndarray) -> None:
 
 
 def kink_positions(
-    X_nodes: np.ndarray, r: np.ndarray, f_er: np.ndarray, f_eth: np.ndarray, k_h: float, backend: str = "numba"
+    X_nodes: np.ndarray,
+    r: np.ndarray,
+    f_er: np.ndarray,
+    f_eth: np.ndarray,
+    k_h: float,
+    backend: str = "numba",
+    point_values: bool = False,
 ) -> np.ndarray:
     """X of the tension-only fibers' kink I_k = 1 inside the elements of each frame, from nodal fields.
 
@@ -67,6 +73,12 @@ def kink_positions(
         k_h: The fibers' hoop weight.
         backend: The kernel's backend that locates the roots (``"numba"``: a hundredth of the
             interpreted loop's cost per frame; ``"numpy"``).
+        point_values: The stretches are the fields' own values at the nodes, not recovered from r (the
+            Eulerian Dataset's, sampled on each side of the kink: ``solvers.eulerian._sample``). Then
+            the kink is the root of I_k - 1 at the nodes, extrapolated linearly from each side's two
+            nearest nodes and blended (:func:`woundflow.solvers.eulerian_kernel.kink_pair_roots`, the
+            Eulerian solver's own location), O(h^2); recovered from the derivative of r across it
+            instead, it is O(h) there (docs/verification.md section 2.1).
 
     Returns:
         Array (..., nx - 1): the kink's X in an element, NaN in the others.
@@ -74,10 +86,13 @@ def kink_positions(
     from woundflow.fields import derivative_along
     from woundflow.solvers.lagrangian import get_kernel
 
-    kernel = get_kernel(backend)
-
     X = np.asarray(X_nodes, dtype=float)
     r = np.asarray(r, dtype=float)
+    if point_values:
+        return _kink_positions_from_nodes(
+            X, np.asarray(f_er, dtype=float), np.asarray(f_eth, dtype=float), k_h, backend
+        )
+    kernel = get_kernel(backend)
     a = np.log(derivative_along(r, X) / np.asarray(f_er, dtype=float))
     b = np.log(r / X / np.asarray(f_eth, dtype=float))
     a[..., 0] = a[..., 1] + (a[..., 1] - a[..., 2]) * (X[1] - X[0]) / (X[2] - X[1])
@@ -90,6 +105,21 @@ def kink_positions(
     ):
         out[i] = kernel.kink_roots(np.ascontiguousarray(r_i), X, a_i.copy(), b_i.copy(), float(k_h))[0]
     return out.reshape(r.shape[:-1] + (X.size - 1,))
+
+
+def _kink_positions_from_nodes(X: np.ndarray, f_er: np.ndarray, f_eth: np.ndarray, k_h: float, backend: str):
+    """:func:`kink_positions` from the stretches' own nodal values (``point_values``)."""
+    from woundflow.solvers import eulerian_kernel
+
+    kernel = eulerian_kernel.load_backend(backend)
+    g = ((1.0 - k_h) * f_er * f_er + k_h * f_eth * f_eth - 1.0).reshape(-1, X.size)
+    out = np.full((g.shape[0], X.size - 1), np.nan)
+    for i, g_i in enumerate(g):
+        on = g_i > 0.0
+        e = np.flatnonzero(on[:-1] != on[1:])
+        if e.size:
+            out[i, e] = np.clip(kernel.kink_pair_roots(np.ascontiguousarray(g_i), X, on)[e], X[e], X[e + 1])
+    return out.reshape(f_er.shape[:-1] + (X.size - 1,))
 
 
 #: How :func:`sample_at_material_points` samples across kinks.
