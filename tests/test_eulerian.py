@@ -315,7 +315,7 @@ def test_sampling_across_a_kink_takes_each_side_s_stencil():
     # (eulerian_kernel.lagrange4_sides). A field with a slope jump at x_k on the default graded nodes,
     # worst case over 13 kink positions: the plain 4-point stencil is first order (measured max errors
     # 0.0180, 0.0118, 0.00468 at 41, 81, 161 nodes, 0.97 over both halvings), the sided one fourth
-    # (2.77e-4, 2.95e-5, 2.62e-6: 3.35). The bounds: < 1.5 and > 3.
+    # (2.77e-4, 2.95e-5, 2.62e-6: 3.36). The bounds: < 1.5 and > 3.
     from woundflow.solvers import eulerian_kernel as ek
 
     kernel = ek.load_backend("numba")
@@ -376,6 +376,32 @@ def test_front_velocity_is_second_order_at_the_tension_only_kink():
     assert 0.5 * math.log2(l2[0] / l2[2]) > 1.77, l2
     assert np.all(observed_order(l2) > 1.6), l2
     assert 0.5 * math.log2(r_max[0] / r_max[2]) > 1.8, r_max
+
+
+@pytest.mark.slow
+def test_layer_velocities_are_second_order_at_the_tension_only_kink():
+    # analysis.layers of an Eulerian Dataset: v, f_er, f_eth sampled at the material points on each
+    # side of the kink (eulerian._sample) and the kink located from the nodal stretches
+    # (kink_positions(point_values=True)). Measured (reference, tension-only, tau 600, dt 0.025 h, every
+    # 0.05 h to 18 h, against 1600 cells; 200, 400, 800 cells): max 0.0139, 0.00324, 6.33e-4 um/h
+    # (orders 2.10, 2.35; 2.23 over both), L2 1.34e-3, 3.61e-4, 6.24e-5 (2.21 over both). Before (one
+    # stencil across the kink, the kink from dr/dX): max 0.0187, 0.00923, 0.00392 (1.02, 1.24; 1.13),
+    # L2 1.51e-3, 4.67e-4, 1.16e-4 (1.85). The bounds: about the measured orders less 0.25.
+    from woundflow.analysis.layers import layers
+
+    p = wf.preset("reference", fiber_law="tension-only", border_tension=600.0)
+
+    def layer_velocities(n):
+        ds = wf.simulate(p, 18.0, method="eulerian", n_cells=n, dt=0.025, dt_output=0.05)
+        return layers(ds).sort_values(["layer", "time"])["velocity"].to_numpy()
+
+    reference = layer_velocities(1600)
+    differences = [layer_velocities(n) - reference for n in (200, 400, 800)]
+    largest = [float(np.max(np.abs(d))) for d in differences]
+    l2 = [float(np.sqrt(np.mean(d**2))) for d in differences]
+    assert 0.5 * math.log2(largest[0] / largest[2]) > 1.95, largest
+    assert np.all(observed_order(largest) > 1.85), largest
+    assert 0.5 * math.log2(l2[0] / l2[2]) > 2.0, l2
 
 
 @pytest.mark.slow

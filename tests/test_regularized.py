@@ -209,7 +209,7 @@ def test_kink_positions_from_eulerian_point_values_are_second_order():
     # (one-sided extrapolations blended), where recovering the inelastic stretches from dr/dX, whose
     # difference quotient straddles the kink, is O(h). Measured (reference, tension-only, tau 600,
     # t = 6, 10, 14 h, default dt, max against 400 cells) on 50, 100, 200 cells: point values 1.82,
-    # 0.383, 0.117 um (order 1.98 over both), from r 4.24, 3.76, 0.51 um.
+    # 0.383, 0.117 um (order 1.98 over both), from r 4.24, 3.76, 0.85 um.
     from woundflow.analysis.material_points import kink_positions
     from woundflow.solvers.base import run
 
