@@ -88,11 +88,6 @@ INITIAL_TOL = 1e-12
 #: Distance |I_k - 1| from the tension-only law's kink at which a crossing counts as located.
 KINK_TOL = 1e-11
 
-#: The node events of the tension-only kink (:meth:`EulerianStepper._events`): a located root's offset
-#: from a node, per cell width, times this scale, is compared with ``KINK_TOL`` (a root within 1e-9 of a
-#: cell width of the node counts as located).
-NODE_EVENT_SCALE = 1e-2
-
 #: The compiled kernel, for the interpolation of the sampling and the state check (both backends).
 _KERNEL = eulerian_kernel.load_backend("numba")
 
@@ -198,7 +193,7 @@ def equilibrium_residual(
     if p.tension_only and p.eta > 0.0:
         eta_cells = _KERNEL.fiber_moduli(state.f_er, state.f_eth, p.eta, p.k_h)
         kinks = _KERNEL.kink_roots(state.f_er, state.f_eth, grid.sc, grid.hs, p.k_h, eta_cells)
-        _KERNEL.kink_hoop_rows(grid.sc, kinks, eta_cells, b, res)
+        _KERNEL.kink_hoop_rows(grid.sc, kinks, b, res)
     return res
 
 
@@ -295,7 +290,7 @@ def _kink_jacobian(p: Params, grid: _Grid, f_er: np.ndarray, f_eth: np.ndarray, 
     eta_cells = _KERNEL.fiber_moduli(f_er, f_eth, p.eta, p.k_h)
     _, b = constitutive.stresses(f_er, f_eth, p.mu, p.eta, p.k_h, p.tension_only)
     kinks = _KERNEL.kink_roots(f_er, f_eth, grid.sc, grid.hs, p.k_h, eta_cells)
-    wm = _KERNEL.kink_hoop_rows(grid.sc, kinks, eta_cells, b, np.zeros(f_er.size))
+    wm = _KERNEL.kink_hoop_rows(grid.sc, kinks, b, np.zeros(f_er.size))
     rows, first, g_er, _ = _KERNEL.kink_row_gradients(f_er, f_eth, grid.sc, grid.hs, p.mu, eta_cells, p.k_h, wm)
     for i, lo, g in zip(rows, first, g_er, strict=True):
         for c in range(g.size):
@@ -516,21 +511,6 @@ class EulerianStepper(Stepper):
         """I_k - 1 at the cell centres (the tension-only fibers act where it is > 0)."""
         return constitutive.fiber_invariant(st.f_er, st.f_eth, self.params.k_h) - 1.0
 
-    def _events(self, st: EulerianState, ec0: np.ndarray, pairs: np.ndarray) -> np.ndarray:
-        """The event functions of :meth:`_kink_step` at ``st``: I_k - 1 at the cell centres, then, per
-        pair of neighbouring cells on different held sides ``ec0`` (the step's start), the located
-        root's offset from the node between them (in :data:`NODE_EVENT_SCALE` per cell width; NaN-free:
-        a pair whose root is not located gives +1)."""
-        p, grid = self.params, self.grid
-        g = self._fiber_excess(st)
-        root, left_on = _KERNEL.kink_roots(st.f_er, st.f_eth, grid.sc, grid.hs, p.k_h, ec0)
-        offsets = np.ones(pairs.size)
-        for k, e in enumerate(pairs):
-            for h in (e, e + 1):
-                if not np.isnan(root[h]) and ((ec0[h] > 0.0) == left_on[h]) == (h == e):
-                    offsets[k] = NODE_EVENT_SCALE * (root[h] - grid.s[e + 1]) / grid.hs[h]
-        return np.concatenate((g, offsets))
-
     def _kink_step(self, step: float, new: EulerianState) -> tuple[EulerianState, float]:
         """Shorten a step to the first time a cell crosses the kink I_k = 1 of the tension-only law.
 
@@ -545,33 +525,30 @@ class EulerianStepper(Stepper):
         trials. The step kept ends just past the crossing (``hi``). A cell that starts within
         ``KINK_TOL`` of the kink is not an event (it has just crossed: no chattering).
         """
-        ec0 = _KERNEL.fiber_moduli(self.state.f_er, self.state.f_eth, self.params.eta, self.params.k_h)
-        pairs = np.nonzero((ec0[:-1] > 0.0) != (ec0[1:] > 0.0))[0]
-        g0 = self._events(self.state, ec0, pairs)
+        g0 = self._fiber_excess(self.state)
         settled = np.abs(g0) > KINK_TOL
         side0 = g0 > 0.0
 
-        def crossed(values: np.ndarray) -> np.ndarray:
-            return settled & ((values > 0.0) != side0)
+        def crossed(st: EulerianState) -> np.ndarray:
+            return settled & ((self._fiber_excess(st) > 0.0) != side0)
 
-        g_hi = self._events(new, ec0, pairs)
-        if not np.any(crossed(g_hi)):
+        if not np.any(crossed(new)):
             return new, step
         lo, hi = 0.0, step
-        g_lo = g0
+        g_lo, g_hi = g0, self._fiber_excess(new)
         at_hi = new
         w_lo = w_hi = 1.0  # Illinois weights: the bracket end that stays has its values halved
         for _iteration in range(60):
-            cells = np.nonzero(crossed(g_hi))[0]
+            cells = np.nonzero(settled & ((g_hi > 0.0) != side0))[0]
             if np.max(np.abs(g_hi[cells])) <= KINK_TOL or hi - lo <= 1e-13 * max(1.0, self._t):
                 break
-            # The first crossing within [lo, hi], each event function taken linear in time.
+            # The first crossing within [lo, hi], each cell's I_k - 1 taken linear in time.
             a, b = w_lo * g_lo[cells], w_hi * g_hi[cells]
             frac = float(np.min(a / (a - b)))
             trial = lo + (hi - lo) * min(max(frac, 1e-6), 1.0 - 1e-6)
             cand = self._rk4(trial)
-            g = self._events(cand, ec0, pairs)
-            if np.any(crossed(g)):
+            g = self._fiber_excess(cand)
+            if np.any(crossed(cand)):
                 hi, g_hi, at_hi = trial, g, cand
                 w_hi, w_lo = 1.0, 0.5 * w_lo
             else:

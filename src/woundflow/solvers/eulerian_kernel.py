@@ -201,7 +201,7 @@ def kink_cells(f_er, f_eth, sc, hs, rho, dR, mu, eta, k_h, eta_cells, kinks, tan
 
 
 @_jit
-def kink_hoop_rows(sc, kinks, eta_cells, b, res):
+def kink_hoop_rows(sc, kinks, b, res):
     """The row whose two cell centres straddle the kink: its hoop term over the two parts, in place.
 
     sigma_thth has a kink there that moves, so its rate at fixed r~ jumps: the row's mean
@@ -216,14 +216,12 @@ def kink_hoop_rows(sc, kinks, eta_cells, b, res):
         phi per row (NaN where no kink lies between the row's cells).
     """
     n = sc.shape[0]
-    root, left_on = kinks
+    root = kinks[0]
     wm = np.full(n, np.nan)
     for h in range(n):
         if np.isnan(root[h]):
             continue
-        # The row from the held sides, not from the root against the centre: right after a crossing the
-        # root sits at the crossed cell's centre, and the row must not switch under a perturbation.
-        i = h + 1 if (eta_cells[h] > 0.0) == left_on[h] else h
+        i = h + 1 if root[h] >= sc[h] else h
         if i < 1 or i >= n:
             continue
         m, j = i - 1, i
@@ -258,7 +256,7 @@ def _kink_correction(f_er, f_eth, sc, hs, mu, eta_cells, k_h, row):
     a, b = stresses(f_er, f_eth, mu, eta_cells, k_h, False)
     kinks = kink_roots(f_er, f_eth, sc, hs, k_h, eta_cells)
     res = np.zeros(sc.shape[0])
-    kink_hoop_rows(sc, kinks, eta_cells, b, res)
+    kink_hoop_rows(sc, kinks, b, res)
     return res[row]
 
 
@@ -526,7 +524,7 @@ def stage_rhs(
             f_er, f_eth, sc, hs, rho, dR, mu, eta, k_h, eta_cells, kinks, (a11, a12, a21, a22), stretch,
             (sigma_rr_rates, sigma_thth_rates),
         )  # fmt: skip
-        wm = kink_hoop_rows(sc, kinks, eta_cells, b, res)
+        wm = kink_hoop_rows(sc, kinks, b, res)
     lower, diag, upper, rhs1, rhs2 = velocity_rows(
         R, a, rho, sc, w0, w1, border_tension, (sigma_rr_rates, sigma_thth_rates), res, lam, forcing, use_forcing
     )

@@ -340,20 +340,8 @@ def kink_roots_at(g, xm, X, weighted, side):
             continue
         total = 0.0
         count = 0.0
-        w_left = 1.0
-        w_right = 1.0
-        if weighted:
-            # Each midpoint's distance to the root along its own side's line, |g| over that side's slope
-            # (the chord where the side has one midpoint): the distances move linearly with the kink, so
-            # the blend of the two estimates is near-linear in time between two crossings.
-            s_l = 1.0
-            s_r = 1.0
-            if e >= 1 and on[e - 1] == on[e] and g[e - 1] != g[e] and e + 2 < n_el and on[e + 2] == on[e + 1]:
-                if g[e + 2] != g[e + 1]:
-                    s_l = abs((g[e] - g[e - 1]) / (xm[e] - xm[e - 1]))
-                    s_r = abs((g[e + 2] - g[e + 1]) / (xm[e + 2] - xm[e + 1]))
-            w_left = (g[e + 1] if on[e + 1] else -g[e + 1]) / s_r
-            w_right = (g[e] if on[e] else -g[e]) / s_l
+        w_left = (g[e + 1] if on[e + 1] else -g[e + 1]) if weighted else 1.0
+        w_right = (g[e] if on[e] else -g[e]) if weighted else 1.0
         if e >= 1 and on[e - 1] == on[e] and g[e - 1] != g[e]:
             total += w_left * (xm[e] - g[e] * (xm[e] - xm[e - 1]) / (g[e] - g[e - 1]))
             count += w_left
@@ -367,10 +355,10 @@ def kink_roots_at(g, xm, X, weighted, side):
             total += w_right * xm[e + 1]
             count += w_right
         x = total / count if count > 0.0 else xm[e] - g[e] * (xm[e + 1] - xm[e]) / (g[e + 1] - g[e])
-        x = min(max(x, X[e]), X[e + 2]) if weighted else min(max(x, xm[e]), xm[e + 1])
+        x = min(max(x, xm[e]), xm[e + 1])
         holder = e if x <= X[e + 1] else e + 1
         fraction = (x - X[holder]) / (X[holder + 1] - X[holder])
-        if np.isnan(root[holder]) and (weighted or KINK_SPLIT_MIN < fraction < 1.0 - KINK_SPLIT_MIN):
+        if np.isnan(root[holder]) and KINK_SPLIT_MIN < fraction < 1.0 - KINK_SPLIT_MIN:
             root[holder] = x
             left_on[holder] = on[e]
     return root, left_on
