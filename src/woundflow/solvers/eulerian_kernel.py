@@ -23,7 +23,7 @@ from types import ModuleType
 import numpy as np
 
 from woundflow import constitutive
-from woundflow.solvers import backends, kernel
+from woundflow.solvers import backends
 
 __all__ = [
     "rhs",
@@ -32,6 +32,9 @@ __all__ = [
     "kink_roots",
     "kink_cells",
     "kink_hoop_rows",
+    "kink_pair_roots",
+    "kink_row_gradients",
+    "kink_row_gradients_fd",
     "side_gradient",
     "rk4",
     "areal_minimum",
@@ -45,7 +48,6 @@ _jit = backends.jit_decorator(globals())
 stresses = _jit(constitutive.stresses)
 stress_tangent = _jit(constitutive.stress_tangent)
 rearrangement_rates = _jit(constitutive.rearrangement_rates)
-kink_roots_at = _jit(kernel.kink_roots_at)
 
 
 @_jit
@@ -127,26 +129,40 @@ def stretch_rates(f_er, f_eth, ger, geth, rho, sc, hs, dR, inv, a11, a12, a21, a
 @_jit
 def kink_roots(f_er, f_eth, sc, hs, k_h, eta_cells):
     """Where the kink I_k = 1 lies inside a cell (r~, else NaN) and whether the part left of it is on the
-    tension side: :func:`.kernel.kink_roots_at` on the cell centres' I_k - 1, signed by the cells' held
-    sides ``eta_cells`` (a Runge-Kutta stage may pass the kink by round-off)."""
+    tension side.
+
+    Between two neighbouring cell centres on different held sides ``eta_cells`` (a Runge-Kutta stage may
+    pass the kink by round-off), the root of g = I_k - 1 is :func:`_root_gradient`'s; the cell that holds
+    it gets it (a second root in one cell is left out). The root is not clamped to the two centres: a
+    stage past a crossing by its stage error continues it smoothly (the held sides keep the pair). Unlike the
+    Lagrangian elements (:func:`.kernel.kink_roots`), a root next to a node is kept: the residual's kink
+    rows must stay continuous in the state.
+    """
     n = sc.shape[0]
-    s = np.empty(n + 1)  # the nodes
-    s[:n] = sc - 0.5 * hs
-    s[n] = sc[n - 1] + 0.5 * hs[n - 1]
     g = np.empty(n)
-    side = np.empty(n, dtype=np.bool_)
+    on = np.empty(n, dtype=np.bool_)
     for j in range(n):
         g[j] = (1.0 - k_h) * f_er[j] * f_er[j] + k_h * f_eth[j] * f_eth[j] - 1.0
-        side[j] = eta_cells[j] > 0.0
-    return kink_roots_at(g, sc, s, True, side)
+        on[j] = eta_cells[j] > 0.0
+    root = np.full(n, np.nan)
+    left_on = np.zeros(n, dtype=np.bool_)
+    dx = np.zeros(4)
+    for e in range(n - 1):
+        if on[e] == on[e + 1]:
+            continue
+        x = _root_gradient(g, sc, on, e, dx)
+        holder = e if x <= sc[e + 1] - 0.5 * hs[e + 1] else e + 1
+        if np.isnan(root[holder]):
+            root[holder] = x
+            left_on[holder] = on[e]
+    return root, left_on
 
 
 @_jit
 def kink_cells(f_er, f_eth, sc, hs, rho, dR, mu, eta, k_h, eta_cells, kinks, tangent, stretch, sigma_rates):
     """The exact cell across the tension-only kink: its stretch and stress rates, in place.
 
-    Where I_k - 1 changes sign between two cell centres, its root (:func:`.kernel.kink_roots_at`, the
-    Lagrangian elements' rule) lies in one cell, at the fraction theta of it from its left node. The
+    Where I_k - 1 changes sign between two cell centres, its root (:func:`kink_roots`) lies in one cell, at the fraction theta of it from its left node. The
     stress tangent jumps there, so dv/dr does: the chord slope (v_r - v_l) / h of that cell is theta
     sigma_L + (1 - theta) sigma_R, not the slope at its centre. With v linear on each part, the cell's
     state and each part's law (``eta_cells`` for the centre's side, the other side's the continuation),
@@ -201,7 +217,7 @@ def kink_cells(f_er, f_eth, sc, hs, rho, dR, mu, eta, k_h, eta_cells, kinks, tan
 
 
 @_jit
-def kink_hoop_rows(sc, kinks, b, res):
+def kink_hoop_rows(sc, kinks, b, res, eta_cells):
     """The row whose two cell centres straddle the kink: its hoop term over the two parts, in place.
 
     sigma_thth has a kink there that moves, so its rate at fixed r~ jumps: the row's mean
@@ -216,12 +232,12 @@ def kink_hoop_rows(sc, kinks, b, res):
         phi per row (NaN where no kink lies between the row's cells).
     """
     n = sc.shape[0]
-    root = kinks[0]
+    root, left_on = kinks
     wm = np.full(n, np.nan)
     for h in range(n):
         if np.isnan(root[h]):
             continue
-        i = h + 1 if root[h] >= sc[h] else h
+        i = h + 1 if (eta_cells[h] > 0.0) == left_on[h] else h  # the row between the pair's two cells
         if i < 1 or i >= n:
             continue
         m, j = i - 1, i
@@ -247,7 +263,7 @@ KINK_WINDOW = 4
 midpoints per side, the extrapolations' neighbours), with one to spare."""
 
 KINK_FD_STEP = 1e-7
-"""Relative central-difference step of :func:`kink_row_gradients`."""
+"""Relative central-difference step of :func:`kink_row_gradients_fd`."""
 
 
 @_jit
@@ -256,18 +272,16 @@ def _kink_correction(f_er, f_eth, sc, hs, mu, eta_cells, k_h, row):
     a, b = stresses(f_er, f_eth, mu, eta_cells, k_h, False)
     kinks = kink_roots(f_er, f_eth, sc, hs, k_h, eta_cells)
     res = np.zeros(sc.shape[0])
-    kink_hoop_rows(sc, kinks, b, res)
+    kink_hoop_rows(sc, kinks, b, res, eta_cells)
     return res[row]
 
 
 @_jit
-def kink_row_gradients(f_er, f_eth, sc, hs, mu, eta_cells, k_h, wm):
-    """d/d(f_er, f_eth) of the kink rows' change (:func:`kink_hoop_rows`), by central differences.
+def kink_row_gradients_fd(f_er, f_eth, sc, hs, mu, eta_cells, k_h, wm):
+    """:func:`kink_row_gradients` by central differences (step :data:`KINK_FD_STEP`): its check.
 
-    The kink-aware hoop term of a row depends on the stretches of the cells around it through the
-    stresses and through the located root. Its gradient, on the window of :data:`KINK_WINDOW` cells
-    each side, makes the velocity rows the time derivative of that residual row (:func:`stage_rhs`)
-    and the projection's Jacobian complete (``eulerian.project_equilibrium``).
+    Near an event (a cell within the step of the kink) a difference can straddle the root's clamp
+    and errs by O(1) there; the solver uses the analytic gradient.
 
     Returns:
         (rows, first cell of each window, d/df_er and d/df_eth per row and window cell).
@@ -306,6 +320,198 @@ def kink_row_gradients(f_er, f_eth, sc, hs, mu, eta_cells, k_h, wm):
                     g_er[k, c] = (up - down) / (2.0 * step)
                 else:
                     g_eth[k, c] = (up - down) / (2.0 * step)
+        k += 1
+    return rows, first, g_er, g_eth
+
+
+@_jit
+def _root_gradient(g, xm, on, e, dx):
+    """The root of g = I_k - 1 between the midpoints e and e + 1 (on different sides ``on``) and its
+    derivatives with respect to g[e - 1], g[e], g[e + 1], g[e + 2] (into ``dx``).
+
+    g is smooth on either side of the kink but its slope jumps there, so a chord across it would
+    misplace the root by O(h): the root is extrapolated linearly from each side (its two nearest
+    midpoints), x_L from e - 1, e and x_R from e + 1, e + 2 (O(h^2) each), and the two are blended,
+    x_L weighted by the distance of midpoint e + 1 from the root (x_R's) and x_R by that of midpoint e
+    (x_L's). Both weights move linearly in time as the root does, so the blend is smooth over a step,
+    and as a midpoint's g vanishes the root goes to that midpoint, so it moves continuously when a cell
+    changes side (the kink-aware residual, :func:`kink_hoop_rows`, must be continuous in the state). A
+    side without two midpoints gives its nearest midpoint, weighted by |g| over the other side's slope
+    (a zone of one cell is born at that midpoint); with neither, |g| (a one-cell zone next to one).
+    Inside the branch that the state selects the root is an explicit rational function of the four g.
+    """
+    n = g.shape[0]
+    s_left = 1.0 if on[e + 1] else -1.0  # the side's sign: the right midpoint's g
+    s_right = 1.0 if on[e] else -1.0
+    # The one-sided estimates and their derivatives (entries: g[e - 1], g[e], g[e + 1], g[e + 2]).
+    x_l, dl0, dl1 = xm[e], 0.0, 0.0
+    has_l = e >= 1 and on[e - 1] == on[e] and g[e - 1] != g[e]
+    q_l = 1.0
+    if has_l:
+        d = xm[e] - xm[e - 1]
+        q_l = (g[e] - g[e - 1]) / d  # the left slope
+        x_l = xm[e] - g[e] / q_l
+        dl0 = -g[e] / (q_l * q_l * d)
+        dl1 = -1.0 / q_l + g[e] / (q_l * q_l * d)
+    x_r, dr2, dr3 = xm[e + 1], 0.0, 0.0
+    has_r = e + 2 < n and on[e + 2] == on[e + 1] and g[e + 2] != g[e + 1]
+    q_r = 1.0
+    if has_r:
+        d = xm[e + 2] - xm[e + 1]
+        q_r = (g[e + 2] - g[e + 1]) / d
+        x_r = xm[e + 1] - g[e + 1] / q_r
+        dr2 = -1.0 / q_r - g[e + 1] / (q_r * q_r * d)
+        dr3 = g[e + 1] / (q_r * q_r * d)
+    # The weights: w_l of x_l is midpoint e + 1's distance from the root, w_r of x_r midpoint e's.
+    wl0, wl1, wl2, wl3 = 0.0, 0.0, 0.0, 0.0
+    wr0, wr1, wr2, wr3 = 0.0, 0.0, 0.0, 0.0
+    if has_r:
+        w_l = xm[e + 1] - x_r
+        wl2, wl3 = -dr2, -dr3
+    elif has_l:
+        a_l = abs(q_l)
+        w_l = s_left * g[e + 1] / a_l
+        wl2 = s_left / a_l
+        sg = 1.0 if q_l > 0.0 else -1.0
+        d = xm[e] - xm[e - 1]
+        wl1 = -w_l * sg / (a_l * d)
+        wl0 = w_l * sg / (a_l * d)
+    else:
+        w_l = s_left * g[e + 1]
+        wl2 = s_left
+    if has_l:
+        w_r = x_l - xm[e]
+        wr0, wr1 = dl0, dl1
+    elif has_r:
+        a_r = abs(q_r)
+        w_r = s_right * g[e] / a_r
+        wr1 = s_right / a_r
+        sg = 1.0 if q_r > 0.0 else -1.0
+        d = xm[e + 2] - xm[e + 1]
+        wr3 = -w_r * sg / (a_r * d)
+        wr2 = w_r * sg / (a_r * d)
+    else:
+        w_r = s_right * g[e]
+        wr1 = s_right
+    total = w_l + w_r
+    if total > 0.0:
+        x = (w_l * x_l + w_r * x_r) / total
+        dx[0] = (wl0 * (x_l - x) + wr0 * (x_r - x) + w_l * dl0) / total
+        dx[1] = (wl1 * (x_l - x) + wr1 * (x_r - x) + w_l * dl1) / total
+        dx[2] = (wl2 * (x_l - x) + wr2 * (x_r - x) + w_r * dr2) / total
+        dx[3] = (wl3 * (x_l - x) + wr3 * (x_r - x) + w_r * dr3) / total
+    else:  # the chord
+        d = xm[e + 1] - xm[e]
+        q = g[e + 1] - g[e]
+        x = xm[e] - g[e] * d / q
+        dx[0], dx[3] = 0.0, 0.0
+        dx[1] = -d * g[e + 1] / (q * q)
+        dx[2] = d * g[e] / (q * q)
+    return x
+
+
+@_jit
+def kink_pair_roots(g, sc, on):
+    """The located root (:func:`_root_gradient`, as :func:`kink_roots`) of every pair of
+    neighbouring cells on different held sides ``on``, by the pair's left cell (NaN elsewhere): the
+    stepper's holder events (``EulerianStepper._kink_step``)."""
+    n = sc.shape[0]
+    out = np.full(n - 1, np.nan)
+    dx = np.zeros(4)
+    for e in range(n - 1):
+        if on[e] != on[e + 1]:
+            out[e] = _root_gradient(g, sc, on, e, dx)
+    return out
+
+
+@_jit
+def kink_row_gradients(f_er, f_eth, sc, hs, mu, eta_cells, k_h, wm):
+    """d/d(f_er, f_eth) of the kink rows' change (:func:`kink_hoop_rows`), analytic.
+
+    The kink-aware hoop term of a row i (cells m = i - 1 and j = i on the two sides) changes the row
+    by C = ((1 - phi) b_m + phi b_j - b_k) / 2, with b_k the sigma_thth at the root extrapolated from
+    both sides; with two cells on each side C = D phi (1 - phi) (s_R - s_L) / 2 (D = r~_j - r~_m,
+    s_L, s_R the one-sided slopes of sigma_thth). It depends on the stretches of the cells around it
+    through their sigma_thth (on their held sides ``eta_cells``: the tangent a21, a22) and through the
+    located root phi (:func:`_root_gradient`: g = I_k - 1 of cells i - 2 ... i + 1). Its gradient, on
+    the window of :data:`KINK_WINDOW` cells each side, makes the velocity rows the time derivative of
+    that residual row (:func:`stage_rhs`) and the projection's Jacobian complete
+    (``eulerian.project_equilibrium``); :func:`kink_row_gradients_fd` checks it.
+
+    Returns:
+        (rows, first cell of each window, d/df_er and d/df_eth per row and window cell).
+    """
+    n = sc.shape[0]
+    count = 0
+    for i in range(n):
+        if not np.isnan(wm[i]):
+            count += 1
+    width = 2 * KINK_WINDOW
+    rows = np.empty(count, dtype=np.int64)
+    first = np.empty(count, dtype=np.int64)
+    g_er = np.zeros((count, width))
+    g_eth = np.zeros((count, width))
+    g = np.empty(n)
+    on = np.empty(n, dtype=np.bool_)
+    for c in range(n):
+        g[c] = (1.0 - k_h) * f_er[c] * f_er[c] + k_h * f_eth[c] * f_eth[c] - 1.0
+        on[c] = eta_cells[c] > 0.0
+    _, b = stresses(f_er, f_eth, mu, eta_cells, k_h, False)
+    _, _, a21, a22 = stress_tangent(f_er, f_eth, mu, eta_cells, k_h, False)
+    dx = np.zeros(4)
+    db = np.zeros(4)  # dC/db of cells m - 1, m, j, j + 1
+    k = 0
+    for i in range(n):
+        if np.isnan(wm[i]):
+            continue
+        lo = max(0, i - KINK_WINDOW)
+        rows[k], first[k] = i, lo
+        m, j = i - 1, i
+        if on[m] == on[j]:  # the root sits on a centre (phi = 0 or 1): no pair to differentiate
+            k += 1
+            continue
+        x = _root_gradient(g, sc, on, m, dx)
+        d = sc[j] - sc[m]
+        phi = (x - sc[m]) / d
+        for c in range(4):
+            db[c] = 0.0
+        if m >= 1 and j + 1 < n:
+            d_left = sc[m] - sc[m - 1]
+            d_right = sc[j + 1] - sc[j]
+            s_left = (b[m] - b[m - 1]) / d_left
+            s_right = (b[j + 1] - b[j]) / d_right
+            dc_dphi = 0.5 * d * (1.0 - 2.0 * phi) * (s_right - s_left)
+            kk = 0.5 * d * phi * (1.0 - phi)
+            db[0] = kk / d_left
+            db[1] = -kk / d_left
+            db[2] = -kk / d_right
+            db[3] = kk / d_right
+        elif m >= 1:
+            d_left = sc[m] - sc[m - 1]
+            s_left = (b[m] - b[m - 1]) / d_left
+            dc_dphi = 0.5 * (b[j] - b[m] - d * s_left)
+            db[0] = 0.5 * phi * d / d_left
+            db[1] = -0.5 * phi * (1.0 + d / d_left)
+            db[2] = 0.5 * phi
+        elif j + 1 < n:
+            d_right = sc[j + 1] - sc[j]
+            s_right = (b[j + 1] - b[j]) / d_right
+            dc_dphi = -0.5 * (b[m] - b[j] + d * s_right)
+            db[1] = 0.5 * (1.0 - phi)
+            db[2] = -0.5 * (1.0 - phi) * (1.0 + d / d_right)
+            db[3] = 0.5 * (1.0 - phi) * d / d_right
+        else:
+            dc_dphi = -0.5 * (b[m] - b[j])
+            db[1] = 0.5 * (0.5 - phi)
+            db[2] = -0.5 * (0.5 - phi)
+        for c in range(4):
+            cell = m - 1 + c
+            if cell < 0 or cell >= n:
+                continue
+            col = cell - lo
+            dc_dg = dc_dphi * dx[c] / d
+            g_er[k, col] += db[c] * a21[cell] + dc_dg * 2.0 * (1.0 - k_h) * f_er[cell]
+            g_eth[k, col] += db[c] * a22[cell] + dc_dg * 2.0 * k_h * f_eth[cell]
         k += 1
     return rows, first, g_er, g_eth
 
@@ -524,7 +730,7 @@ def stage_rhs(
             f_er, f_eth, sc, hs, rho, dR, mu, eta, k_h, eta_cells, kinks, (a11, a12, a21, a22), stretch,
             (sigma_rr_rates, sigma_thth_rates),
         )  # fmt: skip
-        wm = kink_hoop_rows(sc, kinks, b, res)
+        wm = kink_hoop_rows(sc, kinks, b, res, eta_cells)
     lower, diag, upper, rhs1, rhs2 = velocity_rows(
         R, a, rho, sc, w0, w1, border_tension, (sigma_rr_rates, sigma_thth_rates), res, lam, forcing, use_forcing
     )
