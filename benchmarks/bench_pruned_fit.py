@@ -26,11 +26,11 @@ cache holds the whole exhaustive fiber grid too, so every case, the full grid's 
 against its whole exhaustive grid):
 
     flock /tmp/woundflow-bench.lock python benchmarks/bench_pruned_fit.py --suite lead \
-        --cache /work/notes/prune13e/cache8 --sample 40
+        --cache DIR --sample 40
 
     python benchmarks/bench_pruned_fit.py [--grids paper-fiber-control,paper-nofiber-control]
         [--subgrid k_h=0.6 --subgrid eta=40,50,60] [--cases control-fiber,treated-fiber,off-grid]
-        [--weighted paper-nofiber-control] [--n-cells 96] [--cache /work/notes/prune-cache] [--workers 2]
+        [--weighted paper-nofiber-control] [--n-cells 96] [--cache DIR] [--workers 2]
 """
 
 from __future__ import annotations

@@ -8,9 +8,9 @@ of any data set with those times and layers follows by the objective's own arith
 (:func:`errors`, checked against the objective on a sample by ``bench_pruned_fit.py``).
 
     python benchmarks/exhaustive_cache.py --grid paper-nofiber-control --workers 2 \
-        --cache /work/notes/prune-cache [--subgrid k_h=0.5,0.6 --subgrid eta=40,50,60]
+        --cache DIR [--subgrid k_h=0.5,0.6 --subgrid eta=40,50,60]
 
-The folder ``CACHE/<grid>-<digest>/`` holds one ``chunk-NNNN.npz`` per 50 points (resumable) and
+The folder ``DIR/<grid>-<digest>/`` holds one ``chunk-NNNN.npz`` per 50 points (resumable) and
 ``timing.txt`` (wall seconds per chunk, workers, load averages).
 """
 

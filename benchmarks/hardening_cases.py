@@ -12,7 +12,7 @@ subprocess with a time limit, and is classified:
 * ``hang``: it ran past the case's time limit.
 
 Usage: ``python benchmarks/hardening_cases.py [--only SUBSTRING] [--verbose]``; prints one
-line per case and the count per class (the before/after table of ``/work/notes/issue-16.md``).
+line per case and the count per class (issue 16's before/after table, in the developers' notes, was made with it).
 """
 
 from __future__ import annotations

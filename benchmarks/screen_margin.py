@@ -8,8 +8,8 @@ For each sampled point: the controlled run (the fit's default mesh) and the scre
 "worst" points (stiff fibers k_H 0.6 to 0.7, eta 70 to 100, little fluidity: the points the
 controlled mesh refines most) and fast closers (closure inside the window).
 
-    python benchmarks/screen_margin.py run --points 800 --soft 600 --workers 2 --out /work/notes/prune-cache/margin
-    python benchmarks/screen_margin.py report --out /work/notes/prune-cache/margin [--write FILE.json]
+    python benchmarks/screen_margin.py run --points 800 --soft 600 --workers 2 --out DIR
+    python benchmarks/screen_margin.py report --out DIR [--write FILE.json]
 
 ``run`` resumes: each chunk of points is one .npz file (``chunk-NNNN``: the box sample, ``soft-NNNN``:
 the soft-fiber sample). ``report`` prints the per-hour envelope and the worst points, per fiber class
