@@ -309,6 +309,20 @@ def test_kink_row_gradient_is_the_derivative_of_the_kink_row(zone):
     assert np.allclose(interpreted[2], exact[2], rtol=1e-12, atol=1e-12 * scale)
 
 
+def test_reference_tension_only_onset_is_the_lagrangian_one():
+    # Issue 18 (wp18l): with tension-only fibers and tau = 0 the onset is at the front, just after the
+    # fibers there engage. The nodal differences of v straddle the kink of v's slope, and main's onset
+    # (10.540 h at 201 points, first order towards ~10.527 h) missed the Lagrangian's converged
+    # 10.549243 h (tests/test_lagrangian.py). The front's rate from its own state (the traction
+    # condition, `eulerian_kernel.front_areal_rates`) gives 10.547998 h at 201 points and 10.549308,
+    # 10.549259, 10.549247 h at 401, 801, 1601 (dt 0.05 h; dt 0.2 h the same to 2e-7 h). The
+    # 201-point error, 1.25e-3 h, is the solver's v_front while the kink lies between cells 0 and 1
+    # (the straddled row's hoop term has no left slope there); the bound is twice it.
+    p = wf.preset("reference", fiber_law="tension-only")
+    ds = eu.simulate_eulerian(p, 10.7, n_points=201, dt=0.2)
+    assert abs(ds.attrs["onset_time"] - 10.549243) < 2.5e-3, ds.attrs["onset_time"]
+
+
 @pytest.mark.slow
 def test_front_velocity_is_second_order_at_the_tension_only_kink():
     # The kink-aware rows (the exact kink cell, one-sided f_er gradients, the straddled row's

@@ -448,6 +448,7 @@ class EulerianStepper(Stepper):
         self.closure_time = math.nan
         self.onset = (math.nan, math.nan, math.nan)
         self._last_areal: float | None = None
+        self._last_front: tuple[float, float, float, float, float] | None = None
         self._last_R = self.state.R
         self.max_residual = 0.0
         self._track_onset(0.0, 0.0)
@@ -484,8 +485,23 @@ class EulerianStepper(Stepper):
             ) from None
 
     def _areal_minimum(self) -> tuple[float, int]:
-        m, i = self.kernel.areal_minimum(self.k1.v, float(self.state.R), self.grid.s, self.params.r_out)
+        """Minimum areal rate over the nodes and its node; with tension-only fibers the front's rate is
+        :meth:`_front_rates`' on the front's side of the kink."""
+        front = math.nan
+        if self._project:
+            rate_on, rate_off, g, _, _ = self._front_rates()
+            front = rate_on if g > 0.0 else rate_off
+        m, i = self.kernel.areal_minimum(self.k1.v, float(self.state.R), self.grid.s, self.params.r_out, front)
         return float(m), int(i)
+
+    def _front_rates(self) -> tuple[float, float, float, float, float]:
+        """:func:`.eulerian_kernel.front_areal_rates` of the current state (tension-only fibers)."""
+        p, st = self.params, self.state
+        out = self.kernel.front_areal_rates(
+            float(st.R), float(self.k1.v[0]), st.f_er, st.f_eth, self.grid.sc, p.mu, p.eta, p.k_h,
+            p.border_tension, p.beta, p.zeta, p.gamma,
+        )  # fmt: skip
+        return tuple(float(x) for x in out)  # type: ignore[return-value]
 
     # -- step ---------------------------------------------------------------------
     def _step_size(self, t_target: float) -> float:
@@ -664,13 +680,33 @@ class EulerianStepper(Stepper):
     def _track_onset(self, t_now: float, t_prev: float) -> None:
         """First time the minimum areal rate turns negative, interpolated linearly in time
         between steps (:func:`~woundflow.solvers.base.crossing_fraction`); the radius likewise,
-        X from the reference map."""
+        X from the reference map.
+
+        With tension-only fibers the front's rate jumps where I_k - 1 there changes sign
+        (:func:`.eulerian_kernel.front_areal_rates`): as in the Lagrangian (:func:`.kernel._track_onset`),
+        an onset at the front in a step across that crossing is the zero of the new side's rate (linear
+        between its values at both ends), but not before the crossing, where I_k - 1's tangent on the old
+        side reaches 0 (else the chord).
+        """
         if not math.isnan(self.onset[0]):
             return
         p, grid, st = self.params, self.grid, self.state
         m, i = self._areal_minimum()
+        front_old, front = self._last_front, None
+        if self._project:
+            front = self._last_front = self._front_rates()
         if m < 0:
             frac = crossing_fraction(self._last_areal if self._last_areal is not None else 0.0, m)
+            if i == 0 and front is not None and front_old is not None and (front_old[2] > 0.0) != (front[2] > 0.0):
+                rate_on, rate_off, g_old, g_dot_on, g_dot_off = front_old
+                g_new = front[2]
+                side_old = rate_on if g_new > 0.0 else rate_off  # the new side's rate at t_prev
+                g_dot = g_dot_off if g_new > 0.0 else g_dot_on  # I_k - 1's slope on the old side
+                crossing = g_old / (g_old - g_new)
+                tangent = -g_old / ((t_now - t_prev) * g_dot) if g_dot != 0.0 else -1.0
+                if 0.0 <= tangent <= 1.0:
+                    crossing = tangent
+                frac = max(crossing, crossing_fraction(side_old, m))
             t_on = t_prev + (t_now - t_prev) * frac
             R_on = self._last_R + (st.R - self._last_R) * frac
             s_ext, y_ext = _extend(st.y, grid, p.r0, p.r_out)

@@ -38,6 +38,7 @@ __all__ = [
     "side_gradient",
     "rk4",
     "areal_minimum",
+    "front_areal_rates",
     "lagrange4",
     "valid",
     "load_backend",
@@ -764,12 +765,69 @@ def rk4(
 
 
 @_jit
-def areal_minimum(v, R, s, r_out):
-    """Minimum over the nodes of the areal rate dv/dr + v/r (second-order differences) and its node."""
+def front_areal_rates(R, v0, f_er, f_eth, sc, mu, eta, k_h, border_tension, beta, zeta, gamma):
+    """The areal rate dv/dr + v/r at the front on either side of the tension-only fibers' kink, from the
+    front's own state: the Eulerian counterpart of :func:`.kernel.front_areal_rates`.
+
+    The nodal velocity's slope jumps at the kink I_k = 1, so while the kink is near the front the
+    differences of v (:func:`areal_minimum`) straddle it and the front's rate is O(1) wrong there (a
+    first-order onset). Here f_eth at the front is extrapolated linearly in r~ from the first two cell
+    centres (f_eth = r / X e^-b is C^1 across the kink: O(h^2)), f_er is the root of the traction
+    condition sigma_rr(f_er, f_eth) = tau / R (`eq:radial_system`; Newton's method from f_er's
+    extrapolation), (da/dt, db/dt) is the flow rule `eq:GammaD2` at those stresses, and dv/dr follows
+    from the time-differentiated traction condition d sigma_rr/dt = -tau v0 / R^2 with
+    d f_er/dt = f_er (dv/dr - da/dt), d f_eth/dt = f_eth (v0/R - db/dt) and either side's stress
+    tangent (the paper's law with the fibers on, the matrix alone with them off). ``v0``: the front's
+    velocity dR/dt.
+
+    Returns:
+        (rate with the fibers engaged, rate with them off, I_k - 1 at the front, and its time rates with
+        the fibers engaged and off: d I_k/dt = 2 (1 - k_h) f_er^2 (dv/dr - da/dt) + 2 k_h f_eth^2
+        (v0/R - db/dt)).
+    """
+    w = -sc[0] / (sc[1] - sc[0])
+    fe = f_eth[0] + w * (f_eth[1] - f_eth[0])
+    fr = f_er[0] + w * (f_er[1] - f_er[0])
+    traction = border_tension / R
+    for _ in range(50):
+        s_rr = stresses(fr, fe, mu, eta, k_h, True)[0]
+        step = (s_rr - traction) / stress_tangent(fr, fe, mu, eta, k_h, True)[0]
+        fr -= step
+        if abs(step) <= 1e-14 * fr:
+            break
+    s_tt = stresses(fr, fe, mu, eta, k_h, True)[1]
+    g_dr, g_dth = rearrangement_rates(traction, s_tt, beta, zeta)
+    a_dot = gamma + g_dr
+    b_dot = gamma + g_dth
+    srr_dot = -border_tension * v0 / (R * R)
+    on = stress_tangent(fr, fe, mu, eta, k_h, False)
+    off = stress_tangent(fr, fe, mu, 0.0, k_h, False)
+    hoop = v0 / R - b_dot
+    radial_on = (srr_dot - on[1] * fe * hoop) / (on[0] * fr)
+    radial_off = (srr_dot - off[1] * fe * hoop) / (off[0] * fr)
+    er2 = 2.0 * (1.0 - k_h) * fr * fr
+    eth2 = 2.0 * k_h * fe * fe
+    g = (1.0 - k_h) * fr * fr + k_h * fe * fe - 1.0
+    rate_on = a_dot + radial_on + v0 / R
+    rate_off = a_dot + radial_off + v0 / R
+    return rate_on, rate_off, g, er2 * radial_on + eth2 * hoop, er2 * radial_off + eth2 * hoop
+
+
+@_jit
+def areal_minimum(v, R, s, r_out, front=np.nan):
+    """Minimum over the nodes of the areal rate dv/dr + v/r (second-order differences) and its node.
+
+    ``front``: the front node's rate where it is known otherwise (:func:`front_areal_rates`), instead of
+    the one-sided difference.
+    """
     n = v.shape[0]
     dR = r_out - R
     best, where = np.inf, 0
     for i in range(n):
+        if i == 0 and not np.isnan(front):
+            if front < best:
+                best, where = front, 0
+            continue
         if i == 0:
             a, b = (s[1] - s[0]) * dR, (s[2] - s[1]) * dR
             d = -(2 * a + b) / (a * (a + b)) * v[0] + (a + b) / (a * b) * v[1] - a / (b * (a + b)) * v[2]
