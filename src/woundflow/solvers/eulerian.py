@@ -417,6 +417,25 @@ def _sample(p: Params, grid: _Grid, state: EulerianState, v: np.ndarray, X: np.n
     return r, v_at, f_er, f_eth
 
 
+def _old_side_root(before: tuple[float, float] | None, t_prev: float, g_old: float, g_dot: float) -> float:
+    """Time after ``t_prev`` where the front's I_k - 1 reaches 0 on the old side of the kink: the
+    quadratic through its value ``g_old`` and slope ``g_dot`` at ``t_prev`` and its value ``before``
+    = (t, I_k - 1) at the step's previous start (NaN without one). The step that holds the front's
+    crossing can start far before it (its length set by the cells' crossing events), where the tangent
+    alone errs by g'' tau^2 / (2 g')."""
+    if before is None:
+        return math.nan
+    t_pp, g_pp = before
+    d = t_prev - t_pp
+    if not d > 0.0 or g_dot == 0.0:
+        return math.nan
+    c = (g_pp - g_old + g_dot * d) / (d * d)
+    disc = g_dot * g_dot - 4.0 * c * g_old
+    if disc < 0.0:
+        return math.nan
+    return -2.0 * g_old / (g_dot + math.copysign(math.sqrt(disc), g_dot))
+
+
 class EulerianStepper(Stepper):
     """State of an Eulerian run on the fixed r~ grid and its RK4 step.
 
@@ -449,6 +468,7 @@ class EulerianStepper(Stepper):
         self.onset = (math.nan, math.nan, math.nan)
         self._last_areal: float | None = None
         self._last_front: tuple[float, float, float, float, float] | None = None
+        self._g_before: tuple[float, float] | None = None  # (t, front I_k - 1) a step before the last
         self._last_R = self.state.R
         self.max_residual = 0.0
         self._track_onset(0.0, 0.0)
@@ -685,16 +705,18 @@ class EulerianStepper(Stepper):
         With tension-only fibers the front's rate jumps where I_k - 1 there changes sign
         (:func:`.eulerian_kernel.front_areal_rates`): as in the Lagrangian (:func:`.kernel._track_onset`),
         an onset at the front in a step across that crossing is the zero of the new side's rate (linear
-        between its values at both ends), but not before the crossing, where I_k - 1's tangent on the old
-        side reaches 0 (else the chord).
+        between its values at both ends), but not before the crossing, where I_k - 1 continued on the old
+        side reaches 0 (:func:`_old_side_root`; else its tangent there, else the chord).
         """
         if not math.isnan(self.onset[0]):
             return
         p, grid, st = self.params, self.grid, self.state
         m, i = self._areal_minimum()
-        front_old, front = self._last_front, None
+        front_old, front, before = self._last_front, None, self._g_before
         if self._project:
             front = self._last_front = self._front_rates()
+            if front_old is not None and t_now > t_prev:
+                self._g_before = (t_prev, front_old[2])
         if m < 0:
             frac = crossing_fraction(self._last_areal if self._last_areal is not None else 0.0, m)
             if i == 0 and front is not None and front_old is not None and (front_old[2] > 0.0) != (front[2] > 0.0):
@@ -706,6 +728,9 @@ class EulerianStepper(Stepper):
                 tangent = -g_old / ((t_now - t_prev) * g_dot) if g_dot != 0.0 else -1.0
                 if 0.0 <= tangent <= 1.0:
                     crossing = tangent
+                    quadratic = _old_side_root(before, t_prev, g_old, g_dot)
+                    if 0.0 <= quadratic <= t_now - t_prev:
+                        crossing = quadratic / (t_now - t_prev)
                 frac = max(crossing, crossing_fraction(side_old, m))
             t_on = t_prev + (t_now - t_prev) * frac
             R_on = self._last_R + (st.R - self._last_R) * frac
