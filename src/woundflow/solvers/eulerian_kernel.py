@@ -279,6 +279,20 @@ def _kink_correction(f_er, f_eth, sc, hs, mu, eta_cells, k_h, row):
 
 
 @_jit
+def _kink_row_arrays(wm):
+    """The outputs of :func:`kink_row_gradients` for the kink rows of ``wm`` (the rows where it is not
+    NaN): rows, first cells of their windows, and zeroed gradients on :data:`KINK_WINDOW` cells each side."""
+    count = 0
+    for i in range(wm.shape[0]):
+        if not np.isnan(wm[i]):
+            count += 1
+    width = 2 * KINK_WINDOW
+    rows = np.empty(count, dtype=np.int64)
+    first = np.empty(count, dtype=np.int64)
+    return rows, first, np.zeros((count, width)), np.zeros((count, width))
+
+
+@_jit
 def kink_row_gradients_fd(f_er, f_eth, sc, hs, mu, eta_cells, k_h, wm):
     """:func:`kink_row_gradients` by central differences (step :data:`KINK_FD_STEP`): its check.
 
@@ -291,15 +305,7 @@ def kink_row_gradients_fd(f_er, f_eth, sc, hs, mu, eta_cells, k_h, wm):
         (rows, first cell of each window, d/df_er and d/df_eth per row and window cell).
     """
     n = sc.shape[0]
-    count = 0
-    for i in range(n):
-        if not np.isnan(wm[i]):
-            count += 1
-    width = 2 * KINK_WINDOW
-    rows = np.empty(count, dtype=np.int64)
-    first = np.empty(count, dtype=np.int64)
-    g_er = np.zeros((count, width))
-    g_eth = np.zeros((count, width))
+    rows, first, g_er, g_eth = _kink_row_arrays(wm)
     k = 0
     for i in range(n):
         if np.isnan(wm[i]):
@@ -446,15 +452,7 @@ def kink_row_gradients(f_er, f_eth, sc, hs, mu, eta_cells, k_h, wm):
         (rows, first cell of each window, d/df_er and d/df_eth per row and window cell).
     """
     n = sc.shape[0]
-    count = 0
-    for i in range(n):
-        if not np.isnan(wm[i]):
-            count += 1
-    width = 2 * KINK_WINDOW
-    rows = np.empty(count, dtype=np.int64)
-    first = np.empty(count, dtype=np.int64)
-    g_er = np.zeros((count, width))
-    g_eth = np.zeros((count, width))
+    rows, first, g_er, g_eth = _kink_row_arrays(wm)
     g = np.empty(n)
     on = np.empty(n, dtype=np.bool_)
     for c in range(n):
